@@ -1,0 +1,216 @@
+"""The trajectory database: demonstrated movements with their task parameters (queries).
+
+An :class:`Example` is one demonstration: the query ``q`` (m,), the sample times ``t`` (n,),
+the positions ``y`` (n, dof), optional velocities ``yd`` and accelerations ``ydd`` and an
+optional ``label`` (e.g. the primitive class, "left" or "right").
+
+File format (``TrajectoryDatabase.save``), version 1: an ``.npz`` (no pickles) with
+
+=================  =========================  ==============================================
+key                shape                      meaning
+=================  =========================  ==============================================
+``__format__``     ()                         ``"drake_dmp.TrajectoryDatabase"``
+``__version__``    ()                         1
+``queries``        (E, m)                     one query per example
+``offsets``        (E + 1,)                   example i owns samples offsets[i]:offsets[i+1]
+``t``              (S,)                       all sample times, concatenated
+``y``              (S, dof)                   all positions
+``yd``, ``ydd``    (S, dof)                   derivatives (zeros where absent)
+``has_yd``,        (E,) bool                  which examples carry yd / ydd
+``has_ydd``
+``labels``         (E,) unicode               labels ("" when none)
+=================  =========================  ==============================================
+
+Saving is atomic: an interrupted save never destroys an existing file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from drake_dmp._io import FormatError, atomic_save_npz, load_npz
+from drake_dmp.dmp import _check_samples
+
+__all__ = ["DatabaseError", "Example", "TrajectoryDatabase"]
+
+FORMAT_NAME = "drake_dmp.TrajectoryDatabase"
+FORMAT_VERSION = 1
+
+
+class DatabaseError(ValueError):
+    """Invalid example or database content; the message names the example and the problem."""
+
+
+@dataclass(frozen=True, eq=False)
+class Example:
+    """One demonstrated movement. Validated on construction; arrays are stored read-only.
+
+    Args:
+        query: task parameters q (m,), e.g. the reach target p_WT.
+        t: strictly increasing sample times (n,), n >= 3 (need not start at 0).
+        y: positions (n, dof) (a 1-D y is one DOF).
+        yd, ydd: optional derivatives (n, dof).
+        label: optional class name.
+    """
+
+    query: np.ndarray
+    t: np.ndarray
+    y: np.ndarray
+    yd: np.ndarray | None = None
+    ydd: np.ndarray | None = None
+    label: str = ""
+
+    def __post_init__(self):
+        q = np.array(self.query, dtype=float, copy=True).reshape(-1)
+        if q.size == 0:
+            raise DatabaseError("query is empty")
+        if not np.all(np.isfinite(q)):
+            raise DatabaseError(f"query[{int(np.argmax(~np.isfinite(q)))}] is not finite: {q}")
+        try:
+            _, y, yd, ydd = _check_samples(self.t, self.y, self.yd, self.ydd)
+        except ValueError as err:
+            raise DatabaseError(str(err)) from None
+        t = np.array(self.t, dtype=float, copy=True)
+        arrays = {"query": q, "t": t, "y": np.array(y, copy=True),
+                  "yd": None if yd is None else np.array(yd, copy=True),
+                  "ydd": None if ydd is None else np.array(ydd, copy=True)}
+        for name, arr in arrays.items():
+            if arr is not None:
+                arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "label", str(self.label))
+
+    @property
+    def n_samples(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def dof(self) -> int:
+        return self.y.shape[1]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+
+class TrajectoryDatabase(Sequence):
+    """An immutable, validated sequence of :class:`Example` with equal dof and query dimension."""
+
+    def __init__(self, examples: Iterable[Example]):
+        examples = list(examples)
+        if not examples:
+            raise DatabaseError("a TrajectoryDatabase needs at least one example")
+        for i, ex in enumerate(examples):
+            if not isinstance(ex, Example):
+                raise DatabaseError(f"example {i}: expected an Example, got {type(ex).__name__}")
+        first = examples[0]
+        for i, ex in enumerate(examples):
+            if ex.dof != first.dof:
+                raise DatabaseError(f"example {i}: has {ex.dof} DOF, but example 0 has {first.dof}")
+            if ex.query.size != first.query.size:
+                raise DatabaseError(f"example {i}: query has dimension {ex.query.size}, "
+                                    f"but example 0 has {first.query.size}")
+        self._examples = tuple(examples)
+        self._queries = np.ascontiguousarray([ex.query for ex in examples])
+        self._queries.setflags(write=False)
+
+    # Sequence protocol.
+    def __len__(self) -> int:
+        return len(self._examples)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return TrajectoryDatabase(self._examples[index])
+        return self._examples[index]
+
+    def __repr__(self) -> str:
+        return (f"TrajectoryDatabase({len(self)} examples, dof={self.dof}, "
+                f"query_dim={self.query_dim}, labels={sorted(set(self.labels))})")
+
+    @property
+    def dof(self) -> int:
+        return self._examples[0].dof
+
+    @property
+    def query_dim(self) -> int:
+        return self._queries.shape[1]
+
+    @property
+    def queries(self) -> np.ndarray:
+        """All queries, (E, m), read-only."""
+        return self._queries
+
+    @property
+    def labels(self) -> list[str]:
+        return [ex.label for ex in self._examples]
+
+    def subset(self, indices) -> "TrajectoryDatabase":
+        """A database of the examples at ``indices`` (in that order)."""
+        return TrajectoryDatabase([self._examples[int(i)] for i in indices])
+
+    def without(self, index: int) -> "TrajectoryDatabase":
+        """All examples but one (for leave-one-out)."""
+        index = range(len(self))[index]
+        return TrajectoryDatabase(self._examples[:index] + self._examples[index + 1:])
+
+    def with_label(self, label: str) -> "TrajectoryDatabase":
+        """The examples whose label equals ``label``."""
+        chosen = [ex for ex in self._examples if ex.label == label]
+        if not chosen:
+            raise DatabaseError(f"no example has label {label!r}; labels are {sorted(set(self.labels))}")
+        return TrajectoryDatabase(chosen)
+
+    def save(self, path) -> Path:
+        """Write the database atomically (see the module docstring for the format)."""
+        lengths = [ex.n_samples for ex in self._examples]
+        offsets = np.concatenate(([0], np.cumsum(lengths)))
+        zeros = [np.zeros_like(ex.y) for ex in self._examples]
+        arrays = {
+            "queries": self._queries,
+            "offsets": offsets,
+            "t": np.concatenate([ex.t for ex in self._examples]),
+            "y": np.concatenate([ex.y for ex in self._examples]),
+            "yd": np.concatenate([z if ex.yd is None else ex.yd for ex, z in zip(self._examples, zeros)]),
+            "ydd": np.concatenate([z if ex.ydd is None else ex.ydd for ex, z in zip(self._examples, zeros)]),
+            "has_yd": np.array([ex.yd is not None for ex in self._examples]),
+            "has_ydd": np.array([ex.ydd is not None for ex in self._examples]),
+            "labels": np.array(self.labels, dtype=str),
+        }
+        return atomic_save_npz(path, arrays, format_name=FORMAT_NAME, version=FORMAT_VERSION)
+
+    @classmethod
+    def load(cls, path) -> "TrajectoryDatabase":
+        """Read a database written by :meth:`save`; every example is validated again."""
+        arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
+        required = ("queries", "offsets", "t", "y", "yd", "ydd", "has_yd", "has_ydd", "labels")
+        missing = [key for key in required if key not in arrays]
+        if missing:
+            raise FormatError(f"{path}: missing arrays {missing}")
+        offsets = arrays["offsets"].astype(int)
+        n = len(arrays["queries"])
+        if offsets.shape != (n + 1,) or offsets[0] != 0 or offsets[-1] != len(arrays["t"]) \
+                or np.any(np.diff(offsets) < 0):
+            raise FormatError(f"{path}: inconsistent sample offsets for {n} examples")
+        for key in ("has_yd", "has_ydd", "labels"):
+            if arrays[key].shape != (n,):
+                raise FormatError(f"{path}: '{key}' has shape {arrays[key].shape}, expected ({n},)")
+        for key in ("y", "yd", "ydd"):
+            if arrays[key].ndim != 2 or arrays[key].shape[0] != offsets[-1]:
+                raise FormatError(f"{path}: '{key}' has shape {arrays[key].shape}, expected "
+                                  f"({offsets[-1]}, dof)")
+        examples = []
+        for i in range(n):
+            s = slice(offsets[i], offsets[i + 1])
+            try:
+                examples.append(Example(
+                    query=arrays["queries"][i], t=arrays["t"][s], y=arrays["y"][s],
+                    yd=arrays["yd"][s] if arrays["has_yd"][i] else None,
+                    ydd=arrays["ydd"][s] if arrays["has_ydd"][i] else None,
+                    label=str(arrays["labels"][i])))
+            except DatabaseError as err:
+                raise DatabaseError(f"{path}: example {i}: {err}") from None
+        return cls(examples)

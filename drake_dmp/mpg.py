@@ -1,0 +1,194 @@
+"""MPG: movement-primitive generalization by Gaussian process regression (Forte et al. 2012).
+
+Every example of a :class:`~drake_dmp.database.TrajectoryDatabase` is encoded as a DMP with the
+same number of basis functions; one GPR with one shared kernel then maps the query to the
+parameter vector ``[tau, g, y0, w]`` (Eq. 10). Training computes the Cholesky factor and
+``z = (K + sigma_n^2 I)^-1 Y`` once (Eq. 15); a query is one kernel row times z (Eq. 16).
+After training, the raw trajectories are no longer needed: a saved model holds only the
+queries, z and the hyperparameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp._io import atomic_save_npz, load_npz
+from drake_dmp._regress import ColumnGPR
+from drake_dmp.database import DatabaseError, TrajectoryDatabase
+from drake_dmp.dmp import DmpConfig, DmpParams, fit_dmp, param_vector_size
+from drake_dmp.gpr import GprHyperparams
+
+__all__ = ["MPG", "ParamsVariance", "encode_database"]
+
+FORMAT_NAME = "drake_dmp.MPG"
+FORMAT_VERSION = 1
+
+
+def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
+                    derivative_method: str = "finite_difference", ridge: float = 0.0) -> list[DmpParams]:
+    """Encode every example as a DMP with ``n_basis`` basis functions (Eqs. 7-9)."""
+    if not isinstance(db, TrajectoryDatabase):
+        raise TypeError(f"expected a TrajectoryDatabase, got {type(db).__name__}")
+    params = []
+    for i, ex in enumerate(db):
+        try:
+            params.append(fit_dmp(ex.t, ex.y, yd=ex.yd, ydd=ex.ydd, n_basis=n_basis, config=config,
+                                  derivative_method=derivative_method, ridge=ridge))
+        except ValueError as err:
+            raise DatabaseError(f"example {i}: cannot encode as a DMP: {err}") from None
+    return params
+
+
+@dataclass(frozen=True)
+class ParamsVariance:
+    """GPR predictive variance of a generalized DMP, in the units of each parameter.
+
+    ``vector`` follows the parameter layout [tau, g, y0, w]; parameters that are the same in
+    every example have variance 0. ``normalized`` is the shared-kernel variance divided by
+    sigma_f^2: 0 at a training query with no noise, approaching 1 far from all data.
+    """
+
+    vector: np.ndarray
+    normalized: float
+    n_basis: int
+    dof: int
+
+    @property
+    def tau(self) -> float:
+        return float(self.vector[0])
+
+    @property
+    def g(self) -> np.ndarray:
+        return self.vector[1:1 + self.dof]
+
+    @property
+    def y0(self) -> np.ndarray:
+        return self.vector[1 + self.dof:1 + 2 * self.dof]
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.vector[1 + 2 * self.dof:].reshape(self.n_basis, self.dof)
+
+
+class MPG:
+    """Generalizes DMPs to new queries. Build with :meth:`fit` or :meth:`load`."""
+
+    def __init__(self, *, regressor: ColumnGPR, n_basis: int, dof: int, query_dim: int,
+                 config: DmpConfig = DmpConfig()):
+        if regressor.output_dim != param_vector_size(n_basis, dof):
+            raise ValueError(f"regressor predicts {regressor.output_dim} values, but n_basis={n_basis}, "
+                             f"dof={dof} needs {param_vector_size(n_basis, dof)}")
+        self._regressor = regressor
+        self.n_basis = int(n_basis)
+        self.dof = int(dof)
+        self.query_dim = int(query_dim)
+        self.config = config
+
+    @classmethod
+    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
+            hyperparams: GprHyperparams | None = None, n_restarts: int = 4, seed: int = 0,
+            derivative_method: str = "finite_difference", ridge: float = 0.0) -> "MPG":
+        """Encode the database as DMPs and learn the GPR from queries to DMP parameters.
+
+        Args:
+            db: the demonstrations.
+            n_basis: basis functions per DMP (the same for every example, as GPR requires).
+            config: DMP constants.
+            hyperparams: fixed kernel hyperparameters; ``None`` maximizes the marginal likelihood.
+            n_restarts, seed: deterministic optimizer restarts.
+            derivative_method, ridge: passed to :func:`~drake_dmp.dmp.fit_dmp`.
+        """
+        params = encode_database(db, n_basis=n_basis, config=config,
+                                 derivative_method=derivative_method, ridge=ridge)
+        Y = np.stack([p.to_vector() for p in params])
+        regressor = ColumnGPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)
+        return cls(regressor=regressor, n_basis=n_basis, dof=db.dof, query_dim=db.query_dim, config=config)
+
+    @property
+    def regressor(self) -> ColumnGPR:
+        return self._regressor
+
+    @property
+    def gpr(self):
+        """The underlying :class:`~drake_dmp.gpr.GPR` (over the varying parameters)."""
+        return self._regressor.gpr
+
+    @property
+    def hyperparams(self) -> GprHyperparams | None:
+        return self._regressor.hyperparams
+
+    @property
+    def param_size(self) -> int:
+        return param_vector_size(self.n_basis, self.dof)
+
+    def query_vector(self, q) -> np.ndarray:
+        """The bare numerical query: parameter vector [tau, g, y0, w] (p,) for q (m,), or (k, p)."""
+        return self._regressor.predict(q)
+
+    def query(self, q, *, return_var: bool = False):
+        """Generalize to query ``q`` (m,): a :class:`DmpParams`, plus a :class:`ParamsVariance`."""
+        if return_var:
+            mean, var, normalized = self._regressor.predict_with_variance(q)
+            self._check_single(mean)
+            return self.params_from_vector(mean), ParamsVariance(
+                vector=var, normalized=float(normalized), n_basis=self.n_basis, dof=self.dof)
+        mean = self._regressor.predict(q)
+        self._check_single(mean)
+        return self.params_from_vector(mean)
+
+    def query_batch(self, Q) -> list[DmpParams]:
+        """Generalize to queries Q (k, m)."""
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2:
+            raise ValueError(f"query_batch expects queries of shape (k, {self.query_dim}), got {Q.shape}")
+        return [self.params_from_vector(v) for v in self._regressor.predict(Q)]
+
+    def params_from_vector(self, vector) -> DmpParams:
+        """Unpack a parameter vector; a non-positive generalized duration is an error."""
+        if not vector[0] > 0:
+            raise ValueError(f"the generalized duration tau = {vector[0]} is not positive; the query is "
+                             "probably far outside the training data")
+        return DmpParams.from_vector(vector, n_basis=self.n_basis, dof=self.dof, config=self.config)
+
+    def loo_vectors(self) -> np.ndarray:
+        """Closed-form leave-one-out parameter vectors (E, p), same hyperparameters, no refit."""
+        return self._regressor.loo()
+
+    def normalized_variance(self, q):
+        """Shared predictive variance over sigma_f^2, in [0, 1]: a measure of 'outside the data'."""
+        return self._regressor.predict_with_variance(q)[2]
+
+    def _check_single(self, mean):
+        if mean.ndim != 1:
+            raise ValueError(f"query expects one query of shape ({self.query_dim},); use query_batch "
+                             f"for several")
+
+    def save(self, path) -> Path:
+        """Save atomically; loading needs no training data."""
+        arrays = self._regressor.to_arrays("regressor.")
+        arrays.update({
+            "n_basis": np.array(self.n_basis), "dof": np.array(self.dof),
+            "query_dim": np.array(self.query_dim),
+            "dmp_config": np.array([self.config.alpha_z, self.config.beta_z, self.config.alpha_x]),
+        })
+        return atomic_save_npz(path, arrays, format_name=FORMAT_NAME, version=FORMAT_VERSION)
+
+    @classmethod
+    def load(cls, path) -> "MPG":
+        arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
+        try:
+            alpha_z, beta_z, alpha_x = (float(v) for v in arrays["dmp_config"])
+            return cls(regressor=ColumnGPR.from_arrays(arrays, "regressor."),
+                       n_basis=int(arrays["n_basis"]), dof=int(arrays["dof"]),
+                       query_dim=int(arrays["query_dim"]),
+                       config=DmpConfig(alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x))
+        except (KeyError, ValueError) as err:
+            from drake_dmp._io import FormatError
+            raise FormatError(f"{path}: incomplete or inconsistent MPG model: {err}") from None
+
+    def __repr__(self) -> str:
+        n = None if self.gpr is None else self.gpr.n_examples
+        return f"MPG(examples={n}, n_basis={self.n_basis}, dof={self.dof}, query_dim={self.query_dim})"

@@ -1,0 +1,170 @@
+"""RTG: raw-trajectory generalization, the baseline MPG replaces (Ude et al. 2010).
+
+RTG keeps every raw sample. The duration tau and the goal g (and the start y0 when the starts
+differ) come from a GPR over the queries, as in MPG. The shape weights are solved *at query
+time* by locally weighted regression over the raw samples of all examples::
+
+    min_w  sum_k a_k(q) sum_j (f_target_kj - phi(x_kj)^T w)^2
+
+Each example's samples are mapped to the common phase x_kj = exp(-alpha_x t_kj / tau_k), and
+its forcing target f_target_kj is computed with its own g_k and tau_k (Eq. 7). The example
+weight is a Gaussian kernel of the query distance with influence radius r,
+``a_k(q) = exp(-||q - q_k||^2 / (2 r^2))``. The default radius is half the training spacing
+(the median, over the examples, of the distance from each query to its nearest other query),
+so the nearest examples dominate: this weighted average of raw forcing targets is a zero-order
+local model, biased where the neighbourhood is not symmetric (e.g. at the edge of the data),
+and a wide radius blends examples whose forcing terms differ. ``influence_radius`` sets it.
+
+The default solver does what the paper's comparator does: one weighted least-squares problem
+with as many rows as raw samples, per query. ``solver="normal_equations"`` is a faster variant
+(not the paper's RTG): it precomputes each example's normal equations X_k^T X_k and X_k^T F_k
+at fit time and solves the N x N system sum_k a_k X_k^T X_k w = sum_k a_k X_k^T F_k.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from drake_dmp._regress import ColumnGPR
+from drake_dmp.database import TrajectoryDatabase
+from drake_dmp.dmp import (DmpConfig, DmpParams, basis_centers_widths, basis_matrix,
+                           dmp_forcing_target, estimate_derivatives, param_vector_size)
+from drake_dmp.gpr import GprHyperparams
+
+__all__ = ["RTG", "default_influence_radius"]
+
+SOLVERS = ("lstsq", "normal_equations")
+
+
+def default_influence_radius(queries: np.ndarray) -> float:
+    """Half the median distance from each query to its nearest other query."""
+    queries = np.asarray(queries, dtype=float)
+    if len(queries) < 2:
+        raise ValueError("RTG needs at least 2 examples to set an influence radius")
+    d2 = ((queries[:, None, :] - queries[None, :, :]) ** 2).sum(-1)
+    np.fill_diagonal(d2, np.inf)
+    nearest = np.sqrt(d2.min(axis=1))
+    radius = 0.5 * float(np.median(nearest))
+    if not radius > 0:
+        raise ValueError("RTG: the training queries coincide; pass influence_radius explicitly")
+    return radius
+
+
+class RTG:
+    """The RTG baseline. Build with :meth:`fit`; :meth:`query` does the regression."""
+
+    def __init__(self, *, head: ColumnGPR, queries, X_rows, F_rows, row_example, n_basis, dof,
+                 influence_radius, config=DmpConfig(), solver="lstsq"):
+        if solver not in SOLVERS:
+            raise ValueError(f"RTG solver must be one of {SOLVERS}, got {solver!r}")
+        if not (np.isfinite(influence_radius) and influence_radius > 0):
+            raise ValueError(f"RTG influence_radius must be positive, got {influence_radius!r}")
+        self._head = head
+        self.queries = np.ascontiguousarray(queries, dtype=float)
+        self._X = X_rows
+        self._F = F_rows
+        self._row_example = row_example
+        self.n_basis = int(n_basis)
+        self.dof = int(dof)
+        self.query_dim = self.queries.shape[1]
+        self.influence_radius = float(influence_radius)
+        self.config = config
+        self.solver = solver
+        if solver == "normal_equations":
+            n_ex = len(self.queries)
+            self._A = np.zeros((n_ex, self.n_basis, self.n_basis))
+            self._B = np.zeros((n_ex, self.n_basis, self.dof))
+            for k in range(n_ex):
+                rows = row_example == k
+                self._A[k] = X_rows[rows].T @ X_rows[rows]
+                self._B[k] = X_rows[rows].T @ F_rows[rows]
+
+    @classmethod
+    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
+            influence_radius: float | None = None, solver: str = "lstsq",
+            hyperparams: GprHyperparams | None = None, n_restarts: int = 4, seed: int = 0,
+            derivative_method: str = "finite_difference") -> "RTG":
+        """Store the raw samples (as phases and forcing targets) and fit the GPR for tau, g, y0."""
+        if not isinstance(db, TrajectoryDatabase):
+            raise TypeError(f"expected a TrajectoryDatabase, got {type(db).__name__}")
+        c, h = basis_centers_widths(n_basis, alpha_x=config.alpha_x)
+        X_parts, F_parts, owners, heads = [], [], [], []
+        for k, ex in enumerate(db):
+            t = ex.t - ex.t[0]
+            yd, ydd = ex.yd, ex.ydd
+            if yd is None or ydd is None:
+                yd_est, ydd_est = estimate_derivatives(t, ex.y, method=derivative_method)
+                yd = yd_est if yd is None else yd
+                ydd = ydd_est if ydd is None else ydd
+            tau, g = t[-1], ex.y[-1]
+            X_parts.append(basis_matrix(np.exp(-config.alpha_x * t / tau), c, h))
+            F_parts.append(dmp_forcing_target(t, ex.y, yd, ydd, g=g, tau=tau, config=config))
+            owners.append(np.full(len(t), k))
+            heads.append(np.concatenate(([tau], g, ex.y[0])))
+        head = ColumnGPR.fit(db.queries, np.stack(heads), hyperparams=hyperparams,
+                             n_restarts=n_restarts, seed=seed)
+        radius = default_influence_radius(db.queries) if influence_radius is None else influence_radius
+        return cls(head=head, queries=db.queries, X_rows=np.ascontiguousarray(np.vstack(X_parts)),
+                   F_rows=np.ascontiguousarray(np.vstack(F_parts)), row_example=np.concatenate(owners),
+                   n_basis=n_basis, dof=db.dof, influence_radius=radius, config=config, solver=solver)
+
+    @property
+    def n_rows(self) -> int:
+        """Raw samples in the regression: the size of RTG's query-time problem."""
+        return self._X.shape[0]
+
+    def example_weights(self, q, *, exclude: int | None = None) -> np.ndarray:
+        """a_k(q) for every example; ``exclude`` sets one example's weight to 0 (leave-one-out)."""
+        q = self._check_query(q)
+        a = np.exp(-((self.queries - q) ** 2).sum(axis=1) / (2 * self.influence_radius ** 2))
+        if exclude is not None:
+            a[exclude] = 0.0
+        if not a.sum() > 0:
+            raise ValueError("RTG: no example has a non-zero weight at this query")
+        return a
+
+    def weights(self, q, *, exclude: int | None = None) -> np.ndarray:
+        """The shape weights w (N, dof) by locally weighted regression at query q."""
+        a = self.example_weights(q, exclude=exclude)
+        if self.solver == "normal_equations":
+            A = np.tensordot(a, self._A, axes=1)
+            B = np.tensordot(a, self._B, axes=1)
+            return scipy.linalg.solve(A, B, assume_a="pos")
+        sqrt_a = np.sqrt(a)[self._row_example][:, None]
+        w, *_ = scipy.linalg.lstsq(self._X * sqrt_a, self._F * sqrt_a, lapack_driver="gelsd",
+                                   check_finite=False)
+        return w
+
+    def query_vector(self, q, *, exclude: int | None = None, head=None) -> np.ndarray:
+        """Parameter vector [tau, g, y0, w]; ``head`` overrides the GPR's [tau, g, y0]."""
+        head = self._head.predict(self._check_query(q)) if head is None else head
+        return np.concatenate((head, self.weights(q, exclude=exclude).ravel()))
+
+    def query(self, q, *, exclude: int | None = None) -> DmpParams:
+        vector = self.query_vector(q, exclude=exclude)
+        if not vector[0] > 0:
+            raise ValueError(f"the generalized duration tau = {vector[0]} is not positive")
+        return DmpParams.from_vector(vector, n_basis=self.n_basis, dof=self.dof, config=self.config)
+
+    def loo_vectors(self) -> np.ndarray:
+        """Leave-one-out parameter vectors (E, p): closed-form GPR head, LWR without the example."""
+        heads = self._head.loo()
+        return np.stack([self.query_vector(q, exclude=k, head=heads[k])
+                         for k, q in enumerate(self.queries)])
+
+    @property
+    def param_size(self) -> int:
+        return param_vector_size(self.n_basis, self.dof)
+
+    def _check_query(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.query_dim,):
+            raise ValueError(f"RTG query must have shape ({self.query_dim},), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"RTG query must be finite, got {q}")
+        return q
+
+    def __repr__(self) -> str:
+        return (f"RTG(examples={len(self.queries)}, rows={self.n_rows}, n_basis={self.n_basis}, "
+                f"dof={self.dof}, influence_radius={self.influence_radius:.4g}, solver={self.solver!r})")
