@@ -1,0 +1,1 @@
+"""Drake LeafSystems and diagram builders of drake_dmp (they call the numerical core)."""
