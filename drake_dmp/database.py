@@ -118,6 +118,28 @@ class TrajectoryDatabase(Sequence):
         self._queries = np.ascontiguousarray([ex.query for ex in examples])
         self._queries.setflags(write=False)
 
+    @classmethod
+    def from_arrays(cls, *, queries, t, y, yd=None, ydd=None, labels=None) -> "TrajectoryDatabase":
+        """Build from per-example sequences; an invalid example is named by its index.
+
+        ``queries`` (E, m); ``t``, ``y`` (and optional ``yd``, ``ydd``, ``labels``): length-E
+        sequences of per-example arrays.
+        """
+        n = len(queries)
+        for name, seq in (("t", t), ("y", y), ("yd", yd), ("ydd", ydd), ("labels", labels)):
+            if seq is not None and len(seq) != n:
+                raise DatabaseError(f"{name} has {len(seq)} entries but there are {n} queries")
+        examples = []
+        for i in range(n):
+            try:
+                examples.append(Example(query=queries[i], t=t[i], y=y[i],
+                                        yd=None if yd is None else yd[i],
+                                        ydd=None if ydd is None else ydd[i],
+                                        label="" if labels is None else labels[i]))
+            except DatabaseError as err:
+                raise DatabaseError(f"example {i}: {err}") from None
+        return cls(examples)
+
     # Sequence protocol.
     def __len__(self) -> int:
         return len(self._examples)
