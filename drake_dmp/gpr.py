@@ -346,7 +346,7 @@ class GPR:
         *,
         hyperparams: GprHyperparams | None = None,
         n_restarts: int = 4,
-        noise_floor: float = 1e-6,
+        noise_floor: float = 1e-4,
         seed: int = 0,
         output_names=None,
     ) -> "GPR":
@@ -356,6 +356,9 @@ class GPR:
         from the data-scaled default start plus `n_restarts` seeded random starts within the bounds
         l_i in [1e-2, 1e2] x scale_i (scale_i = range of X[:, i]; max |X[:, i]| or 1 if zero),
         sigma_f in [1e-2, 1e2], sigma_n in [noise_floor, 1].
+        The default noise floor 1e-4 (standardized units: 0.01% of each output's spread) keeps
+        K + sigma_n^2 I well conditioned (condition number below ~1e13 at sigma_f = 100) when
+        noise-free synthetic data push the optimum towards zero noise and long length scales.
         """
         X, Y = _validate_xy(X, Y)
         n, m = X.shape

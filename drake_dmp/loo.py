@@ -14,8 +14,10 @@ number of samples of example k, so error_k is the mean distance over the traject
 duration error |tau_gen - tau_k| is reported separately.
 
 The left-out prediction uses the hyperparameters fitted on all examples. For MPG it is the
-closed-form GPR leave-one-out (Rasmussen and Williams 2006, 5.4.2), identical to refitting
-the GPR on the other examples with the same hyperparameters (``refit=True`` does that, slowly).
+closed-form GPR leave-one-out (Rasmussen and Williams 2006, 5.4.2), which equals refitting the
+GPR on the other examples with the same hyperparameters and the same output standardization.
+``refit=True`` refits explicitly (slowly); it re-standardizes the outputs over the remaining
+examples, so its results differ from the closed form by a relative 1e-6 or so.
 For RTG the GPR part (tau, g, y0) is the same closed form and the weights are the locally
 weighted regression with the left-out example's weight set to zero.
 """
