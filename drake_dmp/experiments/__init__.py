@@ -1,0 +1,1 @@
+"""The paper's experiments as library functions; `scenarios/` holds their command lines."""
