@@ -1,0 +1,710 @@
+"""Interaction control for the stiffness-switching experiment (paper section 3.3).
+
+The KUKA arm of the paper reaches with high joint stiffness; the external joint torques are
+monitored and, above an empirical threshold, the arm switches to low stiffness so that a person
+can push it; when the push stops it returns to high stiffness. Three small systems do this:
+
+* :class:`ExternalTorqueObserver` estimates the external generalized force from the commanded
+  actuation and the measured state (generalized-momentum observer, De Luca and Mattone 2005).
+* :class:`StiffnessSwitcher` turns that estimate into a HIGH/LOW stiffness mode with hysteresis
+  and a release dwell, and outputs the joint stiffness and damping of the mode.
+* :class:`VariableImpedanceController` is a gravity-compensated joint impedance controller
+  whose stiffness and damping are input ports (Drake's ``JointStiffnessController`` fixes its
+  gains at construction).
+
+Wiring (``plant`` a MultibodyPlant holding a fully actuated arm)::
+
+    plant.state ----------> observer.state, controller.state
+    controller.actuation -> plant.actuation, observer.actuation
+    observer.tau_external -> switcher.tau_external
+    switcher.stiffness ---> controller.stiffness
+    switcher.damping -----> controller.damping
+
+There is no algebraic loop: ``tau_external`` depends only on the observer's state and the plant
+state, and every switcher output depends only on the switcher's discrete state. With a discrete
+plant, give the observer ``time_step=plant.time_step()`` (see :class:`ExternalTorqueObserver`).
+
+Dynamics convention (Drake's): M(q) v̇ + C(q, v) v = τ_g(q) + B u + τ_damping + τ_ext, with
+τ_g from ``CalcGravityGeneralizedForces``, C(q, v) v from ``CalcBiasTerm`` and
+τ_damping = -D v from the joints' default damping.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+__all__ = [
+    "ExternalTorqueObserver",
+    "StiffnessSwitcherConfig",
+    "StiffnessSwitcher",
+    "VariableImpedanceController",
+    "impedance_damping",
+    "default_iiwa_switcher_config",
+    "IIWA_NOMINAL_POSITIONS",
+    "IIWA_STIFFNESS_HIGH",
+    "IIWA_STIFFNESS_LOW",
+    "IIWA_DAMPING_HIGH",
+    "IIWA_DAMPING_LOW",
+    "IIWA_OBSERVER_GAIN",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# Plant checks shared by the observer and the controller.
+
+
+def _actuation_permutation(plant, who):
+    """Checks that ``plant`` is a finalized, fully actuated plant with q̇ = v and returns B.
+
+    B (nv x nu, from ``plant.MakeActuationMatrix()``) must be a permutation matrix: every
+    velocity is driven by exactly one single-input actuator. With Drake's joint actuators B is
+    the identity when the actuators are declared in joint order (the iiwa URDF); a permutation
+    is accepted so that a model whose actuators are declared in another order still works.
+    """
+    if not plant.is_finalized():
+        raise ValueError(f"{who}: the plant must be finalized")
+    nq, nv, nu = plant.num_positions(), plant.num_velocities(), plant.num_actuated_dofs()
+    if nq != nv:
+        raise ValueError(
+            f"{who}: needs q̇ = v (num_positions {nq} != num_velocities {nv}); "
+            "floating bases and ball joints are not supported")
+    if nu != nv:
+        raise ValueError(
+            f"{who}: needs a fully actuated plant (num_actuated_dofs {nu} != "
+            f"num_velocities {nv})")
+    B = np.asarray(plant.MakeActuationMatrix())
+    is_permutation = (
+        np.all((B == 0.0) | (B == 1.0))
+        and np.all(B.sum(axis=0) == 1.0)
+        and np.all(B.sum(axis=1) == 1.0))
+    if not is_permutation:
+        raise ValueError(
+            f"{who}: the actuation matrix B must be a permutation (one actuator per "
+            f"velocity), got\n{B}")
+    return B
+
+
+def _default_joint_damping(plant):
+    """The vector D (nv) of the joints' default viscous damping, τ_damping = -D v."""
+    damping = np.zeros(plant.num_velocities())
+    for i in range(plant.num_model_instances()):
+        for joint_index in plant.GetJointIndices(ModelInstanceIndex(i)):
+            joint = plant.get_joint(joint_index)
+            n = joint.num_velocities()
+            if n > 0:
+                start = joint.velocity_start()
+                damping[start:start + n] = joint.default_damping_vector()
+    return damping
+
+
+def _effort_limits(plant):
+    """Effort limit of every actuation input, in the order of the plant's actuation port."""
+    limits = np.full(plant.num_actuated_dofs(), np.inf)
+    for index in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(index)
+        start = actuator.input_start()
+        limits[start:start + actuator.num_inputs()] = actuator.effort_limit()
+    return limits
+
+
+class _PlantScratch:
+    """Cache value: a plant context (set from the ``state`` input on every Calc) and the
+    model terms computed from it. It holds no simulation state: the cache entry that owns it
+    is recomputed whenever the ``state`` input changes."""
+
+    def __init__(self, plant, plant_ad):
+        nv = plant.num_velocities()
+        self.plant_context = plant.CreateDefaultContext()
+        self.ad_context = plant_ad.CreateDefaultContext() if plant_ad is not None else None
+        self.M = np.zeros((nv, nv))
+        self.tau_g = np.zeros(nv)
+        self.Cv = np.zeros(nv)
+        self.Mdot_v = np.zeros(nv)
+        self.p = np.zeros(nv)
+        self.f = np.zeros(nv)
+
+
+# ---------------------------------------------------------------------------------------------
+# External torque observer.
+
+
+class ExternalTorqueObserver(LeafSystem):
+    r"""Generalized-momentum observer of the external generalized force (De Luca).
+
+    .. pydrake_system::
+
+        name: ExternalTorqueObserver
+        input_ports:
+        - state
+        - actuation
+        output_ports:
+        - tau_external
+
+    * ``state`` (nq + nv): the plant state [q; v].
+    * ``actuation`` (nu = nv): what goes into the plant's actuation input (mapped through the
+      actuation matrix B, validated to be a permutation; B = I for the iiwa).
+    * ``tau_external`` (nv): the estimate r of τ_ext, the generalized force of everything the
+      model does not know about (pushes through ``ExternallyAppliedSpatialForce``, contact,
+      model error). The plant's own generalized contact force port does not see forces
+      applied through ExternallyAppliedSpatialForce; this observer does.
+    * State s (nv): continuous by default; discrete with period ``time_step`` if that is > 0.
+
+    With the momentum p = M(q) v and q̇ = v, Drake's dynamics give
+    ṗ = B u + τ_g - C v - D v + Ṁ v + τ_ext. The observer integrates
+
+        ṡ = B u + τ_g(q) - C(q, v) v - D v + Ṁ(q, v) v + r,    r = K (M(q) v - s),
+
+    so that ṙ = K (τ_ext - r): each component of r follows τ_ext as a first-order lag with
+    time constant 1/K_i. No acceleration is needed.
+
+    Ṁ v is computed exactly by forward-mode automatic differentiation: the mass matrix of the
+    AutoDiffXd copy of the plant is evaluated at q with dq/dt = v as the single derivative,
+    which gives M and Ṁ = dM/dt along v in one call, with no finite-difference step to tune and
+    no dependence on a particular factorization of C (Drake only gives the product C v). The
+    equivalent identity is Ṁ v - C v = ½ ∂(vᵀ M(q) v)/∂q.
+
+    The damping D is read once, at construction, from every joint's default damping
+    (``Joint.default_damping_vector()``); changing it later in a plant context is not seen.
+
+    At initialization (an initialization event run by ``Simulator.Initialize()``, which
+    ``AdvanceTo`` calls if needed) s is set to M(q0) v0 from the ``state`` input, so that
+    r(0) = 0 (s = 0 when v0 = 0): set the plant's initial state before initializing.
+
+    The model terms use the plant's default parameters (masses, inertias, gravity); they are
+    computed in a plant context held in a cache entry that depends on the ``state`` input only
+    and is refilled from that input on every evaluation (it holds no simulation state).
+
+    The ``tau_external`` output depends only on the ``state`` input and s, never on
+    ``actuation``, so a controller that reads it closes no algebraic loop.
+
+    With a discrete plant (time step h) and the continuous observer, the plant's output is
+    held over each step while s is integrated, so r lags the momentum by up to one step: the
+    estimate carries an error of about K h ṗ (5% of the momentum rate for K = 50/s,
+    h = 1 ms), zero at rest. Setting ``time_step`` = h makes the observer a sampled system,
+    s⁺ = s + h ṡ, updated by a periodic unrestricted-update event like MultibodyPlant's own
+    step, so that it reads the very state and actuation the plant steps with; what remains
+    (the plant's implicit joint damping, M(q) changing within the step) is O(h) with small
+    coefficients. On the iiwa tracking q_n + 0.3 sin(2 t) rad with a 1 ms plant, the largest
+    |τ_ext estimate| without any push was 0.45 N m (continuous) and 0.006 N m (time_step).
+
+    Args:
+        plant: a finalized ``MultibodyPlant`` (double), fully actuated, with q̇ = v.
+        gain: observer gain K in 1/s, a scalar or one value per velocity, all > 0.
+        time_step: 0 for a continuous observer (the default), or the period of a discrete
+            observer (use the discrete plant's time step; needs K time_step < 1).
+    """
+
+    def __init__(self, plant, *, gain, time_step=0.0):
+        super().__init__()
+        self._B = _actuation_permutation(plant, "ExternalTorqueObserver")
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        gain = np.asarray(gain, dtype=float)
+        if gain.ndim > 1 or (gain.ndim == 1 and gain.shape != (nv,)):
+            raise ValueError(
+                f"ExternalTorqueObserver: gain must be a scalar or have {nv} entries, "
+                f"got shape {gain.shape}")
+        if not np.all(np.isfinite(gain)) or np.any(gain <= 0.0):
+            raise ValueError(f"ExternalTorqueObserver: gain must be finite and > 0, got {gain}")
+        time_step = float(time_step)
+        if not (np.isfinite(time_step) and time_step >= 0.0):
+            raise ValueError(f"ExternalTorqueObserver: time_step must be >= 0, got {time_step}")
+        if time_step > 0.0 and np.any(gain * time_step >= 1.0):
+            raise ValueError(
+                f"ExternalTorqueObserver: gain * time_step must be < 1, got {gain * time_step}")
+        self._K = np.broadcast_to(gain, (nv,)).copy()
+        self._D = _default_joint_damping(plant)
+        self._plant = plant
+        self._plant_ad = plant.ToAutoDiffXd()
+        self._nq = nq
+        self._time_step = time_step
+
+        self._state_port = self.DeclareVectorInputPort("state", nq + nv)
+        self._actuation_port = self.DeclareVectorInputPort("actuation", plant.num_actuated_dofs())
+        if time_step > 0.0:
+            self._xd = self.DeclareDiscreteState(nv)
+            # An unrestricted update, like MultibodyPlant's own discrete step: the Simulator
+            # runs all unrestricted updates of a time from the same context before any
+            # discrete update, so this reads the state and actuation the plant steps with.
+            self.DeclarePeriodicUnrestrictedUpdateEvent(
+                period_sec=time_step, offset_sec=0.0, update=self._discrete_update)
+            s_ticket = self.xd_ticket()
+        else:
+            self.DeclareContinuousState(nv)
+            s_ticket = self.xc_ticket()
+        self._terms = self.DeclareCacheEntry(
+            "model terms at the state input",
+            ValueProducer(allocate=self._allocate_terms, calc=self._calc_terms),
+            {self._state_port.ticket()})
+        self.DeclareVectorOutputPort(
+            "tau_external", nv, self._calc_tau_external,
+            prerequisites_of_calc={self._state_port.ticket(), s_ticket})
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+
+    @property
+    def time_step(self):
+        """0 for the continuous observer, else the period of the discrete one, s."""
+        return self._time_step
+
+    @property
+    def gain(self):
+        """The observer gain K (nv), 1/s."""
+        return self._K.copy()
+
+    @property
+    def joint_damping(self):
+        """The joint damping D (nv) used in the model, N m s/rad."""
+        return self._D.copy()
+
+    def _allocate_terms(self):
+        return AbstractValue.Make(_PlantScratch(self._plant, self._plant_ad))
+
+    def _calc_terms(self, context, abstract_value):
+        terms = abstract_value.get_mutable_value()
+        x = self._state_port.Eval(context)
+        q, v = x[:self._nq], x[self._nq:]
+        plant, plant_context = self._plant, terms.plant_context
+        plant.SetPositionsAndVelocities(plant_context, x)
+        # M and Ṁ = dM/dt along q̇ = v from one AutoDiffXd evaluation (one derivative).
+        self._plant_ad.SetPositions(terms.ad_context, InitializeAutoDiff(q, v.reshape(-1, 1)))
+        M_ad = self._plant_ad.CalcMassMatrix(terms.ad_context)
+        nv = v.size
+        terms.M[:] = ExtractValue(M_ad)
+        gradient = ExtractGradient(M_ad.reshape(-1))
+        if gradient.shape[1] == 1:
+            terms.Mdot_v[:] = gradient.reshape(nv, nv) @ v
+        else:  # no derivative propagated (e.g. v = 0): Ṁ = 0
+            terms.Mdot_v[:] = 0.0
+        terms.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
+        terms.Cv[:] = plant.CalcBiasTerm(plant_context)
+        terms.p[:] = terms.M @ v
+        terms.f[:] = terms.tau_g - terms.Cv - self._D * v + terms.Mdot_v
+
+    def _s(self, context):
+        if self._time_step > 0.0:
+            return context.get_discrete_state(self._xd).get_value()
+        return context.get_continuous_state_vector().CopyToVector()
+
+    def _s_dot(self, context):
+        """ṡ = B u + τ_g - C v - D v + Ṁ v + r."""
+        terms = self._terms.Eval(context)
+        r = self._K * (terms.p - self._s(context))
+        return self._B @ self._actuation_port.Eval(context) + terms.f + r
+
+    def _calc_tau_external(self, context, output):
+        terms = self._terms.Eval(context)
+        output.SetFromVector(self._K * (terms.p - self._s(context)))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetFromVector(self._s_dot(context))
+
+    def _discrete_update(self, context, state):
+        s_next = self._s(context) + self._time_step * self._s_dot(context)
+        state.get_mutable_discrete_state(self._xd).SetFromVector(s_next)
+
+    def _initialize(self, context, state):
+        p = self._terms.Eval(context).p
+        if self._time_step > 0.0:
+            state.get_mutable_discrete_state(self._xd).SetFromVector(p)
+        else:
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
+
+
+# ---------------------------------------------------------------------------------------------
+# Stiffness switcher.
+
+
+@dataclasses.dataclass
+class StiffnessSwitcherConfig:
+    """Gains and switching rule of :class:`StiffnessSwitcher`.
+
+    The defaults are the iiwa gains (see :func:`default_iiwa_switcher_config`).
+
+    Attributes:
+        stiffness_high: joint stiffness while reaching (HIGH mode), N m/rad, one per joint.
+        stiffness_low: joint stiffness while pushed (LOW mode), N m/rad.
+        damping_high: joint damping in HIGH mode, N m s/rad (explicit values; compute them from
+            a damping ratio with :func:`impedance_damping`).
+        damping_low: joint damping in LOW mode, N m s/rad.
+        threshold_high: switch HIGH -> LOW in the update that reads a weighted Euclidean norm
+            ||w ∘ τ_ext|| greater than this, N m. The norm (rather than the largest component)
+            sums the evidence of all joints: a push at the hand loads several joints at once.
+        threshold_low: below this the torque counts as released, N m; must be smaller than
+            threshold_high (hysteresis). Between the two thresholds the mode does not change.
+        release_dwell: LOW -> HIGH happens in the update that reads the k-th consecutive sample
+            below threshold_low, k = max(1, ceil(release_dwell / period)); the k samples cover
+            release_dwell seconds of (sample-and-hold) input. Any sample at or above
+            threshold_low restarts the count. Seconds, >= 0.
+        period: update period of the switcher, s.
+        blend_time: time to move the output gains linearly from one mode's gains to the
+            other's after a switch, s; 0 switches in one step. The blend avoids a torque jump
+            when the stiffness rises while the arm is away from its desired position: on the
+            iiwa released 0.13 rad away from q_d, the largest change of the commanded torque
+            in one 1 ms step was 93 N m with 0 and 1.8 N m with 0.05 s. The mode output
+            switches at once either way.
+        torque_weights: per-joint weights w of the norm; empty means all ones.
+    """
+
+    stiffness_high: list[float] = dataclasses.field(
+        default_factory=lambda: list(IIWA_STIFFNESS_HIGH))
+    stiffness_low: list[float] = dataclasses.field(
+        default_factory=lambda: list(IIWA_STIFFNESS_LOW))
+    damping_high: list[float] = dataclasses.field(
+        default_factory=lambda: list(IIWA_DAMPING_HIGH))
+    damping_low: list[float] = dataclasses.field(
+        default_factory=lambda: list(IIWA_DAMPING_LOW))
+    threshold_high: float = 8.0
+    threshold_low: float = 4.0
+    release_dwell: float = 0.2
+    period: float = 0.001
+    blend_time: float = 0.05
+    torque_weights: list[float] = dataclasses.field(default_factory=list)
+
+
+class StiffnessSwitcher(LeafSystem):
+    """Switches the joint impedance between HIGH and LOW from the external torque estimate.
+
+    .. pydrake_system::
+
+        name: StiffnessSwitcher
+        input_ports:
+        - tau_external
+        output_ports:
+        - stiffness
+        - damping
+        - mode
+        - perturbation_ended
+        - perturbation_count
+
+    * ``tau_external`` (n): estimated external joint torques (e.g. from
+      :class:`ExternalTorqueObserver`).
+    * ``stiffness``, ``damping`` (n): the gains of the current mode (blended over
+      ``blend_time`` after a switch).
+    * ``mode`` (1): 0 = HIGH, 1 = LOW.
+    * ``perturbation_ended`` (1): 1.0 during the single update period that follows a LOW -> HIGH
+      release, else 0.0.
+    * ``perturbation_count`` (1): number of HIGH -> LOW switches so far.
+    * Discrete state (one group of 5, updated every ``period`` from t = 0):
+      [mode, time_below_threshold, perturbation_count, perturbation_ended, blend], where
+      time_below_threshold = period x (consecutive samples below threshold_low while LOW) and
+      blend in [0, 1] is the weight of the LOW gains in the outputs.
+
+    Every output depends on the discrete state only (no direct feedthrough), so the switcher
+    breaks any loop through the controller. The rule, for the sample e = ||w ∘ τ_ext|| read by
+    an update: in HIGH, e > threshold_high -> LOW (count + 1); in LOW, e < threshold_low adds
+    one period to time_below_threshold and releases to HIGH once it reaches release_dwell
+    (rounded up to whole periods), any other e resets it to 0.
+
+    In a diagram with a discrete MultibodyPlant, the plant's step (an unrestricted update)
+    runs before this discrete update at the same time, so the switcher reads the estimate of
+    the plant's new state: with the sampled observer, the value a logger records one period
+    later.
+
+    Args:
+        config: a :class:`StiffnessSwitcherConfig`.
+        num_joints: n, the size of the input and of the gain outputs.
+    """
+
+    MODE_HIGH = 0.0
+    MODE_LOW = 1.0
+    # Indices into the discrete state.
+    MODE, TIME_BELOW, COUNT, ENDED, BLEND = range(5)
+
+    def __init__(self, config, num_joints):
+        super().__init__()
+        n = int(num_joints)
+        if n < 1:
+            raise ValueError(f"StiffnessSwitcher: num_joints must be >= 1, got {num_joints}")
+        self._config = dataclasses.replace(config)
+
+        def vector(name, minimum=0.0):
+            value = np.asarray(getattr(config, name), dtype=float)
+            if value.shape != (n,):
+                raise ValueError(
+                    f"StiffnessSwitcherConfig.{name} must have {n} entries, got {value.size}")
+            if not np.all(np.isfinite(value)) or np.any(value < minimum):
+                raise ValueError(
+                    f"StiffnessSwitcherConfig.{name} must be finite and >= {minimum}, "
+                    f"got {value.tolist()}")
+            return value
+
+        self._k_high = vector("stiffness_high")
+        self._k_low = vector("stiffness_low")
+        self._d_high = vector("damping_high")
+        self._d_low = vector("damping_low")
+        if len(config.torque_weights) == 0:
+            self._weights = np.ones(n)
+        else:
+            self._weights = vector("torque_weights")
+        if not config.period > 0.0:
+            raise ValueError(f"StiffnessSwitcherConfig.period must be > 0, got {config.period}")
+        if not 0.0 <= config.threshold_low < config.threshold_high:
+            raise ValueError(
+                "StiffnessSwitcherConfig needs 0 <= threshold_low < threshold_high, got "
+                f"threshold_low={config.threshold_low}, threshold_high={config.threshold_high}")
+        if not config.release_dwell >= 0.0:
+            raise ValueError(
+                f"StiffnessSwitcherConfig.release_dwell must be >= 0, got {config.release_dwell}")
+        if not config.blend_time >= 0.0:
+            raise ValueError(
+                f"StiffnessSwitcherConfig.blend_time must be >= 0, got {config.blend_time}")
+        self._period = float(config.period)
+        self._release_samples = max(1, math.ceil(config.release_dwell / self._period - 1e-9))
+        self._blend_step = (
+            1.0 if config.blend_time <= 0.0 else min(1.0, self._period / config.blend_time))
+
+        self._tau_port = self.DeclareVectorInputPort("tau_external", n)
+        self._xd = self.DeclareDiscreteState(5)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self._period, offset_sec=0.0, update=self._update)
+        xd = {self.xd_ticket()}
+        self.DeclareVectorOutputPort("stiffness", n, self._calc_stiffness, prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort("damping", n, self._calc_damping, prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort(
+            "mode", 1, lambda c, o: o.SetAtIndex(0, self._x(c)[self.MODE]),
+            prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort(
+            "perturbation_ended", 1, lambda c, o: o.SetAtIndex(0, self._x(c)[self.ENDED]),
+            prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort(
+            "perturbation_count", 1, lambda c, o: o.SetAtIndex(0, self._x(c)[self.COUNT]),
+            prerequisites_of_calc=xd)
+
+    @property
+    def config(self):
+        """A copy of the configuration."""
+        return dataclasses.replace(self._config)
+
+    @property
+    def release_samples(self):
+        """k, the number of consecutive samples below threshold_low that release LOW."""
+        return self._release_samples
+
+    def torque_measure(self, tau_external):
+        """e = ||w ∘ τ_ext||, the quantity compared with the thresholds."""
+        return float(np.linalg.norm(self._weights * np.asarray(tau_external, dtype=float)))
+
+    def _x(self, context):
+        return context.get_discrete_state(self._xd).get_value()
+
+    def _update(self, context, discrete_state):
+        x = self._x(context).copy()
+        e = self.torque_measure(self._tau_port.Eval(context))
+        cfg = self._config
+        x[self.ENDED] = 0.0
+        if x[self.MODE] == self.MODE_HIGH:
+            x[self.TIME_BELOW] = 0.0
+            if e > cfg.threshold_high:
+                x[self.MODE] = self.MODE_LOW
+                x[self.COUNT] += 1.0
+        elif e < cfg.threshold_low:
+            x[self.TIME_BELOW] += self._period
+            if x[self.TIME_BELOW] > (self._release_samples - 0.5) * self._period:
+                x[self.MODE] = self.MODE_HIGH
+                x[self.TIME_BELOW] = 0.0
+                x[self.ENDED] = 1.0
+        else:
+            x[self.TIME_BELOW] = 0.0
+        target = x[self.MODE]
+        step = self._blend_step
+        x[self.BLEND] = min(target, x[self.BLEND] + step) if target > x[self.BLEND] else max(
+            target, x[self.BLEND] - step)
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+
+    def _calc_stiffness(self, context, output):
+        b = self._x(context)[self.BLEND]
+        output.SetFromVector(self._k_high + b * (self._k_low - self._k_high))
+
+    def _calc_damping(self, context, output):
+        b = self._x(context)[self.BLEND]
+        output.SetFromVector(self._d_high + b * (self._d_low - self._d_high))
+
+
+# ---------------------------------------------------------------------------------------------
+# Variable impedance controller.
+
+
+class VariableImpedanceController(LeafSystem):
+    r"""Joint impedance with gravity compensation; the gains are input ports.
+
+    .. pydrake_system::
+
+        name: VariableImpedanceController
+        input_ports:
+        - state
+        - q_desired
+        - v_desired
+        - stiffness
+        - damping
+        - a_desired (only with feedforward_acceleration=True)
+        output_ports:
+        - actuation
+        - actuation_unclamped
+
+    The generalized force is
+
+        τ = -τ_g(q) + Kp (q_d - q) + Kd (v_d - v) [+ M(q) a_d] [+ C(q, v) v]
+
+    with Kp = diag(``stiffness``), Kd = diag(``damping``) read from the inputs at every
+    evaluation (Drake's convention M v̇ + C v = τ_g + B u, so -τ_g cancels gravity). The
+    bracketed terms are on when ``feedforward_acceleration`` / ``bias_compensation`` is set.
+    ``actuation_unclamped`` is u = Bᵀ τ (B the plant's actuation matrix, validated to be a
+    permutation; B = I for the iiwa); ``actuation`` is u clamped elementwise to
+    [-effort_limit, effort_limit] of each actuator (``JointActuator.effort_limit()``; infinite
+    limits do not clamp). Log both ports to see when the clamp is active. No state.
+
+    Damping must be chosen with the 1 ms discrete plant in mind: the plant applies u computed
+    from the state at the start of each step (explicit), so the damping of joint i must satisfy
+    Kd_i h / m_i well below 1 (m_i the joint's smallest effective inertia 1/(M⁻¹)_ii); see
+    :func:`impedance_damping`.
+
+    Args:
+        plant: a finalized ``MultibodyPlant`` (double), fully actuated, with q̇ = v.
+        feedforward_acceleration: add M(q) a_d and declare the ``a_desired`` input.
+        bias_compensation: add C(q, v) v.
+    """
+
+    def __init__(self, plant, *, feedforward_acceleration=False, bias_compensation=False):
+        super().__init__()
+        self._B = _actuation_permutation(plant, "VariableImpedanceController")
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        nu = plant.num_actuated_dofs()
+        self._plant = plant
+        self._nq = nq
+        self._feedforward = bool(feedforward_acceleration)
+        self._bias = bool(bias_compensation)
+        self._limits = _effort_limits(plant)
+
+        self._state_port = self.DeclareVectorInputPort("state", nq + nv)
+        self._q_desired_port = self.DeclareVectorInputPort("q_desired", nv)
+        self._v_desired_port = self.DeclareVectorInputPort("v_desired", nv)
+        self._stiffness_port = self.DeclareVectorInputPort("stiffness", nv)
+        self._damping_port = self.DeclareVectorInputPort("damping", nv)
+        ports = [self._state_port, self._q_desired_port, self._v_desired_port,
+                 self._stiffness_port, self._damping_port]
+        self._a_desired_port = None
+        if self._feedforward:
+            self._a_desired_port = self.DeclareVectorInputPort("a_desired", nv)
+            ports.append(self._a_desired_port)
+        self._terms = self.DeclareCacheEntry(
+            "model terms at the state input",
+            ValueProducer(allocate=self._allocate_terms, calc=self._calc_terms),
+            {self._state_port.ticket()})
+        tickets = {port.ticket() for port in ports}
+        self.DeclareVectorOutputPort(
+            "actuation", nu, self._calc_actuation, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort(
+            "actuation_unclamped", nu, self._calc_actuation_unclamped,
+            prerequisites_of_calc=tickets)
+
+    @property
+    def effort_limits(self):
+        """Effort limit of each actuation input (inf = none), N m."""
+        return self._limits.copy()
+
+    def _allocate_terms(self):
+        return AbstractValue.Make(_PlantScratch(self._plant, None))
+
+    def _calc_terms(self, context, abstract_value):
+        terms = abstract_value.get_mutable_value()
+        x = self._state_port.Eval(context)
+        self._plant.SetPositionsAndVelocities(terms.plant_context, x)
+        terms.tau_g[:] = self._plant.CalcGravityGeneralizedForces(terms.plant_context)
+        if self._feedforward:
+            terms.M[:] = self._plant.CalcMassMatrix(terms.plant_context)
+        if self._bias:
+            terms.Cv[:] = self._plant.CalcBiasTerm(terms.plant_context)
+
+    def _unclamped(self, context):
+        terms = self._terms.Eval(context)
+        x = self._state_port.Eval(context)
+        q, v = x[:self._nq], x[self._nq:]
+        tau = (-terms.tau_g
+               + self._stiffness_port.Eval(context) * (self._q_desired_port.Eval(context) - q)
+               + self._damping_port.Eval(context) * (self._v_desired_port.Eval(context) - v))
+        if self._feedforward:
+            tau = tau + terms.M @ self._a_desired_port.Eval(context)
+        if self._bias:
+            tau = tau + terms.Cv
+        return self._B.T @ tau
+
+    def _calc_actuation_unclamped(self, context, output):
+        output.SetFromVector(self._unclamped(context))
+
+    def _calc_actuation(self, context, output):
+        output.SetFromVector(np.clip(self._unclamped(context), -self._limits, self._limits))
+
+
+# ---------------------------------------------------------------------------------------------
+# Gains.
+
+
+def impedance_damping(plant, *, stiffness, damping_ratio=1.0, q_nominal=None,
+                      q_stability=(), time_step=None, max_step_ratio=0.5):
+    """Joint damping for a diagonal joint impedance on ``plant``.
+
+    Kd_i = 2 ζ_i sqrt(Kp_i M_ii(q_nominal)), the critical damping (ζ = 1) of joint i with the
+    other joints held, using the mass-matrix diagonal at ``q_nominal`` (default: zeros). With a
+    discrete plant (``time_step`` h) the damping is explicit in the control loop; a single joint
+    is stable only for Kd h / m + Kp h² / (2 m) < 2 and rings for Kd h / m near 1, and m varies
+    with the configuration (the iiwa's joint 1 has 1/(M⁻¹)_11 = 0.06 kg m² with the arm
+    straight up and M_11 = 2.7 kg m² stretched out). So each Kd_i is capped at
+    max_step_ratio m_i / h, where m_i = min over q in [q_nominal, *q_stability] of the
+    effective inertia 1/(M(q)⁻¹)_ii.
+
+    A light wrist (the iiwa's joint 7: about 0.001 kg m²) gets a small damping; Kd = 2 sqrt(Kp)
+    (which ignores the inertia) gives Kd h / m = 14 there and is unstable.
+
+    Returns:
+        Kd (nv), N m s/rad.
+    """
+    nv = plant.num_velocities()
+    kp = np.broadcast_to(np.asarray(stiffness, dtype=float), (nv,))
+    zeta = np.broadcast_to(np.asarray(damping_ratio, dtype=float), (nv,))
+    if np.any(kp < 0.0) or np.any(zeta < 0.0):
+        raise ValueError("impedance_damping: stiffness and damping_ratio must be >= 0")
+    context = plant.CreateDefaultContext()
+    q_nominal = np.zeros(plant.num_positions()) if q_nominal is None else np.asarray(q_nominal)
+    plant.SetPositions(context, q_nominal)
+    M = plant.CalcMassMatrix(context)
+    kd = 2.0 * zeta * np.sqrt(kp * np.diag(M))
+    if time_step is not None and time_step > 0.0:
+        m_min = 1.0 / np.diag(np.linalg.inv(M))
+        for q in q_stability:
+            plant.SetPositions(context, np.asarray(q, dtype=float))
+            m_min = np.minimum(m_min, 1.0 / np.diag(np.linalg.inv(plant.CalcMassMatrix(context))))
+        kd = np.minimum(kd, max_step_ratio * m_min / time_step)
+    return kd
+
+
+#: Nominal iiwa configuration for the gains: the arm bent forward over a table.
+IIWA_NOMINAL_POSITIONS = (0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0)
+#: HIGH (reaching) joint stiffness of the iiwa, N m/rad.
+IIWA_STIFFNESS_HIGH = (800.0, 800.0, 600.0, 600.0, 250.0, 150.0, 50.0)
+#: LOW (compliant) joint stiffness, 10x lower.
+IIWA_STIFFNESS_LOW = (80.0, 80.0, 60.0, 60.0, 25.0, 15.0, 5.0)
+#: Damping from ``impedance_damping(iiwa, stiffness=..., damping_ratio=1,
+#: q_nominal=IIWA_NOMINAL_POSITIONS, q_stability=[zeros], time_step=0.001)``, rounded down.
+IIWA_DAMPING_HIGH = (29.0, 109.0, 10.0, 44.0, 3.8, 3.1, 0.44)
+IIWA_DAMPING_LOW = (29.0, 34.0, 10.0, 14.0, 1.3, 1.0, 0.14)
+#: Observer gain for the iiwa, 1/s (time constant 20 ms).
+IIWA_OBSERVER_GAIN = 50.0
+
+
+def default_iiwa_switcher_config():
+    """The switcher configuration for the iiwa (a fresh copy; same as the dataclass defaults)."""
+    return StiffnessSwitcherConfig(
+        stiffness_high=list(IIWA_STIFFNESS_HIGH),
+        stiffness_low=list(IIWA_STIFFNESS_LOW),
+        damping_high=list(IIWA_DAMPING_HIGH),
+        damping_low=list(IIWA_DAMPING_LOW),
+        threshold_high=8.0,
+        threshold_low=4.0,
+        release_dwell=0.2,
+        period=0.001,
+        blend_time=0.05)
