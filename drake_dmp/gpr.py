@@ -394,13 +394,22 @@ class GPR:
         Ys, y_mean, y_std, const = _standardize(Y)
 
         if hyperparams is None:
+            # Constant columns carry no information about the queries; left in, each would add
+            # -1/2 log|Ky| to the summed likelihood and bias the shared kernel (towards small
+            # sigma_f and sigma_n). They are predicted exactly as their constant instead.
+            Ys_fit = Ys[:, ~const]
+            if Ys_fit.shape[1] == 0:  # nothing varies: any kernel predicts the constants exactly
+                Ys_fit = None
+                hyperparams = GprHyperparams(length_scales=_x_scales(X), sigma_f=1.0, sigma_n=noise_floor)
             # For n of a few hundred, multithreaded BLAS only adds overhead (and thrashes on a loaded
             # machine: 20x slower measured); results are unaffected.
-            if _threadpool_limits is not None and n <= 500:
+            if Ys_fit is None:
+                pass
+            elif _threadpool_limits is not None and n <= 500:
                 with _threadpool_limits(limits=1, user_api="blas"):
-                    hyperparams = cls._optimize(X, Ys, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
+                    hyperparams = cls._optimize(X, Ys_fit, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
             else:
-                hyperparams = cls._optimize(X, Ys, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
+                hyperparams = cls._optimize(X, Ys_fit, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
 
         # factorization with the final hyperparameters
         hp = hyperparams
@@ -610,6 +619,29 @@ class GPR:
         s = self._latent_var_rows(Kq)
         return mean, s[:, None] * self._var_scale[None, :]
 
+    def predict_with_variance(self, q):
+        """(mean, var, normalized) in one pass: mean and latent variance as in :meth:`predict`,
+        plus the shared normalized variance s / sigma_f^2 in [0, 1] (float, or (k,) for a batch)."""
+        q = np.asarray(q, dtype=np.float64)
+        if q.ndim == 1 and q.shape[0] == self._m:
+            for v in q.tolist():
+                if not math.isfinite(v):
+                    raise self._bad_query(q)
+            u = self._unit_kernel_row(q)
+            mean = self._zt_sf2 @ u
+            mean += self._y_mean
+            v = self._L_inv_sf2 @ u
+            s = min(max(self._sf2 - float(v @ v), 0.0), self._sf2)
+            return mean, s * self._var_scale, s / self._sf2
+        q, single = self._as_query(q)
+        if single:
+            return self.predict_with_variance(q)
+        Kq = self._kernel_rows(q)
+        mean = Kq @ self._z_scaled
+        mean += self._y_mean
+        s = self._latent_var_rows(Kq)
+        return mean, s[:, None] * self._var_scale[None, :], s / self._sf2
+
     def _latent_var_rows(self, Kq: np.ndarray) -> np.ndarray:
         V = self._L_inv @ Kq.T  # (n, k)
         s = self._sf2 - np.einsum("ij,ij->j", V, V)
@@ -640,7 +672,7 @@ class GPR:
         return self._Ys
 
     def log_marginal_likelihood(self, theta=None, *, eval_gradient: bool = False):
-        """Log marginal likelihood summed over the standardized output columns.
+        """Log marginal likelihood summed over the standardized, non-constant output columns.
 
         theta = (log l_1..l_m, log sigma_f, log sigma_n), l in query units; None -> fitted values.
         eval_gradient -> (lml, dlml/dtheta (m + 2,)).  If K + sigma_n^2 I is numerically indefinite,
@@ -658,7 +690,7 @@ class GPR:
                 raise ValueError(f"theta has {theta.size} entries, expected m + 2 = {m + 2}")
             _check_finite(theta, "theta")
         D2 = _sq_dists_per_dim(self._X - self._x_center)  # query units (centred for accuracy)
-        lml, grad, _ = _lml_core(D2, Ys, theta, eval_gradient)
+        lml, grad, _ = _lml_core(D2, Ys[:, ~self._const], theta, eval_gradient)
         if eval_gradient:
             return lml, grad
         return lml

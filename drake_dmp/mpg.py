@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._io import atomic_save_npz, load_npz
-from drake_dmp._regress import ColumnGPR
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
 from drake_dmp.dmp import DmpConfig, DmpParams, fit_dmp, param_vector_size
-from drake_dmp.gpr import GprHyperparams
+from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["MPG", "ParamsVariance", "encode_database"]
 
@@ -47,7 +46,7 @@ class ParamsVariance:
     """GPR predictive variance of a generalized DMP, in the units of each parameter.
 
     ``vector`` follows the parameter layout [tau, g, y0, w]; parameters that are the same in
-    every example have variance 0. ``normalized`` is the shared-kernel variance divided by
+    every example (typically y0) are predicted exactly, with variance 0. ``normalized`` is the shared-kernel variance divided by
     sigma_f^2: 0 at a training query with no noise, approaching 1 far from all data.
     """
 
@@ -76,15 +75,14 @@ class ParamsVariance:
 class MPG:
     """Generalizes DMPs to new queries. Build with :meth:`fit` or :meth:`load`."""
 
-    def __init__(self, *, regressor: ColumnGPR, n_basis: int, dof: int, query_dim: int,
-                 config: DmpConfig = DmpConfig()):
-        if regressor.output_dim != param_vector_size(n_basis, dof):
-            raise ValueError(f"regressor predicts {regressor.output_dim} values, but n_basis={n_basis}, "
+    def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = DmpConfig()):
+        if gpr.output_dim != param_vector_size(n_basis, dof):
+            raise ValueError(f"the GPR predicts {gpr.output_dim} values, but n_basis={n_basis}, "
                              f"dof={dof} needs {param_vector_size(n_basis, dof)}")
-        self._regressor = regressor
+        self._gpr = gpr
         self.n_basis = int(n_basis)
         self.dof = int(dof)
-        self.query_dim = int(query_dim)
+        self.query_dim = gpr.input_dim
         self.config = config
 
     @classmethod
@@ -104,21 +102,17 @@ class MPG:
         params = encode_database(db, n_basis=n_basis, config=config,
                                  derivative_method=derivative_method, ridge=ridge)
         Y = np.stack([p.to_vector() for p in params])
-        regressor = ColumnGPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)
-        return cls(regressor=regressor, n_basis=n_basis, dof=db.dof, query_dim=db.query_dim, config=config)
+        gpr = GPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)
+        return cls(gpr=gpr, n_basis=n_basis, dof=db.dof, config=config)
 
     @property
-    def regressor(self) -> ColumnGPR:
-        return self._regressor
+    def gpr(self) -> GPR:
+        """The underlying :class:`~drake_dmp.gpr.GPR` from queries to parameter vectors."""
+        return self._gpr
 
     @property
-    def gpr(self):
-        """The underlying :class:`~drake_dmp.gpr.GPR` (over the varying parameters)."""
-        return self._regressor.gpr
-
-    @property
-    def hyperparams(self) -> GprHyperparams | None:
-        return self._regressor.hyperparams
+    def hyperparams(self) -> GprHyperparams:
+        return self._gpr.hyperparams
 
     @property
     def param_size(self) -> int:
@@ -126,16 +120,20 @@ class MPG:
 
     def query_vector(self, q) -> np.ndarray:
         """The bare numerical query: parameter vector [tau, g, y0, w] (p,) for q (m,), or (k, p)."""
-        return self._regressor.predict(q)
+        return self._gpr.predict(q)
+
+    def query_vector_with_variance(self, q):
+        """(vector, variance vector, normalized variance) in one pass; see :class:`ParamsVariance`."""
+        return self._gpr.predict_with_variance(q)
 
     def query(self, q, *, return_var: bool = False):
         """Generalize to query ``q`` (m,): a :class:`DmpParams`, plus a :class:`ParamsVariance`."""
         if return_var:
-            mean, var, normalized = self._regressor.predict_with_variance(q)
+            mean, var, normalized = self._gpr.predict_with_variance(q)
             self._check_single(mean)
             return self.params_from_vector(mean), ParamsVariance(
                 vector=var, normalized=float(normalized), n_basis=self.n_basis, dof=self.dof)
-        mean = self._regressor.predict(q)
+        mean = self._gpr.predict(q)
         self._check_single(mean)
         return self.params_from_vector(mean)
 
@@ -144,7 +142,7 @@ class MPG:
         Q = np.asarray(Q, dtype=float)
         if Q.ndim != 2:
             raise ValueError(f"query_batch expects queries of shape (k, {self.query_dim}), got {Q.shape}")
-        return [self.params_from_vector(v) for v in self._regressor.predict(Q)]
+        return [self.params_from_vector(v) for v in self._gpr.predict(Q)]
 
     def params_from_vector(self, vector) -> DmpParams:
         """Unpack a parameter vector; a non-positive generalized duration is an error."""
@@ -155,11 +153,11 @@ class MPG:
 
     def loo_vectors(self) -> np.ndarray:
         """Closed-form leave-one-out parameter vectors (E, p), same hyperparameters, no refit."""
-        return self._regressor.loo()
+        return self._gpr.loo()[0]
 
     def normalized_variance(self, q):
         """Shared predictive variance over sigma_f^2, in [0, 1]: a measure of 'outside the data'."""
-        return self._regressor.predict_with_variance(q)[2]
+        return self._gpr.normalized_variance(q)
 
     def _check_single(self, mean):
         if mean.ndim != 1:
@@ -168,10 +166,9 @@ class MPG:
 
     def save(self, path) -> Path:
         """Save atomically; loading needs no training data."""
-        arrays = self._regressor.to_arrays("regressor.")
+        arrays = {f"gpr.{k}": v for k, v in self._gpr.to_arrays().items()}
         arrays.update({
             "n_basis": np.array(self.n_basis), "dof": np.array(self.dof),
-            "query_dim": np.array(self.query_dim),
             "dmp_config": np.array([self.config.alpha_z, self.config.beta_z, self.config.alpha_x]),
         })
         return atomic_save_npz(path, arrays, format_name=FORMAT_NAME, version=FORMAT_VERSION)
@@ -181,14 +178,12 @@ class MPG:
         arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
         try:
             alpha_z, beta_z, alpha_x = (float(v) for v in arrays["dmp_config"])
-            return cls(regressor=ColumnGPR.from_arrays(arrays, "regressor."),
-                       n_basis=int(arrays["n_basis"]), dof=int(arrays["dof"]),
-                       query_dim=int(arrays["query_dim"]),
+            gpr = GPR.from_arrays({k[4:]: v for k, v in arrays.items() if k.startswith("gpr.")})
+            return cls(gpr=gpr, n_basis=int(arrays["n_basis"]), dof=int(arrays["dof"]),
                        config=DmpConfig(alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x))
         except (KeyError, ValueError) as err:
             from drake_dmp._io import FormatError
             raise FormatError(f"{path}: incomplete or inconsistent MPG model: {err}") from None
 
     def __repr__(self) -> str:
-        n = None if self.gpr is None else self.gpr.n_examples
-        return f"MPG(examples={n}, n_basis={self.n_basis}, dof={self.dof}, query_dim={self.query_dim})"
+        return f"MPG(examples={self.gpr.n_examples}, n_basis={self.n_basis}, dof={self.dof}, query_dim={self.query_dim})"

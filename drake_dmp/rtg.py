@@ -26,11 +26,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from drake_dmp._regress import ColumnGPR
 from drake_dmp.database import TrajectoryDatabase
 from drake_dmp.dmp import (DmpConfig, DmpParams, basis_centers_widths, basis_matrix,
                            dmp_forcing_target, estimate_derivatives, param_vector_size)
-from drake_dmp.gpr import GprHyperparams
+from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["RTG", "default_influence_radius"]
 
@@ -54,7 +53,7 @@ def default_influence_radius(queries: np.ndarray) -> float:
 class RTG:
     """The RTG baseline. Build with :meth:`fit`; :meth:`query` does the regression."""
 
-    def __init__(self, *, head: ColumnGPR, queries, X_rows, F_rows, row_example, n_basis, dof,
+    def __init__(self, *, head: GPR, queries, X_rows, F_rows, row_example, n_basis, dof,
                  influence_radius, config=DmpConfig(), solver="lstsq"):
         if solver not in SOLVERS:
             raise ValueError(f"RTG solver must be one of {SOLVERS}, got {solver!r}")
@@ -102,12 +101,17 @@ class RTG:
             F_parts.append(dmp_forcing_target(t, ex.y, yd, ydd, g=g, tau=tau, config=config))
             owners.append(np.full(len(t), k))
             heads.append(np.concatenate(([tau], g, ex.y[0])))
-        head = ColumnGPR.fit(db.queries, np.stack(heads), hyperparams=hyperparams,
+        head = GPR.fit(db.queries, np.stack(heads), hyperparams=hyperparams,
                              n_restarts=n_restarts, seed=seed)
         radius = default_influence_radius(db.queries) if influence_radius is None else influence_radius
         return cls(head=head, queries=db.queries, X_rows=np.ascontiguousarray(np.vstack(X_parts)),
                    F_rows=np.ascontiguousarray(np.vstack(F_parts)), row_example=np.concatenate(owners),
                    n_basis=n_basis, dof=db.dof, influence_radius=radius, config=config, solver=solver)
+
+    @property
+    def head_gpr(self) -> GPR:
+        """The GPR from queries to [tau, g, y0]."""
+        return self._head
 
     @property
     def n_rows(self) -> int:
@@ -149,7 +153,7 @@ class RTG:
 
     def loo_vectors(self) -> np.ndarray:
         """Leave-one-out parameter vectors (E, p): closed-form GPR head, LWR without the example."""
-        heads = self._head.loo()
+        heads = self._head.loo()[0]
         return np.stack([self.query_vector(q, exclude=k, head=heads[k])
                          for k, q in enumerate(self.queries)])
 

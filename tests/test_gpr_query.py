@@ -40,17 +40,17 @@ def mpg():
 
 
 class _Spy:
-    """Counts calls of the regressor's predict_with_variance (wrapped on the instance)."""
+    """Counts calls of the MPG's query_vector_with_variance (wrapped on the instance)."""
 
     def __init__(self, monkeypatch, mpg):
         self.calls = 0
-        original = mpg.regressor.predict_with_variance
+        original = mpg.query_vector_with_variance
 
         def spy(q):
             self.calls += 1
             return original(q)
 
-        monkeypatch.setattr(mpg.regressor, "predict_with_variance", spy)
+        monkeypatch.setattr(mpg, "query_vector_with_variance", spy)
 
 
 def _query_at(t):
@@ -73,7 +73,7 @@ def test_gpr_query_values_equal_mpg(mpg):
     context = system.CreateDefaultContext()
     for q in (np.array([0.45, 0.05]), np.array([0.3, -0.2]), np.array([2.0, 1.0])):
         system.GetInputPort("query").FixValue(context, q)
-        mean, var, normalized = mpg.regressor.predict_with_variance(q)
+        mean, var, normalized = mpg.query_vector_with_variance(q)
         np.testing.assert_array_equal(system.GetOutputPort("dmp_params").Eval(context),
                                       mpg.query_vector(q))
         np.testing.assert_array_equal(system.GetOutputPort("param_variance").Eval(context), var)
@@ -104,10 +104,7 @@ def test_gpr_query_predicts_once_per_query(mpg, monkeypatch):
 
 
 def test_query_dimension_mismatch(mpg):
-    wrong = dd.MPG(regressor=mpg.regressor, n_basis=mpg.n_basis, dof=mpg.dof, query_dim=3)
     for cls in (GprQuerySystem, SampledGprQuerySystem):
-        with pytest.raises(ValueError, match="query_dim=3.*2-dimensional"):
-            cls(wrong)
         with pytest.raises(ValueError, match="expected an MPG"):
             cls(object())
         builder = DiagramBuilder()
@@ -151,7 +148,7 @@ def _sampled_diagram(mpg, *, enable=None, **kwargs):
 
 def _expected(mpg, t_sample):
     q = _query_at(t_sample)
-    mean, var, normalized = mpg.regressor.predict_with_variance(q)
+    mean, var, normalized = mpg.query_vector_with_variance(q)
     return {"dmp_params": mean, "variance": np.array([normalized]), "param_variance": var}
 
 

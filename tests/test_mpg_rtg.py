@@ -60,7 +60,9 @@ def test_query_vector_and_batch_agree_with_query(mpg, cell_centres):
     batch = mpg.query_batch(cell_centres)
     for q, params in zip(cell_centres, batch):
         single = mpg.query(q).to_vector()
-        np.testing.assert_allclose(params.to_vector(), single, rtol=1e-9, atol=1e-9)
+        # The batch path computes kernel rows with cdist: round-off differs, measured 4e-11 of
+        # the largest parameter.
+        np.testing.assert_allclose(params.to_vector(), single, rtol=0, atol=1e-9 * np.abs(single).max())
         np.testing.assert_array_equal(mpg.query_vector(q), single)
 
 
@@ -97,7 +99,7 @@ def test_fixed_hyperparameters_are_used_as_given(grid_db, mpg):
 
 
 def test_rtg_normal_equations_variant_matches_lstsq(grid_db, rtg, cell_centres):
-    fast = dd.RTG.fit(grid_db, n_basis=18, solver="normal_equations", hyperparams=rtg._head.hyperparams)
+    fast = dd.RTG.fit(grid_db, n_basis=18, solver="normal_equations", hyperparams=rtg.head_gpr.hyperparams)
     for q in cell_centres[:3]:
         w = rtg.weights(q)
         np.testing.assert_allclose(fast.weights(q), w, rtol=0, atol=1e-9 * np.abs(w).max())

@@ -1,8 +1,7 @@
 """Drake LeafSystems that query an MPG: continuously (cached) or sampled at a fixed period.
 
-Both call the MPG's regressor once per prediction
-(:meth:`drake_dmp._regress.ColumnGPR.predict_with_variance`, reached through
-``MPG.regressor``) and never repeat the GPR math. The parameter vector follows the layout of
+Both call the MPG once per prediction (:meth:`drake_dmp.mpg.MPG.query_vector_with_variance`,
+one kernel row for the mean and the variance) and never repeat the GPR math. The parameter vector follows the layout of
 :meth:`drake_dmp.dmp.DmpParams.to_vector`, [tau, g, y0, w]; it is passed on unvalidated
 (a ``DmpSystem`` downstream rejects a non-positive tau with a clear error).
 """
@@ -23,16 +22,12 @@ __all__ = ["GprQuerySystem", "SampledGprQuerySystem"]
 def _check_mpg(mpg, who: str) -> MPG:
     if not isinstance(mpg, MPG):
         raise ValueError(f"{who}: expected an MPG, got {type(mpg).__name__}")
-    gpr = mpg.regressor.gpr
-    if gpr is not None and gpr.input_dim != mpg.query_dim:
-        raise ValueError(f"{who}: the MPG says query_dim={mpg.query_dim} but its GPR was trained on "
-                         f"{gpr.input_dim}-dimensional queries")
     return mpg
 
 
 def _predict(mpg: MPG, q):
-    """(mean (p,), var (p,), normalized variance (1,)) for one query: one regressor call."""
-    mean, var, normalized = mpg.regressor.predict_with_variance(q)
+    """(mean (p,), var (p,), normalized variance (1,)) for one query: one GPR call."""
+    mean, var, normalized = mpg.query_vector_with_variance(q)
     return mean, var, np.array([float(normalized)])
 
 

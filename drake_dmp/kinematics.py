@@ -1,0 +1,317 @@
+"""Position inverse kinematics in numpy: damped least squares with null-space posture control.
+
+Generic: the robot enters only through a forward kinematics ``fk(theta) -> p`` and its
+translational Jacobian ``jacobian(theta) -> J = dp/dtheta``, both vectorized over leading batch
+dimensions (``theta`` (..., dof) -> ``p`` (..., 3), ``J`` (..., 3, dof)), such as
+:func:`drake_dmp.robots.hoap3_arm_fk` and :func:`drake_dmp.robots.hoap3_arm_jacobian`.
+
+The iteration (Nakamura 1991; damping after Maciejewski and Klein 1988) is::
+
+    e        = p_target - fk(theta)
+    J+       = J^T (J J^T + lambda^2 I)^-1
+    dtheta   = J+ e + (I - J+ J) k (theta_rest - theta)          k = posture_gain
+    theta   <- theta + dtheta        (step clipped to max_step)
+
+``lambda^2 = damping^2 (1 - (sigma_min / singular_threshold)^2)`` only when the smallest singular
+value of J is below ``singular_threshold`` (0 elsewhere), so away from singularities the task
+step is an exact Gauss-Newton step and the null-space projector is exact.
+
+The redundancy rule. The iteration stops only when both the task error ``||e||`` and the
+null-space step ``||(I - J+ J)(theta_rest - theta)||`` are below their tolerances. The second
+condition says that ``theta_rest - theta`` lies in the row space of J: theta is a stationary
+point of ``||theta - theta_rest||`` on the self-motion manifold ``{theta : fk(theta) = p}``,
+i.e. locally the IK solution closest to the rest posture. That solution is a smooth function of
+the target alone (on one branch), so a path tracked by warm starts, or a target solved from a
+nearby initial guess, gets the same joints wherever it is approached from. This is what the
+paper's "inverse kinematics that selected a specific kinematic solution" needs: the goal joint
+configuration must be a function of the Cartesian query for GPR to learn it.
+
+Failures raise :class:`IKError` (a ``ValueError``) naming the sample index: a target that the
+iteration cannot reach to ``tol`` within ``max_iter`` (unreachable or singular), a redundancy
+resolution that did not settle, a solution outside the joint limits, or (for paths) a jump
+between consecutive samples larger than ``max_joint_step`` (a switch of IK branch).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from drake_dmp.robots import hoap3_arm_fk, hoap3_arm_jacobian, hoap3_arm_limits
+
+__all__ = ["IKError", "solve_position_ik", "track_path_ik", "hoap3_fk", "hoap3_jacobian",
+           "hoap3_ik", "hoap3_track_path"]
+
+
+class IKError(ValueError):
+    """Inverse kinematics failed; ``index`` is the (flat) target or path sample index."""
+
+    def __init__(self, message: str, *, index: int | None = None, target=None):
+        super().__init__(message)
+        self.index = index
+        self.target = None if target is None else np.asarray(target, dtype=float)
+
+
+def _check_limits(limits, dof: int) -> np.ndarray | None:
+    if limits is None:
+        return None
+    limits = np.asarray(limits, dtype=float)
+    if limits.shape != (dof, 2):
+        raise ValueError(f"limits must have shape ({dof}, 2) [lower, upper], got {limits.shape}")
+    if np.any(limits[:, 0] > limits[:, 1]):
+        j = int(np.argmax(limits[:, 0] > limits[:, 1]))
+        raise ValueError(f"limits row {j}: lower {limits[j, 0]} > upper {limits[j, 1]}")
+    return limits
+
+
+def _fmt(v) -> str:
+    return "(" + ", ".join(f"{x:.6g}" for x in np.ravel(v)) + ")"
+
+
+def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
+                      theta_rest=None, limits=None, posture_gain: float = 0.5,
+                      tol: float = 1e-10, null_tol: float = 1e-9, max_iter: int = 500,
+                      damping: float = 1e-2, singular_threshold: float = 1e-2,
+                      max_step: float = 0.3, limit_tol: float = 1e-9,
+                      index_offset: int = 0, index_map=None) -> np.ndarray:
+    """Joint angles that put the point at ``p_target``, closest (locally) to ``theta_rest``.
+
+    Vectorized: ``p_target`` (..., 3) and ``theta_init`` (..., dof) broadcast against each
+    other; every target is solved independently (one batched iteration).
+
+    Args:
+        p_target: target position(s), shape (..., 3), in the frame of ``fk``.
+        fk, jacobian: forward kinematics and translational Jacobian (see the module docstring).
+        theta_init: initial guess(es) (..., dof); it selects the IK branch.
+        theta_rest: rest posture of the null-space term (dof,) or (..., dof); defaults to
+            ``theta_init``. The solution is the IK solution locally closest to it.
+        limits: optional joint ranges (dof, 2) [lower, upper]; a solution outside raises.
+        posture_gain: k in (0, 1], the fraction of the null-space step taken per iteration.
+        tol: position tolerance (m) on ``||p_target - fk(theta)||``.
+        null_tol: tolerance (rad) on the null-space step (the redundancy resolution).
+        max_iter: iteration limit.
+        damping, singular_threshold: damped least squares near singularities (module docstring).
+        max_step: clip of ``||dtheta||`` per iteration (rad).
+        limit_tol: slack (rad) allowed on the joint limits.
+        index_offset, index_map: how error messages number the targets (flat index plus
+            ``index_offset``, or ``index_map[flat_index]``); used by :func:`track_path_ik`.
+
+    Returns:
+        theta, shape (..., dof).
+
+    Raises:
+        IKError: a target is not reached to ``tol`` within ``max_iter`` (unreachable), the
+            redundancy resolution does not settle, or a solution violates the limits.
+        ValueError: bad arguments.
+    """
+    p_target = np.asarray(p_target, dtype=float)
+    theta_init = np.asarray(theta_init, dtype=float)
+    if p_target.ndim == 0 or p_target.shape[-1] != 3:
+        raise ValueError(f"p_target must have shape (..., 3), got {p_target.shape}")
+    if theta_init.ndim == 0:
+        raise ValueError("theta_init must have shape (..., dof)")
+    dof = theta_init.shape[-1]
+    if not (0 < posture_gain <= 1):
+        raise ValueError(f"posture_gain must be in (0, 1], got {posture_gain!r}")
+    if not (tol > 0 and null_tol > 0 and max_iter >= 1 and max_step > 0):
+        raise ValueError("tol, null_tol, max_step must be positive and max_iter >= 1")
+    for name, arr in (("p_target", p_target), ("theta_init", theta_init)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite")
+    limits = _check_limits(limits, dof)
+    batch = np.broadcast_shapes(p_target.shape[:-1], theta_init.shape[:-1])
+    p = np.broadcast_to(p_target, batch + (3,)).reshape(-1, 3)
+    theta = np.broadcast_to(theta_init, batch + (dof,)).reshape(-1, dof).copy()
+    if theta_rest is None:
+        rest = theta.copy()
+    else:
+        rest = np.asarray(theta_rest, dtype=float)
+        if rest.shape[-1:] != (dof,) or not np.all(np.isfinite(rest)):
+            raise ValueError(f"theta_rest must be finite with shape (..., {dof}), got {rest.shape}")
+        rest = np.broadcast_to(rest, batch + (dof,)).reshape(-1, dof)
+    n = p.shape[0]
+
+    def label(i: int) -> int:
+        return int(index_map[i]) if index_map is not None else int(i) + index_offset
+
+    eye3 = np.eye(3)
+    eye_dof = np.eye(dof)
+    active = np.ones(n, dtype=bool)  # not yet converged
+    err_norm = np.full(n, np.inf)
+    null_norm = np.full(n, np.inf)
+    for iteration in range(max_iter + 1):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        th = theta[idx]
+        e = p[idx] - np.asarray(fk(th)).reshape(-1, 3)
+        J = np.asarray(jacobian(th)).reshape(-1, 3, dof)
+        sigma_min = np.linalg.svd(J, compute_uv=False)[:, -1]
+        lam2 = np.where(sigma_min < singular_threshold,
+                        damping ** 2 * (1.0 - (sigma_min / singular_threshold) ** 2), 0.0)
+        JJt = J @ np.swapaxes(J, 1, 2) + lam2[:, None, None] * eye3
+        # J+ = J^T (J J^T + lambda^2 I)^-1, via a solve (JJt is symmetric).
+        Jpinv = np.swapaxes(np.linalg.solve(JJt, J), 1, 2)  # (k, dof, 3)
+        null_proj = eye_dof - Jpinv @ J
+        step_task = np.einsum("kij,kj->ki", Jpinv, e)
+        step_null = np.einsum("kij,kj->ki", null_proj, rest[idx] - th)
+        err_norm[idx] = np.linalg.norm(e, axis=1)
+        null_norm[idx] = np.linalg.norm(step_null, axis=1)
+        done = (err_norm[idx] <= tol) & (null_norm[idx] <= null_tol)
+        active[idx[done]] = False
+        if iteration == max_iter:
+            break
+        go = ~done
+        step = step_task[go] + posture_gain * step_null[go]
+        size = np.linalg.norm(step, axis=1, keepdims=True)
+        step *= np.minimum(1.0, max_step / np.maximum(size, 1e-300))
+        theta[idx[go]] = th[go] + step
+        if not np.all(np.isfinite(theta[idx[go]])):
+            bad = idx[go][np.flatnonzero(~np.all(np.isfinite(theta[idx[go]]), axis=1))[0]]
+            raise IKError(f"IK diverged at target {label(bad)} {_fmt(p[bad])}", index=label(bad),
+                          target=p[bad])
+    if np.any(active):
+        fail = np.flatnonzero(active)
+        unreached = fail[err_norm[fail] > tol]
+        if unreached.size:
+            i = unreached[np.argmax(err_norm[unreached])]
+            raise IKError(
+                f"IK: target {label(i)} {_fmt(p[i])} is unreachable (or singular): residual "
+                f"{err_norm[i]:.3g} m > tol {tol:g} after {max_iter} iterations"
+                + (f"; {unreached.size} targets failed" if unreached.size > 1 else ""),
+                index=label(i), target=p[i])
+        i = fail[np.argmax(null_norm[fail])]
+        raise IKError(
+            f"IK: redundancy resolution at target {label(i)} {_fmt(p[i])} did not settle: "
+            f"null-space step {null_norm[i]:.3g} rad > null_tol {null_tol:g} after {max_iter} "
+            "iterations (raise max_iter or posture_gain)", index=label(i), target=p[i])
+    if limits is not None:
+        below = theta < limits[:, 0] - limit_tol
+        above = theta > limits[:, 1] + limit_tol
+        bad = below | above
+        if np.any(bad):
+            i, j = (int(v) for v in np.argwhere(bad)[0])
+            raise IKError(
+                f"IK: the solution for target {label(i)} {_fmt(p[i])} violates the limits of "
+                f"joint {j}: {theta[i, j]:.6g} rad not in [{limits[j, 0]:.6g}, "
+                f"{limits[j, 1]:.6g}]", index=label(i), target=p[i])
+    return theta.reshape(batch + (dof,))
+
+
+def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_rest=None,
+                  limits=None, posture_gain: float = 0.5, tol: float = 1e-10,
+                  null_tol: float = 1e-9, max_iter: int = 500, coarse_step: float = 0.005,
+                  max_joint_step: float = 0.05, **solver_kwargs) -> np.ndarray:
+    """Joint trajectory along a Cartesian path, warm-started sample by sample from one start.
+
+    Every sample gets the solution of the same redundancy rule (locally closest to
+    ``theta_rest``, default ``theta_start``), continued from ``theta_start`` along the path, so
+    paths that share the start configuration share one consistent IK solution.
+
+    Implementation: the samples about ``coarse_step`` metres apart along the path (always the
+    first and the last) are solved one after another, each warm-started from the previous
+    solution (the first from ``theta_start``); then all samples are solved in one batch,
+    each started from the joint-space interpolation of its neighbouring coarse solutions. The
+    result is checked for continuity: consecutive samples may differ by at most
+    ``max_joint_step`` (rad, infinity norm), otherwise the path crossed to another branch.
+
+    Args:
+        path: points (n, 3) in the frame of ``fk``.
+        theta_start: start configuration (dof,), the warm start of the first sample.
+        theta_rest: rest posture of the redundancy rule (defaults to ``theta_start``).
+        limits, posture_gain, tol, null_tol, max_iter, solver_kwargs: as in
+            :func:`solve_position_ik`.
+        coarse_step: spacing (m) of the sequential warm-start pass.
+        max_joint_step: continuity bound between consecutive samples (rad).
+
+    Returns:
+        theta, shape (n, dof).
+
+    Raises:
+        IKError: naming the path sample index that is unreachable, violates a joint limit, or
+            breaks continuity.
+    """
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 3 or path.shape[0] < 1:
+        raise ValueError(f"path must have shape (n, 3), got {path.shape}")
+    if not np.all(np.isfinite(path)):
+        i = int(np.argmax(~np.all(np.isfinite(path), axis=1)))
+        raise ValueError(f"path sample {i} is not finite: {path[i]}")
+    theta_start = np.asarray(theta_start, dtype=float).reshape(-1)
+    rest = theta_start if theta_rest is None else np.asarray(theta_rest, dtype=float).reshape(-1)
+    if rest.shape != theta_start.shape:
+        raise ValueError(f"theta_rest {rest.shape} must match theta_start {theta_start.shape}")
+    if not (coarse_step > 0 and max_joint_step > 0):
+        raise ValueError("coarse_step and max_joint_step must be positive")
+    kwargs = dict(fk=fk, jacobian=jacobian, theta_rest=rest, limits=limits,
+                  posture_gain=posture_gain, tol=tol, null_tol=null_tol, max_iter=max_iter,
+                  **solver_kwargs)
+    n = path.shape[0]
+    # Coarse indices: about coarse_step apart in arc length.
+    arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+    coarse = [0]
+    for i in range(1, n):
+        if arc[i] - arc[coarse[-1]] >= coarse_step:
+            coarse.append(i)
+    if coarse[-1] != n - 1:
+        coarse.append(n - 1)
+    coarse = np.asarray(coarse)
+    theta_coarse = np.empty((coarse.size, theta_start.size))
+    guess = theta_start
+    for c, i in enumerate(coarse):
+        guess = solve_position_ik(path[i], theta_init=guess, index_offset=int(i), **kwargs)
+        if c > 0 and np.max(np.abs(guess - theta_coarse[c - 1])) > max_joint_step * max(
+                1, i - coarse[c - 1]):
+            raise IKError(f"IK path: joint jump of {np.max(np.abs(guess - theta_coarse[c - 1])):.3g} "
+                          f"rad between samples {coarse[c - 1]} and {i} (another IK branch?)",
+                          index=int(i), target=path[i])
+        theta_coarse[c] = guess
+    if n == 1:
+        return theta_coarse
+    init = np.column_stack([np.interp(np.arange(n), coarse, theta_coarse[:, j])
+                            for j in range(theta_start.size)])
+    init[coarse] = theta_coarse
+    theta = solve_position_ik(path, theta_init=init, **kwargs)
+    jumps = np.max(np.abs(np.diff(theta, axis=0)), axis=1)
+    if np.any(jumps > max_joint_step):
+        i = int(np.argmax(jumps > max_joint_step))
+        raise IKError(f"IK path: joint jump of {jumps[i]:.3g} rad between samples {i} and {i + 1} "
+                      f"> max_joint_step {max_joint_step:g} (another IK branch?)",
+                      index=i + 1, target=path[i + 1])
+    return theta
+
+
+# --------------------------------------------------------------------------------------------
+# HOAP-3 right arm, in the CHEST frame C of drake_dmp.robots
+# --------------------------------------------------------------------------------------------
+
+
+def hoap3_fk(theta) -> np.ndarray:
+    """Right-hand position ``p_CH`` (..., 3) in the CHEST frame for joints (..., 4)."""
+    return hoap3_arm_fk(theta, side="right")
+
+
+def hoap3_jacobian(theta) -> np.ndarray:
+    """Translational Jacobian (..., 3, 4) of the right hand in the CHEST frame."""
+    return hoap3_arm_jacobian(theta, side="right")
+
+
+def hoap3_ik(p_CH, *, theta_init, theta_rest=None, limits="default", **kwargs) -> np.ndarray:
+    """Right-arm joints (..., 4) that put the hand at ``p_CH`` (..., 3) (CHEST frame).
+
+    ``limits="default"`` checks the HOAP-3 right-arm ranges (:func:`hoap3_arm_limits`);
+    ``None`` checks none. Other arguments as in :func:`solve_position_ik`.
+    """
+    limits = hoap3_arm_limits("right") if isinstance(limits, str) and limits == "default" else limits
+    return solve_position_ik(p_CH, fk=hoap3_fk, jacobian=hoap3_jacobian, theta_init=theta_init,
+                             theta_rest=theta_rest, limits=limits, **kwargs)
+
+
+def hoap3_track_path(path_CH, *, theta_start, theta_rest=None, limits="default",
+                     **kwargs) -> np.ndarray:
+    """Right-arm joint trajectory (n, 4) along a hand path (n, 3) in the CHEST frame
+    (:func:`track_path_ik` with the HOAP-3 kinematics and, by default, its joint limits)."""
+    limits = hoap3_arm_limits("right") if isinstance(limits, str) and limits == "default" else limits
+    return track_path_ik(path_CH, fk=hoap3_fk, jacobian=hoap3_jacobian, theta_start=theta_start,
+                         theta_rest=theta_rest, limits=limits, **kwargs)
