@@ -589,45 +589,35 @@ class GPR:
             return q.reshape(1), True
         return q, False
 
+    def _single_query_row(self, q: np.ndarray):
+        """The unit kernel row for one query (m,), or None if q is not a single query."""
+        if q.ndim == 1 and q.shape[0] == self._m:
+            for v in q.tolist():
+                if not math.isfinite(v):
+                    raise self._bad_query(q)
+            return self._unit_kernel_row(q)
+        return None
+
     def predict(self, q, *, return_var: bool = False):
         """Mean (p,) for q (m,), or (k, p) for q (k, m), in original output units (Eq. 16).
 
         return_var: also the latent (noise-free) predictive variance in original units, same shape.
         """
         q = np.asarray(q, dtype=np.float64)
-        if q.ndim == 1 and q.shape[0] == self._m:  # fast path: one query
-            for v in q.tolist():
-                if not math.isfinite(v):
-                    raise self._bad_query(q)
-            u = self._unit_kernel_row(q)
+        u = self._single_query_row(q)
+        if u is not None and not return_var:  # the hot path: one kernel row, one gemv
             mean = self._zt_sf2 @ u
             mean += self._y_mean
-            if not return_var:
-                return mean
-            v = self._L_inv_sf2 @ u
-            s = self._sf2 - float(v @ v)
-            s = min(max(s, 0.0), self._sf2)
-            return mean, s * self._var_scale
-        q, single = self._as_query(q)
-        if single:
-            return self.predict(q, return_var=return_var)
-        Kq = self._kernel_rows(q)
-        mean = Kq @ self._z_scaled
-        mean += self._y_mean
-        if not return_var:
             return mean
-        s = self._latent_var_rows(Kq)
-        return mean, s[:, None] * self._var_scale[None, :]
+        mean, var, _ = self.predict_with_variance(q)
+        return (mean, var) if return_var else mean
 
     def predict_with_variance(self, q):
         """(mean, var, normalized) in one pass: mean and latent variance as in :meth:`predict`,
         plus the shared normalized variance s / sigma_f^2 in [0, 1] (float, or (k,) for a batch)."""
         q = np.asarray(q, dtype=np.float64)
-        if q.ndim == 1 and q.shape[0] == self._m:
-            for v in q.tolist():
-                if not math.isfinite(v):
-                    raise self._bad_query(q)
-            u = self._unit_kernel_row(q)
+        u = self._single_query_row(q)
+        if u is not None:
             mean = self._zt_sf2 @ u
             mean += self._y_mean
             v = self._L_inv_sf2 @ u
