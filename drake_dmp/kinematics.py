@@ -74,7 +74,7 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
                       tol: float = 1e-10, null_tol: float = 1e-9, max_iter: int = 500,
                       damping: float = 1e-2, singular_threshold: float = 1e-2,
                       max_step: float = 0.3, limit_tol: float = 1e-9,
-                      index_offset: int = 0, index_map=None) -> np.ndarray:
+                      index_offset: int = 0, index_name: str = "target") -> np.ndarray:
     """Joint angles that put the point at ``p_target``, closest (locally) to ``theta_rest``.
 
     Vectorized: ``p_target`` (..., 3) and ``theta_init`` (..., dof) broadcast against each
@@ -94,8 +94,8 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
         damping, singular_threshold: damped least squares near singularities (module docstring).
         max_step: clip of ``||dtheta||`` per iteration (rad).
         limit_tol: slack (rad) allowed on the joint limits.
-        index_offset, index_map: how error messages number the targets (flat index plus
-            ``index_offset``, or ``index_map[flat_index]``); used by :func:`track_path_ik`.
+        index_offset, index_name: how error messages name the targets (``index_name`` and the
+            flat index plus ``index_offset``); used by :func:`track_path_ik`.
 
     Returns:
         theta, shape (..., dof).
@@ -133,7 +133,7 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
     n = p.shape[0]
 
     def label(i: int) -> int:
-        return int(index_map[i]) if index_map is not None else int(i) + index_offset
+        return int(i) + index_offset
 
     eye3 = np.eye(3)
     eye_dof = np.eye(dof)
@@ -169,7 +169,7 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
         theta[idx[go]] = th[go] + step
         if not np.all(np.isfinite(theta[idx[go]])):
             bad = idx[go][np.flatnonzero(~np.all(np.isfinite(theta[idx[go]]), axis=1))[0]]
-            raise IKError(f"IK diverged at target {label(bad)} {_fmt(p[bad])}", index=label(bad),
+            raise IKError(f"IK diverged at {index_name} {label(bad)} {_fmt(p[bad])}", index=label(bad),
                           target=p[bad])
     if np.any(active):
         fail = np.flatnonzero(active)
@@ -177,13 +177,13 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
         if unreached.size:
             i = unreached[np.argmax(err_norm[unreached])]
             raise IKError(
-                f"IK: target {label(i)} {_fmt(p[i])} is unreachable (or singular): residual "
+                f"IK: {index_name} {label(i)} {_fmt(p[i])} is unreachable (or singular): residual "
                 f"{err_norm[i]:.3g} m > tol {tol:g} after {max_iter} iterations"
-                + (f"; {unreached.size} targets failed" if unreached.size > 1 else ""),
+                + (f"; {unreached.size} {index_name}s failed" if unreached.size > 1 else ""),
                 index=label(i), target=p[i])
         i = fail[np.argmax(null_norm[fail])]
         raise IKError(
-            f"IK: redundancy resolution at target {label(i)} {_fmt(p[i])} did not settle: "
+            f"IK: redundancy resolution at {index_name} {label(i)} {_fmt(p[i])} did not settle: "
             f"null-space step {null_norm[i]:.3g} rad > null_tol {null_tol:g} after {max_iter} "
             "iterations (raise max_iter or posture_gain)", index=label(i), target=p[i])
     if limits is not None:
@@ -193,7 +193,7 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
         if np.any(bad):
             i, j = (int(v) for v in np.argwhere(bad)[0])
             raise IKError(
-                f"IK: the solution for target {label(i)} {_fmt(p[i])} violates the limits of "
+                f"IK: the solution for {index_name} {label(i)} {_fmt(p[i])} violates the limits of "
                 f"joint {j}: {theta[i, j]:.6g} rad not in [{limits[j, 0]:.6g}, "
                 f"{limits[j, 1]:.6g}]", index=label(i), target=p[i])
     return theta.reshape(batch + (dof,))
@@ -246,7 +246,7 @@ def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_
         raise ValueError("coarse_step and max_joint_step must be positive")
     kwargs = dict(fk=fk, jacobian=jacobian, theta_rest=rest, limits=limits,
                   posture_gain=posture_gain, tol=tol, null_tol=null_tol, max_iter=max_iter,
-                  **solver_kwargs)
+                  index_name="path sample", **solver_kwargs)
     n = path.shape[0]
     # Coarse indices: about coarse_step apart in arc length.
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
@@ -260,11 +260,20 @@ def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_
     theta_coarse = np.empty((coarse.size, theta_start.size))
     guess = theta_start
     for c, i in enumerate(coarse):
-        guess = solve_position_ik(path[i], theta_init=guess, index_offset=int(i), **kwargs)
+        try:
+            new = solve_position_ik(path[i], theta_init=guess, index_offset=int(i), **kwargs)
+        except IKError:
+            # Locate the first failing sample since the last good one (the error names it).
+            prev = int(coarse[c - 1]) if c > 0 else -1
+            # If every sample succeeds with these closer warm starts, go on from the last one.
+            new = guess
+            for j in range(prev + 1, int(i) + 1):
+                new = solve_position_ik(path[j], theta_init=new, index_offset=j, **kwargs)
+        guess = new
         if c > 0 and np.max(np.abs(guess - theta_coarse[c - 1])) > max_joint_step * max(
                 1, i - coarse[c - 1]):
             raise IKError(f"IK path: joint jump of {np.max(np.abs(guess - theta_coarse[c - 1])):.3g} "
-                          f"rad between samples {coarse[c - 1]} and {i} (another IK branch?)",
+                          f"rad between path samples {coarse[c - 1]} and {i} (another IK branch?)",
                           index=int(i), target=path[i])
         theta_coarse[c] = guess
     if n == 1:
@@ -276,7 +285,7 @@ def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_
     jumps = np.max(np.abs(np.diff(theta, axis=0)), axis=1)
     if np.any(jumps > max_joint_step):
         i = int(np.argmax(jumps > max_joint_step))
-        raise IKError(f"IK path: joint jump of {jumps[i]:.3g} rad between samples {i} and {i + 1} "
+        raise IKError(f"IK path: joint jump of {jumps[i]:.3g} rad between path samples {i} and {i + 1} "
                       f"> max_joint_step {max_joint_step:g} (another IK branch?)",
                       index=i + 1, target=path[i + 1])
     return theta

@@ -1,0 +1,133 @@
+"""Position IK with null-space posture control (drake_dmp.kinematics)."""
+
+import numpy as np
+import pytest
+
+import drake_dmp as dd
+from drake_dmp.kinematics import (IKError, hoap3_fk, hoap3_ik, hoap3_jacobian, hoap3_track_path,
+                                  solve_position_ik, track_path_ik)
+from drake_dmp.robots import hoap3_arm_limits
+
+REST = np.deg2rad([50.0, -45.0, -60.0, -90.0])
+SHOULDER = np.array([0.0, -0.111, 0.0])
+LIMITS = hoap3_arm_limits("right")
+
+
+def _targets(n=40, seed=3):
+    """Reachable targets: FK of joint configurations around the rest posture."""
+    rng = np.random.default_rng(seed)
+    theta = REST + np.deg2rad(15.0) * rng.uniform(-1, 1, size=(n, 4))
+    return hoap3_fk(theta)
+
+
+def test_round_trip_fk_of_ik():
+    p = _targets()
+    theta = hoap3_ik(p, theta_init=REST)
+    assert theta.shape == (len(p), 4)
+    np.testing.assert_allclose(hoap3_fk(theta), p, atol=1e-9, rtol=0)
+    assert np.all(theta >= LIMITS[:, 0]) and np.all(theta <= LIMITS[:, 1])
+
+
+def test_generic_solver_matches_hoap3_wrapper():
+    p = _targets(5)
+    a = solve_position_ik(p, fk=hoap3_fk, jacobian=hoap3_jacobian, theta_init=REST, posture_gain=0.5)
+    b = hoap3_ik(p, theta_init=REST, posture_gain=0.5)
+    np.testing.assert_allclose(a, b, atol=1e-8)
+
+
+def test_redundancy_rule_is_a_function_of_the_target():
+    """The solution is the one locally closest to the rest posture, whatever the start."""
+    p = _targets(10)
+    a = hoap3_ik(p, theta_init=REST, theta_rest=REST)
+    b = hoap3_ik(p, theta_init=REST + np.deg2rad([6.0, -5.0, 8.0, 4.0]), theta_rest=REST)
+    np.testing.assert_allclose(a, b, atol=1e-8)
+    # Stationarity: theta_rest - theta lies in the row space of J (null-space component ~ 0).
+    J = hoap3_jacobian(a)
+    pinv = np.linalg.pinv(J)
+    null = np.eye(4) - pinv @ J
+    residual = np.einsum("kij,kj->ki", null, REST - a)
+    assert np.max(np.abs(residual)) < 1e-8
+
+
+def test_track_path_is_continuous_and_consistent():
+    p_start = hoap3_fk(REST)
+    target = p_start + np.array([0.05, -0.03, 0.10])
+    t = np.linspace(0.0, 1.2, 601)
+    path, _, _ = dd.minimum_jerk(p_start, target, duration=1.2, t=t)
+    theta = hoap3_track_path(path, theta_start=REST)
+    np.testing.assert_allclose(hoap3_fk(theta), path, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(theta[0], REST, atol=1e-8)
+    steps = np.abs(np.diff(theta, axis=0)).max(axis=1)
+    assert steps.max() < 0.01  # 2 ms steps of a smooth reach: small joint steps
+    # One consistent solution: the end of the path equals the IK solved directly at the target.
+    direct = hoap3_ik(target, theta_init=REST, theta_rest=REST)
+    np.testing.assert_allclose(theta[-1], direct, atol=1e-8)
+    # The joint trajectory is smooth: its second differences are small everywhere.
+    assert np.abs(np.diff(theta, 2, axis=0)).max() < 1e-4
+
+
+def test_limits_respected_or_reported():
+    p = _targets(8)
+    theta = hoap3_ik(p, theta_init=REST)
+    # Narrow the elbow range so that the solution of target 5 falls outside.
+    narrow = LIMITS.copy()
+    narrow[3] = [theta[5, 3] + 0.01, 0.0]
+    with pytest.raises(IKError, match=r"target 5 .*joint 3") as info:
+        hoap3_ik(p[5:6].repeat(1, axis=0), theta_init=REST, limits=narrow, index_offset=5)
+    assert info.value.index == 5
+    # Without limits the same solve succeeds.
+    hoap3_ik(p[5], theta_init=REST, limits=None)
+
+
+def test_path_limit_violation_names_the_sample():
+    p_start = hoap3_fk(REST)
+    t = np.linspace(0.0, 1.0, 201)
+    path, _, _ = dd.minimum_jerk(p_start, p_start + np.array([0.06, 0.0, 0.08]), duration=1.0, t=t)
+    theta = hoap3_track_path(path, theta_start=REST)
+    lim = LIMITS.copy()
+    j = int(np.argmax(np.ptp(theta, axis=0)))  # the joint that moves most
+    mid = 0.5 * (theta[0, j] + theta[-1, j])
+    if theta[-1, j] > theta[0, j]:
+        lim[j, 1] = mid
+        first = int(np.argmax(theta[:, j] > mid + 1e-9))
+    else:
+        lim[j, 0] = mid
+        first = int(np.argmax(theta[:, j] < mid - 1e-9))
+    with pytest.raises(IKError, match="path sample") as info:
+        hoap3_track_path(path, theta_start=REST, limits=lim)
+    assert info.value.index == first
+
+
+def test_unreachable_target_raises_with_index():
+    p = _targets(4)
+    far = SHOULDER + np.array([0.35, 0.0, 0.0])  # beyond the 0.282 m reach
+    p[2] = far
+    with pytest.raises(IKError, match="target 2 .*unreachable") as info:
+        hoap3_ik(p, theta_init=REST, max_iter=200)
+    assert info.value.index == 2
+
+
+def test_unreachable_path_names_first_bad_sample():
+    p_start = hoap3_fk(REST)
+    direction = (p_start - SHOULDER) / np.linalg.norm(p_start - SHOULDER)
+    s = np.linspace(0.0, 0.15, 151)[:, None]
+    path = p_start + s * direction  # straight away from the shoulder, out of reach
+    dist = np.linalg.norm(path - SHOULDER, axis=1)
+    with pytest.raises(IKError, match="path sample") as info:
+        hoap3_track_path(path, theta_start=REST, limits=None, max_iter=300)
+    i = info.value.index
+    # The named sample is out of reach or within 1 mm of the fully stretched (singular) arm, and
+    # every sample before it is reachable.
+    assert dist[i] >= 0.282 - 1e-3
+    assert dist[i - 1] < 0.282
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="p_target"):
+        hoap3_ik(np.zeros(2), theta_init=REST)
+    with pytest.raises(ValueError, match="posture_gain"):
+        hoap3_ik(_targets(1)[0], theta_init=REST, posture_gain=0.0)
+    with pytest.raises(ValueError, match="path"):
+        track_path_ik(np.zeros((3, 2)), fk=hoap3_fk, jacobian=hoap3_jacobian, theta_start=REST)
+    with pytest.raises(ValueError, match="limits"):
+        hoap3_ik(_targets(1)[0], theta_init=REST, limits=np.zeros((3, 2)))
