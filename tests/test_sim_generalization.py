@@ -1,0 +1,153 @@
+"""The paper's Sec. 3.1 experiment (drake_dmp.experiments.sim_generalization) at a tiny size.
+
+Tiny size: the paper's box with a 6 cm training grid (2 x 3 x 3 = 18 reaches), a 2 cm test grid,
+N in {6, 18}. Values measured at this size (numpy 2.4, scipy 1.17), for the bounds below:
+goal error mean 3.71 mm, max 11.3 mm inside; 6.7 / 9.3 / 15.9 mm at 0-1 / 1-2 / 3-4 cm outside;
+Cartesian trajectory error at N = 18: DMP approximation 0.10 mm, MPG 2.84 mm, RTG 5.99 mm,
+goal-only baseline 26.5 mm; leave-one-out MPG 1.44 mm, RTG 15.0 mm. (At the paper's 3 cm spacing
+the goal error is 0.81 mm.) The bounds are about 2x the measured values, so they catch a
+regression in the DMP/GPR math or in the IK without being sensitive to round-off.
+"""
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+
+from drake_dmp.experiments import sim_generalization as sg
+from drake_dmp.report import Report
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG_YAML = REPO / "scenarios" / "configs" / "sim_generalization.yaml"
+
+TINY = sg.SimGeneralizationConfig(train_spacing=0.06, test_spacing=0.02, n_basis=[6, 18],
+                                  timing_repeats_mpg=20, timing_repeats_rtg=2)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    import matplotlib
+    matplotlib.use("Agg")
+    out = tmp_path_factory.mktemp("sim31")
+    report = Report(out)
+    lines = []
+    results = sg.run(TINY, report=report, progress=lines.append)
+    report.write()
+    return results, out, lines
+
+
+def test_training_set(tiny):
+    results, _, lines = tiny
+    tr = results["training"]
+    assert tr["n_reaches"] == 18 and tr["grid_shape"] == [2, 3, 3]
+    assert tr["n_test_reaches"] == 4
+    # Durations grow with the distance: tau really varies.
+    assert tr["duration_max_s"] - tr["duration_min_s"] > 0.3
+    # One consistent IK solution within the joint limits.
+    assert tr["ik_max_residual_m"] < 1e-9
+    assert tr["goal_path_independence_rad"] < 1e-7
+    assert min(tr["joint_limit_margin_deg"]) > 5.0
+    assert any(line.startswith("[3.1a]") for line in lines)
+    assert any(line.startswith("[3.1f]") for line in lines)
+
+
+def test_goal_error_inside_and_outside(tiny):
+    g = tiny[0]["goal_error"]
+    assert g["n_queries"] == 4 * 7 * 7
+    assert g["mean_mm"] < 8.0  # measured 3.71 mm
+    assert g["max_mm"] < 25.0  # measured 11.3 mm
+    bins = g["outside"]["bins"]
+    inside = bins[0]
+    assert inside["to_m"] == 0.0 and inside["mean_error_mm"] == pytest.approx(g["mean_mm"])
+    far = [b for b in bins if b["from_m"] >= 0.02]
+    assert far and all(b["mean_error_mm"] > 1.5 * inside["mean_error_mm"] for b in far)
+    # ... and the GPR predictive std grows with the distance outside.
+    assert far[-1]["mean_std"] > 3 * inside["mean_std"]
+    # Smallest at the training queries, largest between them (measured 0.91 vs 6.13 mm).
+    by_class = g["mean_mm_by_lattice_class"]
+    assert by_class["3"] < 0.5 * by_class["0"]
+
+
+def test_error_ordering_dmp_mpg_goal_only(tiny):
+    results = tiny[0]
+    tr = results["trajectory_error"]
+    i = tr["n_basis"].index(18)
+    dmp, mpg = tr["dmp"]["cartesian_mm"][i], tr["mpg"]["cartesian_mm"][i]
+    go = results["goal_only"]
+    assert dmp < mpg < go["goal_only"]["cartesian_mm"]
+    assert dmp < 0.25  # measured 0.10 mm (Euler at 500 Hz)
+    assert mpg < 6.0  # measured 2.84 mm
+    assert go["goal_only"]["cartesian_mm"] > 3 * go["mpg"]["cartesian_mm"]  # measured 26.5 vs 2.84
+    assert tr["rtg"]["cartesian_mm"][i] < 12.0  # measured 5.99 mm
+    assert tr["dmp"]["joint_rad"][i] < tr["mpg"]["joint_rad"][i]
+
+
+def test_query_time_and_loo(tiny):
+    results = tiny[0]
+    qt = results["query_time"]
+    assert len(qt["mpg_s"]) == len(qt["rtg_s"]) == 2
+    assert min(qt["ratio_rtg_over_mpg"]) > 1.0  # RTG regresses over all raw samples per query
+    loo = results["loo"]
+    assert loo["mpg"]["chosen_n_basis"] in (6, 18)
+    assert loo["mpg"]["cartesian_mm"][1] < 3.0  # measured 1.44 mm
+    assert loo["rtg"]["cartesian_mm"][1] < 30.0  # measured 15.0 mm
+    assert loo["dmp"]["cartesian_mm"][1] < loo["mpg"]["cartesian_mm"][1]
+
+
+def test_figures_and_json(tiny):
+    results, out, _ = tiny
+    figures = ["fig1_training_set", "fig2_goal_error_slices", "fig2b_goal_error_outside",
+               "fig3_trajectory_error", "fig3b_query_time", "fig5_leave_one_out", "fig4_goal_only"]
+    for name in figures:
+        path = out / "figures" / f"{name}.png"
+        assert path.is_file() and path.stat().st_size > 10_000, name
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["results"]) == {"3.1a", "3.1b", "3.1c", "3.1d", "3.1e", "3.1f"}
+    assert summary["results"]["3.1b"]["mean_mm"] == pytest.approx(results["goal_error"]["mean_mm"])
+    md = (out / "report.md").read_text()
+    assert "| 3.1b | mean goal error inside the box (1 cm grid) | 0.8 mm |" in md
+    for name in figures:
+        assert f"(figures/{name}.png)" in md
+    assert not list(out.glob(".*.tmp")) and not list((out / "figures").glob(".*.tmp"))
+
+
+def test_config_yaml_matches_dataclass():
+    quick = yaml_load_typed(schema=sg.SimGeneralizationConfig, filename=str(CONFIG_YAML), child_name="quick")
+    full = yaml_load_typed(schema=sg.SimGeneralizationConfig, filename=str(CONFIG_YAML), child_name="full")
+    assert quick == sg.SimGeneralizationConfig()
+    assert full == sg.SimGeneralizationConfig.full()
+    assert full.n_basis == list(range(6, 41, 2))
+    quick.validate()
+    with pytest.raises(RuntimeError, match="train_spasing"):
+        yaml_load_typed(schema=sg.SimGeneralizationConfig, data="{train_spasing: 0.03}")
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(methods=["rtg"]), "methods"),
+    (dict(train_spacing=0.05), "whole number"),
+    (dict(box_hi=[0.10, -0.07, 0.20]), "box_hi"),
+    (dict(experiments=["goal"]), "experiments"),
+    (dict(gpr_hyperparams_from="weights"), "gpr_hyperparams_from"),
+    (dict(n_basis=[1]), "n_basis"),
+])
+def test_config_validation(change, match):
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(sg.SimGeneralizationConfig(), **change).validate()
+
+
+def test_frame_choice_paper_box_unreachable_in_chest_frame():
+    """The module's reason for the task frame: the box's near corner is too close to the
+    shoulder in CHEST coordinates, while in R every box point is in the reach shell."""
+    cfg = sg.SimGeneralizationConfig()
+    corners = np.array([[x, y, z] for x in (cfg.box_lo[0], cfg.box_hi[0])
+                        for y in (cfg.box_lo[1], cfg.box_hi[1]) for z in (cfg.box_lo[2], cfg.box_hi[2])])
+    shoulder = np.array([0.0, -0.111, 0.0])
+    grid = sg.grid_points(cfg.box_lo, cfg.box_hi, 0.01)
+    r_chest = np.linalg.norm(grid - shoulder, axis=1)
+    r_task = np.linalg.norm(grid + np.asarray(cfg.p_CR) - shoulder, axis=1)
+    assert r_chest.min() < 0.16  # the elbow range keeps the hand >= 0.1597 m from the shoulder
+    assert 0.17 < r_task.min() and r_task.max() < 0.27
+    assert corners.shape == (8, 3)
