@@ -1,0 +1,143 @@
+"""scenarios/reproduce_paper.py (smoke test at a tiny size) and drake_dmp.report.Report."""
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_dmp.report import Report, atomic_write_text, to_jsonable
+
+REPO = Path(__file__).resolve().parents[1]
+
+TINY_YAML = """
+train_spacing: 0.06
+test_spacing: 0.02
+extension_margin: 0.02
+n_basis: [6, 10]
+compare_n_basis: 10
+compare_all_parameter_ml: false
+timing_repeats_mpg: 10
+timing_repeats_rtg: 2
+"""
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    spec = importlib.util.spec_from_file_location("reproduce_paper", REPO / "scenarios" / "reproduce_paper.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_main_tiny(scenario, tmp_path, capsys):
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY_YAML)
+    out = tmp_path / "paper"
+    # A section another program added earlier must survive the run.
+    earlier = Report(out)
+    earlier.add_section("3.2 HOAP-3 reaching (Drake)", "kept", key="3.2")
+    earlier.add_comparison_row("vision error", "1.8 cm", "1.7 cm")
+    earlier.write()
+
+    result = scenario.main(["--out", str(out), "--config", str(config)])
+    printed = capsys.readouterr().out
+    assert "[3.1b] goal error on 196 queries" in printed
+    assert result["size"] == "quick"
+    sim = result["sim_generalization"]
+    assert set(sim) >= {"training", "goal_error", "trajectory_error", "query_time", "loo", "goal_only"}
+    assert sim["goal_error"]["n_basis"] == 10
+    md = (out / "report.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert md.startswith("# Reproduction of Forte")
+    assert "## Paper vs. ours" in md and "| 3.1b | mean goal error inside the box" in md
+    assert "| 3.2 | vision error | 1.8 cm | 1.7 cm |" in md
+    titles = [s["title"] for s in summary["report"]["sections"]]
+    assert titles[0].startswith("3.2") and any(t.startswith("3.1f") for t in titles)
+    assert summary["meta"]["size"] == "quick"
+    assert summary["meta"]["sim_generalization_config"]["train_spacing"] == 0.06
+    assert len(list((out / "figures").glob("*.png"))) == 7
+    assert summary["results"]["3.1b"]["mean_mm"] == pytest.approx(sim["goal_error"]["mean_mm"])
+
+    # Re-running a subset replaces this program's sections in place and keeps the others.
+    scenario.main(["--out", str(out), "--config", str(config), "--experiments", "goal_error"])
+    summary2 = json.loads((out / "summary.json").read_text())
+    keys = [s["key"] for s in summary2["report"]["sections"]]
+    assert keys.count("3.1b") == 1 and "3.2" in keys and "3.1e" in keys
+    assert summary2["results"]["3.1b"]["mean_mm"] == pytest.approx(sim["goal_error"]["mean_mm"])
+
+
+def test_load_config_default_file(scenario):
+    from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
+    assert scenario.load_config(None, full=False) == SimGeneralizationConfig()
+    assert scenario.load_config(None, full=True) == SimGeneralizationConfig.full()
+    with pytest.raises(FileNotFoundError):
+        scenario.load_config(Path("/nonexistent.yaml"), full=False)
+
+
+def test_report_sections_rows_and_reload(tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    report = Report(tmp_path / "r", intro="intro text")
+    with pytest.raises(ValueError, match="section"):
+        report.add_text("no section yet")
+    report.add_section("3.1a First", "alpha", key="3.1a")
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+    path = report.add_figure("f1", fig, caption="a | b")
+    assert path == tmp_path / "r" / "figures" / "f1.png" and path.stat().st_size > 1000
+    report.add_comparison_row("q1", "1 mm", "2 mm", "n")
+    report.add_results("3.1a", {"x": np.float64(1.5), "arr": np.arange(3), "bad": float("nan")})
+    report.add_section("3.1b Second", "beta", key="3.1b")
+    report.add_comparison_row("q2", "p", "o")
+    md, js = report.write()
+    text = md.read_text()
+    assert text.index("## 3.1a First") < text.index("## 3.1b Second")
+    assert "![a \\| b](figures/f1.png)" in text
+    data = json.loads(js.read_text())
+    assert data["results"]["3.1a"] == {"x": 1.5, "arr": [0, 1, 2], "bad": None}
+
+    # Reload, replace 3.1a (its rows and results go), append 3.3.
+    again = Report.load(tmp_path / "r")
+    assert again.intro == "intro text" and [s.key for s in again.sections] == ["3.1a", "3.1b"]
+    again.add_section("3.1a First, again", "gamma", key="3.1a")
+    again.add_section("3.3 KUKA", "delta", key="3.3")
+    again.write()
+    data = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert [s["key"] for s in data["report"]["sections"]] == ["3.1a", "3.1b", "3.3"]
+    assert [r["quantity"] for r in data["comparison"]] == ["q2"]
+    assert "3.1a" not in data["results"]
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "gamma" in text and "alpha" not in text
+    with pytest.raises(ValueError, match="figure name"):
+        again.add_figure("../escape", Figure())
+
+
+def test_report_load_rejects_foreign_json(tmp_path):
+    (tmp_path / "summary.json").write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match="not a drake_dmp.Report"):
+        Report.load(tmp_path)
+    assert Report.load(tmp_path / "empty").sections == []
+
+
+def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
+    target = tmp_path / "report.md"
+    atomic_write_text(target, "old")
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+    monkeypatch.setattr("drake_dmp.report.os.replace", broken_replace)
+    with pytest.raises(OSError):
+        atomic_write_text(target, "new")
+    assert target.read_text() == "old"
+    assert list(tmp_path.iterdir()) == [target]
+
+
+def test_to_jsonable():
+    assert to_jsonable({"a": np.int64(3), "b": (np.float32(0.5), math.inf), "c": np.bool_(True)}) == {
+        "a": 3, "b": [0.5, None], "c": True}
+    with pytest.raises(TypeError):
+        to_jsonable(object())
