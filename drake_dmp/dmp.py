@@ -164,6 +164,26 @@ class DmpParams:
         return cls(w=vector[1 + 2 * dof:].reshape(n_basis, dof), g=vector[1:1 + dof],
                    tau=vector[0], y0=vector[1 + dof:1 + 2 * dof], config=config)
 
+    @classmethod
+    def _from_trusted_vector(cls, vector, *, n_basis: int, dof: int, config: DmpConfig) -> "DmpParams":
+        """Fast unpacking for the query path (MPG): one copy, one finiteness check, read-only views.
+
+        Gives the same object as :meth:`from_vector`; anything unusual (wrong size, non-finite
+        values, tau <= 0) goes through :meth:`from_vector` so the errors are the same.
+        """
+        v = np.array(vector, dtype=float)
+        if v.shape != (param_vector_size(n_basis, dof),) or not v[0] > 0 or not np.isfinite(v).all():
+            return cls.from_vector(v, n_basis=n_basis, dof=dof, config=config)
+        v.setflags(write=False)
+        self = object.__new__(cls)
+        fields = self.__dict__
+        fields["w"] = v[1 + 2 * dof:].reshape(n_basis, dof)
+        fields["g"] = v[1:1 + dof]
+        fields["tau"] = float(v[0])
+        fields["y0"] = v[1 + dof:1 + 2 * dof]
+        fields["config"] = config
+        return self
+
     def __eq__(self, other):
         if not isinstance(other, DmpParams):
             return NotImplemented

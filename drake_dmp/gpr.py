@@ -45,6 +45,7 @@ the latent variance adds one (n, n) gemv.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from dataclasses import dataclass
@@ -54,10 +55,7 @@ import scipy.linalg
 import scipy.optimize
 from scipy.spatial.distance import cdist
 
-try:  # optional (installed with scikit-learn): single-threaded BLAS for the small fitting matrices
-    from threadpoolctl import threadpool_limits as _threadpool_limits
-except ImportError:  # pragma: no cover
-    _threadpool_limits = None
+from drake_dmp._blas import single_threaded_blas
 
 __all__ = ["GprHyperparams", "GPR", "GprWarning"]
 
@@ -401,15 +399,10 @@ class GPR:
             if Ys_fit.shape[1] == 0:  # nothing varies: any kernel predicts the constants exactly
                 Ys_fit = None
                 hyperparams = GprHyperparams(length_scales=_x_scales(X), sigma_f=1.0, sigma_n=noise_floor)
-            # For n of a few hundred, multithreaded BLAS only adds overhead (and thrashes on a loaded
-            # machine: 20x slower measured); results are unaffected.
-            if Ys_fit is None:
-                pass
-            elif _threadpool_limits is not None and n <= 500:
-                with _threadpool_limits(limits=1, user_api="blas"):
-                    hyperparams = cls._optimize(X, Ys_fit, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
-            else:
-                hyperparams = cls._optimize(X, Ys_fit, n_restarts=n_restarts, noise_floor=noise_floor, seed=seed)
+            if Ys_fit is not None:
+                with single_threaded_blas() if n <= 500 else contextlib.nullcontext():
+                    hyperparams = cls._optimize(X, Ys_fit, n_restarts=n_restarts, noise_floor=noise_floor,
+                                                seed=seed)
 
         # factorization with the final hyperparameters
         hp = hyperparams

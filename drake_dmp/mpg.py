@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import atomic_save_npz, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
 from drake_dmp.dmp import DmpConfig, DmpParams, fit_dmp, param_vector_size
@@ -32,12 +33,13 @@ def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig =
     if not isinstance(db, TrajectoryDatabase):
         raise TypeError(f"expected a TrajectoryDatabase, got {type(db).__name__}")
     params = []
-    for i, ex in enumerate(db):
-        try:
-            params.append(fit_dmp(ex.t, ex.y, yd=ex.yd, ydd=ex.ydd, n_basis=n_basis, config=config,
-                                  derivative_method=derivative_method, ridge=ridge))
-        except ValueError as err:
-            raise DatabaseError(f"example {i}: cannot encode as a DMP: {err}") from None
+    with single_threaded_blas():
+        for i, ex in enumerate(db):
+            try:
+                params.append(fit_dmp(ex.t, ex.y, yd=ex.yd, ydd=ex.ydd, n_basis=n_basis, config=config,
+                                      derivative_method=derivative_method, ridge=ridge))
+            except ValueError as err:
+                raise DatabaseError(f"example {i}: cannot encode as a DMP: {err}") from None
     return params
 
 
@@ -149,7 +151,7 @@ class MPG:
         if not vector[0] > 0:
             raise ValueError(f"the generalized duration tau = {vector[0]} is not positive; the query is "
                              "probably far outside the training data")
-        return DmpParams.from_vector(vector, n_basis=self.n_basis, dof=self.dof, config=self.config)
+        return DmpParams._from_trusted_vector(vector, n_basis=self.n_basis, dof=self.dof, config=self.config)
 
     def loo_vectors(self) -> np.ndarray:
         """Closed-form leave-one-out parameter vectors (E, p), same hyperparameters, no refit."""

@@ -168,3 +168,24 @@ def test_rollout_rejects_bad_arguments():
         dd.rollout(params, dt=0.0)
     with pytest.raises(ValueError, match="y0"):
         dd.rollout(params, y0=[0.0, 1.0])
+
+
+def test_fast_unpacking_equals_the_validated_constructor():
+    rng = np.random.default_rng(3)
+    vector = rng.normal(size=1 + 2 * 3 + 5 * 3)
+    vector[0] = 1.7
+    fast = dd.DmpParams._from_trusted_vector(vector, n_basis=5, dof=3, config=dd.DmpConfig())
+    slow = dd.DmpParams.from_vector(vector, n_basis=5, dof=3)
+    assert fast == slow and isinstance(fast.tau, float)
+    vector[:] = 0.0  # the fast path copied its input
+    assert fast == slow
+    for arr in (fast.w, fast.g, fast.y0):
+        assert not arr.flags.writeable
+    np.testing.assert_array_equal(fast.forcing(0.5), slow.forcing(0.5))
+    bad = slow.to_vector()
+    bad[0] = -1.0
+    with pytest.raises(ValueError, match="tau"):
+        dd.DmpParams._from_trusted_vector(bad, n_basis=5, dof=3, config=dd.DmpConfig())
+    bad[0], bad[4] = 1.0, np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        dd.DmpParams._from_trusted_vector(bad, n_basis=5, dof=3, config=dd.DmpConfig())
