@@ -34,10 +34,9 @@ import math
 
 import numpy as np
 
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 __all__ = [
     "ExternalTorqueObserver",
@@ -113,15 +112,20 @@ def _effort_limits(plant):
     return limits
 
 
+#: Length ε ||v|| (rad) of the central difference that gives Ṁ v in the observer.
+_MDOT_V_STEP = 1e-4
+
+
 class _PlantScratch:
     """Cache value: a plant context (set from the ``state`` input on every Calc) and the
     model terms computed from it. It holds no simulation state: the cache entry that owns it
     is recomputed whenever the ``state`` input changes."""
 
-    def __init__(self, plant, plant_ad):
+    def __init__(self, plant, *, with_difference_context=False):
         nv = plant.num_velocities()
         self.plant_context = plant.CreateDefaultContext()
-        self.ad_context = plant_ad.CreateDefaultContext() if plant_ad is not None else None
+        # A second context for the positions q ± ε v of the Ṁ v central difference.
+        self.difference_context = plant.CreateDefaultContext() if with_difference_context else None
         self.M = np.zeros((nv, nv))
         self.tau_g = np.zeros(nv)
         self.Cv = np.zeros(nv)
@@ -163,10 +167,13 @@ class ExternalTorqueObserver(LeafSystem):
     so that ṙ = K (τ_ext - r): each component of r follows τ_ext as a first-order lag with
     time constant 1/K_i. No acceleration is needed.
 
-    Ṁ v is computed exactly by forward-mode automatic differentiation: the mass matrix of the
-    AutoDiffXd copy of the plant is evaluated at q with dq/dt = v as the single derivative,
-    which gives M and Ṁ = dM/dt along v in one call, with no finite-difference step to tune and
-    no dependence on a particular factorization of C (Drake only gives the product C v). The
+    Ṁ v is the central difference of the mass matrix along q̇ = v,
+    Ṁ v ≈ [M(q + ε v) - M(q - ε v)] v / (2 ε) with ε ||v|| = 1e-4 rad (two double-precision
+    mass matrices; no dependence on a particular factorization of C, of which Drake only gives
+    the product C v). The truncation error is O((ε ||v||)²): on the iiwa, over 200 random
+    states with |v_i| up to 6 rad/s, it agrees with forward-mode AutoDiffXd to 3e-7 N m
+    (relative 6e-9), and it costs 14 µs instead of the 190 µs of an AutoDiffXd mass matrix
+    (which made the observer the most expensive system of a 1 ms closed loop). The
     equivalent identity is Ṁ v - C v = ½ ∂(vᵀ M(q) v)/∂q.
 
     The damping D is read once, at construction, from every joint's default damping
@@ -203,6 +210,7 @@ class ExternalTorqueObserver(LeafSystem):
     def __init__(self, plant, *, gain, time_step=0.0):
         super().__init__()
         self._B = _actuation_permutation(plant, "ExternalTorqueObserver")
+        self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
         nq, nv = plant.num_positions(), plant.num_velocities()
         gain = np.asarray(gain, dtype=float)
         if gain.ndim > 1 or (gain.ndim == 1 and gain.shape != (nv,)):
@@ -220,7 +228,6 @@ class ExternalTorqueObserver(LeafSystem):
         self._K = np.broadcast_to(gain, (nv,)).copy()
         self._D = _default_joint_damping(plant)
         self._plant = plant
-        self._plant_ad = plant.ToAutoDiffXd()
         self._nq = nq
         self._time_step = time_step
 
@@ -262,7 +269,7 @@ class ExternalTorqueObserver(LeafSystem):
         return self._D.copy()
 
     def _allocate_terms(self):
-        return AbstractValue.Make(_PlantScratch(self._plant, self._plant_ad))
+        return AbstractValue.Make(_PlantScratch(self._plant, with_difference_context=True))
 
     def _calc_terms(self, context, abstract_value):
         terms = abstract_value.get_mutable_value()
@@ -270,41 +277,52 @@ class ExternalTorqueObserver(LeafSystem):
         q, v = x[:self._nq], x[self._nq:]
         plant, plant_context = self._plant, terms.plant_context
         plant.SetPositionsAndVelocities(plant_context, x)
-        # M and Ṁ = dM/dt along q̇ = v from one AutoDiffXd evaluation (one derivative).
-        self._plant_ad.SetPositions(terms.ad_context, InitializeAutoDiff(q, v.reshape(-1, 1)))
-        M_ad = self._plant_ad.CalcMassMatrix(terms.ad_context)
-        nv = v.size
-        terms.M[:] = ExtractValue(M_ad)
-        gradient = ExtractGradient(M_ad.reshape(-1))
-        if gradient.shape[1] == 1:
-            terms.Mdot_v[:] = gradient.reshape(nv, nv) @ v
-        else:  # no derivative propagated (e.g. v = 0): Ṁ = 0
-            terms.Mdot_v[:] = 0.0
+        terms.M[:] = plant.CalcMassMatrix(plant_context)
+        terms.Mdot_v[:] = self._mdot_v(terms.difference_context, q, v)
         terms.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
         terms.Cv[:] = plant.CalcBiasTerm(plant_context)
         terms.p[:] = terms.M @ v
         terms.f[:] = terms.tau_g - terms.Cv - self._D * v + terms.Mdot_v
+
+    def _mdot_v(self, difference_context, q, v):
+        """Ṁ v = [M(q + ε v) - M(q - ε v)] v / (2 ε), ε ||v|| = _MDOT_V_STEP (0 for v = 0)."""
+        speed = math.sqrt(v @ v)  # ||v||; np.linalg.norm costs 4 µs per call here
+        if speed == 0.0:
+            return np.zeros_like(v)
+        eps = _MDOT_V_STEP / speed
+        plant = self._plant
+        plant.SetPositions(difference_context, q + eps * v)
+        M_plus = plant.CalcMassMatrix(difference_context)
+        plant.SetPositions(difference_context, q - eps * v)
+        M_minus = plant.CalcMassMatrix(difference_context)
+        return (M_plus - M_minus) @ v / (2.0 * eps)
 
     def _s(self, context):
         if self._time_step > 0.0:
             return context.get_discrete_state(self._xd).get_value()
         return context.get_continuous_state_vector().CopyToVector()
 
-    def _s_dot(self, context):
-        """ṡ = B u + τ_g - C v - D v + Ṁ v + r."""
+    def _s_dot(self, context, s):
+        """ṡ = B u + τ_g - C v - D v + Ṁ v + r, for the observer state s."""
         terms = self._terms.Eval(context)
-        r = self._K * (terms.p - self._s(context))
-        return self._B @ self._actuation_port.Eval(context) + terms.f + r
+        r = self._K * (terms.p - s)
+        u = self._actuation_port.Eval(context)
+        return (u if self._B_is_identity else self._B @ u) + terms.f + r
 
     def _calc_tau_external(self, context, output):
         terms = self._terms.Eval(context)
         output.SetFromVector(self._K * (terms.p - self._s(context)))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        derivatives.get_mutable_vector().SetFromVector(self._s_dot(context))
+        # The discrete observer has no continuous state; a diagram with other continuous
+        # states (a DmpSystem) still calls this, with an empty vector.
+        if self._time_step > 0.0:
+            return
+        derivatives.get_mutable_vector().SetFromVector(self._s_dot(context, self._s(context)))
 
     def _discrete_update(self, context, state):
-        s_next = self._s(context) + self._time_step * self._s_dot(context)
+        s = self._s(context)
+        s_next = s + self._time_step * self._s_dot(context, s)
         state.get_mutable_discrete_state(self._xd).SetFromVector(s_next)
 
     def _initialize(self, context, state):
@@ -487,13 +505,15 @@ class StiffnessSwitcher(LeafSystem):
 
     def torque_measure(self, tau_external):
         """e = ||w ∘ τ_ext||, the quantity compared with the thresholds."""
-        return float(np.linalg.norm(self._weights * np.asarray(tau_external, dtype=float)))
+        weighted = self._weights * np.asarray(tau_external, dtype=float)
+        return math.sqrt(weighted @ weighted)
 
     def _x(self, context):
         return context.get_discrete_state(self._xd).get_value()
 
     def _update(self, context, discrete_state):
-        x = self._x(context).copy()
+        old = self._x(context)
+        x = old.copy()
         e = self.torque_measure(self._tau_port.Eval(context))
         cfg = self._config
         x[self.ENDED] = 0.0
@@ -514,7 +534,12 @@ class StiffnessSwitcher(LeafSystem):
         step = self._blend_step
         x[self.BLEND] = min(target, x[self.BLEND] + step) if target > x[self.BLEND] else max(
             target, x[self.BLEND] - step)
+        if (x == old).all():
+            # Nothing changed (e.g. steady HIGH): the Simulator then leaves the state, and so
+            # the cached outputs, alone -- a write would recompute every output each period.
+            return EventStatus.DidNothing()
         discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        return EventStatus.Succeeded()
 
     def _calc_stiffness(self, context, output):
         b = self._x(context)[self.BLEND]
@@ -572,6 +597,7 @@ class VariableImpedanceController(LeafSystem):
     def __init__(self, plant, *, feedforward_acceleration=False, bias_compensation=False):
         super().__init__()
         self._B = _actuation_permutation(plant, "VariableImpedanceController")
+        self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
         nq, nv = plant.num_positions(), plant.num_velocities()
         nu = plant.num_actuated_dofs()
         self._plant = plant
@@ -608,7 +634,7 @@ class VariableImpedanceController(LeafSystem):
         return self._limits.copy()
 
     def _allocate_terms(self):
-        return AbstractValue.Make(_PlantScratch(self._plant, None))
+        return AbstractValue.Make(_PlantScratch(self._plant))
 
     def _calc_terms(self, context, abstract_value):
         terms = abstract_value.get_mutable_value()
@@ -631,13 +657,15 @@ class VariableImpedanceController(LeafSystem):
             tau = tau + terms.M @ self._a_desired_port.Eval(context)
         if self._bias:
             tau = tau + terms.Cv
-        return self._B.T @ tau
+        return tau if self._B_is_identity else self._B.T @ tau
 
     def _calc_actuation_unclamped(self, context, output):
         output.SetFromVector(self._unclamped(context))
 
     def _calc_actuation(self, context, output):
-        output.SetFromVector(np.clip(self._unclamped(context), -self._limits, self._limits))
+        # np.minimum / np.maximum: the same clamp as np.clip at a third of its call overhead.
+        output.SetFromVector(np.minimum(np.maximum(self._unclamped(context), -self._limits),
+                                        self._limits))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -258,13 +258,21 @@ class DmpSystem(LeafSystem):
                                               config=self._config))
 
     def _calc_dmp_derivatives(self, context, value):
+        # Value: (dz/dt, dy/dt, dx/dt, params, xc), the last two the inputs it was computed
+        # from. An unrestricted update of this system (the restart check, every period)
+        # invalidates the state even when it wrote nothing; then the state and the parameters
+        # are the same and so is the result, which is kept.
         params = self._params_cache.Eval(context)
         xc = context.get_continuous_state_vector().CopyToVector()
+        previous = value.get_value()
+        if previous is not None and previous[3] is params and (previous[4] == xc).all():
+            return
         d = self._dof
         goal = xc[self._g_f] if self._filtered else params.g
-        value.set_value(dmp_time_derivatives(
+        zd, yd, xd = dmp_time_derivatives(
             xc[:d], xc[d:2 * d], xc[2 * d], w=params.w, g=goal, tau=params.tau,
-            centers=self._centers, widths=self._widths, config=self._config))
+            centers=self._centers, widths=self._widths, config=self._config)
+        value.set_value((zd, yd, xd, params, xc))
 
     def _restarting(self, context) -> bool:
         port = self._restart_port
@@ -276,7 +284,7 @@ class DmpSystem(LeafSystem):
         if self._restarting(context):
             derivatives.get_mutable_vector().SetFromVector(np.zeros(derivatives.size()))
             return
-        zd, yd, xd = self._derivatives_cache.Eval(context)
+        zd, yd, xd = self._derivatives_cache.Eval(context)[:3]
         parts = [zd, yd, [xd]]
         if self._filtered:
             g_f = context.get_continuous_state_vector().CopyToVector()[self._g_f]
