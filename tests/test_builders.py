@@ -1,0 +1,352 @@
+"""Tests of drake_dmp.systems.builders: closed loops of robot + controller + GPR -> DMP chain.
+
+The bounds were measured with Drake 1.51.1 (the measured values are in the comments) and set
+a few times above them.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+import drake_dmp as dd
+from drake_dmp import robots
+from drake_dmp.systems.builders import (
+    HOAP3_NOMINAL_POSITIONS, ClosedLoopConfig, ClosedLoopHandles, JointGains,
+    add_arm_with_impedance_control, add_dmp_chain, add_interaction_control, add_loggers,
+    build_closed_loop, default_joint_gains, make_simulator, set_arm_state)
+from drake_dmp.systems.control import IIWA_NOMINAL_POSITIONS, default_iiwa_switcher_config
+from drake_dmp.systems.sources import PushConfig, add_perturbation_source
+
+H = 0.001
+N_BASIS = 10
+RATE_HZ = 500.0
+
+
+def _grid(shape, lo, hi):
+    """Points of a grid in the box [lo, hi] and their coordinates u in [-1, 1]^3."""
+    axes = [np.linspace(-1.0, 1.0, k) for k in shape]
+    u = np.stack([a.ravel() for a in np.meshgrid(*axes, indexing="ij")], axis=1)
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    return lo + (u + 1.0) * 0.5 * (hi - lo), u
+
+
+def _reaches(queries, u, *, start, goal_of, duration_of):
+    examples = []
+    for q, uu in zip(queries, u):
+        duration = duration_of(uu)
+        t = np.linspace(0.0, duration, int(round(duration * RATE_HZ)) + 1)
+        y, yd, ydd = dd.minimum_jerk(start, goal_of(uu), duration=duration, t=t)
+        examples.append(dd.Example(query=q, t=t, y=y, yd=yd, ydd=ydd))
+    return dd.TrajectoryDatabase(examples)
+
+
+# HOAP-3: 12 reaches (3 x 2 x 2 targets in the paper's test box) from one start configuration,
+# goals inside the joint limits and a smooth function of the target.
+HOAP3_LO, HOAP3_HI = [0.10, -0.19, 0.08], [0.16, -0.07, 0.20]
+HOAP3_QUERY = np.array([0.125, -0.12, 0.15])
+
+
+def _hoap3_goal(u):
+    ux, uy, uz = u
+    return np.array([-0.2 + 0.4 * uz + 0.1 * ux * uz + 0.1 * np.sin(uy),
+                     -0.5 + 0.2 * np.tanh(1.2 * uy) + 0.1 * ux,
+                     0.2 * np.sin(0.8 * uy + 0.4 * uz),
+                     -1.2 + 0.3 * ux + 0.1 * uy ** 2 - 0.1 * uz ** 2])
+
+
+@pytest.fixture(scope="module")
+def hoap3_mpg():
+    queries, u = _grid((3, 2, 2), HOAP3_LO, HOAP3_HI)
+    db = _reaches(queries, u, start=np.asarray(HOAP3_NOMINAL_POSITIONS), goal_of=_hoap3_goal,
+                  duration_of=lambda uu: 1.0 + 0.15 * uu[0] + 0.1 * uu[1])
+    return dd.MPG.fit(db, n_basis=N_BASIS)
+
+
+# iiwa: 8 reaches (2 x 2 x 2 queries) from the nominal configuration.
+IIWA_LO, IIWA_HI = [0.45, -0.2, 0.25], [0.65, 0.2, 0.45]
+IIWA_QUERY = np.array([0.55, 0.05, 0.35])
+_IIWA_A = np.array([[0.3, 0.1, 0.0], [0.0, 0.15, 0.1], [0.1, 0.0, 0.2], [0.2, 0.1, 0.0],
+                    [0.0, 0.2, 0.1], [0.1, 0.0, 0.1], [0.0, 0.1, 0.2]])
+
+
+@pytest.fixture(scope="module")
+def iiwa_mpg():
+    queries, u = _grid((2, 2, 2), IIWA_LO, IIWA_HI)
+    start = np.asarray(IIWA_NOMINAL_POSITIONS)
+    offset = np.array([0.4, -0.2, 0.3, 0.3, 0.0, -0.2, 0.2])
+    db = _reaches(queries, u, start=start,
+                  goal_of=lambda uu: start + offset + _IIWA_A @ uu + 0.05 * np.sin(uu).sum(),
+                  duration_of=lambda uu: 1.5 + 0.1 * uu[0])
+    return dd.MPG.fit(db, n_basis=N_BASIS)
+
+
+def _simulate(handles, diagram, q0, t_final):
+    simulator = make_simulator(diagram)
+    context = simulator.get_mutable_context()
+    set_arm_state(handles.arm, context, q=q0)
+    simulator.AdvanceTo(t_final)
+    return simulator, handles.logs(context)
+
+
+def _transitions(t, values):
+    changes = np.flatnonzero(np.diff(values) != 0.0) + 1
+    return [(t[i], values[i]) for i in changes]
+
+
+# ---------------------------------------------------------------------------------- HOAP-3
+
+
+def test_hoap3_arm_is_the_model_of_make_hoap3_arm_plant():
+    """The builder's HOAP-3 arm (in a plant with a SceneGraph) has the dynamics and the hand
+    kinematics of robots.make_hoap3_arm_plant / hoap3_arm_fk."""
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_right_arm")
+    reference = robots.make_hoap3_arm_plant(time_step=H)
+    plant = arm.plant
+    assert plant.num_positions() == plant.num_actuated_dofs() == 4
+    assert [plant.get_joint(i).name() for i in plant.GetJointIndices(arm.model_instance)
+            if plant.get_joint(i).num_positions() == 1] == list(robots.HOAP3_RIGHT_ARM_JOINTS)
+    theta = np.array([0.3, -0.4, 0.2, -1.1])
+    contexts = []
+    for p in (plant, reference):
+        context = p.CreateDefaultContext()
+        p.SetPositions(context, theta)
+        contexts.append(context)
+    np.testing.assert_allclose(plant.CalcMassMatrix(contexts[0]),
+                               reference.CalcMassMatrix(contexts[1]), rtol=0, atol=1e-15)
+    hand = plant.GetFrameByName(robots.HOAP3_RIGHT_HAND_FRAME)
+    np.testing.assert_allclose(hand.CalcPoseInWorld(contexts[0]).translation(),
+                               robots.hoap3_arm_fk(theta), rtol=0, atol=1e-12)
+    # Default gains: HOAP3_STIFFNESS, damping capped by the 1 ms step (torsion 1.1e-4 kg m2).
+    gains = default_joint_gains(plant, robot="hoap3_right_arm")
+    assert gains.damping[2] * H / 1.1e-4 < 0.55
+
+
+def test_hoap3_closed_loop_reaches_the_generalized_goal(hoap3_mpg):
+    """HOAP-3 right arm, 1 ms plant, constant gains, the composable builders:
+    constant query -> SampledGprQuerySystem (30 Hz) -> DmpSystem -> controller.
+
+    The plan is the core's Euler rollout at the plant step (measured difference 4e-16 rad),
+    starting at the arm's configuration (no first-step kick). Measured: largest tracking error
+    1.8e-3 rad, 5e-8 rad at the end (tau + 2 s), where the joint error vs the generalized goal
+    is 6.8e-5 rad -- the DMP's own convergence (the rollout's is the same)."""
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_right_arm", time_step=H)
+    chain = add_dmp_chain(builder, arm=arm, mpg=hoap3_mpg, query=HOAP3_QUERY)
+    handles = ClosedLoopHandles(arm=arm, chain=chain)
+    handles.loggers.update(add_loggers(builder, handles))
+    diagram = builder.Build()
+    params = hoap3_mpg.query(HOAP3_QUERY)
+    t_final = params.tau + 2.0
+    _, logs = _simulate(handles, diagram, params.y0, t_final)
+    q = logs["state"].data()[:4]
+    q_desired = logs["q_desired"].data()
+    _, y_rollout, _, _ = dd.rollout(params, dt=H, duration=t_final)
+    n = min(q_desired.shape[1], y_rollout.shape[0])
+    np.testing.assert_allclose(q_desired[:, :n], y_rollout[:n].T, rtol=0, atol=1e-12)
+    assert np.abs(q - q_desired).max() < 5e-3
+    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 1e-6
+    assert np.abs(q[:, -1] - params.g).max() < 2e-4
+    # The hand went to the generalized goal's hand position (FK of the joints).
+    assert np.linalg.norm(robots.hoap3_arm_fk(q[:, -1]) - robots.hoap3_arm_fk(params.g)) < 1e-4
+    # The effort limit (3 N m) was never reached (measured 0.58 N m).
+    assert np.abs(logs["actuation"].data()).max() < 0.5 * robots.HOAP3_ARM_EFFORT_LIMIT
+
+
+@pytest.mark.parametrize("initial_query", [True, False])
+def test_query_port_initial_query_and_enable(hoap3_mpg, initial_query):
+    """A query from a port (here a step at 0.05 s) with ``enable`` = 0: the GPR keeps the plan
+    it sampled at Initialize. With ``initial_query`` the DMP starts at its y0; without it the
+    DMP's default state (0) is what the first plant step sees (the first log), and the start
+    is applied one step later."""
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_right_arm")
+    other = HOAP3_QUERY + [0.02, -0.03, 0.02]
+    step = PiecewisePolynomial.ZeroOrderHold([0.0, 0.05, 1.0],
+                                             np.stack([HOAP3_QUERY, other, other], axis=1))
+    query = builder.AddSystem(TrajectorySource(step))
+    enable = builder.AddSystem(ConstantVectorSource([0.0]))
+    chain = add_dmp_chain(builder, arm=arm, mpg=hoap3_mpg, query_port=query.get_output_port(),
+                          initial_query=HOAP3_QUERY if initial_query else None,
+                          enable_port=enable.get_output_port())
+    handles = ClosedLoopHandles(arm=arm, chain=chain)
+    handles.loggers.update(add_loggers(builder, handles))
+    params = hoap3_mpg.query(HOAP3_QUERY)
+    _, logs = _simulate(handles, builder.Build(), params.y0, 0.2)
+    np.testing.assert_array_equal(logs["query"].data()[:, -1], other)
+    np.testing.assert_allclose(logs["dmp_params"].data()[:, -1], params.to_vector(),
+                               rtol=0, atol=1e-12)
+    q_desired = logs["q_desired"].data()
+    np.testing.assert_allclose(q_desired[:, 1], params.y0, rtol=0, atol=1e-9)
+    if initial_query:
+        np.testing.assert_allclose(q_desired[:, 0], params.y0, rtol=0, atol=1e-12)
+    else:
+        np.testing.assert_array_equal(q_desired[:, 0], np.zeros(4))
+    with pytest.raises(ValueError, match="enable_port needs sampled"):
+        add_dmp_chain(DiagramBuilder(), arm=arm, mpg=hoap3_mpg, query=HOAP3_QUERY,
+                      sampled=False, enable_port=enable.get_output_port())
+
+
+# ---------------------------------------------------------------------------------- iiwa
+
+
+PUSH = PushConfig(body_name="iiwa_link_7", t_start=0.5, duration=0.6, force_W=[0.0, 25.0, 0.0],
+                  p_BoBq_B=[0.0, 0.0, 0.1], ramp=0.02)
+
+
+@pytest.fixture(scope="module")
+def pushed_iiwa(iiwa_mpg):
+    """iiwa from build_closed_loop with interaction control, pushed on [0.5, 1.1) s."""
+    config = ClosedLoopConfig(robot="iiwa", interaction_control=True)
+    builder = DiagramBuilder()
+    handles = build_closed_loop(builder, config=config, mpg=iiwa_mpg, query=IIWA_QUERY)
+    add_perturbation_source(builder, plant=handles.plant, pushes=[PUSH])
+    diagram = builder.Build()
+    params = iiwa_mpg.query(IIWA_QUERY)
+    _, logs = _simulate(handles, diagram, params.y0, 3.4)
+    return handles, logs, params
+
+
+def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration(pushed_iiwa):
+    """HIGH -> LOW -> HIGH once (measured LOW logged at 0.520 s, HIGH at 1.315 s).
+
+    Log timing: a sample at t shows the continuous state integrated to t and the discrete
+    state of the updates at t - h. The switcher released at its update of t_r - h; the DMP's
+    restart check of that time (an unrestricted update, before the switcher's discrete one)
+    still saw LOW and wrote the hold y = q(t_r - h), z = 0; from t_r - h the DMP runs from
+    there. So: while LOW, y_desired is the previous step's measured q (exactly); at t_r it is
+    q(t_r - h) (|q(t_r) - q(t_r - h)| = |v| h, measured 1.6e-4 rad); and from t_r - h on it is
+    the core's rollout from (q(t_r - h), rest) with the phase restarted (measured 4e-16 rad).
+    """
+    handles, logs, params = pushed_iiwa
+    t = logs["mode"].sample_times()
+    mode = logs["mode"].data()[0]
+    changes = _transitions(t, mode)
+    assert [value for _, value in changes] == [1.0, 0.0]
+    (t_low, _), (t_release, _) = changes
+    config = default_iiwa_switcher_config()
+    assert PUSH.t_start < t_low < PUSH.t_start + 0.05
+    t_end = PUSH.t_start + PUSH.duration
+    assert t_end + config.release_dwell - PUSH.ramp < t_release < t_end + config.release_dwell + 0.1
+    q = logs["state"].data()[:7]
+    q_desired = logs["q_desired"].data()
+    v_desired = logs["v_desired"].data()
+    # The push moved the compliant arm far from where LOW began (measured 0.65 rad).
+    during = (t > t_low + 0.01) & (t < t_release)
+    assert np.abs(q[:, during] - q[:, [np.searchsorted(t, t_low)]]).max() > 0.3
+    # While LOW: held at the measured configuration of the previous step, at rest.
+    held = np.flatnonzero(during)
+    np.testing.assert_allclose(q_desired[:, held], q[:, held - 1], rtol=0, atol=1e-12)
+    assert np.abs(v_desired[:, held]).max() == 0.0
+    # At the release the DMP starts from the measured configuration ...
+    k = np.searchsorted(t, t_release)
+    np.testing.assert_allclose(q_desired[:, k], q[:, k - 1], rtol=0, atol=1e-12)
+    assert np.abs(q_desired[:, k] - q[:, k]).max() < 1e-3
+    # ... at rest, with the phase restarted: the rollout of the same parameters from there.
+    # The log at t_r - h + i h (index k - 1 + i, i >= 1) is the rollout's sample i.
+    _, y_rollout, _, _ = dd.rollout(params, dt=H, y0=q[:, k - 1], duration=t[-1] - t[k - 1])
+    n = min(y_rollout.shape[0] - 1, q_desired.shape[1] - k)
+    np.testing.assert_allclose(q_desired[:, k:k + n], y_rollout[1:1 + n].T, rtol=0, atol=1e-9)
+    # The arm follows it to the generalized goal (measured 1.6e-3 rad at 3.4 s = release +
+    # tau + 0.6 s, where the DMP itself is still 1.6e-3 rad from it; 1.2e-5 rad behind it).
+    # A restart this far from the demonstrations' start y0 makes the DMP's first acceleration
+    # jump (the forcing term at x = 1 is tuned to y0): the paper queries the GPR with the
+    # current start point instead; the tracking error after the release is not checked here.
+    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 1e-4
+    assert np.abs(q[:, -1] - params.g).max() < 5e-3
+
+
+def test_iiwa_observer_and_gains_follow_the_mode(pushed_iiwa):
+    handles, logs, _ = pushed_iiwa
+    config = default_iiwa_switcher_config()
+    t = logs["mode"].sample_times()
+    mode = logs["mode"].data()[0]
+    norm = np.linalg.norm(logs["tau_external"].data(), axis=0)
+    # Before the push the sampled observer sees nothing while the arm reaches (measured
+    # 2.6e-3 N m); after the release nothing re-triggers (measured 0.42 N m).
+    assert norm[t < PUSH.t_start].max() < 0.05
+    assert norm.max() > config.threshold_high
+    assert norm[t > t[np.flatnonzero(np.diff(mode))[-1] + 1]].max() < config.threshold_low
+    k1 = logs["stiffness"].data()[0]
+    assert k1[mode == 0.0].max() == pytest.approx(config.stiffness_high[0])
+    assert k1[np.searchsorted(t, 1.0)] == pytest.approx(config.stiffness_low[0])
+
+
+# ---------------------------------------------------------------------------------- loggers
+
+
+def test_loggers_have_the_expected_signals_and_sizes(pushed_iiwa, iiwa_mpg):
+    handles, logs, _ = pushed_iiwa
+    p = iiwa_mpg.param_size
+    expected = {"state": 14, "actuation": 7, "stiffness": 7, "query": 3, "dmp_params": p,
+                "variance": 1, "q_desired": 7, "v_desired": 7, "tau_external": 7, "mode": 1}
+    assert {name: log.data().shape[0] for name, log in logs.items()} == expected
+    n = int(round(3.4 / H)) + 1
+    for name, log in logs.items():
+        assert log.data().shape[1] == n, name
+        np.testing.assert_allclose(log.sample_times()[[0, -1]], [0.0, 3.4], atol=1e-9)
+    np.testing.assert_array_equal(logs["query"].data()[:, -1], IIWA_QUERY)
+    np.testing.assert_allclose(logs["dmp_params"].data()[:, -1],
+                               iiwa_mpg.query_vector(IIWA_QUERY), rtol=0, atol=1e-12)
+    assert 0.0 <= logs["variance"].data().min() <= logs["variance"].data().max() < 0.5
+
+
+def test_arm_only_loggers_and_publish_period():
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_left_arm")
+    loggers = add_loggers(builder, ClosedLoopHandles(arm=arm), publish_period=0.01)
+    assert sorted(loggers) == ["actuation", "state", "stiffness"]
+    assert loggers["state"].get_input_port().size() == 8
+
+
+# ---------------------------------------------------------------------------------- API
+
+
+def test_config_loads_from_yaml():
+    config = yaml_load_typed(schema=ClosedLoopConfig, data="""
+robot: hoap3_right_arm
+gains: {stiffness: [10, 10, 5, 5]}
+interaction_control: false
+query_period: 0.05
+switcher: {threshold_high: 9.0}
+simulator: {integration_scheme: runge_kutta2}
+""")
+    assert config.robot == "hoap3_right_arm" and config.gains.stiffness == [10, 10, 5, 5]
+    assert config.switcher.threshold_high == 9.0 and config.switcher.threshold_low == 4.0
+    assert config.simulator.integration_scheme == "runge_kutta2"
+    assert config.simulator.max_step_size == ClosedLoopConfig().simulator.max_step_size
+    with pytest.raises(RuntimeError, match="query_perod"):
+        yaml_load_typed(schema=ClosedLoopConfig, data="query_perod: 0.05")
+
+
+def test_bad_arguments_raise(hoap3_mpg, iiwa_mpg):
+    builder = DiagramBuilder()
+    with pytest.raises(ValueError, match="robot must be one of"):
+        add_arm_with_impedance_control(builder, robot="kuka")
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_right_arm",
+                                         gains=JointGains(stiffness=[5.0, 5.0, 2.0, 2.0]))
+    assert arm.stiffness_source.get_output_port().Eval(
+        arm.stiffness_source.CreateDefaultContext()).tolist() == [5.0, 5.0, 2.0, 2.0]
+    with pytest.raises(ValueError, match="3 finite numbers|entries"):
+        add_dmp_chain(builder, arm=arm, mpg=hoap3_mpg, query=[0.1, 0.2])
+    with pytest.raises(ValueError, match="exactly one"):
+        add_dmp_chain(builder, arm=arm, mpg=hoap3_mpg)
+    with pytest.raises(ValueError, match="7 DOF"):
+        add_dmp_chain(builder, arm=arm, mpg=iiwa_mpg, query=IIWA_QUERY)
+    with pytest.raises(ValueError, match="constant_gains=False"):
+        add_interaction_control(builder, arm=arm)
+    with pytest.raises(ValueError, match="gains.damping"):
+        add_arm_with_impedance_control(DiagramBuilder(), robot="iiwa",
+                                       gains=JointGains(damping=[1.0]))
+    free = add_arm_with_impedance_control(DiagramBuilder(), robot="hoap3_right_arm",
+                                          constant_gains=False)
+    with pytest.raises(ValueError, match="switcher_config"):
+        add_interaction_control(DiagramBuilder(), arm=free)
+    with pytest.raises(ValueError, match="ClosedLoopConfig"):
+        build_closed_loop(DiagramBuilder(), config=dataclasses.asdict(ClosedLoopConfig()),
+                          mpg=hoap3_mpg, query=HOAP3_QUERY)
