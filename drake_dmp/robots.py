@@ -355,6 +355,29 @@ def add_hoap3(plant: MultibodyPlant, *, name: str = "hoap3") -> ModelInstanceInd
     return _parse_urdf(plant, _read_urdf(_HOAP3_FILE), name=name)
 
 
+def add_hoap3_arm(plant: MultibodyPlant, *, side: str = "right", name: str = "hoap3") -> ModelInstanceIndex:
+    """Adds the chest, welded to the plant's world, with one HOAP-3 arm (no base, no other arm).
+
+    The world frame of ``plant`` becomes the CHEST frame. The model instance has 4 positions,
+    4 velocities and 4 actuators in the order of :func:`hoap3_arm_joints`.
+    """
+    from pydrake.math import RigidTransform
+
+    _check_side(side)
+    other = "l" if side == "right" else "r"
+    root = _read_urdf(_HOAP3_FILE)
+    drop = {"base_x_link", "base_y_link", HOAP3_BASE_FRAME}
+    links = [link.get("name") for link in root.findall("link")]
+    drop |= {link for link in links if link.startswith(f"{other}_")}
+    drop.add(HOAP3_LEFT_HAND_FRAME if side == "right" else HOAP3_RIGHT_HAND_FRAME)
+    _remove_links(root, drop)
+    instance = _parse_urdf(plant, root, name=name)
+    plant.WeldFrames(
+        plant.world_frame(), plant.GetFrameByName(HOAP3_CHEST_FRAME, instance), RigidTransform()
+    )
+    return instance
+
+
 def make_hoap3_arm_plant(*, side: str = "right", time_step: float = 0.0) -> MultibodyPlant:
     """Returns a finalized plant that holds only the chest (welded) and one HOAP-3 arm.
 
@@ -366,24 +389,13 @@ def make_hoap3_arm_plant(*, side: str = "right", time_step: float = 0.0) -> Mult
     Raises:
         ValueError: bad ``side`` or negative ``time_step``.
     """
-    from pydrake.math import RigidTransform
     from pydrake.multibody.plant import MultibodyPlant
 
     _check_side(side)
     if not np.isfinite(time_step) or time_step < 0:
         raise ValueError(f"time_step must be finite and >= 0, got {time_step!r}")
-    other = "l" if side == "right" else "r"
-    root = _read_urdf(_HOAP3_FILE)
-    drop = {"base_x_link", "base_y_link", HOAP3_BASE_FRAME}
-    links = [link.get("name") for link in root.findall("link")]
-    drop |= {link for link in links if link.startswith(f"{other}_")}
-    drop.add(HOAP3_LEFT_HAND_FRAME if side == "right" else HOAP3_RIGHT_HAND_FRAME)
-    _remove_links(root, drop)
     plant = MultibodyPlant(time_step)
-    instance = _parse_urdf(plant, root, name="hoap3")
-    plant.WeldFrames(
-        plant.world_frame(), plant.GetFrameByName(HOAP3_CHEST_FRAME, instance), RigidTransform()
-    )
+    add_hoap3_arm(plant, side=side)
     plant.Finalize()
     return plant
 

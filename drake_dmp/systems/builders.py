@@ -308,24 +308,7 @@ def add_robot(plant, *, robot: str):
     _check_robot(robot)
     if robot == "iiwa":
         return robots.add_iiwa(plant)
-    return _add_hoap3_arm(plant, side=_hoap3_side(robot))
-
-
-def _add_hoap3_arm(plant, *, side: str):
-    """The content of :func:`drake_dmp.robots.make_hoap3_arm_plant`, added to ``plant``."""
-    from pydrake.math import RigidTransform
-
-    other = "l" if side == "right" else "r"
-    root = robots._read_urdf(robots._HOAP3_FILE)
-    drop = {"base_x_link", "base_y_link", robots.HOAP3_BASE_FRAME}
-    drop |= {link.get("name") for link in root.findall("link")
-             if link.get("name").startswith(f"{other}_")}
-    drop.add(robots.HOAP3_LEFT_HAND_FRAME if side == "right" else robots.HOAP3_RIGHT_HAND_FRAME)
-    robots._remove_links(root, drop)
-    instance = robots._parse_urdf(plant, root, name="hoap3")
-    plant.WeldFrames(plant.world_frame(),
-                     plant.GetFrameByName(robots.HOAP3_CHEST_FRAME, instance), RigidTransform())
-    return instance
+    return robots.add_hoap3_arm(plant, side=_hoap3_side(robot))
 
 
 def _as_gains(gains, plant, robot) -> JointGains:
