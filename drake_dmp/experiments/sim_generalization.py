@@ -903,8 +903,25 @@ def _median_time(fn, queries, repeats: int) -> float:
     return float(np.median(times))
 
 
+def _single_thread():
+    """A context in which numpy's BLAS uses one thread (threadpoolctl, when installed), so that
+    timings do not depend on how many cores other processes leave free."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        import contextlib
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
+
+
 def query_time_vs_n(setup: Setup, report: "Report | None" = None) -> dict:
-    """Median wall time of one generalization (a DmpParams from a query) for MPG and RTG vs N."""
+    """Median wall time of one generalization (a DmpParams from a query) for MPG and RTG vs N,
+    single-threaded."""
+    with _single_thread():
+        return _query_time_vs_n(setup, report)
+
+
+def _query_time_vs_n(setup: Setup, report: "Report | None" = None) -> dict:
     c = setup.config
     ns = [int(n) for n in c.n_basis]
     Q = setup.test_queries
@@ -934,9 +951,9 @@ def query_time_vs_n(setup: Setup, report: "Report | None" = None) -> dict:
             "Median wall time (time.perf_counter) of one generalization: from a query to a DmpParams "
             f"(MPG: {c.timing_repeats_mpg} repeats; RTG: {c.timing_repeats_rtg} repeats, its locally "
             f"weighted regression over all {out.get('rtg_rows', 0)} raw samples with the "
-            f"'{c.rtg_solver}' solver). The bare Eq. 16 column is MPG's parameter vector alone. This "
-            "machine's times (numpy's BLAS may use both cores for RTG's regression); absolute times are not "
-            "comparable with the paper's 2012 hardware, the ratio and its growth with N are.\n\n" + "\n".join(rows)))
+            f"'{c.rtg_solver}' solver). The bare Eq. 16 column is MPG's parameter vector alone. One thread "
+            "(BLAS limited to one thread) on this machine, which other processes may share; absolute times "
+            "are not comparable with the paper's 2012 hardware, the ratio and its growth with N are.\n\n" + "\n".join(rows)))
         fig = _figure(figsize=(6, 4))
         ax = fig.add_subplot(1, 1, 1)
         ax.plot(ns, 1e3 * np.asarray(out["mpg_s"]), "-o", ms=3, color=COLORS["mpg"], label="MPG")
@@ -992,9 +1009,13 @@ def loo_vs_n(setup: Setup, report: "Report | None" = None) -> dict:
         if method != "mpg_all":
             for n in ns:  # generalization alone: every left-out example's parameters, per example
                 model = setup.model(method, n)
-                t0 = time.perf_counter()
-                model.loo_vectors()
-                loo_time.append((time.perf_counter() - t0) / len(setup.db))
+                runs = []
+                with _single_thread():
+                    for _ in range(5 if method == "mpg" else 1):  # RTG: one run of E regressions
+                        t0 = time.perf_counter()
+                        model.loo_vectors()
+                        runs.append(time.perf_counter() - t0)
+                loo_time.append(float(np.median(runs)) / len(setup.db))
         out[method] = {
             "generalization_s_per_example": loo_time,
             "cartesian_mm": (1e3 * res.scores_cartesian).tolist(),
