@@ -65,7 +65,6 @@ Euler error at 500 Hz (about 0.1 mm here, proportional to the step) is the floor
 approximation" curves.
 """
 
-import dataclasses
 import time
 import typing
 from dataclasses import dataclass, field
