@@ -21,7 +21,7 @@ from drake_dmp.database import DatabaseError, TrajectoryDatabase
 from drake_dmp.dmp import DmpConfig, DmpParams, fit_dmp, param_vector_size
 from drake_dmp.gpr import GPR, GprHyperparams
 
-__all__ = ["MPG", "ParamsVariance", "encode_database"]
+__all__ = ["MPG", "ParamsVariance", "encode_database", "goal_hyperparams"]
 
 FORMAT_NAME = "drake_dmp.MPG"
 FORMAT_VERSION = 1
@@ -41,6 +41,20 @@ def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig =
             except ValueError as err:
                 raise DatabaseError(f"example {i}: cannot encode as a DMP: {err}") from None
     return params
+
+
+def goal_hyperparams(db: TrajectoryDatabase, *, n_restarts: int = 4, seed: int = 0) -> GprHyperparams:
+    """Kernel hyperparameters by marginal likelihood on the durations and goals (tau, g) only.
+
+    The paper shares one kernel by all DMP parameters without saying on which outputs its
+    hyperparameters were estimated. Summing the likelihood over every standardized parameter
+    lets the many weight columns dominate it; the small weights of the late basis functions
+    vary less smoothly over the queries and pull the length scales down. Estimating on (tau, g)
+    -- the parameters the task constrains most directly -- and sharing the result is the other
+    reading; on the HOAP-3 simulation it halves the goal error (see the 3.1 report).
+    """
+    Y = np.stack([np.concatenate(([ex.duration], ex.y[-1])) for ex in db])
+    return GPR.fit(db.queries, Y, n_restarts=n_restarts, seed=seed).hyperparams
 
 
 @dataclass(frozen=True)
@@ -89,7 +103,8 @@ class MPG:
 
     @classmethod
     def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
-            hyperparams: GprHyperparams | None = None, n_restarts: int = 4, seed: int = 0,
+            hyperparams: GprHyperparams | None = None, hyperparams_from: str = "all",
+            n_restarts: int = 4, seed: int = 0,
             derivative_method: str = "finite_difference", ridge: float = 0.0) -> "MPG":
         """Encode the database as DMPs and learn the GPR from queries to DMP parameters.
 
@@ -98,11 +113,18 @@ class MPG:
             n_basis: basis functions per DMP (the same for every example, as GPR requires).
             config: DMP constants.
             hyperparams: fixed kernel hyperparameters; ``None`` maximizes the marginal likelihood.
+            hyperparams_from: with ``hyperparams=None``, which outputs the likelihood is summed
+                over: ``"all"`` parameters (standardized), or ``"goal"``, the durations and goals
+                only (:func:`goal_hyperparams`); either way one kernel serves all parameters.
             n_restarts, seed: deterministic optimizer restarts.
             derivative_method, ridge: passed to :func:`~drake_dmp.dmp.fit_dmp`.
         """
+        if hyperparams_from not in ("all", "goal"):
+            raise ValueError(f"MPG.fit: hyperparams_from must be 'all' or 'goal', got {hyperparams_from!r}")
         params = encode_database(db, n_basis=n_basis, config=config,
                                  derivative_method=derivative_method, ridge=ridge)
+        if hyperparams is None and hyperparams_from == "goal":
+            hyperparams = goal_hyperparams(db, n_restarts=n_restarts, seed=seed)
         Y = np.stack([p.to_vector() for p in params])
         gpr = GPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)
         return cls(gpr=gpr, n_basis=n_basis, dof=db.dof, config=config)

@@ -129,3 +129,15 @@ def test_mpg_rejects_a_database_it_cannot_encode():
         dd.MPG.fit(db, n_basis=1)
     with pytest.raises(TypeError, match="TrajectoryDatabase"):
         dd.MPG.fit([1, 2, 3], n_basis=5)
+
+
+def test_hyperparameters_from_the_goals_are_shared_by_all_parameters(grid_db):
+    hp = dd.goal_hyperparams(grid_db)
+    goal_based = dd.MPG.fit(grid_db, n_basis=12, hyperparams_from="goal")
+    assert goal_based.hyperparams == hp
+    # The same kernel, given explicitly, gives the same model.
+    explicit = dd.MPG.fit(grid_db, n_basis=12, hyperparams=hp)
+    q = grid_db[5].query + 0.01
+    np.testing.assert_array_equal(goal_based.query_vector(q), explicit.query_vector(q))
+    with pytest.raises(ValueError, match="hyperparams_from"):
+        dd.MPG.fit(grid_db, n_basis=12, hyperparams_from="weights")

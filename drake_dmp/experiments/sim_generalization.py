@@ -74,11 +74,11 @@ import numpy as np
 
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.dmp import DmpParams, fit_dmp, rollout
-from drake_dmp.gpr import GPR, GprHyperparams
+from drake_dmp.gpr import GprHyperparams
 from drake_dmp.kinematics import hoap3_fk, hoap3_ik, hoap3_track_path
 from drake_dmp.loo import choose_n_basis, leave_one_out, trajectory_error
 from drake_dmp.minjerk import minimum_jerk
-from drake_dmp.mpg import MPG, encode_database
+from drake_dmp.mpg import MPG, encode_database, goal_hyperparams
 from drake_dmp.robots import HOAP3_ARM_LINK1, HOAP3_ARM_LINK2, HOAP3_ARM_LINK3, hoap3_arm_limits
 from drake_dmp.rtg import RTG
 
@@ -289,8 +289,7 @@ class Setup:
         """Kernel hyperparameters shared by every DMP parameter ("goal": ML on (tau, g))."""
         if self.config.gpr_hyperparams_from == "all":
             return None
-        Y = np.stack([np.concatenate(([ex.duration], ex.y[-1])) for ex in self.db])
-        return GPR.fit(self.db.queries, Y, **self._fit_kwargs()).hyperparams
+        return goal_hyperparams(self.db, **self._fit_kwargs())
 
     # Kinematics in the task frame R.
     def fk(self, theta) -> np.ndarray:
