@@ -1,0 +1,164 @@
+"""The Drake run of Sec. 3.1 (drake_dmp.experiments.sim_drake_run) at the tiny 3.1 size.
+
+Tiny size as in tests/test_sim_generalization.py (6 cm training grid, 18 reaches; 4 cell-centre
+test queries), N = 18, the 2 spread queries (0.13, -0.16, 0.11) and (0.13, -0.10, 0.17) m in R,
+the builders' default HOAP-3 gains, 1 ms plant. Measured (drake 1.51, numpy 2.4): largest joint
+tracking error 1.12 mrad, hand tracking 0.33 mm; final hand 9.00 / 4.33 mm from the query,
+which is the MPG's goal error at this coarse spacing (9.03 / 4.41 mm: the hand stops 0.08 / 0.13
+mm short of p(g) at tau + 0.5 s, the DMP's own convergence) and 1.0e-4 / 1.4e-4 mm from the
+DMP's final point; DmpSystem vs dd.rollout 1.1e-15 rad; largest torque 0.47 N m; the Meshcat
+replay repeats the runs to 3e-15 rad. The bounds are 2-3x the measured values.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+
+from drake_dmp.experiments import sim_drake_run as sdr
+from drake_dmp.experiments import sim_generalization as sg
+from drake_dmp.report import Report
+from drake_dmp.robots import HOAP3_ARM_EFFORT_LIMIT
+
+TINY = sg.SimGeneralizationConfig(train_spacing=0.06, test_spacing=0.02, n_basis=[6, 18],
+                                  timing_repeats_mpg=20, timing_repeats_rtg=2)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return sg.prepare(TINY)
+
+
+@pytest.fixture(scope="module")
+def drake_run(setup, tmp_path_factory):
+    import matplotlib
+    matplotlib.use("Agg")
+    out_dir = tmp_path_factory.mktemp("sim_drake_run")
+    report = Report(out_dir)
+    lines = []
+    results = sdr.run(setup, report=report, progress=lines.append,
+                      config=sdr.SimDrakeRunConfig(n_queries=2))
+    report.write()
+    return results, report, out_dir, lines
+
+
+def test_queries_are_spread_cell_centres(setup, drake_run):
+    results = drake_run[0]
+    assert results["n_queries"] == 2
+    queries = np.array([p["query_R"] for p in results["queries"]])
+    for q in queries:
+        assert np.min(np.linalg.norm(setup.test_queries - q, axis=1)) < 1e-12
+    assert np.linalg.norm(queries[0] - queries[1]) > 0.05
+
+
+def test_tracking_and_final_errors(drake_run):
+    results = drake_run[0]
+    s = results["summary"]
+    assert max(s["joint_max_abs_error_rad"]) < 3e-3      # measured 1.12e-3 rad
+    assert s["hand_tracking_max_mm"] < 1.0                # measured 0.33 mm
+    assert s["max_abs_actuation_Nm"] < 0.5 * HOAP3_ARM_EFFORT_LIMIT  # measured 0.47 N m
+    for p in results["queries"]:
+        # The arm ends where the DMP ends (measured 1e-4 mm) ...
+        assert p["final_error_vs_dmp_final_mm"] < 1e-2
+        assert p["final_joint_error_vs_dmp_rad"] < 1e-5
+        # ... and the DMP near its generalized goal (measured 0.08 / 0.13 mm after tau + 0.5 s),
+        assert p["final_error_vs_goal_mm"] < 0.4
+        # so the final error vs the query is the MPG's goal error (measured 9.00 / 4.33 mm).
+        assert p["final_error_vs_query_mm"] < 20.0
+        assert abs(p["final_error_vs_query_mm"] - p["goal_error_mm"]) < 0.4
+        assert p["simulated_s"] == pytest.approx(p["tau_s"] + 0.5, abs=1e-3)
+        assert p["realtime_factor"] > 0  # speed is measured in bench/, never asserted
+
+
+def test_drake_desired_equals_core_rollout(drake_run):
+    s = drake_run[0]["summary"]
+    assert s["desired_vs_rollout_max_rad"] < 1e-9         # measured 1.1e-15 rad
+    assert s["params_logged_vs_query_max"] < 1e-12
+    assert s["plant_vs_numpy_fk_max_m"] < 1e-12
+    assert all(p["y0_vs_start_max_rad"] < 1e-9 for p in drake_run[0]["queries"])
+
+
+def test_simulate_query_logs(setup):
+    config = sdr.SimDrakeRunConfig(settle_time=0.1)
+    run = sdr.simulate_query(setup, setup.test_queries[0], config)
+    n = len(run.t)
+    assert n == int(round((run.params.tau + 0.1) / 0.001)) + 1
+    for a in (run.q, run.q_desired, run.q_rollout, run.actuation):
+        assert a.shape == (n, 4) and np.all(np.isfinite(a))
+    np.testing.assert_allclose(run.q[0], setup.theta_start, atol=1e-12)
+    np.testing.assert_allclose(run.p[0], setup.start, atol=1e-9)
+    np.testing.assert_allclose(run.p_true[-1], setup.test_queries[0], atol=1e-9)
+
+
+def test_meshcat_replay(drake_run):
+    results, _, out_dir, _ = drake_run
+    m = results["meshcat"]
+    if not m["available"]:
+        pytest.skip(f"Meshcat unavailable in this environment: {m['note']}")
+    path = out_dir / "meshcat_sim_reaches.html"
+    assert path.is_file() and m["file"] == path.name
+    assert path.stat().st_size > 100_000 and m["valid"]
+    assert "meshcat" in path.read_text(encoding="utf-8").lower()
+    # The replay's diagrams (with the visualizer, offset in time) repeat the runs.
+    assert m["replay_vs_run_max_joint_diff_rad"] < 1e-9
+    assert m["start_times_s"][0] == 0.0 and m["start_times_s"][1] > results["queries"][0]["simulated_s"]
+    assert "(meshcat_sim_reaches.html)" in (out_dir / "report.md").read_text(encoding="utf-8")
+    assert not list(out_dir.glob(".*.tmp"))
+
+
+def test_report_section_and_results(drake_run):
+    results, report, out_dir, lines = drake_run
+    section = report.section(sdr.SECTION_KEY)
+    assert section.title.startswith("3.1 in Drake")
+    assert {"figures/sim_drake_joints.png", "figures/sim_drake_hand_paths.png",
+            "figures/sim_drake_errors.png"} <= set(section.figures)
+    for fig in section.figures:
+        assert (out_dir / fig).is_file()
+    assert report.results[sdr.RESULTS_KEY]["n_queries"] == 2
+    assert any(r.section == sdr.SECTION_KEY for r in report.rows)
+    assert sum(line.startswith("[sim_drake_run] query") for line in lines) == 2
+    md = (out_dir / "report.md").read_text(encoding="utf-8")
+    assert "| (0.130, -0.160, 0.110) |" in md
+    gains = results["gains"]
+    assert gains["stiffness"] == [20.0, 20.0, 8.0, 10.0] and all(d > 0 for d in gains["damping"])
+
+
+def test_run_from_a_config_with_explicit_queries():
+    """run() builds the Setup itself; explicit queries; no report, no Meshcat."""
+    config = sdr.SimDrakeRunConfig(queries=[[0.13, -0.13, 0.14]], settle_time=0.2, meshcat=True,
+                                   sampled_query=False)
+    results = sdr.run(TINY, config=config)
+    assert results["n_queries"] == 1 and results["queries"][0]["query_R"] == [0.13, -0.13, 0.14]
+    assert results["meshcat"]["available"] is None  # no report and no html_dir: nothing written
+    assert results["summary"]["desired_vs_rollout_max_rad"] < 1e-9
+
+
+def test_config_yaml_and_validation():
+    config = yaml_load_typed(schema=sdr.SimDrakeRunConfig, data="""
+n_basis: 10
+n_queries: 3
+settle_time: 0.25
+gains:
+  stiffness: [10, 10, 5, 5]
+meshcat: false
+""")
+    assert config.n_basis == 10 and config.gains.stiffness == [10, 10, 5, 5] and not config.meshcat
+    config.validate()
+    with pytest.raises(RuntimeError):
+        yaml_load_typed(schema=sdr.SimDrakeRunConfig, data="no_such_key: 1\n")
+    bad = [dict(n_basis=1), dict(n_queries=0), dict(time_step=0.0), dict(settle_time=-1.0),
+           dict(meshcat_file="../x.html"), dict(meshcat_file="x.txt"), dict(queries=[[0.1, 0.2]])]
+    for kwargs in bad:
+        with pytest.raises(ValueError, match="SimDrakeRunConfig"):
+            dataclasses.replace(sdr.SimDrakeRunConfig(), **kwargs).validate()
+
+
+def test_meshcat_unavailable_is_skipped_with_a_note(setup, tmp_path, monkeypatch):
+    monkeypatch.setattr(sdr, "_start_meshcat", lambda: (None, "RuntimeError: no free port"))
+    lines = []
+    out = sdr.write_meshcat_replay(setup, [], sdr.SimDrakeRunConfig(), tmp_path / "replay.html",
+                                   progress=lines.append)
+    assert out["available"] is False and "no free port" in out["note"]
+    assert not (tmp_path / "replay.html").exists()
+    assert lines and "Meshcat could not start" in lines[0]
