@@ -1,7 +1,13 @@
 """Reproduce the experiments of Forte, Gams, Morimoto, Ude (2012) and write the report.
 
-Runs the simulated generalization experiment of the paper's Sec. 3.1 (training set, goal
-error, trajectory error vs N, query time, leave-one-out, goal-only baseline) and writes
+Runs the paper's experiments, each a section of one report:
+
+    3.1        simulated generalization (training set, goal error, trajectory error vs N,
+               query time, leave-one-out, goal-only baseline)
+    3.1-drake  the generalized 3.1 reaches run through the Drake diagram on the HOAP-3 arm,
+               with a Meshcat replay
+
+and writes
 
     <out>/report.md      the paper's numbers beside ours, one section per experiment, figures
     <out>/summary.json   every number
@@ -9,10 +15,10 @@ error, trajectory error vs N, query time, leave-one-out, goal-only baseline) and
 
 The default is the quick size (N = 6, 10, 14, 18, 27, 40; a few minutes at most on 2 cores);
 --full sweeps N = 6, 8, ..., 40 as the paper's figures do. Sections other programs added to
-the same report (e.g. the Drake runs) are kept; re-running replaces only this program's.
+the same report are kept; re-running replaces only the sections it runs.
 
-    python scenarios/reproduce_paper.py [--full] [--out results/paper] [--config FILE]
-                                        [--experiments goal_error,loo]
+    python scenarios/reproduce_paper.py [--full] [--out results/paper] [--sections 3.1,3.1-drake]
+                                        [--config FILE] [--experiments goal_error,loo]
 """
 
 from __future__ import annotations
@@ -30,30 +36,38 @@ _REPO = Path(__file__).resolve().parents[1]
 if str(_REPO) not in sys.path:  # running from a checkout without installing
     sys.path.insert(0, str(_REPO))
 
-DEFAULT_CONFIG = _REPO / "scenarios" / "configs" / "sim_generalization.yaml"
+CONFIG_DIR = _REPO / "scenarios" / "configs"
+DEFAULT_CONFIG = CONFIG_DIR / "sim_generalization.yaml"
+SECTIONS = ("3.1", "3.1-drake")
 
 
-def load_config(path: Path | None, *, full: bool):
-    """The SimGeneralizationConfig from ``path`` (its ``quick``/``full`` entry if it has them,
-    else the whole file); the built-in defaults when ``path`` is None and no default file exists."""
+def load_typed_config(schema, path: Path, *, full: bool, required: bool = True):
+    """A ``schema`` config from ``path`` (its ``quick``/``full`` entry if it has them, else the
+    whole file). A missing file is an error if ``required``, else the built-in defaults
+    (``schema.full()`` or ``schema()``)."""
     from pydrake.common.yaml import yaml_load, yaml_load_typed
 
-    from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
-
-    if path is None:
-        if not DEFAULT_CONFIG.is_file():
-            return SimGeneralizationConfig.full() if full else SimGeneralizationConfig()
-        path = DEFAULT_CONFIG
+    if not Path(path).is_file():
+        if required:
+            raise FileNotFoundError(f"no such config file: {path}")
+        return schema.full() if full and hasattr(schema, "full") else schema()
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such config file: {path}")
     data = yaml_load(filename=str(path)) or {}
     child = "full" if full else "quick"
     if isinstance(data, dict) and ("quick" in data or "full" in data):
         if child not in data:
             raise ValueError(f"{path} has no {child!r} entry (it has {sorted(data)})")
-        return yaml_load_typed(schema=SimGeneralizationConfig, filename=str(path), child_name=child)
-    return yaml_load_typed(schema=SimGeneralizationConfig, filename=str(path))
+        return yaml_load_typed(schema=schema, filename=str(path), child_name=child)
+    return yaml_load_typed(schema=schema, filename=str(path))
+
+
+def load_config(path: Path | None, *, full: bool):
+    """The Sec. 3.1 SimGeneralizationConfig (``path`` or scenarios/configs/sim_generalization.yaml)."""
+    from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
+
+    if path is None:
+        return load_typed_config(SimGeneralizationConfig, DEFAULT_CONFIG, full=full, required=False)
+    return load_typed_config(SimGeneralizationConfig, path, full=full)
 
 
 def _intro(size: str, config, seconds: float) -> str:
@@ -77,14 +91,20 @@ def main(argv=None) -> dict:
     parser.add_argument("--config", type=Path, default=None,
                         help=f"YAML config (default {DEFAULT_CONFIG.relative_to(_REPO)})")
     parser.add_argument("--experiments", default=None,
-                        help="comma-separated subset of training,goal_error,trajectory_error,"
+                        help="3.1 only: comma-separated subset of training,goal_error,trajectory_error,"
                              "query_time,loo,goal_only")
+    parser.add_argument("--sections", default=",".join(SECTIONS),
+                        help=f"comma-separated subset of {','.join(SECTIONS)} (default: all)")
     args = parser.parse_args(argv)
+    sections = [x.strip() for x in args.sections.split(",") if x.strip()]
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown or not sections:
+        parser.error(f"--sections: unknown {unknown}; choose from {', '.join(SECTIONS)}")
 
     import matplotlib
     matplotlib.use("Agg")
 
-    from drake_dmp.experiments import sim_generalization
+    from drake_dmp.experiments import sim_drake_run, sim_generalization
     from drake_dmp.report import Report
 
     config = load_config(args.config, full=args.full)
@@ -100,15 +120,28 @@ def main(argv=None) -> dict:
     start = time.perf_counter()
     progress(f"reproduce_paper: {size} size, results in {args.out}")
     report = Report.load(args.out)
-    results = sim_generalization.run(config, report=report, progress=progress)
+    results = {}
+    setup = None
+    if "3.1" in sections or "3.1-drake" in sections:
+        setup = sim_generalization.prepare(config, progress=progress)
+    if "3.1" in sections:
+        results["sim_generalization"] = sim_generalization.run(report=report, progress=progress, setup=setup)
+        report.write()  # each finished section is on disk even if a later one fails
+    if "3.1-drake" in sections:
+        drake_config = load_typed_config(sim_drake_run.SimDrakeRunConfig, CONFIG_DIR / "sim_drake_run.yaml",
+                                         full=args.full, required=False)
+        progress("[3.1-drake] the generalized reaches on the HOAP-3 arm in Drake:")
+        results["sim_drake_run"] = sim_drake_run.run(setup, report=report, progress=progress,
+                                                     config=drake_config)
+        report.meta["sim_drake_run_config"] = dataclasses.asdict(drake_config)
+        report.write()
     seconds = time.perf_counter() - start
     report.intro = _intro(size, config, seconds)
-    report.meta.update({"size": size, "seconds": seconds,
+    report.meta.update({"size": size, "seconds": seconds, "sections": sections,
                         "sim_generalization_config": dataclasses.asdict(config)})
     md, js = report.write()
     progress(f"report: {md}  summary: {js}  ({seconds:.1f} s)")
-    return {"size": size, "seconds": seconds, "report": str(md), "summary": str(js),
-            "sim_generalization": results}
+    return {"size": size, "seconds": seconds, "report": str(md), "summary": str(js), **results}
 
 
 if __name__ == "__main__":

@@ -58,11 +58,17 @@ def test_main_tiny(scenario, tmp_path, capsys):
     assert titles[0].startswith("3.2") and any(t.startswith("3.1f") for t in titles)
     assert summary["meta"]["size"] == "quick"
     assert summary["meta"]["sim_generalization_config"]["train_spacing"] == 0.06
-    assert len(list((out / "figures").glob("*.png"))) == 7
+    # 7 figures of 3.1 and 3 of the Drake run, whose Meshcat replay is linked from the report.
+    assert len(list((out / "figures").glob("*.png"))) == 10
+    assert result["sim_drake_run"]["summary"]["final_error_vs_query_mm_mean"] > 0
+    if result["sim_drake_run"]["meshcat"]["available"]:
+        assert (out / "meshcat_sim_reaches.html").stat().st_size > 10_000
+        assert "meshcat_sim_reaches.html" in md
     assert summary["results"]["3.1b"]["mean_mm"] == pytest.approx(sim["goal_error"]["mean_mm"])
 
     # Re-running a subset replaces this program's sections in place and keeps the others.
-    scenario.main(["--out", str(out), "--config", str(config), "--experiments", "goal_error"])
+    scenario.main(["--out", str(out), "--config", str(config), "--experiments", "goal_error",
+                   "--sections", "3.1"])
     summary2 = json.loads((out / "summary.json").read_text())
     keys = [s["key"] for s in summary2["report"]["sections"]]
     assert keys.count("3.1b") == 1 and "3.2" in keys and "3.1e" in keys

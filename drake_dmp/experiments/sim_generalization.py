@@ -1223,19 +1223,22 @@ def _goal_only_report(setup, report, out, paths, kinds):
 
 
 def run(config: SimGeneralizationConfig | None = None, *, report: "Report | None" = None,
-        progress: Callable[[str], None] | None = None) -> dict:
+        progress: Callable[[str], None] | None = None, setup: "Setup | None" = None) -> dict:
     """Runs the Sec. 3.1 experiments selected by ``config.experiments`` and returns their numbers.
 
     Adds one report section per experiment (keys "3.1a" .. "3.1f") when ``report`` is given;
-    ``progress`` receives one line per step.
+    ``progress`` receives one line per step. ``setup`` reuses a :func:`prepare` result (built
+    from ``config``) so that other experiments can share its database and models.
     """
+    if setup is not None:
+        config = setup.config
     config = config or SimGeneralizationConfig()
     config.validate()
     progress = progress or (lambda line: None)
     start = time.perf_counter()
     n_train = int(np.prod(_lattice_counts(config.box_lo, config.box_hi, config.train_spacing)))
     t0 = time.perf_counter()
-    setup = prepare(config, progress=progress)
+    setup = setup or prepare(config, progress=progress)
     progress(f"[3.1a] training set: {n_train} minimum-jerk reaches + {len(setup.test_reaches)} test reaches "
              f"through IK ... {time.perf_counter() - t0:.1f} s")
     results = {"training": training_set(setup, report)}
