@@ -90,7 +90,7 @@ from drake_dmp.gpr import GPR, GprHyperparams
 from drake_dmp.kinematics import IKError, hoap3_ik, hoap3_track_path
 from drake_dmp.loo import choose_n_basis, leave_one_out, trajectory_error
 from drake_dmp.minjerk import minimum_jerk
-from drake_dmp.mpg import MPG, goal_hyperparams
+from drake_dmp.mpg import MPG, encode_database, goal_hyperparams
 from drake_dmp.robots import (HOAP3_ARM_LINK1, HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk,
                               hoap3_arm_limits)
 from drake_dmp.systems.sources import ObjectMotionConfig
@@ -203,6 +203,8 @@ class Hoap3VisionConfig:
     loo_n_basis: list[int] = _l(6, 10, 14, 18, 22, 27, 33, 40)
     loo_tolerance: float = 0.05
     loo_select_on: str = "cartesian"
+    loo_approximation: bool = True
+    """Also report each demonstration's own DMP approximation error for every N."""
     hyperparams_from: str = "goal_only"
     """Outputs the shared kernel's hyperparameters are estimated on by marginal likelihood:
     "goal_only" = the joint goals g; "goal" = (tau, g) (:func:`drake_dmp.mpg.goal_hyperparams`,
@@ -221,6 +223,9 @@ class Hoap3VisionConfig:
     default (the query is the vision estimate); the moving-object behaviour also reports a
     run with ``compare_query_filter_time_constant``."""
     compare_query_filter_time_constant: float = 0.05
+    compare_filters: bool = True
+    """The static and moving behaviours also run without the goal filter and with the query
+    low-pass (``compare_query_filter_time_constant``)."""
     gpr_sampled: bool = False
     """False: GprQuerySystem, recomputed whenever the held vision estimate changes (i.e. at
     every camera frame, without delay); True: SampledGprQuerySystem at the camera period."""
@@ -270,6 +275,8 @@ class Hoap3VisionConfig:
                      "query_filter_time_constant", "compare_query_filter_time_constant"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"Hoap3VisionConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.compare_filters and not self.compare_query_filter_time_constant > 0:
+            raise ValueError("Hoap3VisionConfig.compare_filters needs compare_query_filter_time_constant > 0")
         if not 0 <= self.duration_jitter < 1:
             raise ValueError("Hoap3VisionConfig.duration_jitter must be in [0, 1)")
         if self.along_fraction * math.pi * self.deviation_modes >= 1:
@@ -775,6 +782,9 @@ def reach_metrics(run: ArmRun, dt: float) -> dict:
     hand_speed = np.linalg.norm(np.diff(run.hand, axis=0), axis=1) / dt
     dist = np.linalg.norm(run.hand - run.p_true, axis=1)
     within = np.flatnonzero(dist > 0.01)
+    n_start = min(int(round(0.3 / dt)) + 1, len(run.t))
+    _, y_plan, _, _ = rollout(run.initial_params, dt=dt, duration=(n_start - 1) * dt, y0=run.q0)
+    start_dev = np.linalg.norm(run.hand[:n_start] - run.fk(y_plan[:n_start]), axis=1)
     return {
         "final_error_mm": 1e3 * float(np.linalg.norm(final_hand - p_end)),
         "final_goal_error_mm": 1e3 * float(np.linalg.norm(run.fk(run.filtered_goal[-1]) - p_end)),
@@ -784,6 +794,7 @@ def reach_metrics(run: ArmRun, dt: float) -> dict:
         "tau_initial_s": float(run.initial_params.tau),
         "tau_final_s": float(run.tau[-1]),
         "time_within_1cm_s": float(run.t[min(within[-1] + 1, len(run.t) - 1)]) if within.size else 0.0,
+        "start_deviation_from_plan_mm": 1e3 * float(start_dev.max()),
         "peak_joint_velocity_rad_s": float(np.max(np.abs(run.v))),
         "peak_commanded_velocity_rad_s": float(np.max(np.abs(run.v_desired))),
         "peak_hand_speed_m_s": float(np.max(hand_speed)),
@@ -1103,6 +1114,12 @@ def training_and_loo(setup: Setup, report: "Report | None" = None) -> dict:
     grid_err = np.linalg.norm(setup.vision_error(setup.vision_error.calibration_grid()), axis=1)
     ik_residual = max(float(np.abs(fk_right(d.theta) - d.p).max()) for d in demos)
     sel = loo.scores_cartesian if loo.scores_cartesian is not None else loo.scores
+    approximation = []
+    if c.loo_approximation:  # each demonstration against its own DMP: the floor of the LOO score
+        for n in loo.n_basis:
+            params = encode_database(setup.db_vision, n_basis=n)
+            approximation.append(1e3 * float(np.mean([
+                trajectory_error(p, ex.t, ex.y, dt=c.dt, fk=fk_right)[1] for p, ex in zip(params, setup.db_vision)])))
     out = {
         "n_demos": len(demos),
         "lattice_shape": [int(n) for n in c.lattice_shape],
@@ -1126,7 +1143,7 @@ def training_and_loo(setup: Setup, report: "Report | None" = None) -> dict:
         "hyperparams": _hp_dict(setup.hyperparams),
         "hyperparams_true_queries": _hp_dict(setup.hyperparams_true),
         "loo": {"n_basis": list(loo.n_basis), "score_cartesian_mm": (1e3 * loo.scores_cartesian).tolist(),
-                "score_joint_rad": loo.scores.tolist(),
+                "score_joint_rad": loo.scores.tolist(), "dmp_approximation_cartesian_mm": approximation,
                 "duration_error_ms": (1e3 * loo.duration_errors.mean(axis=1)).tolist(),
                 "chosen_n_basis": int(loo.chosen_n_basis), "argmin_n_basis": int(loo.n_basis[int(np.argmin(sel))]),
                 "tolerance": loo.tolerance, "selected_on": loo.selected_on,
@@ -1149,11 +1166,14 @@ def _hp_dict(hp) -> dict | None:
 def _training_report(setup: Setup, report: "Report", out: dict) -> None:
     c = setup.config
     loo = out["loo"]
-    rows = ["| N | LOO Cartesian (mm) | LOO joint (rad) | duration error (ms) |", "|---|---|---|---|"]
+    approx = loo["dmp_approximation_cartesian_mm"]
+    rows = ["| N | LOO Cartesian (mm) | LOO joint (rad) | duration error (ms) |"
+            + (" DMP approximation of the demonstrations (mm) |" if approx else ""),
+            "|---|---|---|---|" + ("---|" if approx else "")]
     for i, n in enumerate(loo["n_basis"]):
         mark = " **(chosen)**" if n == loo["chosen_n_basis"] else ""
         rows.append(f"| {n}{mark} | {loo['score_cartesian_mm'][i]:.4f} | {loo['score_joint_rad'][i]:.5f} | "
-                    f"{loo['duration_error_ms'][i]:.1f} |")
+                    f"{loo['duration_error_ms'][i]:.1f} |" + (f" {approx[i]:.3f} |" if approx else ""))
     v = out["vision_systematic_error_mm"]
     dev = out["path_deviation_from_straight_mm"]
     report.add_section("3.2a HOAP-3 with vision: training set and the choice of N (Drake)", key="3.2a", markdown=(
@@ -1189,8 +1209,11 @@ def _training_report(setup: Setup, report: "Report", out: dict) -> None:
         f"within {100 * loo['relative_spread']:.2f}% of each other. The left-out demonstration's own random "
         f"deviations (up to {100 * c.deviation_fraction:g}% of the distance, independent from one demonstration "
         f"to the next) cannot be predicted from its neighbours by any N, and they dominate the score; the "
-        f"smooth systematic part is captured by a few basis functions. The paper's 27 came from real "
-        f"demonstrations, whose repeatable structure needed more basis functions."))
+        f"smooth systematic part is captured by a few basis functions"
+        + (f" (the DMP approximation error of the demonstrations themselves, the last column, falls from "
+           f"{approx[0]:.2f} mm to {approx[-1]:.2f} mm, an order of magnitude below the LOO score)" if approx else "")
+        + ". The paper's 27 came from real demonstrations, whose repeatable structure needed more basis "
+        "functions."))
     fig = _figure(figsize=(14, 9))
     ax = fig.add_subplot(2, 2, 1, projection="3d")
     for d in setup.demos[::2]:
@@ -1257,6 +1280,12 @@ def static_object(setup: Setup, report: "Report | None" = None) -> dict:
     p = np.asarray(c.static_object, dtype=float)
     run = simulate_arm(setup, motion=_static_motion(p))
     metrics = reach_metrics(run, c.time_step)
+    variants = {}
+    if c.compare_filters:
+        for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)),
+                         ("goal_and_query_filter",
+                          dict(query_filter_time_constant=c.compare_query_filter_time_constant))):
+            variants[name] = _round(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step))
     nearest = setup.nearest_demos(p, c.nearest_demos)
     gen_path = run.hand
     d_gen = [_path_distance(gen_path, setup.demos[i].p) for i in nearest]
@@ -1270,10 +1299,28 @@ def static_object(setup: Setup, report: "Report | None" = None) -> dict:
            "path_distance_to_nearest_mm": 1e3 * float(np.mean(d_gen)),
            "path_distance_between_nearest_mm": 1e3 * float(np.mean(d_pairs)) if d_pairs else float("nan"),
            "path_distance_to_farthest_mm": 1e3 * float(np.mean(d_far)),
+           "variants": variants,
            "log": _save_log(setup, "static", run.arrays())}
     if report is not None:
         _static_report(setup, report, out, run, nearest)
     return out
+
+
+def _static_variants_text(out) -> str:
+    v = out["variants"]
+    if not v:
+        return ""
+    q = v["goal_and_query_filter"]
+    return (
+        f"The goal filter has a cost at the start. Every camera frame changes the GPR's goal and, with it, "
+        f"the weights; in this DMP (Ude's form, no (g - y0) factor in f) the weights encode -alpha_z beta_z "
+        f"(g - y0) at x = 1, so when only g is filtered the weights change at once and the spring lags: a goal "
+        f"change dg gives an initial acceleration of about -alpha_z beta_z dg / tau^2, away from the new goal. "
+        f"The largest deviation of the hand from the original plan in the first 0.3 s is "
+        f"{out['start_deviation_from_plan_mm']:.1f} mm with the goal filter, {v['no_filter']['start_deviation_from_plan_mm']:.1f} "
+        f"mm without any filter and {q['start_deviation_from_plan_mm']:.1f} mm with a low-pass on the query instead "
+        f"(which changes every parameter consistently); final errors {out['final_error_mm']:.2f}, "
+        f"{v['no_filter']['final_error_mm']:.2f} and {q['final_error_mm']:.2f} mm.\n\n")
 
 
 def _static_report(setup, report, out, run, nearest):
@@ -1294,6 +1341,7 @@ def _static_report(setup, report, out, run, nearest):
         f"{min(out['nearest_end_point_distance_mm']):.0f} to {max(out['nearest_end_point_distance_mm']):.0f} mm "
         f"away), which differ from each other by {out['path_distance_between_nearest_mm']:.1f} mm; "
         f"{out['path_distance_to_farthest_mm']:.0f} mm to the farthest ones.\n\n"
+        + _static_variants_text(out) +
         f"Wall time {out['wall_s']:.2f} s for {out['duration_s']:.2f} s simulated "
         f"({out['realtime_factor']:.1f}x real time)."))
     fig = _figure(figsize=(14, 5.5))
@@ -1452,8 +1500,9 @@ def moving_object(setup: Setup, report: "Report | None" = None) -> dict:
     """The object moves during the reach; the GPR goal follows the vision estimate."""
     c = setup.config
     motion = c.moving
-    variants = {"goal_filter": dict(), "no_filter": dict(goal_filter_time_constant=0.0)}
-    if c.compare_query_filter_time_constant > 0:
+    variants = {"goal_filter": dict()}
+    if c.compare_filters:
+        variants["no_filter"] = dict(goal_filter_time_constant=0.0)
         variants["goal_and_query_filter"] = dict(query_filter_time_constant=c.compare_query_filter_time_constant)
     runs = {name: _cached_run(setup, f"moving_{name}", lambda kw=kw: simulate_arm(setup, motion=motion, **kw))
             for name, kw in variants.items()}
@@ -1483,6 +1532,7 @@ def _moving_report(setup, report, out, runs, plan_hand, t_plan):
              "goal_and_query_filter": f"goal filter + query low-pass {c.compare_query_filter_time_constant:g} s"}
     keys = [("final_error_mm", "final hand-object distance (mm)", 2),
             ("time_within_1cm_s", "time until within 1 cm for good (s)", 2),
+            ("start_deviation_from_plan_mm", "largest deviation from the original plan in the first 0.3 s (mm)", 1),
             ("peak_joint_velocity_rad_s", "peak joint velocity (rad/s)", 2),
             ("peak_hand_speed_m_s", "peak hand speed (m/s)", 2),
             ("max_q_desired_step_mrad", "largest step of q_desired per ms (mrad)", 2),
@@ -1510,9 +1560,13 @@ def _moving_report(setup, report, out, runs, plan_hand, t_plan):
         f"{g['max_q_desired_step_mrad']:.2f} mrad, although the GPR goal moves by up to "
         f"{g['max_goal_step_mm']:.0f} mm from one frame to the next (object motion + vision noise). The commanded "
         f"acceleration still steps at the frames, when the GPR changes the duration and the weights (the goal "
-        f"filter acts only on g): that is the peak jerk (Delta a / 1 ms). The goal filter halves the RMS jerk; a "
-        f"low-pass on the query (the last column, an option of the experiment) makes every DMP parameter "
-        f"continuous and removes the steps.")
+        f"filter acts only on g): that is the peak jerk (Delta a / 1 ms).")
+    if "goal_and_query_filter" in m:
+        text += (f" The goal filter lowers the RMS jerk from {m['no_filter']['rms_commanded_jerk_rad_s3']:.0f} to "
+                 f"{g['rms_commanded_jerk_rad_s3']:.0f} rad/s^3 but, filtering g without the weights, it bends the "
+                 f"start of the reach (3.2b); a low-pass on the query (last column, an option of the experiment) makes "
+                 f"every DMP parameter continuous: RMS jerk {m['goal_and_query_filter']['rms_commanded_jerk_rad_s3']:.0f} "
+                 f"rad/s^3, at the price of {1e3 * c.compare_query_filter_time_constant:.0f} ms more lag.")
     report.add_section("3.2d Moving object: on-line adaptation (Fig. 10)", key="3.2d", markdown=text)
     run = runs["goal_filter"]
     fig = _figure(figsize=(14, 9))
