@@ -1,0 +1,210 @@
+"""drake_dmp.experiments.hoap3_vision (paper Sec. 3.2) at a small size: 30 demonstrations on a
+2 x 4 x 4 lattice of the full training box (6 cm apart), N chosen by leave-one-out over {6, 10}.
+
+Every bound below is about 1.5 x the value measured with this configuration (seeded, so the
+runs are deterministic up to floating-point differences between machines); the measured
+values are given beside each assert.
+"""
+
+import dataclasses
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_dmp.experiments import hoap3_vision as hv
+from drake_dmp.loo import choose_n_basis
+from drake_dmp.robots import hoap3_arm_limits
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def small_config(**changes) -> hv.Hoap3VisionConfig:
+    config = hv.Hoap3VisionConfig(
+        lattice_shape=[2, 4, 4], n_demos=30, loo_n_basis=[6, 10], loo_approximation=False,
+        compare_filters=False, compare_hyperparams_from="", accuracy_spacing=0.02,
+        walking=hv.WalkingConfig(object_W=[0.36, -0.24, 0.44]),
+        faults=hv.FaultConfig(compare_without_gate=False))
+    return dataclasses.replace(config, **changes)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    setup = hv.prepare(small_config())
+    setup.run_loo()
+    return setup
+
+
+# ------------------------------------------------------------------------------ config
+
+
+def _scenario():
+    spec = importlib.util.spec_from_file_location("hoap3_vision_scenario", REPO / "scenarios" / "hoap3_vision.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_yaml_config_quick_is_the_default_and_full_loads():
+    scenario = _scenario()
+    quick = scenario.load_config(full=False)
+    full = scenario.load_config(full=True)
+    assert quick == hv.Hoap3VisionConfig()
+    assert full == hv.Hoap3VisionConfig.full()
+    quick.validate()
+    full.validate()
+    with pytest.raises(ValueError, match="behaviours"):
+        small_config(behaviours=["static", "dance"]).validate()
+    with pytest.raises(ValueError, match="n_demos"):
+        small_config(n_demos=33).validate()
+    with pytest.raises(ValueError, match="hyperparams_from"):
+        small_config(hyperparams_from="tau").validate()
+
+
+# ------------------------------------------------------------------------------ demonstrations
+
+
+def test_demonstrations_are_seeded_human_like_reaches_through_one_ik(setup):
+    c = setup.config
+    assert len(setup.demos) == 30 and setup.targets.shape == (30, 3)
+    targets, demos = hv.make_demonstrations(c, theta_start=setup.theta_start, theta_rest=setup.theta_rest)
+    np.testing.assert_array_equal(targets, setup.targets)
+    np.testing.assert_array_equal(demos[7].theta_measured, setup.demos[7].theta_measured)
+    lim = hoap3_arm_limits("right")
+    assert np.all(setup.targets >= setup.box_lo - c.end_point_jitter - 1e-12)
+    assert np.all(setup.targets <= setup.box_hi + c.end_point_jitter + 1e-12)
+    noise = []
+    for d in setup.demos:
+        # One IK: exact start and end, the same start configuration, inside the joint ranges.
+        np.testing.assert_allclose(hv.fk_right(d.theta[[0, -1]]), [setup.start, d.target], atol=1e-9)
+        np.testing.assert_allclose(d.theta[0], setup.theta_start, atol=1e-9)
+        np.testing.assert_allclose(hv.fk_right(d.theta), d.p, atol=1e-9)
+        assert np.all(d.theta >= lim[:, 0]) and np.all(d.theta <= lim[:, 1])
+        # Duration: nominal x (1 +- duration_jitter), sampled at sample_rate.
+        dist = np.linalg.norm(d.target - setup.start)
+        nominal = c.duration_offset + c.duration_per_metre * dist
+        assert nominal * (1 - c.duration_jitter) - c.dt <= d.duration <= nominal * (1 + c.duration_jitter) + c.dt
+        # Bounded, smooth deviation from the straight line: at most arc + random + along.
+        e = (d.target - setup.start) / dist
+        rel = d.p - setup.start
+        perp = rel - np.outer(rel @ e, e)
+        bound = (c.arc_fraction + c.deviation_fraction) * dist
+        assert np.max(np.linalg.norm(perp, axis=1)) <= bound * (1 + 1e-9)
+        # At rest at both ends (velocity from the hand path).
+        v = np.diff(d.p, axis=0) / c.dt
+        assert np.linalg.norm(v[0]) < 1e-3 and np.linalg.norm(v[-1]) < 1e-3
+        noise.append(d.theta_measured - d.theta)
+    noise = np.concatenate(noise)
+    assert np.std(noise) == pytest.approx(c.joint_noise_std, rel=0.02)
+    # The queries are what vision sees: p + e(p) + one frame of noise.
+    residual = setup.queries_vision - setup.vision_error.estimate(setup.targets)
+    assert np.std(residual) == pytest.approx(setup.vision_config.noise_std, rel=0.3)
+    assert np.linalg.norm(setup.vision_error(setup.targets), axis=1).mean() == pytest.approx(0.018, rel=0.3)
+    np.testing.assert_array_equal(setup.db_true.queries, setup.targets)
+
+
+def test_leave_one_out_chooses_n_by_the_tolerance_rule(setup):
+    out = hv.training_and_loo(setup)
+    loo = out["loo"]
+    assert loo["n_basis"] == [6, 10]
+    assert out["n_basis_used"] == loo["chosen_n_basis"] == setup.chosen_n_basis()
+    assert loo["chosen_n_basis"] == choose_n_basis(loo["n_basis"], loo["score_cartesian_mm"], tolerance=0.05)
+    assert all(0 < s < 20 for s in loo["score_cartesian_mm"])  # measured 4.9, 4.9 mm
+
+
+# ------------------------------------------------------------------------------ behaviours
+
+
+def test_accuracy_map_learns_the_systematic_vision_error(setup):
+    out = hv.accuracy_map(setup)
+    cases = out["cases"]
+    vision = out["vision_systematic_error_mm"]["mean"]
+    # Measured: learned 6.3 mm, not learned 17.9 mm, vision 18.6 mm (systematic 18.2), GPR alone 4.0 mm.
+    assert cases["learned"]["mean_mm"] < 0.5 * cases["not_learned"]["mean_mm"]
+    assert cases["not_learned"]["mean_mm"] == pytest.approx(vision, rel=0.15)
+    assert cases["no_vision"]["mean_mm"] < cases["learned_noise_free"]["mean_mm"] < cases["learned"]["mean_mm"]
+    assert cases["learned"]["mean_mm"] < 9.5
+
+
+def test_static_object_reached_like_the_nearest_demonstrations(setup):
+    out = hv.static_object(setup)
+    assert out["inside_box"]
+    assert out["final_error_mm"] < 5.5  # measured 3.5 mm; the vision estimate is 13-15 mm off
+    assert out["final_vision_error_mm"] > 2 * out["final_error_mm"]
+    # Continuous command: the largest step of q_desired is the peak commanded velocity x 1 ms.
+    assert out["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
+    assert out["path_distance_to_nearest_mm"] < 0.5 * out["path_distance_to_farthest_mm"]
+
+
+def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
+    out = hv.moving_object(setup)
+    g = out["variants"]["goal_filter"]
+    assert out["object_travel_mm"] > 100
+    assert out["original_plan_final_error_mm"] > 80  # the plan made at the start would miss it
+    assert g["final_error_mm"] < 10.0  # measured 6.4 mm
+    assert g["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
+    assert g["max_q_desired_step_mrad"] < 3.0  # measured 1.8 mrad per 1 ms step
+    assert g["peak_actuation_Nm"] < 3.0
+
+
+def test_walking_ends_inside_the_workspace_then_reaches(setup):
+    out = hv.walk_and_reach(setup)
+    assert out["start_outside_by_mm"] > 50 and out["start_variance"] > setup.config.walking.variance_threshold
+    assert out["steps"] >= 2  # measured 3
+    assert out["inside_at_reach"] and out["inside_margin_at_reach_mm"] > 0
+    assert np.isfinite(out["t_done_s"]) and out["t_done_s"] > out["t_reach_s"]
+    assert out["base_moved_during_reach_mm"] < 3.0  # the base stands while the arm reaches
+    assert out["arm_deviation_while_walking_mrad"] < 10.0
+    assert out["final_error_mm"] < 11.5  # measured 7.7 mm
+    assert out["final_error_world_mm"] == pytest.approx(out["final_error_mm"], abs=1e-6)
+
+
+def test_left_arm_mirrored_reach_ends_at_the_mirrored_target(setup):
+    out = hv.left_arm(setup)
+    assert out["target_left"][1] == -out["target_right"][1] > 0
+    assert out["database_mirror_identity_rad"] < 1e-9
+    assert out["joint_mirror_deviation_rad"] < 1e-9  # the negated right-arm run
+    assert out["mirror_of_right_hand_deviation_mm"] < 1e-6
+    assert out["left_final_error_mm"] < 10.5  # measured 6.9 mm
+    assert out["accuracy_left_box_mm"]["symmetric_vision"] < out["accuracy_left_box_mm"]["asymmetric_vision"]
+
+
+def test_vision_faults_do_not_make_the_arm_jump(setup):
+    out = hv.vision_faults(setup)
+    f = out["faults"]
+    assert f["frames_dropped"] >= len(setup.config.faults.dropped_frames)  # measured 12
+    assert f["frames_outlier"] >= 1 and f["frames_rejected"] >= f["frames_outlier_not_dropped"]
+    assert f["max_q_desired_step_mrad"] < 1.5 * out["reference"]["max_q_desired_step_mrad"]  # 1.79 vs 1.63
+    assert f["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
+    assert f["final_hand_vs_reference_mm"] < 1.0  # measured 0.20 mm
+    assert f["final_error_mm"] < 10.0  # measured 6.2 mm
+
+
+# ------------------------------------------------------------------------------ report and CLI
+
+
+def test_scenario_writes_the_report_sections_figures_and_logs(tmp_path):
+    scenario = _scenario()
+    config = tmp_path / "tiny.yaml"
+    config.write_text(
+        "lattice_shape: [2, 3, 3]\nn_demos: 15\nloo_n_basis: [6, 8]\nloo_approximation: false\n"
+        "compare_filters: false\ncompare_hyperparams_from: ''\naccuracy_spacing: 0.03\n"
+        "vision: {noise_std: 0.001}\n")
+    out = tmp_path / "paper"
+    result = scenario.main(["--out", str(out), "--config", str(config), "--accuracy", "--static"])
+    assert set(result["hoap3_vision"]) >= {"training", "accuracy", "static", "seconds"}
+    assert "moving" not in result["hoap3_vision"]
+    md = (out / "report.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    keys = [s["key"] for s in summary["report"]["sections"]]
+    assert keys == ["3.2a", "3.2b", "3.2c", "3.2-notes"]
+    for row in ("| 3.2a | N chosen by leave-one-out | 27 |", "| 3.2c | GPR goal accuracy on a 1 cm grid | 7.3 mm",
+                "| 3.2a | vision error (systematic, mean) | 1.8 cm |"):
+        assert row in md
+    for name in ("fig32a_training_set", "fig32b_static_object", "fig32c_accuracy_map"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 10_000
+    log = np.load(out / "logs" / "hoap3_vision_static.npz")
+    assert log["q"].shape[1] == 4 and log["t"].shape[0] == log["q"].shape[0] > 1000
+    assert summary["results"]["3.2c"]["cases"]["learned"]["mean_mm"] > 0
