@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FormatError", "atomic_save_npz", "load_npz"]
+__all__ = ["FormatError", "atomic_save_npz", "checked_array", "load_npz"]
+
+# dtype kinds accepted for each kind of stored array (numpy dtype.kind codes).
+_KINDS = {"real": "fiu", "int": "iu", "bool": "b", "str": "U"}
+_KIND_NAMES = {"real": "a real number type", "int": "an integer type", "bool": "bool",
+               "str": "a unicode string type"}
 
 
 class FormatError(ValueError):
@@ -20,8 +25,9 @@ def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Pa
     """Write ``arrays`` to ``path`` as npz without ever destroying an existing file.
 
     The data go to a temporary file in the same directory, are flushed to disk, and then
-    replace ``path`` with ``os.replace`` (atomic on POSIX). If anything fails, the temporary
-    file is removed and the previous file at ``path`` is untouched.
+    replace ``path`` with ``os.replace`` (atomic on POSIX). If anything fails (including an
+    interrupt), the temporary file is removed and the previous file at ``path`` is untouched.
+    The new file gets the permissions of a plain ``open(path, "w")`` (0666 less the umask).
     """
     path = Path(path)
     if not path.parent.exists():
@@ -29,7 +35,9 @@ def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Pa
     payload = dict(arrays)
     payload["__format__"] = np.array(format_name)
     payload["__version__"] = np.array(version)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # Like tempfile.mkstemp (O_EXCL, random name) but with mode 0666 & ~umask, not 0600.
+    tmp_name = str(path.parent / f".{path.name}.{secrets.token_hex(8)}.tmp")
+    fd = os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez(f, **payload)
@@ -39,7 +47,7 @@ def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Pa
     except BaseException:
         try:
             os.unlink(tmp_name)
-        except FileNotFoundError:
+        except OSError:  # already gone, or not removable: the original error matters
             pass
         raise
     return path
@@ -49,23 +57,62 @@ def load_npz(path, *, format_name: str, supported_versions) -> tuple[dict, int]:
     """Load a file written by :func:`atomic_save_npz`; returns (arrays, version).
 
     Raises FileNotFoundError for a missing file and :class:`FormatError` for anything that is
-    not a readable file of ``format_name`` in one of ``supported_versions``.
+    not a readable file of ``format_name`` in one of ``supported_versions`` (whatever numpy or
+    zipfile raise on a truncated or corrupt file is reported as a FormatError).
     """
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a directory, not a {format_name} file")
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as err:
+        with open(path, "rb") as f:
+            data = np.load(f, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise FormatError(f"{path} holds a single .npy array, not an npz archive")
+            with data:
+                arrays = {key: data[key] for key in data.files}
+    except FormatError:
+        raise
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as err:
         raise FormatError(f"{path} is not a readable npz file (truncated or corrupt?): {err}") from err
+    except Exception as err:  # e.g. NotImplementedError (a corrupt compression flag), MemoryError
+        raise FormatError(f"{path} is not a readable npz file (truncated or corrupt?): "
+                          f"{type(err).__name__}: {err}") from err
     if "__format__" not in arrays or "__version__" not in arrays:
         raise FormatError(f"{path} has no format header; it was not written by drake_dmp")
-    found = str(arrays.pop("__format__"))
+    fmt = arrays.pop("__format__")
+    if fmt.shape != () or fmt.dtype.kind != "U":
+        raise FormatError(f"{path}: '__format__' must be a string, got dtype {fmt.dtype}, "
+                          f"shape {fmt.shape}")
+    found = str(fmt)
     if found != format_name:
         raise FormatError(f"{path} holds a {found!r}, expected a {format_name!r}")
-    version = int(arrays.pop("__version__"))
+    raw_version = arrays.pop("__version__")
+    if raw_version.shape != () or raw_version.dtype.kind not in "iu":
+        raise FormatError(f"{path}: '__version__' must be an integer, got dtype {raw_version.dtype}, "
+                          f"shape {raw_version.shape}")
+    version = int(raw_version)
     if version not in supported_versions:
         raise FormatError(f"{path} has {format_name} format version {version}; this drake_dmp reads "
                           f"versions {sorted(supported_versions)}")
     return arrays, version
+
+
+def checked_array(arrays, key: str, *, kind: str, ndim: int | None = None, where: str = "",
+                  error=FormatError) -> np.ndarray:
+    """``arrays[key]`` as an array, checked for presence, dtype kind and number of dimensions.
+
+    ``kind``: "real" (float or integer), "int", "bool" or "str". Raises ``error`` (default
+    :class:`FormatError`) naming ``where`` (e.g. the file) and the key.
+    """
+    prefix = f"{where}: " if where else ""
+    if key not in arrays:
+        raise error(f"{prefix}missing array '{key}'")
+    value = np.asarray(arrays[key])
+    if value.dtype.kind not in _KINDS[kind]:
+        raise error(f"{prefix}'{key}' has dtype {value.dtype}, expected {_KIND_NAMES[kind]}")
+    if ndim is not None and value.ndim != ndim:
+        expected = "a scalar" if ndim == 0 else f"{ndim}-D"
+        raise error(f"{prefix}'{key}' has shape {value.shape}, expected {expected}")
+    return value

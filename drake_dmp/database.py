@@ -32,7 +32,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from drake_dmp._io import FormatError, atomic_save_npz, load_npz
+from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.dmp import _check_samples
 
 __all__ = ["DatabaseError", "Example", "TrajectoryDatabase"]
@@ -65,7 +65,10 @@ class Example:
     label: str = ""
 
     def __post_init__(self):
-        q = np.array(self.query, dtype=float, copy=True).reshape(-1)
+        try:
+            q = np.array(self.query, dtype=float, copy=True).reshape(-1)
+        except (TypeError, ValueError) as err:
+            raise DatabaseError(f"query must be an array of numbers, got {self.query!r}: {err}") from None
         if q.size == 0:
             raise DatabaseError("query is empty")
         if not np.all(np.isfinite(q)):
@@ -212,6 +215,11 @@ class TrajectoryDatabase(Sequence):
         missing = [key for key in required if key not in arrays]
         if missing:
             raise FormatError(f"{path}: missing arrays {missing}")
+        layout = {"queries": ("real", 2), "offsets": ("int", 1), "t": ("real", 1), "y": ("real", 2),
+                  "yd": ("real", 2), "ydd": ("real", 2), "has_yd": ("bool", 1),
+                  "has_ydd": ("bool", 1), "labels": ("str", 1)}
+        for key, (kind, ndim) in layout.items():
+            checked_array(arrays, key, kind=kind, ndim=ndim, where=str(path))
         offsets = arrays["offsets"].astype(int)
         n = len(arrays["queries"])
         if offsets.shape != (n + 1,) or offsets[0] != 0 or offsets[-1] != len(arrays["t"]) \
@@ -221,9 +229,13 @@ class TrajectoryDatabase(Sequence):
             if arrays[key].shape != (n,):
                 raise FormatError(f"{path}: '{key}' has shape {arrays[key].shape}, expected ({n},)")
         for key in ("y", "yd", "ydd"):
-            if arrays[key].ndim != 2 or arrays[key].shape[0] != offsets[-1]:
+            if arrays[key].shape[0] != offsets[-1]:
                 raise FormatError(f"{path}: '{key}' has shape {arrays[key].shape}, expected "
                                   f"({offsets[-1]}, dof)")
+        for key in ("yd", "ydd"):
+            if arrays[key].shape != arrays["y"].shape:
+                raise FormatError(f"{path}: '{key}' has shape {arrays[key].shape}, expected the "
+                                  f"shape of 'y' {arrays['y'].shape}")
         examples = []
         for i in range(n):
             s = slice(offsets[i], offsets[i + 1])

@@ -27,6 +27,7 @@ Parameter vector layout (used by the GPR outputs and by Drake vector ports)::
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -49,6 +50,43 @@ __all__ = [
 ]
 
 
+def _is_integer(value) -> bool:
+    """True for an int, a numpy integer or an integral finite float (not for bool, str, None)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    return bool(np.isfinite(value)) and int(value) == value
+
+
+def _is_real(value) -> bool:
+    """True for a real number (Python or numpy scalar, or a 0-d numeric array); not bool or str."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, np.ndarray):
+        return value.shape == () and value.dtype.kind in "fiu"
+    return isinstance(value, numbers.Real)
+
+
+def _positive_finite(value) -> bool:
+    """True for a finite real number > 0 (False for anything else, including non-numbers)."""
+    return _is_real(value) and bool(np.isfinite(value)) and value > 0
+
+
+def _is_zero(value) -> bool:
+    return _is_real(value) and value == 0
+
+
+def _vector_entry_name(i: int, dof: int) -> str:
+    """The parameter at index i of [tau, g, y0, w.ravel()] (e.g. "w[2, 1]")."""
+    if i == 0:
+        return "tau"
+    if i <= dof:
+        return f"g[{i - 1}]"
+    if i <= 2 * dof:
+        return f"y0[{i - 1 - dof}]"
+    k, j = divmod(i - 1 - 2 * dof, dof)
+    return f"w[{k}, {j}]"
+
+
 @dataclass(frozen=True)
 class DmpConfig:
     """Constants of the DMP (Ude 2010 defaults: alpha_z = 48, beta_z = alpha_z / 4, alpha_x = 2)."""
@@ -60,7 +98,7 @@ class DmpConfig:
     def __post_init__(self):
         for name in ("alpha_z", "beta_z", "alpha_x"):
             value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
+            if not _positive_finite(value):
                 raise ValueError(f"DmpConfig.{name} must be a positive finite number, got {value!r}")
 
 
@@ -70,6 +108,8 @@ def basis_centers_widths(n_basis: int, *, alpha_x: float = 2.0) -> tuple[np.ndar
     Returns (c, h), each of shape (n_basis,).
     """
     n_basis = _check_n_basis(n_basis)
+    if not _positive_finite(alpha_x):
+        raise ValueError(f"basis_centers_widths: alpha_x must be a positive finite number, got {alpha_x!r}")
     k = np.arange(n_basis, dtype=float)
     c = np.exp(-alpha_x * k / (n_basis - 1))
     h = np.empty(n_basis)
@@ -104,6 +144,8 @@ class DmpParams:
     config: DmpConfig = DmpConfig()
 
     def __post_init__(self):
+        if not isinstance(self.config, DmpConfig):
+            raise ValueError(f"DmpParams.config must be a DmpConfig, got {type(self.config).__name__}")
         w = np.array(self.w, dtype=float, copy=True)
         g = np.array(self.g, dtype=float, copy=True).reshape(-1)
         y0 = np.array(self.y0, dtype=float, copy=True).reshape(-1)
@@ -111,13 +153,24 @@ class DmpParams:
             raise ValueError(f"DmpParams.w must have shape (n_basis, dof), got shape {w.shape}")
         _check_n_basis(w.shape[0], what="DmpParams.w rows (n_basis)")
         dof = w.shape[1]
+        if dof < 1:
+            raise ValueError(f"DmpParams.w must have at least one DOF column, got shape {w.shape}")
         if g.shape != (dof,):
             raise ValueError(f"DmpParams.g must have shape ({dof},) to match w, got {g.shape}")
         if y0.shape != (dof,):
             raise ValueError(f"DmpParams.y0 must have shape ({dof},) to match w, got {y0.shape}")
-        tau = float(self.tau)
+        if isinstance(self.tau, (float, int, np.floating, np.integer)):
+            tau = float(self.tau)
+        else:
+            try:
+                tau_array = np.asarray(self.tau, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"DmpParams.tau must be a positive finite duration, got {self.tau!r}") from None
+            if tau_array.size != 1:
+                raise ValueError(f"DmpParams.tau must be a scalar duration, got shape {tau_array.shape}")
+            tau = float(tau_array.reshape(()))
         if not (np.isfinite(tau) and tau > 0):
-            raise ValueError(f"DmpParams.tau must be a positive finite duration, got {self.tau!r}")
+            raise ValueError(f"DmpParams.tau must be a positive finite duration, got {tau}")
         for name, arr in (("w", w), ("g", g), ("y0", y0)):
             if not np.all(np.isfinite(arr)):
                 index = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
@@ -158,11 +211,22 @@ class DmpParams:
         vector = np.asarray(vector, dtype=float).reshape(-1)
         expected = param_vector_size(n_basis, dof)
         if vector.shape != (expected,):
+            _check_n_basis(n_basis)
+            if not _is_integer(dof) or dof < 1:
+                raise ValueError(f"dof must be an integer >= 1, got {dof!r}")
             raise ValueError(
                 f"DMP parameter vector for n_basis={n_basis}, dof={dof} must have {expected} entries, "
                 f"got {vector.size}")
-        return cls(w=vector[1 + 2 * dof:].reshape(n_basis, dof), g=vector[1:1 + dof],
-                   tau=vector[0], y0=vector[1 + dof:1 + 2 * dof], config=config)
+        try:
+            return cls(w=vector[1 + 2 * dof:].reshape(n_basis, dof), g=vector[1:1 + dof],
+                       tau=vector[0], y0=vector[1 + dof:1 + 2 * dof], config=config)
+        except ValueError:
+            bad = ~np.isfinite(vector)
+            if bad.any():  # name the entry of the vector (e.g. of a Drake input port)
+                i = int(np.argmax(bad))
+                raise ValueError(f"DMP parameter vector[{i}] ({_vector_entry_name(i, dof)}) is not "
+                                 f"finite ({vector[i]})") from None
+            raise
 
     @classmethod
     def _from_trusted_vector(cls, vector, *, n_basis: int, dof: int, config: DmpConfig) -> "DmpParams":
@@ -220,11 +284,15 @@ def rollout(params: DmpParams, *, dt: float = 0.002, duration: float | None = No
     Returns:
         t (n,), y (n, dof), yd (n, dof), ydd (n, dof) with n = round(duration / dt) + 1.
     """
-    if not (np.isfinite(dt) and dt > 0):
+    if not isinstance(params, DmpParams):
+        raise ValueError(f"rollout: params must be a DmpParams, got {type(params).__name__}")
+    if not _positive_finite(dt):
         raise ValueError(f"rollout: dt must be positive and finite, got {dt!r}")
-    duration = params.tau if duration is None else float(duration)
-    if not (np.isfinite(duration) and duration >= 0):
+    if duration is None:
+        duration = params.tau
+    elif not (_positive_finite(duration) or _is_zero(duration)):
         raise ValueError(f"rollout: duration must be non-negative and finite, got {duration!r}")
+    duration = float(duration)
     y = params.y0.copy() if y0 is None else _as_dof_vector(y0, params.dof, "y0")
     g = params.g if goal is None else _as_dof_vector(goal, params.dof, "goal")
     c, h = params.centers_widths
@@ -256,6 +324,10 @@ def estimate_derivatives(t, y, *, method: str = "finite_difference", window: int
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
+    try:
+        _check_samples(t, y)
+    except ValueError as err:
+        raise ValueError(f"estimate_derivatives: {err}") from None
     if method == "finite_difference":
         yd = np.gradient(y, t, axis=0, edge_order=2)
         ydd = np.gradient(yd, t, axis=0, edge_order=2)
@@ -314,8 +386,8 @@ def dmp_forcing_target(t, y, yd, ydd, *, g, tau, config: DmpConfig = DmpConfig()
 
 def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.ndarray:
     """Least-squares weights W minimizing ||X W - F||^2 + ridge ||W||^2 (SVD-based lstsq)."""
-    if ridge < 0:
-        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    if not (_positive_finite(ridge) or _is_zero(ridge)):
+        raise ValueError(f"ridge must be finite and >= 0, got {ridge!r}")
     if ridge > 0:
         n_basis = X.shape[1]
         X = np.vstack([X, np.sqrt(ridge) * np.eye(n_basis)])
@@ -325,7 +397,7 @@ def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.nda
 
 
 def _check_n_basis(n_basis, what="n_basis") -> int:
-    if isinstance(n_basis, bool) or int(n_basis) != n_basis or n_basis < 2:
+    if not _is_integer(n_basis) or n_basis < 2:
         raise ValueError(f"{what} must be an integer >= 2, got {n_basis!r}")
     return int(n_basis)
 
@@ -335,7 +407,8 @@ def _as_dof_vector(value, dof, name):
     if value.shape != (dof,):
         raise ValueError(f"{name} must have shape ({dof},), got {value.shape}")
     if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name} must be finite, got {value}")
+        i = int(np.argmax(~np.isfinite(value)))
+        raise ValueError(f"{name}[{i}] is not finite ({value[i]}); {name} = {value}")
     return value.copy()
 
 

@@ -56,6 +56,7 @@ import scipy.optimize
 from scipy.spatial.distance import cdist
 
 from drake_dmp._blas import single_threaded_blas
+from drake_dmp._io import checked_array
 
 __all__ = ["GprHyperparams", "GPR", "GprWarning"]
 
@@ -83,11 +84,14 @@ class GprHyperparams:
     sigma_n: float
 
     def __post_init__(self):
-        ls = np.array(self.length_scales, dtype=np.float64).reshape(-1)
+        try:
+            ls = np.array(self.length_scales, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"GprHyperparams.length_scales must be numbers, got {self.length_scales!r}") from None
         ls.setflags(write=False)
         object.__setattr__(self, "length_scales", ls)
-        object.__setattr__(self, "sigma_f", float(self.sigma_f))
-        object.__setattr__(self, "sigma_n", float(self.sigma_n))
+        for name in ("sigma_f", "sigma_n"):
+            object.__setattr__(self, name, _scalar(getattr(self, name), f"GprHyperparams.{name}"))
         if ls.size == 0:
             raise ValueError("GprHyperparams.length_scales is empty")
         for i, v in enumerate(ls):
@@ -119,11 +123,25 @@ class GprHyperparams:
     @classmethod
     def from_theta(cls, theta) -> "GprHyperparams":
         theta = np.asarray(theta, dtype=np.float64).reshape(-1)
+        if theta.size < 3:
+            raise ValueError(f"theta = (log l_1..l_m, log sigma_f, log sigma_n) needs m + 2 >= 3 entries, "
+                             f"got {theta.size}")
         return cls(length_scales=np.exp(theta[:-2]), sigma_f=math.exp(theta[-2]), sigma_n=math.exp(theta[-1]))
 
 
 # ----------------------------------------------------------------------------------------------
 # helpers
+
+
+def _scalar(value, name: str) -> float:
+    """A real scalar (a Python number or a size-1 array) as float, else ValueError naming it."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if array.size != 1:
+        raise ValueError(f"{name} must be a scalar, got shape {array.shape}")
+    return float(array.reshape(()))
 
 
 def _check_finite(a: np.ndarray, name: str) -> None:
@@ -724,12 +742,17 @@ class GPR:
         for key in required:
             if key not in arrays:
                 raise ValueError(f"GPR arrays lack '{key}'")
+        kinds = {"gpr_format_version": ("int", 0), "x_train": ("real", 2), "length_scales": ("real", 1),
+                 "sigma_f": ("real", 0), "sigma_n": ("real", 0), "jitter": ("real", 0),
+                 "cholesky": ("real", 2), "z": ("real", 2), "y_mean": ("real", 1), "y_std": ("real", 1),
+                 "constant_outputs": ("bool", 1), "y_standardized": ("real", 2), "output_names": ("str", 1)}
+        for key, (kind, ndim) in kinds.items():
+            if key in arrays:
+                checked_array(arrays, key, kind=kind, ndim=ndim, where="GPR arrays", error=ValueError)
         version = int(np.asarray(arrays["gpr_format_version"]))
         if version != _FORMAT_VERSION:
             raise ValueError(f"GPR arrays have format version {version}, this code reads {_FORMAT_VERSION}")
         X = np.asarray(arrays["x_train"], dtype=np.float64)
-        if X.ndim != 2:
-            raise ValueError(f"'x_train' must be 2-D, got shape {X.shape}")
         n, m = X.shape
         hp = GprHyperparams(
             length_scales=np.asarray(arrays["length_scales"], dtype=np.float64),
@@ -738,7 +761,7 @@ class GPR:
         )
         z = np.asarray(arrays["z"], dtype=np.float64)
         L = np.asarray(arrays["cholesky"], dtype=np.float64)
-        p = z.shape[1] if z.ndim == 2 else -1
+        p = z.shape[1]
         shapes = {
             "length_scales": (hp.length_scales.shape, (m,)),
             "cholesky": (L.shape, (n, n)),
@@ -750,10 +773,23 @@ class GPR:
         if "y_standardized" in arrays:
             shapes["y_standardized"] = (np.shape(arrays["y_standardized"]), (n, p))
         for key, (got, want) in shapes.items():
-            if z.ndim != 2 or got != want:
+            if got != want:
                 raise ValueError(f"GPR array '{key}' has shape {got}, expected {want}")
-        for key in ("x_train", "cholesky", "z", "y_mean", "y_std"):
-            _check_finite(np.asarray(arrays[key], dtype=np.float64), key)
+        finite = ["x_train", "cholesky", "z", "y_mean", "y_std", "jitter"]
+        if "y_standardized" in arrays:
+            finite.append("y_standardized")
+        for key in finite:
+            _check_finite(np.atleast_1d(np.asarray(arrays[key], dtype=np.float64)), key)
+        if not float(np.asarray(arrays["jitter"])) >= 0.0:
+            raise ValueError(f"GPR array 'jitter' = {float(np.asarray(arrays['jitter']))} must be >= 0")
+        y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        if np.any(y_std <= 0.0):
+            j = int(np.argmax(y_std <= 0.0))
+            raise ValueError(f"GPR array 'y_std'[{j}] = {y_std[j]} must be > 0")
+        diagonal = np.diag(L)
+        if np.any(diagonal <= 0.0) or np.any(np.triu(L, 1) != 0.0):
+            raise ValueError("GPR array 'cholesky' is not a lower-triangular factor with a positive "
+                             "diagonal")
         names = arrays["output_names"] if "output_names" in arrays else None
         if names is not None:
             names = [str(s) for s in np.asarray(names).reshape(-1)]

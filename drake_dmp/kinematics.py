@@ -59,6 +59,9 @@ def _check_limits(limits, dof: int) -> np.ndarray | None:
     limits = np.asarray(limits, dtype=float)
     if limits.shape != (dof, 2):
         raise ValueError(f"limits must have shape ({dof}, 2) [lower, upper], got {limits.shape}")
+    if np.any(np.isnan(limits)):
+        j = int(np.argmax(np.isnan(limits).any(axis=1)))
+        raise ValueError(f"limits row {j} is NaN: {limits[j]} (use -inf / inf for an unbounded joint)")
     if np.any(limits[:, 0] > limits[:, 1]):
         j = int(np.argmax(limits[:, 0] > limits[:, 1]))
         raise ValueError(f"limits row {j}: lower {limits[j, 0]} > upper {limits[j, 1]}")
@@ -116,9 +119,17 @@ def solve_position_ik(p_target, *, fk: Callable, jacobian: Callable, theta_init,
         raise ValueError(f"posture_gain must be in (0, 1], got {posture_gain!r}")
     if not (tol > 0 and null_tol > 0 and max_iter >= 1 and max_step > 0):
         raise ValueError("tol, null_tol, max_step must be positive and max_iter >= 1")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    max_iter = int(max_iter)
+    for name, value in (("damping", damping), ("singular_threshold", singular_threshold),
+                        ("limit_tol", limit_tol)):
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
     for name, arr in (("p_target", p_target), ("theta_init", theta_init)):
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite")
+            index = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise ValueError(f"{name}{list(index)} is not finite ({arr[index]})")
     limits = _check_limits(limits, dof)
     batch = np.broadcast_shapes(p_target.shape[:-1], theta_init.shape[:-1])
     p = np.broadcast_to(p_target, batch + (3,)).reshape(-1, 3)
@@ -239,6 +250,9 @@ def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_
         i = int(np.argmax(~np.all(np.isfinite(path), axis=1)))
         raise ValueError(f"path sample {i} is not finite: {path[i]}")
     theta_start = np.asarray(theta_start, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(theta_start)):
+        j = int(np.argmax(~np.isfinite(theta_start)))
+        raise ValueError(f"theta_start[{j}] is not finite: {theta_start}")
     rest = theta_start if theta_rest is None else np.asarray(theta_rest, dtype=float).reshape(-1)
     if rest.shape != theta_start.shape:
         raise ValueError(f"theta_rest {rest.shape} must match theta_start {theta_start.shape}")

@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from drake_dmp.database import TrajectoryDatabase
-from drake_dmp.dmp import DmpConfig, DmpParams, rollout
+from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, _check_samples, rollout
 from drake_dmp.mpg import MPG
 from drake_dmp.rtg import RTG
 
@@ -76,6 +76,8 @@ def choose_n_basis(n_basis: Sequence[int], scores: Sequence[float], *, tolerance
         raise ValueError("choose_n_basis: n_basis and scores must be non-empty and of equal length")
     if not np.all(np.isfinite(scores)):
         raise ValueError(f"choose_n_basis: scores must be finite, got {scores}")
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"choose_n_basis: tolerance must be finite and >= 0, got {tolerance!r}")
     best = scores.min()
     ok = scores <= best * (1 + tolerance) + 1e-300
     return int(n_basis[ok].min())
@@ -87,8 +89,10 @@ def trajectory_error(params: DmpParams, t_ref, y_ref, *, dt: float = 0.002,
 
     Returns (error in DOF space, error in Cartesian space or None without ``fk``).
     """
-    t_ref = np.asarray(t_ref, dtype=float) - t_ref[0]
-    y_ref = np.asarray(y_ref, dtype=float)
+    try:
+        t_ref, y_ref, _, _ = _check_samples(t_ref, y_ref)  # t_ref now starts at 0
+    except ValueError as err:
+        raise ValueError(f"trajectory_error: the reference trajectory: {err}") from None
     t_gen, y_gen, _, _ = rollout(params, dt=dt, y0=y_ref[0])
     s = t_ref / t_ref[-1]
     at = np.minimum(s * params.tau, t_gen[-1])
@@ -125,9 +129,13 @@ def leave_one_out(db: TrajectoryDatabase, *, method: str = "mpg", n_basis: Seque
         raise ValueError("leave_one_out: select_on='cartesian' needs a forward kinematics function fk")
     if len(db) < 3:
         raise ValueError(f"leave_one_out needs at least 3 examples, got {len(db)}")
-    n_basis = tuple(int(n) for n in n_basis)
+    n_basis = tuple(_check_n_basis(n, what="leave_one_out: every n_basis") for n in n_basis)
     if not n_basis:
         raise ValueError("leave_one_out: n_basis is empty")
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"leave_one_out: tolerance must be finite and >= 0, got {tolerance!r}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"leave_one_out: dt must be positive and finite, got {dt!r}")
     E = len(db)
     errors = np.zeros((len(n_basis), E))
     errors_c = np.zeros((len(n_basis), E)) if fk is not None else None

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._blas import single_threaded_blas
-from drake_dmp._io import atomic_save_npz, load_npz
+from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
-from drake_dmp.dmp import DmpConfig, DmpParams, fit_dmp, param_vector_size
+from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, _is_integer, fit_dmp, param_vector_size
 from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["MPG", "ParamsVariance", "encode_database", "goal_hyperparams"]
@@ -32,6 +32,10 @@ def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig =
     """Encode every example as a DMP with ``n_basis`` basis functions (Eqs. 7-9)."""
     if not isinstance(db, TrajectoryDatabase):
         raise TypeError(f"expected a TrajectoryDatabase, got {type(db).__name__}")
+    # Arguments first, so that a bad n_basis is not reported as a problem of example 0.
+    n_basis = _check_n_basis(n_basis)
+    if not isinstance(config, DmpConfig):
+        raise ValueError(f"config must be a DmpConfig, got {type(config).__name__}")
     params = []
     with single_threaded_blas():
         for i, ex in enumerate(db):
@@ -92,10 +96,18 @@ class MPG:
     """Generalizes DMPs to new queries. Build with :meth:`fit` or :meth:`load`."""
 
     def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = DmpConfig()):
+        if not isinstance(gpr, GPR):
+            raise ValueError(f"MPG: gpr must be a GPR, got {type(gpr).__name__}")
+        n_basis = _check_n_basis(n_basis, what="MPG: n_basis")
+        if not _is_integer(dof) or dof < 1:
+            raise ValueError(f"MPG: dof must be an integer >= 1, got {dof!r}")
+        if not isinstance(config, DmpConfig):
+            raise ValueError(f"MPG: config must be a DmpConfig, got {type(config).__name__}")
         if gpr.output_dim != param_vector_size(n_basis, dof):
             raise ValueError(f"the GPR predicts {gpr.output_dim} values, but n_basis={n_basis}, "
                              f"dof={dof} needs {param_vector_size(n_basis, dof)}")
         self._gpr = gpr
+        self._param_shape = (param_vector_size(n_basis, int(dof)),)
         self.n_basis = int(n_basis)
         self.dof = int(dof)
         self.query_dim = gpr.input_dim
@@ -170,7 +182,15 @@ class MPG:
 
     def params_from_vector(self, vector) -> DmpParams:
         """Unpack a parameter vector; a non-positive generalized duration is an error."""
+        if type(vector) is not np.ndarray or vector.dtype != np.float64:
+            vector = np.asarray(vector, dtype=float)
+        if vector.shape != self._param_shape:
+            raise ValueError(f"MPG.params_from_vector: the parameter vector must have shape "
+                             f"({self.param_size},) for n_basis={self.n_basis}, dof={self.dof}, "
+                             f"got {vector.shape}")
         if not vector[0] > 0:
+            if not np.isfinite(vector[0]):
+                raise ValueError(f"the generalized duration tau = {vector[0]} is not finite")
             raise ValueError(f"the generalized duration tau = {vector[0]} is not positive; the query is "
                              "probably far outside the training data")
         return DmpParams._from_trusted_vector(vector, n_basis=self.n_basis, dof=self.dof, config=self.config)
@@ -201,12 +221,17 @@ class MPG:
     def load(cls, path) -> "MPG":
         arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
         try:
-            alpha_z, beta_z, alpha_x = (float(v) for v in arrays["dmp_config"])
+            n_basis = checked_array(arrays, "n_basis", kind="int", ndim=0)
+            dof = checked_array(arrays, "dof", kind="int", ndim=0)
+            dmp_config = checked_array(arrays, "dmp_config", kind="real", ndim=1)
+            if dmp_config.shape != (3,):
+                raise ValueError(f"'dmp_config' has shape {dmp_config.shape}, expected (3,) "
+                                 "[alpha_z, beta_z, alpha_x]")
+            alpha_z, beta_z, alpha_x = (float(v) for v in dmp_config)
             gpr = GPR.from_arrays({k[4:]: v for k, v in arrays.items() if k.startswith("gpr.")})
-            return cls(gpr=gpr, n_basis=int(arrays["n_basis"]), dof=int(arrays["dof"]),
+            return cls(gpr=gpr, n_basis=int(n_basis), dof=int(dof),
                        config=DmpConfig(alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x))
-        except (KeyError, ValueError) as err:
-            from drake_dmp._io import FormatError
+        except (KeyError, TypeError, ValueError) as err:
             raise FormatError(f"{path}: incomplete or inconsistent MPG model: {err}") from None
 
     def __repr__(self) -> str:

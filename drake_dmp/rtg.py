@@ -121,6 +121,10 @@ class RTG:
     def example_weights(self, q, *, exclude: int | None = None) -> np.ndarray:
         """a_k(q) for every example; ``exclude`` sets one example's weight to 0 (leave-one-out)."""
         q = self._check_query(q)
+        if exclude is not None:
+            if not (isinstance(exclude, (int, np.integer)) and -len(self.queries) <= exclude < len(self.queries)):
+                raise ValueError(f"RTG: exclude must be an example index in [0, {len(self.queries)}), "
+                                 f"got {exclude!r}")
         a = np.exp(-((self.queries - q) ** 2).sum(axis=1) / (2 * self.influence_radius ** 2))
         if exclude is not None:
             a[exclude] = 0.0
@@ -166,7 +170,8 @@ class RTG:
         if q.shape != (self.query_dim,):
             raise ValueError(f"RTG query must have shape ({self.query_dim},), got {q.shape}")
         if not np.all(np.isfinite(q)):
-            raise ValueError(f"RTG query must be finite, got {q}")
+            i = int(np.argmax(~np.isfinite(q)))
+            raise ValueError(f"RTG query q[{i}] is not finite: {q}")
         return q
 
     def __repr__(self) -> str:

@@ -12,7 +12,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.dmp import DmpConfig, DmpParams, basis_centers_widths, dmp_time_derivatives, param_vector_size
+from drake_dmp.dmp import (DmpConfig, DmpParams, _is_integer, _is_zero, _positive_finite, basis_centers_widths,
+                           dmp_time_derivatives, param_vector_size)
 
 __all__ = ["DmpSystem"]
 
@@ -91,17 +92,17 @@ class DmpSystem(LeafSystem):
                  goal_filter_time_constant: float = 0.0, initial_params: DmpParams | None = None,
                  start_from_params_y0: bool = True, restart_period: float | None = 0.001):
         super().__init__()
-        if isinstance(n_basis, bool) or int(n_basis) != n_basis or n_basis < 2:
+        if not _is_integer(n_basis) or n_basis < 2:
             raise ValueError(f"DmpSystem: n_basis must be an integer >= 2, got {n_basis!r}")
-        if isinstance(dof, bool) or int(dof) != dof or dof < 1:
+        if not _is_integer(dof) or dof < 1:
             raise ValueError(f"DmpSystem: dof must be an integer >= 1, got {dof!r}")
         if not isinstance(config, DmpConfig):
             raise ValueError(f"DmpSystem: config must be a DmpConfig, got {type(config).__name__}")
-        t_g = float(goal_filter_time_constant)
-        if not (math.isfinite(t_g) and t_g >= 0):
+        if not (_positive_finite(goal_filter_time_constant) or _is_zero(goal_filter_time_constant)):
             raise ValueError("DmpSystem: goal_filter_time_constant must be >= 0 and finite, "
                              f"got {goal_filter_time_constant!r}")
-        if restart_period is not None and not (math.isfinite(restart_period) and restart_period > 0):
+        t_g = float(goal_filter_time_constant)
+        if restart_period is not None and not _positive_finite(restart_period):
             raise ValueError(f"DmpSystem: restart_period must be > 0 or None, got {restart_period!r}")
         n_basis, dof = int(n_basis), int(dof)
         if initial_params is not None:
@@ -254,8 +255,13 @@ class DmpSystem(LeafSystem):
 
     def _calc_params(self, context, value):
         vector = self._params_vector(context)
-        value.set_value(DmpParams.from_vector(vector, n_basis=self._n_basis, dof=self._dof,
-                                              config=self._config))
+        try:
+            params = DmpParams.from_vector(vector, n_basis=self._n_basis, dof=self._dof,
+                                           config=self._config)
+        except ValueError as err:
+            raise ValueError(f"DmpSystem: input 'dmp_params' at t = {context.get_time():g} s is not a "
+                             f"valid DMP: {err}") from None
+        value.set_value(params)
 
     def _calc_dmp_derivatives(self, context, value):
         # Value: (dz/dt, dy/dt, dx/dt, params, xc), the last two the inputs it was computed

@@ -8,12 +8,12 @@ one kernel row for the mean and the variance) and never repeat the GPR math. The
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
+from drake_dmp.dmp import _is_zero, _positive_finite
 from drake_dmp.mpg import MPG
 
 __all__ = ["GprQuerySystem", "SampledGprQuerySystem"]
@@ -25,9 +25,12 @@ def _check_mpg(mpg, who: str) -> MPG:
     return mpg
 
 
-def _predict(mpg: MPG, q):
+def _predict(mpg: MPG, q, who: str, context):
     """(mean (p,), var (p,), normalized variance (1,)) for one query: one GPR call."""
-    mean, var, normalized = mpg.query_vector_with_variance(q)
+    try:
+        mean, var, normalized = mpg.query_vector_with_variance(q)
+    except ValueError as err:  # e.g. a non-finite query from vision
+        raise ValueError(f"{who}: input 'query' at t = {context.get_time():g} s: {err}") from None
     return mean, var, np.array([float(normalized)])
 
 
@@ -75,7 +78,7 @@ class GprQuerySystem(LeafSystem):
         return self._mpg
 
     def _calc_prediction(self, context, value):
-        value.set_value(_predict(self._mpg, self._query_port.Eval(context)))
+        value.set_value(_predict(self._mpg, self._query_port.Eval(context), "GprQuerySystem", context))
 
     def _calc_dmp_params(self, context, output):
         output.SetFromVector(self._prediction.Eval(context)[0])
@@ -116,9 +119,9 @@ class SampledGprQuerySystem(LeafSystem):
     def __init__(self, mpg: MPG, *, period: float = 0.03, offset: float = 0.0):
         super().__init__()
         self._mpg = _check_mpg(mpg, "SampledGprQuerySystem")
-        if not (math.isfinite(period) and period > 0):
+        if not _positive_finite(period):
             raise ValueError(f"SampledGprQuerySystem: period must be > 0, got {period!r}")
-        if not (math.isfinite(offset) and offset >= 0):
+        if not (_positive_finite(offset) or _is_zero(offset)):
             raise ValueError(f"SampledGprQuerySystem: offset must be >= 0, got {offset!r}")
         self._period, self._offset = float(period), float(offset)
         p = mpg.param_size
@@ -149,7 +152,8 @@ class SampledGprQuerySystem(LeafSystem):
         return self._offset
 
     def _sample(self, context, discrete_state):
-        mean, var, normalized = _predict(self._mpg, self._query_port.Eval(context))
+        mean, var, normalized = _predict(self._mpg, self._query_port.Eval(context), "SampledGprQuerySystem",
+                                         context)
         params_index, variance_index, param_variance_index = self._indices
         discrete_state.get_mutable_vector(params_index).SetFromVector(mean)
         discrete_state.get_mutable_vector(variance_index).SetFromVector(normalized)
