@@ -174,6 +174,7 @@ def test_left_arm_mirrored_reach_ends_at_the_mirrored_target(setup):
 def test_vision_faults_do_not_make_the_arm_jump(setup):
     out = hv.vision_faults(setup)
     f = out["faults"]
+    assert f["same_noise_as_reference_until_first_fault"] and f["first_fault_s"] > 0.1
     assert f["frames_dropped"] >= len(setup.config.faults.dropped_frames)  # measured 12
     assert f["frames_outlier"] >= 1 and f["frames_rejected"] >= f["frames_outlier_not_dropped"]
     assert f["max_q_desired_step_mrad"] < 1.5 * out["reference"]["max_q_desired_step_mrad"]  # 1.79 vs 1.63

@@ -298,6 +298,24 @@ class Hoap3VisionConfig:
             raise ValueError(f"Hoap3VisionConfig.behaviours: unknown {bad}; choose from {BEHAVIOURS}")
         if not isinstance(self.vision, VisionConfig):
             raise ValueError("Hoap3VisionConfig.vision must be a VisionConfig")
+        w = self.walking
+        if np.asarray(w.object_W, dtype=float).shape != (3,):
+            raise ValueError(f"Hoap3VisionConfig.walking.object_W must be 3 numbers, got {w.object_W!r}")
+        stiffness = np.asarray(w.base_stiffness, dtype=float)
+        if stiffness.shape != (3,) or np.any(stiffness <= 0):
+            raise ValueError(f"Hoap3VisionConfig.walking.base_stiffness must be 3 positive numbers, got "
+                             f"{w.base_stiffness!r}")
+        for name in ("step_duration", "pause_duration", "step_length", "max_turn_deg", "max_time", "settle_time"):
+            if not getattr(w, name) > 0:
+                raise ValueError(f"Hoap3VisionConfig.walking.{name} must be positive, got {getattr(w, name)!r}")
+        f = self.faults
+        for name in ("dropout_probability", "outlier_probability"):
+            if not 0 <= getattr(f, name) <= 1:
+                raise ValueError(f"Hoap3VisionConfig.faults.{name} must be in [0, 1], got {getattr(f, name)!r}")
+        for name in ("dropped_frames", "outlier_frames"):
+            if any(int(k) != k or k < 1 for k in getattr(f, name)):
+                raise ValueError(f"Hoap3VisionConfig.faults.{name} must be frame indices >= 1, got "
+                                 f"{getattr(f, name)!r}")
 
     @property
     def dt(self) -> float:
@@ -474,6 +492,8 @@ class Setup:
         self.loo = None
         self.n_basis = int(c.n_basis) if c.n_basis else None
         self._mpg: dict = {}
+        self.runs: dict = {}
+        """Closed-loop runs shared by the behaviours (the moving reach is the faults' reference)."""
 
     def estimate_hyperparams(self, db: TrajectoryDatabase, which: str | None = None) -> GprHyperparams | None:
         """Kernel hyperparameters shared by every DMP parameter, by marginal likelihood on
@@ -627,15 +647,22 @@ def _seed_sources(sources, root_context, seed: int) -> None:
 
 
 def _add_vision(builder, *, config: VisionConfig, p_port, faults: FaultConfig | None):
-    """NoisyVision with its RandomSources (as add_noisy_vision), optionally with a
-    VisionFaultSchedule between the uniform source and the vision. Returns (vision, sources,
-    uniform port)."""
+    """NoisyVision with its RandomSources: :func:`~drake_dmp.systems.vision.add_noisy_vision`
+    without faults; with faults the same wiring plus a VisionFaultSchedule between the uniform
+    source and the vision. Returns (vision, seed(root_context, seed), the port that feeds the
+    vision's ``uniform`` or None without faults). Both seed the Gaussian and the uniform source
+    from one RandomGenerator(seed) in that order (as seed_vision_noise), so a run with faults
+    draws the same noise as one without."""
     from pydrake.common import RandomDistribution
     from pydrake.systems.primitives import RandomSource
 
     from drake_dmp.systems.supervision import VisionFaultSchedule
     from drake_dmp.systems.vision import NoisyVision
 
+    if faults is None:
+        from drake_dmp.systems.vision import add_noisy_vision, seed_vision_noise
+        vision = add_noisy_vision(builder, config=config, seed=0, p_WO_true_port=p_port)
+        return vision, lambda context, seed: seed_vision_noise(vision, context, seed=seed), None
     vision = builder.AddNamedSystem("noisy_vision", NoisyVision(config))
     noise = builder.AddNamedSystem("noisy_vision_noise_source", RandomSource(
         RandomDistribution.kGaussian, 3, sampling_interval_sec=config.period))
@@ -643,14 +670,12 @@ def _add_vision(builder, *, config: VisionConfig, p_port, faults: FaultConfig | 
         RandomDistribution.kUniform, 2, sampling_interval_sec=config.period))
     builder.Connect(noise.get_output_port(0), vision.GetInputPort("noise"))
     builder.Connect(p_port, vision.GetInputPort("p_WO_true"))
-    uniform_port = uniform.get_output_port(0)
-    if faults is not None:
-        schedule = builder.AddNamedSystem("vision_faults", VisionFaultSchedule(
-            period=config.period, dropped_frames=faults.dropped_frames, outlier_frames=faults.outlier_frames))
-        builder.Connect(uniform_port, schedule.GetInputPort("uniform_in"))
-        uniform_port = schedule.GetOutputPort("uniform")
+    schedule = builder.AddNamedSystem("vision_faults", VisionFaultSchedule(
+        period=config.period, dropped_frames=faults.dropped_frames, outlier_frames=faults.outlier_frames))
+    builder.Connect(uniform.get_output_port(0), schedule.GetInputPort("uniform_in"))
+    uniform_port = schedule.GetOutputPort("uniform")
     builder.Connect(uniform_port, vision.GetInputPort("uniform"))
-    return vision, (noise, uniform), uniform_port
+    return vision, lambda context, seed: _seed_sources((noise, uniform), context, seed), uniform_port
 
 
 def _set_vision_estimate(vision, root_context, p) -> None:
@@ -704,7 +729,7 @@ def simulate_arm(setup: Setup, *, side: str = "right", motion: ObjectMotionConfi
     if mirror:
         p_port = builder.AddNamedSystem("mirror_in", MatrixGain(np.diag(MIRROR))).get_output_port()
         builder.Connect(source.GetOutputPort("p_WO"), builder.GetSubsystemByName("mirror_in").get_input_port())
-    vision, sources, uniform_port = _add_vision(builder, config=vision_config, p_port=p_port, faults=faults)
+    vision, seed_noise, uniform_port = _add_vision(builder, config=vision_config, p_port=p_port, faults=faults)
     query_port = vision.GetOutputPort("p_WO_estimated")
     if mirror:
         gain = builder.AddNamedSystem("mirror_out", MatrixGain(np.diag(MIRROR)))
@@ -742,7 +767,7 @@ def simulate_arm(setup: Setup, *, side: str = "right", motion: ObjectMotionConfi
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
     set_arm_state(arm, context, q=q0)
-    _seed_sources(sources, context, seed)
+    seed_noise(context, seed)
     _set_vision_estimate(vision, context, MIRROR * seen0 if mirror else seen0)
     chain.dmp.SetInitialState(chain.dmp.GetMyMutableContextFromRoot(context), y0=q0)
     if query_filter is not None:
@@ -1478,6 +1503,29 @@ def _accuracy_report(setup, report, out, grid, errors):
         f"'z planes'): top, MPG trained on vision-estimated queries (systematic error learned, mean "
         f"{learned['mean_mm']:.1f} mm); bottom, trained on true end points (not learned, "
         f"{not_learned['mean_mm']:.1f} mm); both queried with vision estimates."))
+    # The paper's presentation: one map per z plane (here every 3rd 1 cm plane, x-y maps).
+    z_planes = zs[::3] if len(zs) > 7 else zs
+    fig = _figure(figsize=(1.9 * len(z_planes) + 1, 5.2))
+    axes_list = []
+    for r, name in enumerate(("learned", "not_learned")):
+        for k, z in enumerate(z_planes):
+            ax = fig.add_subplot(2, len(z_planes), r * len(z_planes) + k + 1)
+            sel = np.abs(grid[:, 2] - z) < 1e-9
+            img = np.full((len(ys), len(xs)), np.nan)
+            img[np.searchsorted(ys, grid[sel, 1] - 1e-9), np.searchsorted(xs, grid[sel, 0] - 1e-9)] = \
+                1e3 * errors[name][sel]
+            im = ax.imshow(img, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), vmin=0, vmax=vmax,
+                           cmap="viridis", aspect="equal")
+            ax.set_title(f"{'learned' if r == 0 else 'not learned'}, z = {z:+.2f}", fontsize=7)
+            ax.tick_params(labelsize=5)
+            if k == 0:
+                ax.set_ylabel("y (m)", fontsize=7)
+            if r == 1:
+                ax.set_xlabel("x (m)", fontsize=7)
+            axes_list.append(ax)
+    fig.colorbar(im, ax=axes_list, shrink=0.8, label="||FK(g) - p|| (mm)")
+    report.add_figure("fig32c_accuracy_map_z", fig, caption=(
+        "The same maps per z plane (x-y maps; every 3rd 1 cm plane), as the paper presents them."))
     report.add_comparison_row("GPR goal accuracy on a 1 cm grid", "7.3 mm (real data)",
                               f"{learned['mean_mm']:.1f} mm (not learned: {not_learned['mean_mm']:.1f} mm)",
                               f"vision error itself {out['vision_error_mm']['mean']:.1f} mm")
@@ -1490,10 +1538,9 @@ def _accuracy_report(setup, report, out, grid, errors):
 
 
 def _cached_run(setup: Setup, key: str, make):
-    runs = setup.__dict__.setdefault("_runs", {})
-    if key not in runs:
-        runs[key] = make()
-    return runs[key]
+    if key not in setup.runs:
+        setup.runs[key] = make()
+    return setup.runs[key]
 
 
 def moving_object(setup: Setup, report: "Report | None" = None) -> dict:
@@ -1718,15 +1765,16 @@ def _walking_report(setup, report, out, run, k):
     ax.legend(fontsize=7)
     ax.set_title("(b) object in the CHEST frame; box ranges shaded")
     ax = fig.add_subplot(1, 3, 3)
+    ax.fill_between(run.t, 0, 0.15 * run.stepping, color="0.8", step="post", label="stepping")
     ax.plot(run.t, run.mode, color="k", lw=1.2, label="mode (0 WALK, 1 REACH, 2 DONE)")
     ax.plot(run.t, np.clip(run.variance, 0, 1), color="tab:red", lw=1, label="normalized GPR variance")
-    ax.plot(run.t, run.stepping, color="0.6", lw=0.8, label="stepping")
+    ax.set_ylim(-0.05, 2.6)
     ax2 = ax.twinx()
     ax2.plot(run.t, 1e3 * np.linalg.norm(run.hand_C - run.p_CO_true, axis=1), color="tab:green", lw=1.2)
     ax2.set_ylabel("hand-object distance (mm)", color="tab:green")
     ax2.set_yscale("log")
     ax.set_xlabel("t (s)")
-    ax.legend(fontsize=7, loc="center left")
+    ax.legend(fontsize=7, loc="upper left")
     ax.set_title("(c) supervisor")
     fig.tight_layout()
     report.add_figure("fig32e_walking", fig, caption=(
@@ -1859,7 +1907,11 @@ def vision_faults(setup: Setup, report: "Report | None" = None) -> dict:
         outlier = u[:, 1] < f.outlier_probability
         invalid = run.valid[fr] < 0.5
         m = reach_metrics(run, c.time_step)
+        first_fault = int(np.argmax(run.valid < 0.5)) if np.any(run.valid < 0.5) else len(run.t)
         out[name] = {**_round(m),
+                     "same_noise_as_reference_until_first_fault": bool(
+                         np.array_equal(run.query[:first_fault], ref.query[:first_fault])),
+                     "first_fault_s": float(run.t[min(first_fault, len(run.t) - 1)]),
                      "frames": int(len(fr)), "frames_dropped": int(dropped.sum()),
                      "frames_outlier": int(outlier.sum()),
                      "frames_outlier_not_dropped": int((outlier & ~dropped).sum()),
