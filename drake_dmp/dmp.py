@@ -24,8 +24,6 @@ Parameter vector layout (used by the GPR outputs and by Drake vector ports)::
     [tau, g (dof), y0 (dof), w (N x dof, row-major)]
 """
 
-from __future__ import annotations
-
 import dataclasses
 import numbers
 from dataclasses import dataclass
@@ -87,15 +85,24 @@ def _vector_entry_name(i: int, dof: int) -> str:
     return f"w[{k}, {j}]"
 
 
-@dataclass(frozen=True)
+@dataclass
 class DmpConfig:
-    """Constants of the DMP (Ude 2010 defaults: alpha_z = 48, beta_z = alpha_z / 4, alpha_x = 2)."""
+    """Constants of the DMP (Ude 2010 defaults: alpha_z = 48, beta_z = alpha_z / 4, alpha_x = 2).
+
+    A plain (mutable) dataclass so that it loads from YAML with
+    ``pydrake.common.yaml.yaml_load_typed``; :class:`DmpParams` and :class:`~drake_dmp.mpg.MPG`
+    keep validated copies, so changing a config afterwards changes no existing DMP.
+    """
 
     alpha_z: float = 48.0
     beta_z: float = 12.0
     alpha_x: float = 2.0
 
     def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field that is not a positive finite number."""
         for name in ("alpha_z", "beta_z", "alpha_x"):
             value = getattr(self, name)
             if not _positive_finite(value):
@@ -141,11 +148,12 @@ class DmpParams:
     g: np.ndarray
     tau: float
     y0: np.ndarray
-    config: DmpConfig = DmpConfig()
+    config: DmpConfig = dataclasses.field(default_factory=DmpConfig)
 
     def __post_init__(self):
         if not isinstance(self.config, DmpConfig):
             raise ValueError(f"DmpParams.config must be a DmpConfig, got {type(self.config).__name__}")
+        object.__setattr__(self, "config", dataclasses.replace(self.config))  # validated copy
         w = np.array(self.w, dtype=float, copy=True)
         g = np.array(self.g, dtype=float, copy=True).reshape(-1)
         y0 = np.array(self.y0, dtype=float, copy=True).reshape(-1)

@@ -10,6 +10,7 @@ queries, z and the hyperparameters.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,7 +112,7 @@ class MPG:
         self.n_basis = int(n_basis)
         self.dof = int(dof)
         self.query_dim = gpr.input_dim
-        self.config = config
+        self.config = dataclasses.replace(config)  # a validated copy, shared by every query's DmpParams
 
     @classmethod
     def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
