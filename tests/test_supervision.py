@@ -9,7 +9,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dmp import robots
 from drake_dmp.systems.supervision import (DONE, REACH, WALK, PointInBodyFrame, ReachSupervisor,
@@ -192,8 +193,6 @@ def test_vision_fault_schedule_drops_and_rejects_the_scheduled_frames():
     noise = builder.AddSystem(ConstantVectorSource([1.0, 0.0, 0.0]))
     builder.Connect(noise.get_output_port(), vision.GetInputPort("noise"))
     # The object moves along x at 0.3 m/s, 1 cm per frame.
-    from pydrake.systems.primitives import TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
     path = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.0, 0.3], [0.0, 0.0], [0.0, 0.0]]))
     source = builder.AddSystem(TrajectorySource(path))
     builder.Connect(source.get_output_port(), vision.GetInputPort("p_WO_true"))
@@ -211,7 +210,7 @@ def test_vision_fault_schedule_drops_and_rejects_the_scheduled_frames():
     def after(k):  # first sample after frame k
         return int(np.searchsorted(t, k * config.period + 1e-7))
 
-    for k in range(0, 10):
+    for k in range(10):
         expected_valid = 0.0 if k in (3, 4, 7) else 1.0
         assert ok[after(k)] == expected_valid, k
     # Held through the dropped frames and the rejected outlier; otherwise the true position.

@@ -19,8 +19,8 @@ forearm 0.171 m, elbow -115 .. 1 deg) lies in a spherical shell 0.160 .. 0.282 m
 shoulder. A 30 x 30 x 10 cm box does not fit in any shell of thickness 0.122 m: a plate
 a x a x b at distance h from the shoulder needs h >= 0.160 and
 sqrt((h + b)^2 + a^2 / 2) <= 0.282, i.e. h <= 0.086 for a = 0.30, b = 0.10. So the paper's
-geometry is scaled by 0.6: an 18 x 18 x 6 cm box (the 6 cm along the reach direction x, the
-only orientation that fits), x in [0.175, 0.235], y in [-0.22, -0.04], z in [-0.09, 0.09] m,
+geometry is scaled by 0.6: an 18 x 18 x 6 cm box (the 6 cm along the reach direction x: the
+thin side must face the shoulder), x in [0.175, 0.235], y in [-0.22, -0.04], z in [-0.09, 0.09] m,
 in front of the right shoulder, 0.175 .. 0.274 m from it, with the joints at least 5 deg
 inside their ranges; and the paper's lattice 7 x 7 x 3 at 5 cm (147 nodes) becomes 3 x 7 x 7
 at 3 cm, of which 140 are demonstrated (7 nodes, chosen by the seed, are left out, as if those
@@ -71,6 +71,15 @@ Behaviours (each a function with logs, figures and numbers; :data:`BEHAVIOURS`):
   mirrored, y -> -y) drives the left arm to a mirrored target.
 * ``faults``: dropped frames (a burst and random ones) and outlier frames during the moving
   reach; NoisyVision holds the last valid estimate and gates outliers.
+
+Two choices that differ from Sec. 3.1, both measured in the report: the shared kernel's
+hyperparameters are estimated on the joint goals only (the random scatter of the demonstrated
+durations would otherwise be taken for noise and over-smooth the goals), and besides the goal
+filter the closed loops can low-pass the query (``query_filter_time_constant``): in this DMP the
+weights encode -alpha_z beta_z (g - y0) at the start, so filtering g alone, while the GPR
+changes the weights with every frame, bends the start of the reach; filtering the query keeps
+all parameters consistent. The defaults follow the brief (the query is the vision estimate,
+goal filter 0.1 s); the static and moving behaviours report all three.
 """
 
 import dataclasses
@@ -88,7 +97,7 @@ from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.dmp import DmpParams, rollout
 from drake_dmp.gpr import GPR, GprHyperparams
 from drake_dmp.kinematics import IKError, hoap3_ik, hoap3_track_path
-from drake_dmp.loo import choose_n_basis, leave_one_out, trajectory_error
+from drake_dmp.loo import leave_one_out, trajectory_error
 from drake_dmp.minjerk import minimum_jerk
 from drake_dmp.mpg import MPG, encode_database, goal_hyperparams
 from drake_dmp.robots import (HOAP3_ARM_LINK1, HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk,
@@ -1671,7 +1680,7 @@ def _moving_report(setup, report, out, runs, plan_hand, t_plan):
 
 
 def walk_and_reach(setup: Setup, report: "Report | None" = None) -> dict:
-    c = setup.config
+    """The full HOAP-3 walks towards an object outside the workspace, then reaches it."""
     run = simulate_walking(setup)
     k = int(np.searchsorted(run.t, run.t_reach)) if np.isfinite(run.t_reach) else len(run.t) - 1
     k = min(k, len(run.t) - 1)
@@ -2065,7 +2074,6 @@ def run(config: Hoap3VisionConfig | None = None, *, report: "Report | None" = No
 
 
 def _notes_section(setup: Setup, report: "Report", results: dict) -> None:
-    c = setup.config
     tr = results["training"]
     items = [
         "**Workspace.** Our HOAP-3 arm (0.111 + 0.171 m, elbow range -115 .. 1 deg) cannot reach any 30 x 30 x 10 cm "
