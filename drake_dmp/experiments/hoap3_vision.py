@@ -78,8 +78,8 @@ durations would otherwise be taken for noise and over-smooth the goals), and bes
 filter the closed loops can low-pass the query (``query_filter_time_constant``): in this DMP the
 weights encode -alpha_z beta_z (g - y0) at the start, so filtering g alone, while the GPR
 changes the weights with every frame, bends the start of the reach; filtering the query keeps
-all parameters consistent. The defaults follow the brief (the query is the vision estimate,
-goal filter 0.1 s); the static and moving behaviours report all three.
+all parameters consistent. The defaults keep the query equal to the vision estimate (with a
+0.1 s goal filter); the static and moving behaviours report all three.
 """
 
 import dataclasses
