@@ -1858,8 +1858,9 @@ def _left_report(setup, report, out, left, right):
         f"Without that symmetry the learned correction is the right side's: over the mirrored box the goal "
         f"error is {out['accuracy_left_box_mm']['symmetric_vision']:.1f} mm with a symmetric vision error and "
         f"{out['accuracy_left_box_mm']['asymmetric_vision']:.1f} mm with our (not symmetric) error field, whose "
-        f"left values differ from the mirrored right values by {out['vision_error_asymmetry_mm']:.1f} mm on "
-        f"average: the left arm would need its own vision-estimated demonstrations, or a symmetric vision."))
+        f"left values (mean |e| {out['vision_error_left_box_mm']:.0f} mm there: it is calibrated over the right box "
+        f"only) differ from the mirrored right values by {out['vision_error_asymmetry_mm']:.1f} mm on average: the "
+        f"left arm would need its own vision-estimated demonstrations, or a symmetric vision."))
     fig = _figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1)
     ax.plot(right.hand[:, 1], right.hand[:, 2], color="tab:blue", lw=1.5, label="right arm")
@@ -1957,7 +1958,8 @@ def _faults_report(setup, report, out, runs, ref):
         f"({fa['frames_outlier_not_dropped']} not also dropped), {fa['frames_rejected']} rejected by the gate;\n"
         f"* the largest jump of the query between samples is {fa['max_query_jump_mm']:.0f} mm (the object's "
         f"motion accumulated over the burst), the largest q_desired step {fa['max_q_desired_step_mrad']:.2f} mrad/ms "
-        f"(fault-free: {out['reference']['max_q_desired_step_mrad']:.2f}): no jump;\n"
+        f"(fault-free: {out['reference']['max_q_desired_step_mrad']:.2f}), i.e. the peak commanded velocity x 1 ms "
+        f"(ratio {fa['max_q_desired_step_over_peak_velocity']:.3f}): no jump, only a faster catch-up after the burst;\n"
         f"* the reach still ends on the object: **{fa['final_error_mm']:.2f} mm** (fault-free "
         f"{out['reference']['final_error_mm']:.2f} mm); the final hand position differs from the fault-free run by "
         f"{fa['final_hand_vs_reference_mm']:.2f} mm (at most {fa['max_hand_vs_reference_mm']:.1f} mm during the reach, "
