@@ -4,7 +4,6 @@
 PLACEHOLDER (the module docstring is written at the end).
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math
@@ -257,7 +256,7 @@ class IiwaSwitchingConfig:
 
     @classmethod
     def full(cls) -> "IiwaSwitchingConfig":
-        return cls(n_basis=[10, 14, 18, 22, 27, 34], batch_runs=60)
+        return cls(n_basis=[6, 10, 14, 18, 22, 27, 34], batch_runs=60)
 
     def validate(self) -> None:
         def vec(name, n):
@@ -1721,11 +1720,28 @@ def summarize(training: Training, batch) -> dict:
     return numbers, runs, randoms
 
 
+def hot_query_us(mpg, queries, *, repeats: int = 2000) -> dict:
+    """``mpg.query_vector`` timed in a tight loop (warm caches), us: the floor of the in-loop
+    cost."""
+    queries = np.asarray(queries, dtype=float)
+    rng = np.random.default_rng(0)
+    Q = queries[rng.integers(0, len(queries), repeats)] + rng.normal(0.0, 0.02, (repeats, 3))
+    for q in Q[:50]:
+        mpg.query_vector(q)
+    ns = np.empty(repeats)
+    for i, q in enumerate(Q):
+        t0 = time.perf_counter_ns()
+        mpg.query_vector(q)
+        ns[i] = time.perf_counter_ns() - t0
+    return {"median": float(np.median(ns) / 1e3), "p99": float(np.percentile(ns, 99) / 1e3)}
+
+
 def run(config: IiwaSwitchingConfig | None = None, *, report: "Report | None" = None,
-        progress: Callable[[str], None] | None = None) -> dict:
+        progress: Callable[[str], None] | None = None, training: Training | None = None) -> dict:
     """Runs the Sec. 3.3 experiment and returns its numbers (and adds the report section
     "3.3 ..." with its figures when ``report`` is given). ``progress`` gets one line per step;
-    the batch draws its own progress bar on stderr."""
+    the batch draws its own progress bar on stderr. ``training``: reuse the result of
+    :func:`train` for this config (tests) instead of training again."""
     import os
 
     config = config or IiwaSwitchingConfig()
@@ -1733,7 +1749,10 @@ def run(config: IiwaSwitchingConfig | None = None, *, report: "Report | None" = 
     progress = progress or (lambda line: None)
     start = time.perf_counter()
     load_before = os.getloadavg()
-    training = train(config, progress=progress)
+    if training is None:
+        training = train(config, progress=progress)
+    elif training.scene.config != config:
+        raise ValueError("run: training was made with another config")
     specs = job_specs(config)
     progress(f"[3.3] {len(specs)} closed-loop runs ({len(specs) - config.batch_runs} scenario and "
              f"baseline runs, {config.batch_runs} random pushes) on {config.processes or 1} "
@@ -1744,6 +1763,8 @@ def run(config: IiwaSwitchingConfig | None = None, *, report: "Report | None" = 
     numbers, runs, randoms = summarize(training, batch)
     numbers["machine_load"] = {"before": list(load_before), "after": list(os.getloadavg()),
                                "cpus": os.cpu_count()}
+    numbers["query_loop_us"]["hot_loop_mpg_call"] = hot_query_us(
+        training.model.mpgs[RIGHT], training.databases[RIGHT].queries)
     progress(f"[3.3] closed loop ... {batch.seconds:.1f} s; grasped {numbers['batch']['grasped']}"
              f"/{numbers['batch']['runs']} random pushes")
     if report is not None:
@@ -1969,10 +1990,15 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
     report.add_text(
         f"**Cost.** The {c.query_period:g} s query loop: {_fmt(ql['per_sample']['median'], 1)} us per "
         f"sampled query (median over {ql['per_sample']['n']} samples in all runs; mean "
-        f"{_fmt(ql['per_sample']['mean'], 1)}, 99th pct. {_fmt(ql['p99'], 1)} us), of which the MPG call "
-        f"{_fmt(ql['mpg_call']['median'], 1)} us -- "
+        f"{_fmt(ql['per_sample']['mean'], 1)}, 99th pct. {_fmt(ql['p99'], 1)} us wall; thread CPU time "
+        f"median {_fmt(ql['per_sample_cpu']['median'], 1)}, 99th pct. "
+        f"{_fmt(ql['per_sample_cpu']['p90'], 1)} (90th) us: the wall-time tail is the process being "
+        f"descheduled on the loaded machine), of which the MPG call `query_vector` "
+        f"{_fmt(ql['mpg_call']['median'], 1)} us; the same call in a tight loop (warm caches) "
+        f"{_fmt(ql['hot_loop_mpg_call']['median'], 1)} us -- once every {c.query_period:g} s the "
+        "caches are cold. The whole sample is "
         f"{1e-3 * ql['per_sample']['median'] / c.query_period * 100:.2f}% of the period "
-        f"(N = {loo['chosen_n_basis']}, 72 examples, 7 joints). Real-time factor of the whole diagram "
+        f"(N = {loo['chosen_n_basis']}, {d['per_side'][0]} examples, 7 joints). Real-time factor of the whole diagram "
         f"(1 ms plant, explicit Euler, {len([k for k in runs]) + b['runs']} runs in "
         f"{b['processes']} processes): median {_fmt(rtf['wall']['median'])} (min "
         f"{_fmt(rtf['wall']['min'])}, max {_fmt(rtf['wall']['max'])}) per wall-clock second, "
@@ -2036,3 +2062,38 @@ def _notes(report: "Report", numbers: dict, config: IiwaSwitchingConfig) -> None
     ]
     report.add_text("**Differences from the paper and their reasons.**\n\n"
                     + "\n".join(f"* {item}" for item in items))
+
+
+def default_config_path():
+    """``scenarios/configs/iiwa_switching.yaml`` of the checkout this module is in (None if
+    there is none, e.g. installed)."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scenarios" / "configs" / "iiwa_switching.yaml"
+    return path if path.is_file() else None
+
+
+def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
+    """The config from ``path`` (its ``quick`` / ``full`` entry if it has them, else the whole
+    file), by default :func:`default_config_path`; the built-in quick / full defaults when
+    there is no file."""
+    from pathlib import Path
+
+    from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+    if path is None:
+        path = default_config_path()
+        if path is None:
+            return IiwaSwitchingConfig.full() if full else IiwaSwitchingConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such config file: {path}")
+    data = yaml_load(filename=str(path)) or {}
+    child = "full" if full else "quick"
+    if isinstance(data, dict) and ("quick" in data or "full" in data):
+        if child not in data:
+            raise ValueError(f"{path} has no {child!r} entry (it has {sorted(data)})")
+        config = yaml_load_typed(schema=IiwaSwitchingConfig, filename=str(path), child_name=child)
+    else:
+        config = yaml_load_typed(schema=IiwaSwitchingConfig, filename=str(path))
+    config.validate()
+    return config
