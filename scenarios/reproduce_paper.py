@@ -6,6 +6,8 @@ Runs the paper's experiments, each a section of one report:
                query time, leave-one-out, goal-only baseline)
     3.1-drake  the generalized 3.1 reaches run through the Drake diagram on the HOAP-3 arm,
                with a Meshcat replay
+    3.2        HOAP-3 vision-guided reaching: 140 demonstrations, vision-estimated queries,
+               leave-one-out, accuracy map, static / moving object, walking, left arm, faults
 
 and writes
 
@@ -38,7 +40,7 @@ if str(_REPO) not in sys.path:  # running from a checkout without installing
 
 CONFIG_DIR = _REPO / "scenarios" / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "sim_generalization.yaml"
-SECTIONS = ("3.1", "3.1-drake")
+SECTIONS = ("3.1", "3.1-drake", "3.2")
 
 
 def load_typed_config(schema, path: Path, *, full: bool, required: bool = True):
@@ -93,6 +95,9 @@ def main(argv=None) -> dict:
     parser.add_argument("--experiments", default=None,
                         help="3.1 only: comma-separated subset of training,goal_error,trajectory_error,"
                              "query_time,loo,goal_only")
+    parser.add_argument("--config-dir", type=Path, default=CONFIG_DIR,
+                        help="folder of the other sections' YAML configs (sim_drake_run.yaml, "
+                             "hoap3_vision.yaml, iiwa_switching.yaml; a missing file means defaults)")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help=f"comma-separated subset of {','.join(SECTIONS)} (default: all)")
     args = parser.parse_args(argv)
@@ -104,7 +109,7 @@ def main(argv=None) -> dict:
     import matplotlib
     matplotlib.use("Agg")
 
-    from drake_dmp.experiments import sim_drake_run, sim_generalization
+    from drake_dmp.experiments import hoap3_vision, sim_drake_run, sim_generalization
     from drake_dmp.report import Report
 
     config = load_config(args.config, full=args.full)
@@ -128,12 +133,19 @@ def main(argv=None) -> dict:
         results["sim_generalization"] = sim_generalization.run(report=report, progress=progress, setup=setup)
         report.write()  # each finished section is on disk even if a later one fails
     if "3.1-drake" in sections:
-        drake_config = load_typed_config(sim_drake_run.SimDrakeRunConfig, CONFIG_DIR / "sim_drake_run.yaml",
+        drake_config = load_typed_config(sim_drake_run.SimDrakeRunConfig, args.config_dir / "sim_drake_run.yaml",
                                          full=args.full, required=False)
         progress("[3.1-drake] the generalized reaches on the HOAP-3 arm in Drake:")
         results["sim_drake_run"] = sim_drake_run.run(setup, report=report, progress=progress,
                                                      config=drake_config)
         report.meta["sim_drake_run_config"] = dataclasses.asdict(drake_config)
+        report.write()
+    if "3.2" in sections:
+        vision_config = load_typed_config(hoap3_vision.Hoap3VisionConfig, args.config_dir / "hoap3_vision.yaml",
+                                          full=args.full, required=False)
+        progress("[3.2] HOAP-3 vision-guided reaching:")
+        results["hoap3_vision"] = hoap3_vision.run(vision_config, report=report, progress=progress)
+        report.meta["hoap3_vision_config"] = dataclasses.asdict(vision_config)
         report.write()
     seconds = time.perf_counter() - start
     report.intro = _intro(size, config, seconds)

@@ -24,6 +24,19 @@ timing_repeats_rtg: 2
 """
 
 
+# Section 3.2 at a tiny size (30 demonstrations), one behaviour: the wiring, not the numbers
+# (tests/test_hoap3_vision.py tests those).
+TINY_VISION_YAML = """
+lattice_shape: [2, 4, 4]
+n_demos: 30
+loo_n_basis: [6, 10]
+loo_approximation: false
+compare_filters: false
+compare_hyperparams_from: ""
+behaviours: [static]
+"""
+
+
 @pytest.fixture(scope="module")
 def scenario():
     spec = importlib.util.spec_from_file_location("reproduce_paper", REPO / "scenarios" / "reproduce_paper.py")
@@ -42,7 +55,10 @@ def test_main_tiny(scenario, tmp_path, capsys):
     earlier.add_comparison_row("vision error", "1.8 cm", "1.7 cm")
     earlier.write()
 
-    result = scenario.main(["--out", str(out), "--config", str(config)])
+    configs = tmp_path / "configs"
+    configs.mkdir()
+    (configs / "hoap3_vision.yaml").write_text(TINY_VISION_YAML)
+    result = scenario.main(["--out", str(out), "--config", str(config), "--config-dir", str(configs)])
     printed = capsys.readouterr().out
     assert "[3.1b] goal error on 196 queries" in printed
     assert result["size"] == "quick"
@@ -59,7 +75,9 @@ def test_main_tiny(scenario, tmp_path, capsys):
     assert summary["meta"]["size"] == "quick"
     assert summary["meta"]["sim_generalization_config"]["train_spacing"] == 0.06
     # 7 figures of 3.1 and 3 of the Drake run, whose Meshcat replay is linked from the report.
-    assert len(list((out / "figures").glob("*.png"))) == 10
+    assert len([p for p in (out / "figures").glob("*.png") if not p.name.startswith("hoap3")]) >= 10
+    assert "hoap3_vision" in result and "static" in result["hoap3_vision"]
+    assert any(s["key"].startswith("3.2a") for s in summary["report"]["sections"])
     assert result["sim_drake_run"]["summary"]["final_error_vs_query_mm_mean"] > 0
     if result["sim_drake_run"]["meshcat"]["available"]:
         assert (out / "meshcat_sim_reaches.html").stat().st_size > 10_000

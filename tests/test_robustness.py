@@ -1126,10 +1126,7 @@ def test_unknown_yaml_key_is_rejected(name):
 
 # Known open issues in modules this campaign does not own (docs/ROBUSTNESS.md, "Open issues"):
 # the test xfails on them while they fail and passes once they are fixed.
-KNOWN_YAML_ISSUES = {
-    "drake_dmp.systems.supervision.ReachSupervisorConfig": "supervision.py has postponed annotations",
-    "drake_dmp.systems.supervision.SteppingPatternConfig": "supervision.py has postponed annotations",
-}
+KNOWN_YAML_ISSUES = {}
 
 
 def _fail_or_xfail(schema, message):

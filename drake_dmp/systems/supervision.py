@@ -19,7 +19,6 @@ inside the learned workspace, then reach; and the small helpers that scenario ne
 No randomness inside a Calc; every decision is a discrete update of declared state.
 """
 
-from __future__ import annotations
 
 import copy
 import dataclasses
