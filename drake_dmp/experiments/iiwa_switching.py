@@ -171,8 +171,8 @@ class RandomPushRanges:
     ``force_n``, lasting ``duration_s`` (ramps of ``ramp_s``), starting ``t_start_s`` after the
     start."""
 
-    force_n: list[float] = _l(20.0, 40.0)
-    duration_s: list[float] = _l(0.4, 1.2)
+    force_n: list[float] = _l(15.0, 30.0)
+    duration_s: list[float] = _l(0.3, 0.8)
     t_start_s: list[float] = _l(0.2, 1.6)
     elevation_deg: float = 20.0
     ramp_s: float = 0.05
@@ -512,8 +512,9 @@ class EndEffectorPoint(LeafSystem):
         - v_WE
 
     ``p_WE`` (3): the position of the origin of ``frame`` in world; ``v_WE`` (3) its
-    translational velocity J(q) v. Both from one plant-context update per state (a cache
-    entry), no state.
+    translational velocity J(q) v. A cache entry holds a plant context set from ``state``
+    (once per state); each output is computed from it only when evaluated (the Jacobian only
+    for ``v_WE``). No state.
     """
 
     def __init__(self, plant, frame_name: str):
@@ -524,27 +525,30 @@ class EndEffectorPoint(LeafSystem):
         self._nq = plant.num_positions()
         self._state = self.DeclareVectorInputPort("state", nx)
         self._cache = self.DeclareCacheEntry(
-            "point position and velocity",
-            ValueProducer(allocate=lambda: AbstractValue.Make((plant.CreateDefaultContext(),
-                                                                None, None)),
-                          calc=self._calc),
+            "plant context at the state input",
+            ValueProducer(allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
+                          calc=self._calc_context),
             {self._state.ticket()})
         tickets = {self._cache.ticket()}
-        self.DeclareVectorOutputPort("p_WE", 3, lambda c, o: o.SetFromVector(self._cache.Eval(c)[1]),
-                                     prerequisites_of_calc=tickets)
-        self.DeclareVectorOutputPort("v_WE", 3, lambda c, o: o.SetFromVector(self._cache.Eval(c)[2]),
-                                     prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("p_WE", 3, self._calc_p, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("v_WE", 3, self._calc_v, prerequisites_of_calc=tickets)
 
-    def _calc(self, context, value):
-        plant_context = value.get_value()[0]
-        x = self._state.Eval(context)
+    def _calc_context(self, context, value):
+        self._plant.SetPositionsAndVelocities(value.get_mutable_value(), self._state.Eval(context))
+
+    def _calc_p(self, context, output):
         plant = self._plant
-        plant.SetPositionsAndVelocities(plant_context, x)
+        output.SetFromVector(plant.CalcPointsPositions(
+            self._cache.Eval(context), self._frame, np.zeros(3), plant.world_frame())[:, 0])
+
+    def _calc_v(self, context, output):
+        plant = self._plant
+        plant_context = self._cache.Eval(context)
         world = plant.world_frame()
-        p = plant.CalcPointsPositions(plant_context, self._frame, np.zeros(3), world)[:, 0]
         J = plant.CalcJacobianTranslationalVelocity(
             plant_context, JacobianWrtVariable.kV, self._frame, np.zeros(3), world, world)
-        value.set_value((plant_context, p, J @ x[self._nq:]))
+        output.SetFromVector(J @ plant.GetVelocities(plant_context))
+
 
 class PrimitiveSelector(LeafSystem):
     """Which movement primitive is active: the side of the object the end effector is on.
@@ -1038,7 +1042,10 @@ def run_metrics(scene: Scene, model: Model, logs: dict, *, pushes, grasp) -> dic
                               for Ji, ti in zip(J, tau)])
     u = logs["actuation"][1]
     effort = np.abs(u).max(axis=1) / scene.plant.GetEffortUpperLimits()
-    speed = np.abs(v).max(axis=1) / scene.plant.GetVelocityUpperLimits()
+    speed_ratio = np.abs(v) / scene.plant.GetVelocityUpperLimits()[:, None]
+    speed = speed_ratio.max(axis=1)
+    speed_low = float(speed_ratio[:, mode > 0.5].max()) if (mode > 0.5).any() else 0.0
+    speed_high = float(speed_ratio[:, mode < 0.5].max())
     # After the (last) release: the path the arm takes to the grasp.
     after = t >= t_release if np.isfinite(t_release) else np.ones_like(t, dtype=bool)
     if grasped:
@@ -1082,6 +1089,8 @@ def run_metrics(scene: Scene, model: Model, logs: dict, *, pushes, grasp) -> dic
         "peak_effort_ratio": float(effort.max()),
         "peak_speed_ratio": float(speed.max()),
         "peak_speed_joint": int(np.argmax(speed)) + 1,
+        "peak_speed_ratio_pushed": speed_low,
+        "peak_speed_ratio_executing": speed_high,
         "release_side": release_side,
         "path_deviation_after_release_m": deviation,
         "deviation_from_release_side_demos_m": deviation_release,
@@ -1182,8 +1191,8 @@ def scenario_pushes(name: str, *, tau: float) -> list:
     if name == "cross_side":  # to the left, over the object
         return [make_push(t_start=0.6, duration=0.6, force_W=[0.0, 25.0, 0.0])]
     if name == "two_pushes":  # outwards first, then across
-        return [make_push(t_start=0.5, duration=0.5, force_W=[0.0, -20.0, 0.0]),
-                make_push(t_start=2.0, duration=0.6, force_W=[0.0, 25.0, 0.0])]
+        return [make_push(t_start=0.5, duration=0.4, force_W=[0.0, -15.0, 0.0]),
+                make_push(t_start=2.0, duration=0.8, force_W=[0.0, 30.0, 0.0])]
     if name == "final_approach":  # back, out and up, in the last quarter of the reach
         return [make_push(t_start=0.75 * tau, duration=0.5, force_W=[-15.0, -5.0, 15.0])]
     raise ValueError(f"unknown scenario {name!r}; choose from {list(SCENARIOS)}")
@@ -1491,6 +1500,7 @@ def figure_joints(training: Training, run: RunResult, *, title: str = ""):
     ax.legend(fontsize=7, ncol=3, loc="center right")
     for a in fig.axes:
         a.tick_params(labelsize=7)
+        a.set_xlim(t[0], t[-1])
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -1704,14 +1714,30 @@ def summarize(training: Training, batch) -> dict:
             "peak_tau_ext_nm": _stats([m["peak_tau_ext_nm"] for m in mets]),
             "push_displacement_m": _stats([m["push_displacement_m"] for m in mets]),
             "peak_speed_ratio": _stats([m["peak_speed_ratio"] for m in mets]),
+            "peak_speed_ratio_pushed": _stats([m["peak_speed_ratio_pushed"] for m in mets]),
+            "peak_speed_ratio_executing": _stats([m["peak_speed_ratio_executing"] for m in mets]),
             "over_speed_limit": int(sum(m["peak_speed_ratio"] > 1.0 for m in mets)),
+            "over_speed_limit_executing": int(sum(m["peak_speed_ratio_executing"] > 1.0 for m in mets)),
+            "over_speed_limit_executing_switched": int(sum(
+                m["peak_speed_ratio_executing"] > 1.0 for m in mets if m["primitive_switches"] > 0)),
             "peak_effort_ratio": _stats([m["peak_effort_ratio"] for m in mets]),
             "mode_sequences_ok": int(sum(m["mode_sequence"] == [0.0, 1.0, 0.0] for m in mets)),
+            "triggered": int(sum(m["n_perturbations"] > 0 for m in mets)),
+            "runs_detail": [None if r is None else {
+                "p_start": r.p_start.tolist(),
+                "pushes": [{"t_start": p.t_start, "duration": p.duration, "force_W": list(p.force_W)}
+                           for p in r.pushes],
+                **{k: r.metrics[k] for k in (
+                    "mode_sequence", "grasped", "t_grasp", "grasp_error_m", "release_to_grasp_s",
+                    "start_side", "final_active", "primitive_switches", "peak_force_estimated_n",
+                    "push_displacement_m", "peak_speed_ratio_executing", "real_time_factor")}}
+                for r in randoms],
             "seconds": float(batch.seconds), "processes": batch.processes,
         },
         "query_loop_us": {"per_sample": _stats(query_ns, 1e-3), "mpg_call": _stats(query_mpg_ns, 1e-3),
                           "per_sample_cpu": _stats(query_cpu_ns, 1e-3),
                           "p99": float(np.percentile(np.asarray(query_ns) * 1e-3, 99)) if query_ns else float("nan"),
+                          "p99_cpu": float(np.percentile(np.asarray(query_cpu_ns) * 1e-3, 99)) if query_cpu_ns else float("nan"),
                           "period_s": c.query_period},
         "real_time_factor": {"wall": _stats([r.metrics["real_time_factor"] for r in all_runs]),
                              "cpu": _stats([r.metrics["real_time_factor_cpu"] for r in all_runs])},
@@ -1888,7 +1914,7 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
             f"{_v(scenario_start(scene), 2)} m (the posture rule's configuration there); pushes at the "
             f"palm of the gripper (link 7, {PUSH_POINT[2] * 100:.0f} cm along its axis), forces in "
             "world: same side [0, -20, 8] N at 0.6 s for 0.6 s; across [0, 25, 0] N at 0.6 s for "
-            "0.6 s; two pushes [0, -20, 0] N at 0.5 s for 0.5 s then [0, 25, 0] N at 2.0 s for 0.6 s; "
+            "0.6 s; two pushes [0, -15, 0] N at 0.5 s for 0.4 s then [0, 30, 0] N at 2.0 s for 0.8 s; "
             "final approach [-15, -5, 15] N at 0.75 tau for 0.5 s.\n\n" + "\n".join(lines))
         report.add_figure("fig15_iiwa_scenarios_3d", figure_scenarios_3d(training, {
             n: runs[(n, "generalized")] for n in SCENARIOS if (n, "generalized") in runs}), caption=(
@@ -1962,6 +1988,8 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
             f"{r.force_n[0]:g}-{r.force_n[1]:g} N, {r.duration_s[0]:g}-{r.duration_s[1]:g} s, starting "
             f"{r.t_start_s[0]:g}-{r.t_start_s[1]:g} s into the reach. "
             f"**Grasped: {b['grasped']} / {b['runs']}** (success rate {100 * b['success_rate']:.0f}%); "
+            f"{b['triggered']} pushes exceeded the torque threshold (a push along the arm towards its "
+            "base makes little joint torque: the stiff arm then just resists it); "
             f"{b['primitive_switched']} runs switched primitive; {b['mode_sequences_ok']} had exactly "
             "HIGH -> LOW -> HIGH"
             + (f"; {len(b['job_errors'])} jobs raised: "
@@ -1977,7 +2005,9 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
                             ("peak applied push force (N)", b["peak_force_applied_n"], 1),
                             ("peak ||tau_ext|| estimate (N m)", b["peak_tau_ext_nm"], 1),
                             ("displacement by the push (m)", b["push_displacement_m"], 2),
-                            ("peak joint speed / velocity limit", b["peak_speed_ratio"], 2),
+                            ("peak joint speed / velocity limit, while pushed", b["peak_speed_ratio_pushed"], 2),
+                            ("peak joint speed / velocity limit, while executing (HIGH)",
+                             b["peak_speed_ratio_executing"], 2),
                             ("peak actuation / effort limit", b["peak_effort_ratio"], 2))) + "\n\n"
             "The grasp-position error is that of the grasp point when the gripper closes; after closing "
             "the DMP's tail (the forcing term is not zero yet at t = tau) still moves the point by a "
@@ -1992,12 +2022,12 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
         f"sampled query (median over {ql['per_sample']['n']} samples in all runs; mean "
         f"{_fmt(ql['per_sample']['mean'], 1)}, 99th pct. {_fmt(ql['p99'], 1)} us wall; thread CPU time "
         f"median {_fmt(ql['per_sample_cpu']['median'], 1)}, 99th pct. "
-        f"{_fmt(ql['per_sample_cpu']['p90'], 1)} (90th) us: the wall-time tail is the process being "
+        f"{_fmt(ql['p99_cpu'], 1)} us: the wall-time tail is the process being "
         f"descheduled on the loaded machine), of which the MPG call `query_vector` "
         f"{_fmt(ql['mpg_call']['median'], 1)} us; the same call in a tight loop (warm caches) "
         f"{_fmt(ql['hot_loop_mpg_call']['median'], 1)} us -- once every {c.query_period:g} s the "
         "caches are cold. The whole sample is "
-        f"{1e-3 * ql['per_sample']['median'] / c.query_period * 100:.2f}% of the period "
+        f"{1e-6 * ql['per_sample']['median'] / c.query_period * 100:.2f}% of the period "
         f"(N = {loo['chosen_n_basis']}, {d['per_side'][0]} examples, 7 joints). Real-time factor of the whole diagram "
         f"(1 ms plant, explicit Euler, {len([k for k in runs]) + b['runs']} runs in "
         f"{b['processes']} processes): median {_fmt(rtf['wall']['median'])} (min "
@@ -2044,11 +2074,15 @@ def _notes(report: "Report", numbers: dict, config: IiwaSwitchingConfig) -> None
         "from where the arm is (the single-DMP baselines return to their old path).",
         "**Reshaping.** A movement started in the other side's primitive starts from the measured "
         "configuration, which is in the first side's family; the DMP's critically damped transient "
-        "(time constant tau / 24) reshapes it within about 0.3 s, with joint speeds up to "
-        f"{_fmt(b['peak_speed_ratio']['max'])} x the iiwa's velocity limits ({b['over_speed_limit']} of "
-        f"{b['runs']} random runs above 1x). The simulated plant does not enforce velocity limits; a "
-        "real arm would need the restart slowed down (e.g. a longer tau for the first movement after a "
-        "switch). The paper does not report joint speeds.",
+        "(time constant tau / 24) reshapes it within about 0.3 s. Executing (HIGH), joint speeds "
+        f"reached {_fmt(b['peak_speed_ratio_executing']['max'])} x the iiwa's velocity limits "
+        f"({b['over_speed_limit_executing']} of {b['runs']} random runs above 1x, "
+        f"{b['over_speed_limit_executing_switched']} of them after a switch of primitive; the restart "
+        "from a configuration that is not the generalized start y0 makes the same kind of transient "
+        "on the same side, smaller). While pushed the push itself moves the free arm at up to "
+        f"{_fmt(b['peak_speed_ratio_pushed']['max'])} x. The simulated plant does not enforce velocity "
+        "limits; a real arm would need the restart slowed down (e.g. a longer tau for the first "
+        "movement after a switch). The paper does not report joint speeds.",
         "**Stiffness while pushed.** While LOW the DMP is held at the measured configuration, so the "
         "arm has no stiffness towards any plan, only damping and gravity compensation (the paper: "
         "'compliant enough to move in the direction of perturbation'); a push therefore moves it "

@@ -36,8 +36,8 @@ quick:
   processes: 2
   batch_seed: 1
   random_push:
-    force_n: [20.0, 40.0]
-    duration_s: [0.4, 1.2]
+    force_n: [15.0, 30.0]
+    duration_s: [0.3, 0.8]
     t_start_s: [0.2, 1.6]
     elevation_deg: 20.0
     ramp_s: 0.05
@@ -74,8 +74,8 @@ full:
   processes: 2
   batch_seed: 1
   random_push:
-    force_n: [20.0, 40.0]
-    duration_s: [0.4, 1.2]
+    force_n: [15.0, 30.0]
+    duration_s: [0.3, 0.8]
     t_start_s: [0.2, 1.6]
     elevation_deg: 20.0
     ramp_s: 0.05
