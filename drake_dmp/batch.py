@@ -51,11 +51,19 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Callable, Sequence
+from typing import Any
 
-__all__ = ["JobResult", "BatchResult", "job_seed", "run_batch", "worker_state",
-           "default_processes", "START_METHODS"]
+__all__ = [
+    "START_METHODS",
+    "BatchResult",
+    "JobResult",
+    "default_processes",
+    "job_seed",
+    "run_batch",
+    "worker_state",
+]
 
 #: Start methods allowed for the worker processes (``fork`` is not: see the module docstring).
 START_METHODS = ("spawn", "forkserver")

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from drake_dmp.batch import (BatchResult, job_seed, run_batch, worker_state)
+from drake_dmp.batch import BatchResult, job_seed, run_batch, worker_state
 
 
 def square(spec, seed):

@@ -5,9 +5,10 @@ N = 10, the paper's closed loop. Values measured at this size (Drake 1.51, numpy
 the bounds below: grasp-point error when the gripper closes 0.35-0.45 mm in the three
 scenarios (the gripper closes within 10 mm, slower than 2 cm/s); no push: grasp at 2.5 s;
 same side: LOW at 0.64 s, released at 1.40 s, grasp 3.0 s later, right primitive; across:
-right -> left primitive, grasp 2.5 s after the release, final configuration 2e-3 rad from the
-left grasp posture; single DMP restarted after the same push: back across the object, grasp
-from the right. The bounds are a few times the measured values.
+right -> left primitive, grasp 2.6 s after the release, final configuration 2e-3 rad from the
+left grasp posture (1.2 rad from the right one); single DMP restarted after the same push: back
+across the object, grasp from the right, 191 mm on average from the left demonstrations after
+the release (the generalized movement 23 mm). The bounds are a few times the measured values.
 """
 
 import dataclasses
@@ -21,7 +22,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    LogVectorOutput,
+    TrajectorySource,
+)
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dmp import robots
@@ -138,7 +143,7 @@ def test_primitive_selector_hysteresis_and_enable():
         on = builder.AddSystem(ConstantVectorSource([enable]))
         builder.Connect(on.get_output_port(), selector.GetInputPort("enable"))
         log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
-        diagram, context = _simulate(builder, 2.0)
+        _, context = _simulate(builder, 2.0)
         data = log.FindLog(context)
         out[enable] = _transitions(data.sample_times(), data.data()[0])
         count = selector.GetOutputPort("switch_count").Eval(selector.GetMyContextFromRoot(context))
@@ -163,7 +168,7 @@ def test_switching_gpr_query_system_samples_the_selected_mpg(trained):
         for port, value in (("query", query), ("primitive", [float(isw.LEFT)]), ("enable", [enable])):
             src = builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
             builder.Connect(src.get_output_port(), system.GetInputPort(port))
-        diagram, context = _simulate(builder, 0.1)
+        _, context = _simulate(builder, 0.1)
         sc = system.GetMyContextFromRoot(context)
         expected_query = np.clip(query, lo, hi)
         np.testing.assert_allclose(system.GetOutputPort("query_used").Eval(sc), expected_query, atol=0)
@@ -193,7 +198,7 @@ def test_grasp_monitor_closes_once():
     for port, traj in (("p_WE", p), ("v_WE", v), ("mode", mode)):
         src = builder.AddSystem(TrajectorySource(traj))
         builder.Connect(src.get_output_port(), monitor.GetInputPort(port))
-    diagram, context = _simulate(builder, 2.0)
+    _, context = _simulate(builder, 2.0)
     closed, t_closed, error = monitor.GetOutputPort("grasp").Eval(monitor.GetMyContextFromRoot(context))
     # Within 10 mm from t = 0.5 s (and HIGH from 0.5 s): closes at the first check there.
     assert closed == 1.0 and t_closed == pytest.approx(0.51, abs=0.011)
@@ -230,12 +235,13 @@ def test_same_side(scenario_runs):
     assert m["push_displacement_m"] > 0.2  # compliant while LOW (measured 0.47 m)
     # While LOW the DMP is held at the previous step's measured configuration and a new
     # movement is generalized every 0.03 s (from the initialization on).
-    # (Logs every 2 ms: the previous 1 ms step's q is q - h v to O(h^2 a), measured 3e-6 rad.)
-    t, x = run.logs["state"]
+    # (Logs every 2 ms; the previous 1 ms step's q is exactly q - h v: the discrete plant steps
+    # q+ = q + h v+. Measured 1e-17 rad.)
+    x = run.logs["state"][1]
     mode = run.logs["mode"][1][0]
     qd, vd = run.logs["q_desired"][1], run.logs["v_desired"][1]
     low = np.flatnonzero(mode > 0.5)[5:]
-    assert np.abs(qd[:, low] - (x[:7, low] - 0.001 * x[7:, low])).max() < 1e-4
+    assert np.abs(qd[:, low] - (x[:7, low] - 0.001 * x[7:, low])).max() < 1e-12
     assert np.abs(vd[:, low]).max() == 0.0
     duration_low = m["t_release"][0] - m["t_low"][0]
     assert abs(m["query_samples"] - 1 - duration_low / 0.03) <= 2
@@ -252,7 +258,7 @@ def test_cross_side_switches_primitive_and_reshapes(scenario_runs, trained):
     assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.44 mm
     assert 1.5 < m["release_to_grasp_s"] < 4.0  # measured 2.5 s
     # The arm reshaped its configuration into the left side's family (measured 2e-3 rad from
-    # the left grasp posture at the end; the right one is 0.8 rad away on joint 1).
+    # the left grasp posture at the end; the right one is 1.2 rad away).
     q_end = run.logs["state"][1][:7, -1]
     assert np.abs(q_end - scene.grasp_postures[isw.LEFT]).max() < 0.02
     assert np.abs(q_end - scene.grasp_postures[isw.RIGHT]).max() > 0.5

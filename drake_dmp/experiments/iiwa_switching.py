@@ -1,21 +1,81 @@
 """Section 3.3 of Forte et al. (2012): on-line switching between two movement primitives of a
 7-joint arm pushed by a person, on our iiwa 14 model.
 
-PLACEHOLDER (the module docstring is written at the end).
+The experiment, as in the paper:
+
+* Training. 144 demonstrations of reaching for and grasping one object, 72 from its right side
+  and 72 from its left, encoded as joint-space DMPs; one MPG per side whose queries are the
+  Cartesian start points of the demonstrations. N by leave-one-out.
+* Behaviour. The arm reaches with high joint stiffness. A momentum observer estimates the
+  external joint torques; above a threshold the stiffness switcher goes to low stiffness and
+  the arm is pushed around. While it is (mode LOW) a new movement is generalized every 0.03 s
+  from the current end-effector position (the query) and the DMP is held at the measured
+  configuration; when the push ends (torque below the lower threshold for the dwell time) the
+  newest movement starts from the current state. The side of the end effector relative to the
+  object selects the primitive: pushed across, the other side's MPG is used and the arm
+  reshapes its joint configuration. The gripper closes at the end of the reach.
+
+The diagram (:func:`build_closed_loop`)::
+
+    PerturbationSource --------------------------------------------> plant (iiwa + gripper)
+    plant.state -> ExternalTorqueObserver -> StiffnessSwitcher -> VariableImpedanceController
+    plant.state -> EndEffectorPoint.p_WE -> PrimitiveSelector.p_WE        (enable = mode)
+                                         -> SwitchingGprQuerySystem.query (enable = mode,
+                   PrimitiveSelector.primitive -> .primitive               every 0.03 s)
+    SwitchingGprQuerySystem.dmp_params -> DmpSystem (restart = mode, y_start = measured q)
+    DmpSystem.y_desired / yd_desired -> controller.q_desired / v_desired
+    EndEffectorPoint.p_WE, v_WE, mode -> GraspMonitor.gripper_closed
+
+Scene (:class:`Scene`). The object O is a vertical cylinder whose centre ``p_WO`` is the grasp
+point (the iiwa's base at the world origin); its frame has the world's axes. Right = y < 0 in
+O (primitive 0), left = y > 0 (primitive 1). Each side's grasp posture is solved once by
+Drake's InverseKinematics: the grasp point at p_WO, the gripper's approach axis within
+``approach_angle_deg`` of +y (right) / -y (left), closest to the iiwa's nominal posture
+(the two come out mirror images). The pre-grasp point is ``pregrasp_distance`` back along the
+approach axis.
+
+Demonstrations (:meth:`Scene.demonstration`, seeded by (seed, side, index)). From every point
+of a 4 x 6 x 3 grid per side (``region_lo`` .. ``region_hi`` in O, above and beside the
+object, y mirrored) the grasp point follows a cubic Bezier curve towards the side waypoint,
+arriving at the pre-grasp point along the approach axis, with a smooth random deviation
+(``deviation``, zero value and slope at both ends), then the straight final approach;
+minimum-jerk time scaling over the arc length, duration (offset + per_metre x length) with a
+small random factor. Joint space: the position-only damped-least-squares IK of
+:mod:`drake_dmp.kinematics` with the null-space posture rule towards the side's grasp
+posture, warm-started from the rule's solution at the start point along the path, at
+``ik_rate``; a clamped cubic spline in joint space gives the samples at ``sample_rate`` and
+their exact derivatives. The rule makes one consistent solution per side: the goal of every
+demonstration of a side is its grasp posture, the start configuration a smooth function of
+the start point. The grasp orientation is exact at the grasp only (position IK); joint 7, which
+does not move the grasp point, stays at the posture. The forward kinematics and Jacobian are
+:class:`IiwaKinematics`, numpy read from the plant's joint frames.
+
+GPR hyperparameters: estimated by marginal likelihood on (tau, y0) of each side and shared by
+every DMP parameter (:func:`start_hyperparams`; as Sec. 3.1 does with (tau, g)); the
+likelihood over all parameters is reported beside it in leave-one-out.
+
+Scenarios (:data:`SCENARIOS`, each a function ``scenario_*``), single-DMP baselines
+(:data:`VARIANTS`), randomized pushes (:func:`random_run`, run by :mod:`drake_dmp.batch`
+across the cores), figures (analogs of the paper's Figs. 14-17) and the report section "3.3"
+(:func:`run`).
 """
 
 
-import dataclasses
 import math
 import time
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.framework import (
+    BasicVector,
+    EventStatus,
+    LeafSystem,
+    ValueProducer,
+)
 
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.kinematics import solve_position_ik, track_path_ik
@@ -841,9 +901,13 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
     from drake_dmp import robots
-    from drake_dmp.systems.builders import (ClosedLoopHandles, DmpChain,
-                                            add_arm_with_impedance_control,
-                                            add_interaction_control, add_loggers)
+    from drake_dmp.systems.builders import (
+        ClosedLoopHandles,
+        DmpChain,
+        add_arm_with_impedance_control,
+        add_interaction_control,
+        add_loggers,
+    )
     from drake_dmp.systems.dmp_system import DmpSystem
     from drake_dmp.systems.sources import add_perturbation_source
 
@@ -1574,7 +1638,7 @@ def figure_batch(scene: Scene, randoms: list):
     grasped = np.array([r.metrics["grasped"] for r in ok])
     ax = fig.add_subplot(2, 3, 1, projection="3d")
     for r in ok:
-        t, p = r.logs["path"]
+        p = r.logs["path"][1]
         ax.plot(*p, lw=0.6, color="tab:green" if r.metrics["grasped"] else "tab:red", alpha=0.7)
     _draw_object(ax, scene)
     pts = np.hstack([r.logs["path"][1] for r in ok]).T if ok else np.zeros((1, 3))
