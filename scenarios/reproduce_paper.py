@@ -8,6 +8,8 @@ Runs the paper's experiments, each a section of one report:
                with a Meshcat replay
     3.2        HOAP-3 vision-guided reaching: 140 demonstrations, vision-estimated queries,
                leave-one-out, accuracy map, static / moving object, walking, left arm, faults
+    3.3        iiwa switching between two primitives under physical pushes: 144 demonstrations,
+               interaction control, scenarios, a randomized push campaign
 
 and writes
 
@@ -40,7 +42,7 @@ if str(_REPO) not in sys.path:  # running from a checkout without installing
 
 CONFIG_DIR = _REPO / "scenarios" / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "sim_generalization.yaml"
-SECTIONS = ("3.1", "3.1-drake", "3.2")
+SECTIONS = ("3.1", "3.1-drake", "3.2", "3.3")
 
 
 def load_typed_config(schema, path: Path, *, full: bool, required: bool = True):
@@ -109,7 +111,7 @@ def main(argv=None) -> dict:
     import matplotlib
     matplotlib.use("Agg")
 
-    from drake_dmp.experiments import hoap3_vision, sim_drake_run, sim_generalization
+    from drake_dmp.experiments import hoap3_vision, iiwa_switching, sim_drake_run, sim_generalization
     from drake_dmp.report import Report
 
     config = load_config(args.config, full=args.full)
@@ -146,6 +148,14 @@ def main(argv=None) -> dict:
         progress("[3.2] HOAP-3 vision-guided reaching:")
         results["hoap3_vision"] = hoap3_vision.run(vision_config, report=report, progress=progress)
         report.meta["hoap3_vision_config"] = dataclasses.asdict(vision_config)
+        report.write()
+    if "3.3" in sections:
+        switching_config = load_typed_config(iiwa_switching.IiwaSwitchingConfig,
+                                             args.config_dir / "iiwa_switching.yaml", full=args.full,
+                                             required=False)
+        progress("[3.3] iiwa switching between primitives under pushes:")
+        results["iiwa_switching"] = iiwa_switching.run(switching_config, report=report, progress=progress)
+        report.meta["iiwa_switching_config"] = dataclasses.asdict(switching_config)
         report.write()
     seconds = time.perf_counter() - start
     report.intro = _intro(size, config, seconds)

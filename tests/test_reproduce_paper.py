@@ -37,6 +37,17 @@ behaviours: [static]
 """
 
 
+# Section 3.3 at a tiny size (2 x 24 demonstrations), the no-push scenario in this process.
+TINY_SWITCHING_YAML = """
+grid_shape: [2, 4, 3]
+n_basis: [10]
+scenarios: [no_push]
+baseline: false
+batch_runs: 1
+processes: 0
+"""
+
+
 @pytest.fixture(scope="module")
 def scenario():
     spec = importlib.util.spec_from_file_location("reproduce_paper", REPO / "scenarios" / "reproduce_paper.py")
@@ -58,6 +69,7 @@ def test_main_tiny(scenario, tmp_path, capsys):
     configs = tmp_path / "configs"
     configs.mkdir()
     (configs / "hoap3_vision.yaml").write_text(TINY_VISION_YAML)
+    (configs / "iiwa_switching.yaml").write_text(TINY_SWITCHING_YAML)
     result = scenario.main(["--out", str(out), "--config", str(config), "--config-dir", str(configs)])
     printed = capsys.readouterr().out
     assert "[3.1b] goal error on 196 queries" in printed
@@ -78,6 +90,8 @@ def test_main_tiny(scenario, tmp_path, capsys):
     assert len([p for p in (out / "figures").glob("*.png") if not p.name.startswith("hoap3")]) >= 10
     assert "hoap3_vision" in result and "static" in result["hoap3_vision"]
     assert any(s["key"].startswith("3.2a") for s in summary["report"]["sections"])
+    assert "iiwa_switching" in result
+    assert any(s["key"].startswith("3.3") for s in summary["report"]["sections"])
     assert result["sim_drake_run"]["summary"]["final_error_vs_query_mm_mean"] > 0
     if result["sim_drake_run"]["meshcat"]["available"]:
         assert (out / "meshcat_sim_reaches.html").stat().st_size > 10_000
