@@ -1073,6 +1073,24 @@ def push_point_jacobians(scene: Scene, q: np.ndarray) -> np.ndarray:
     return out
 
 
+def object_clearance(scene: Scene, p) -> float:
+    """Smallest signed distance (m, negative inside) of the grasp point to the object's
+    cylinder, over the samples farther than ``pregrasp_distance`` from the grasp point (the
+    final approach ends inside the object by design). The grasp point only: not the fingers
+    or the links."""
+    c = scene.config
+    p = np.asarray(p, dtype=float)
+    far = np.linalg.norm(p - scene.grasp_point, axis=1) > c.pregrasp_distance
+    if not far.any():
+        return float("nan")
+    d = p[far] - scene.p_WO
+    radial = np.hypot(d[:, 0], d[:, 1]) - c.object_radius
+    axial = np.abs(d[:, 2]) - 0.5 * c.object_height
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
+    inside = np.minimum(np.maximum(radial, axial), 0.0)
+    return float(np.min(outside + inside))
+
+
 def run_metrics(scene: Scene, model: Model, logs: dict, *, pushes, grasp) -> dict:
     """The numbers of one run (see the report section for their definitions)."""
     from scipy.spatial import cKDTree
@@ -1129,6 +1147,7 @@ def run_metrics(scene: Scene, model: Model, logs: dict, *, pushes, grasp) -> dic
         k1 = k0 + int(np.argmin(low[k0:])) if not low[k0:].all() else len(t)
         displacement = max(displacement, float(np.max(np.linalg.norm(p[k0:k1] - p[k0], axis=1))))
     seg_path = p[after]
+    clearance = object_clearance(scene, p)
     path_length = float(np.sum(np.linalg.norm(np.diff(seg_path, axis=0), axis=1))) if len(seg_path) > 1 else 0.0
     # Crossing the object's x-z plane after the release, farther than the hysteresis from it.
     seg = y_O[after]
@@ -1161,6 +1180,7 @@ def run_metrics(scene: Scene, model: Model, logs: dict, *, pushes, grasp) -> dic
         "crossed_object_after_release": crossed,
         "path_length_after_release_m": path_length,
         "push_displacement_m": displacement,
+        "object_clearance_m": clearance,
     }
 
 
@@ -1785,6 +1805,7 @@ def summarize(training: Training, batch) -> dict:
             "over_speed_limit_executing_switched": int(sum(
                 m["peak_speed_ratio_executing"] > 1.0 for m in mets if m["primitive_switches"] > 0)),
             "peak_effort_ratio": _stats([m["peak_effort_ratio"] for m in mets]),
+            "object_clearance_mm": _stats([m["object_clearance_m"] for m in mets], 1e3),
             "mode_sequences_ok": int(sum(m["mode_sequence"] == [0.0, 1.0, 0.0] for m in mets)),
             "triggered": int(sum(m["n_perturbations"] > 0 for m in mets)),
             "runs_detail": [None if r is None else {
@@ -2000,8 +2021,8 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
     if base:
         lines = ["| push | variant | pushed by (m) | crossed the object after release | path after release (m) | "
                  "distance to the original path (mm) | distance to the demos of the release side (mm) | "
-                 "release -> grasp (s) | grasped from |",
-                 "|---|---|---|---|---|---|---|---|---|"]
+                 "object clearance (mm) | release -> grasp (s) | grasped from |",
+                 "|---|---|---|---|---|---|---|---|---|---|"]
         names = {"generalized": "MPG (paper)", "single_restart": "single DMP, restarted",
                  "single_continue": "single DMP, continued"}
         for push, variants in base.items():
@@ -2014,6 +2035,7 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
                     f"{'yes' if m['crossed_object_after_release'] else 'no'} | "
                     f"{m['path_length_after_release_m']:.2f} | {_fmt(m['distance_to_original_path_m'], 1, 1e3)} | "
                     f"{_fmt(m['deviation_from_release_side_demos_m'], 1, 1e3)} | "
+                    f"{_fmt(m['object_clearance_m'], 0, 1e3)} | "
                     f"{_fmt(m['release_to_grasp_s'])} | {SIDES[m['final_active']]} |")
         cross = base.get("cross_side", {})
         text = (
@@ -2022,7 +2044,10 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
             "restarted from the measured configuration on release: the old plan's shape from a new "
             "start) and *continued* (never held: it keeps running while the arm is pushed, the compliant "
             "arm is pulled towards it, the stiff arm back onto it after the release).\n\n"
-            + "\n".join(lines) + "\n\n")
+            + "\n".join(lines) + "\n\n"
+            "Object clearance: the smallest distance of the grasp point to the object's cylinder "
+            f"before the final approach (farther than {100 * c.pregrasp_distance:.0f} cm from the grasp "
+            "point; negative = inside); the fingers and links are not checked.\n\n")
         if {"generalized", "single_restart", "single_continue"} <= set(cross):
             g, r, k = cross["generalized"], cross["single_restart"], cross["single_continue"]
             text += (
@@ -2072,7 +2097,8 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
                             ("peak joint speed / velocity limit, while pushed", b["peak_speed_ratio_pushed"], 2),
                             ("peak joint speed / velocity limit, while executing (HIGH)",
                              b["peak_speed_ratio_executing"], 2),
-                            ("peak actuation / effort limit", b["peak_effort_ratio"], 2))) + "\n\n"
+                            ("peak actuation / effort limit", b["peak_effort_ratio"], 2),
+                            ("object clearance before the final approach (mm)", b["object_clearance_mm"], 0))) + "\n\n"
             "The grasp-position error is that of the grasp point when the gripper closes; after closing "
             "the DMP's tail (the forcing term is not zero yet at t = tau) still moves the point by a "
             "few mm (second row).")
@@ -2155,6 +2181,11 @@ def _notes(report: "Report", numbers: dict, config: IiwaSwitchingConfig) -> None
         "demonstrated starts; the query is clamped to that region grown by "
         f"{100 * config.query_margin:.0f} cm before the GPR is asked (far from its data a GPR returns its prior mean). The paper does "
         "not say what it does there.",
+        "**Interaction force.** The pushes are prescribed forces on the palm (PerturbationSource), "
+        "not a position-controlled hand, so the peak interaction force is the push itself; the "
+        "observer's estimate (least-squares force at the push point from the estimated joint "
+        "torques) recovers it to about 1%. A person who pushes the compliant arm feels only its "
+        "damping; a stiff arm (the continued single DMP) moves less under the same force.",
         "**Timing.** The query cost and real-time factor are wall-clock measurements on a shared 2-core "
         "machine; the CPU-time real-time factor is less sensitive to other load.",
     ]
