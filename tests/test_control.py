@@ -727,3 +727,12 @@ def test_push_switches_high_low_high(observer_time_step):
     assert deflection_low > 5 * deflection_high
     # Back near the target 1 s after the release (measured 2.1e-3 rad, joint 1).
     assert np.abs(logs["state"].data()[:7, -1] - QN).max() < 5e-3
+
+
+@pytest.mark.parametrize("field, value", [("period", float("inf")), ("period", 0.0),
+                                          ("release_dwell", float("nan")), ("blend_time", float("inf")),
+                                          ("threshold_high", float("inf"))])
+def test_switcher_rejects_non_finite_timing_and_thresholds(field, value):
+    config = dataclasses.replace(StiffnessSwitcherConfig(), **{field: value})
+    with pytest.raises(ValueError, match=field):
+        StiffnessSwitcher(config, 7)

@@ -963,9 +963,8 @@ def test_non_positive_periods_and_durations_of_systems(value):
         SampledGprQuerySystem(small_mpg(), period=value)
     with pytest.raises(ValueError, match="DmpSystem: restart_period must be > 0 or None"):
         DmpSystem(n_basis=6, dof=3, restart_period=value)
-    if not np.isinf(value):  # an infinite switcher period is accepted (StiffnessSwitcher is not ours)
-        with pytest.raises(ValueError, match="StiffnessSwitcherConfig.period must be > 0"):
-            StiffnessSwitcher(dataclasses.replace(StiffnessSwitcherConfig(), period=value), 7)
+    with pytest.raises(ValueError, match="StiffnessSwitcherConfig.period must be finite and > 0"):
+        StiffnessSwitcher(dataclasses.replace(StiffnessSwitcherConfig(), period=value), 7)
     if value != 0.0:
         with pytest.raises(ValueError, match="goal_filter_time_constant must be >= 0 and finite"):
             DmpSystem(n_basis=6, dof=3, goal_filter_time_constant=value if value < 0 or not np.isfinite(value)

@@ -336,6 +336,19 @@ def test_dropout_holds_with_fixed_inputs():
     assert valid == 0.0 and count == 1.0
 
 
+def test_non_finite_measurement_is_a_dropped_frame():
+    # Nothing seen (NaN true position, e.g. the object left the view): hold, valid = 0.
+    vision = NoisyVision(VisionConfig())
+    context = _fixed_context(vision)
+    vision.ExecuteInitializationEvents(context)
+    first, _, _ = _outputs(vision, context)
+    vision.GetInputPort("p_WO_true").FixValue(context, np.array([np.nan, 0.0, 0.0]))
+    _frame(vision, context)
+    estimate, valid, count = _outputs(vision, context)
+    np.testing.assert_array_equal(estimate, first)
+    assert valid == 0.0 and count == 1.0
+
+
 def test_outlier_rejected_then_reacquired():
     cfg = VisionConfig(outlier_probability=0.5, outlier_magnitude=0.2, outlier_gate=0.1,
                        max_consecutive_rejections=2)

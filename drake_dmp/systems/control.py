@@ -459,16 +459,16 @@ class StiffnessSwitcher(LeafSystem):
             self._weights = np.ones(n)
         else:
             self._weights = vector("torque_weights")
-        if not config.period > 0.0:
-            raise ValueError(f"StiffnessSwitcherConfig.period must be > 0, got {config.period}")
-        if not 0.0 <= config.threshold_low < config.threshold_high:
+        if not (math.isfinite(config.period) and config.period > 0.0):
+            raise ValueError(f"StiffnessSwitcherConfig.period must be finite and > 0, got {config.period}")
+        if not (0.0 <= config.threshold_low < config.threshold_high and math.isfinite(config.threshold_high)):
             raise ValueError(
                 "StiffnessSwitcherConfig needs 0 <= threshold_low < threshold_high, got "
                 f"threshold_low={config.threshold_low}, threshold_high={config.threshold_high}")
-        if not config.release_dwell >= 0.0:
+        if not (math.isfinite(config.release_dwell) and config.release_dwell >= 0.0):
             raise ValueError(
                 f"StiffnessSwitcherConfig.release_dwell must be >= 0, got {config.release_dwell}")
-        if not config.blend_time >= 0.0:
+        if not (math.isfinite(config.blend_time) and config.blend_time >= 0.0):
             raise ValueError(
                 f"StiffnessSwitcherConfig.blend_time must be >= 0, got {config.blend_time}")
         self._period = float(config.period)

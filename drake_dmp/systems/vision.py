@@ -313,7 +313,8 @@ class NoisyVision(LeafSystem):
 
         estimate = context.get_discrete_state(self._estimate_index).CopyToVector()
         sample_count, rejections = context.get_discrete_state(self._counters_index).CopyToVector()
-        if uniform[0] < cfg.dropout_probability:
+        if uniform[0] < cfg.dropout_probability or not np.all(np.isfinite(measured)):
+            # A dropped frame, or a non-finite measurement (no object seen): hold the estimate.
             valid = 0.0
         elif (cfg.reject_outliers
               and np.linalg.norm(measured - estimate) > cfg.outlier_gate
