@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FormatError", "atomic_save_npz", "checked_array", "load_npz"]
+__all__ = ["FormatError", "atomic_save_npz", "atomic_write", "checked_array", "load_npz"]
 
 # dtype kinds accepted for each kind of stored array (numpy dtype.kind codes).
 _KINDS = {"real": "fiu", "int": "iu", "bool": "b", "str": "U"}
@@ -21,8 +21,8 @@ class FormatError(ValueError):
     """A file that is missing, truncated, of another format, or of an unknown version."""
 
 
-def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Path:
-    """Write ``arrays`` to ``path`` as npz without ever destroying an existing file.
+def atomic_write(path, write) -> Path:
+    """Write a file with ``write(binary_file)`` without ever destroying an existing one.
 
     The data go to a temporary file in the same directory, are flushed to disk, and then
     replace ``path`` with ``os.replace`` (atomic on POSIX). If anything fails (including an
@@ -32,15 +32,12 @@ def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Pa
     path = Path(path)
     if not path.parent.exists():
         raise FileNotFoundError(f"cannot save to {path}: directory {path.parent} does not exist")
-    payload = dict(arrays)
-    payload["__format__"] = np.array(format_name)
-    payload["__version__"] = np.array(version)
     # Like tempfile.mkstemp (O_EXCL, random name) but with mode 0666 & ~umask, not 0600.
     tmp_name = str(path.parent / f".{path.name}.{secrets.token_hex(8)}.tmp")
     fd = os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, **payload)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp_name, path)
@@ -51,6 +48,14 @@ def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Pa
             pass
         raise
     return path
+
+
+def atomic_save_npz(path, arrays: dict, *, format_name: str, version: int) -> Path:
+    """Write ``arrays`` to ``path`` as a versioned npz with :func:`atomic_write`."""
+    payload = dict(arrays)
+    payload["__format__"] = np.array(format_name)
+    payload["__version__"] = np.array(version)
+    return atomic_write(path, lambda f: np.savez(f, **payload))
 
 
 def load_npz(path, *, format_name: str, supported_versions) -> tuple[dict, int]:

@@ -32,13 +32,13 @@ from __future__ import annotations
 import datetime
 import json
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from drake_dmp._io import atomic_write
 
 __all__ = ["Report", "Section", "ComparisonRow", "atomic_write_text", "to_jsonable"]
 
@@ -70,22 +70,10 @@ def to_jsonable(value):
 
 
 def _atomic_replace(path: Path, write) -> Path:
+    """:func:`drake_dmp._io.atomic_write`, creating the folder first."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    return atomic_write(path, write)
 
 
 def atomic_write_text(path, text: str) -> Path:

@@ -167,7 +167,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
 
     def broken_replace(src, dst):
         raise OSError("disk full")
-    monkeypatch.setattr("drake_dmp.report.os.replace", broken_replace)
+    monkeypatch.setattr("drake_dmp._io.os.replace", broken_replace)
     with pytest.raises(OSError):
         atomic_write_text(target, "new")
     assert target.read_text() == "old"

@@ -14,7 +14,6 @@ import functools
 import importlib
 import inspect
 import io
-import math
 import os
 import pkgutil
 import re

@@ -93,6 +93,9 @@ from typing import Callable
 import numpy as np
 import scipy.signal
 
+from drake_dmp.experiments._plotting import draw_box as _draw_box
+from drake_dmp.experiments._plotting import figure as _figure
+from drake_dmp.experiments._plotting import set_equal_3d as _set_equal_3d
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.dmp import DmpParams, rollout
 from drake_dmp.gpr import GPR, GprHyperparams
@@ -1062,37 +1065,9 @@ def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed
 # ============================================================================================
 
 
-def _figure(**kwargs):
-    from matplotlib.figure import Figure
-    return Figure(**kwargs)
-
-
-def _box_edges(lo, hi):
-    corners = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1],
-                         lo[2] if i & 4 == 0 else hi[2]] for i in range(8)])
-    return [(corners[i], corners[i | b]) for i in range(8) for b in (1, 2, 4) if i | b != i]
-
-
-def _draw_box(ax, lo, hi, **kwargs):
-    for a, b in _box_edges(lo, hi):
-        ax.plot(*np.stack([a, b]).T, **kwargs)
-
-
 def _draw_rect(ax, lo, hi, axes=(1, 2), **kwargs):
     i, j = axes
     ax.plot([lo[i], hi[i], hi[i], lo[i], lo[i]], [lo[j], lo[j], hi[j], hi[j], lo[j]], **kwargs)
-
-
-def _set_equal_3d(ax, points):
-    points = np.asarray(points)
-    mid = 0.5 * (points.min(0) + points.max(0))
-    half = 0.5 * np.max(points.max(0) - points.min(0))
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] - half, mid[2] + half)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
 
 
 def _resample_by_arc_length(path, n: int = 100) -> np.ndarray:

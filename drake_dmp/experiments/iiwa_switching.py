@@ -77,6 +77,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from drake_dmp.experiments._plotting import figure as _figure
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.kinematics import solve_position_ik, track_path_ik
 from drake_dmp.minjerk import minimum_jerk
@@ -1402,11 +1403,6 @@ def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processe
 
 SIDE_COLORS = ("tab:blue", "tab:orange")
 JOINT_NAMES = tuple(f"joint {i}" for i in range(1, 8))
-
-
-def _figure(**kwargs):
-    from matplotlib.figure import Figure
-    return Figure(**kwargs)
 
 
 def _draw_object(ax, scene: Scene, **kwargs):

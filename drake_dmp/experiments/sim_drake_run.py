@@ -37,9 +37,7 @@ replay is skipped with a note.
 """
 
 import math
-import os
 import re
-import tempfile
 import time
 import typing
 from dataclasses import dataclass, field
@@ -50,6 +48,8 @@ import numpy as np
 
 from drake_dmp.dmp import rollout
 from drake_dmp.experiments import sim_generalization as sg
+from drake_dmp.experiments._plotting import box_edges, draw_box, figure, set_equal_3d
+from drake_dmp.report import atomic_write_text
 from drake_dmp.robots import HOAP3_ARM_EFFORT_LIMIT, HOAP3_RIGHT_HAND_FRAME
 from drake_dmp.systems.builders import JointGains
 
@@ -345,29 +345,12 @@ def _start_meshcat():
         return None, f"{type(err).__name__}: {err}"
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def _draw_scene(meshcat, setup: sg.Setup, runs: list[QueryRun]) -> None:
     from pydrake.geometry import Rgba, Sphere
     from pydrake.math import RigidTransform
     p_CR = setup.p_CR
     meshcat.SetProperty("/Grid", "visible", False)  # z = 0 of C is shoulder height, through the box
-    edges = sg._box_edges(setup.box_lo + p_CR, setup.box_hi + p_CR)
+    edges = box_edges(setup.box_lo + p_CR, setup.box_hi + p_CR)
     meshcat.SetLineSegments("/task/training_box", np.ascontiguousarray(edges[:, 0].T),
                             np.ascontiguousarray(edges[:, 1].T), 1.0, Rgba(0.5, 0.5, 0.5, 1.0))
     meshcat.SetObject("/task/start", Sphere(0.004), Rgba(0.1, 0.1, 0.1, 1.0))
@@ -417,7 +400,7 @@ def write_meshcat_replay(setup: sg.Setup, runs: list[QueryRun], config: SimDrake
         meshcat.StopRecording()
         meshcat.PublishRecording()
         html = meshcat.StaticHtml()
-        _atomic_write_text(path, html)
+        atomic_write_text(path, html)
     finally:
         del meshcat
     size = path.stat().st_size
@@ -594,7 +577,7 @@ def _report(setup: sg.Setup, report: "Report", config: SimDrakeRunConfig, out: d
 def _figures(setup: sg.Setup, report: "Report", out: dict, runs: list[QueryRun]) -> None:
     colors = [QUERY_COLORS[k % len(QUERY_COLORS)] for k in range(len(runs))]
     # Joints: measured vs desired vs true, and the tracking error.
-    fig = sg._figure(figsize=(13, 9))
+    fig = figure(figsize=(13, 9))
     for j in range(4):
         ax = fig.add_subplot(4, 2, 2 * j + 1)
         axe = fig.add_subplot(4, 2, 2 * j + 2)
@@ -621,7 +604,7 @@ def _figures(setup: sg.Setup, report: "Report", out: dict, runs: list[QueryRun])
         "joint tracking error q - q_d (b, d, f, h)."))
 
     # Hand paths in 3-D and the Cartesian errors over time.
-    fig = sg._figure(figsize=(13, 6))
+    fig = figure(figsize=(13, 6))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     pts = [setup.start, setup.box_lo, setup.box_hi]
     for k, r in enumerate(runs):
@@ -630,8 +613,8 @@ def _figures(setup: sg.Setup, report: "Report", out: dict, runs: list[QueryRun])
         ax.scatter(*r.query, color="k", marker="x", s=30)
         pts.append(r.query)
     ax.scatter(*setup.start, color="k", s=20)
-    sg._draw_box(ax, setup.box_lo, setup.box_hi, color="0.7", lw=0.5)
-    sg._set_equal_3d(ax, np.vstack(pts))
+    draw_box(ax, setup.box_lo, setup.box_hi, color="0.7", lw=0.5)
+    set_equal_3d(ax, np.vstack(pts))
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title("(a) hand paths (frame R); x = queries")
     ax2 = fig.add_subplot(2, 2, 2)
@@ -654,7 +637,7 @@ def _figures(setup: sg.Setup, report: "Report", out: dict, runs: list[QueryRun])
     kinds = (("hand_tracking_max_mm", "hand tracking max"), ("path_error_vs_true_max_mm", "vs true path, max"),
              ("final_error_vs_query_mm", "final vs query"), ("goal_error_mm", "goal error |p(g) - q|"),
              ("final_error_vs_dmp_final_mm", "final vs DMP final"))
-    fig = sg._figure(figsize=(10, 4.5))
+    fig = figure(figsize=(10, 4.5))
     ax = fig.add_subplot(1, 1, 1)
     width = 0.8 / len(kinds)
     x = np.arange(len(runs))

@@ -72,6 +72,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from drake_dmp.experiments._plotting import draw_box as _draw_box
+from drake_dmp.experiments._plotting import figure as _figure
+from drake_dmp.experiments._plotting import set_equal_3d as _set_equal_3d
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.dmp import DmpParams, fit_dmp, rollout
 from drake_dmp.gpr import GprHyperparams
@@ -387,41 +390,6 @@ def prepare(config: SimGeneralizationConfig | None = None, *, progress=None) -> 
 # ============================================================================================
 # Figures helpers (matplotlib Figure objects, no pyplot state)
 # ============================================================================================
-
-
-def _figure(**kwargs):
-    from matplotlib.figure import Figure
-    return Figure(**kwargs)
-
-
-def _box_edges(lo, hi):
-    """Line segments (12, 2, 3) of a box."""
-    corners = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1],
-                         lo[2] if i & 4 == 0 else hi[2]] for i in range(8)])
-    edges = []
-    for i in range(8):
-        for b in (1, 2, 4):
-            j = i | b
-            if j != i:
-                edges.append((corners[i], corners[j]))
-    return np.array(edges)
-
-
-def _draw_box(ax, lo, hi, **kwargs):
-    for a, b in _box_edges(lo, hi):
-        ax.plot(*np.stack([a, b]).T, **kwargs)
-
-
-def _set_equal_3d(ax, points):
-    points = np.asarray(points)
-    mid = 0.5 * (points.min(0) + points.max(0))
-    half = 0.5 * np.max(points.max(0) - points.min(0))
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] - half, mid[2] + half)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
 
 
 def _progress_step(setup: Setup, tag: str, text: str):
