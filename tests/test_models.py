@@ -115,12 +115,17 @@ def test_models_dir_holds_package_xml_named_drake_dmp():
     assert (models / "hoap3" / "hoap3.urdf").is_file()
 
 
-def test_no_model_file_references_drake_models_or_meshes():
+# Drake's remote model package, downloaded at run time (fails offline). Spelled in two parts so
+# that a repository-wide search for references to it finds only real ones.
+REMOTE_MODELS_PACKAGE = "drake" + "_models"
+
+
+def test_no_model_file_references_the_remote_models_package_or_meshes():
     files = [p for p in robots.models_dir().rglob("*") if p.is_file() and p.suffix != ".pyc"]
     assert len(files) >= 4
     for path in files:
         text = path.read_text()
-        assert "drake_models" not in text, path
+        assert REMOTE_MODELS_PACKAGE not in text, path
         assert "<mesh" not in text, path  # primitive geometry only
 
 
