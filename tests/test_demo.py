@@ -13,7 +13,7 @@ def test_demo_generalizes_between_training_targets(tmp_path, capsys):
     spec.loader.exec_module(demo)
     mean = demo.main(["--n-basis", "12", "--out", str(tmp_path)])
     assert "goal error (mm)" in capsys.readouterr().out
-    # Measured at N = 12: MPG goal error 0.003 mm and path error 0.22 mm, RTG 0.05 / 0.44 mm.
+    # Measured at N = 12: MPG goal error 0.008 mm and path error 0.23 mm, RTG 0.03 / 0.43 mm.
     assert mean["mpg_goal_error_mm"] < 0.05
     assert mean["mpg_path_error_mm"] < 1.0
     assert mean["rtg_path_error_mm"] < 2.0
