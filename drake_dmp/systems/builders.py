@@ -53,7 +53,7 @@ from drake_dmp.mpg import MPG
 from drake_dmp.systems.control import (
     IIWA_DAMPING_HIGH, IIWA_OBSERVER_GAIN, IIWA_STIFFNESS_HIGH, ExternalTorqueObserver,
     StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
-    default_iiwa_switcher_config, impedance_damping, share_plant_terms)
+    default_iiwa_switcher_config, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
@@ -506,9 +506,6 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
     switcher = builder.AddNamedSystem(
         "switcher", StiffnessSwitcher(switcher_config, num_joints=arm.num_joints))
     builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
-    if isinstance(controller, VariableImpedanceController):
-        # One plant context and one τ_g per plant state for both (values unchanged).
-        share_plant_terms(observer, controller)
     builder.Connect(controller.GetOutputPort("actuation"), observer.GetInputPort("actuation"))
     builder.Connect(observer.GetOutputPort("tau_external"), switcher.GetInputPort("tau_external"))
     builder.Connect(switcher.GetOutputPort("stiffness"), controller.GetInputPort("stiffness"))

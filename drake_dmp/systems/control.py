@@ -44,7 +44,6 @@ __all__ = [
     "StiffnessSwitcher",
     "VariableImpedanceController",
     "impedance_damping",
-    "share_plant_terms",
     "default_iiwa_switcher_config",
     "IIWA_NOMINAL_POSITIONS",
     "IIWA_STIFFNESS_HIGH",
@@ -133,50 +132,6 @@ class _PlantScratch:
         self.Mdot_v = np.zeros(nv)
         self.p = np.zeros(nv)
         self.f = np.zeros(nv)
-
-
-class _StateTerms:
-    """A plant context set to the last plant state it was given, and τ_g(q) there, shared by
-    the systems of one diagram that evaluate the model at the plant's state (the observer and
-    the controller: :func:`share_plant_terms`). Keyed by the state's value, so it holds no
-    simulation state and is right for any context; SetPositionsAndVelocities and the
-    kinematics of a state are computed once instead of once per system."""
-
-    def __init__(self, plant):
-        self.plant = plant
-        self.context = plant.CreateDefaultContext()
-        self._key = None
-        self._tau_g = None
-
-    def set_state(self, x):
-        """Sets the context to x (only if x differs from the last one); returns the context."""
-        key = x.tobytes()
-        if key != self._key:
-            self.plant.SetPositionsAndVelocities(self.context, x)
-            self._key = key
-            self._tau_g = None
-        return self.context
-
-    def tau_g(self, x):
-        """τ_g(q) at the state x (a read-only array; computed once per state)."""
-        self.set_state(x)
-        if self._tau_g is None:
-            self._tau_g = self.plant.CalcGravityGeneralizedForces(self.context)
-            self._tau_g.setflags(write=False)
-        return self._tau_g
-
-
-def share_plant_terms(*systems):
-    """Makes ``systems`` (ExternalTorqueObserver / VariableImpedanceController of the same
-    plant) share one :class:`_StateTerms`: the plant context and τ_g at the plant's state are
-    then computed once per state for all of them. Values are unchanged."""
-    if not systems:
-        return
-    first = systems[0]._state_terms
-    for system in systems[1:]:
-        if system._state_terms.plant is not first.plant:
-            raise ValueError("share_plant_terms: the systems must model the same plant")
-        system._state_terms = first
 
 
 # ---------------------------------------------------------------------------------------------
@@ -275,7 +230,6 @@ class ExternalTorqueObserver(LeafSystem):
         self._plant = plant
         self._nq = nq
         self._time_step = time_step
-        self._state_terms = _StateTerms(plant)
 
         self._state_port = self.DeclareVectorInputPort("state", nq + nv)
         self._actuation_port = self.DeclareVectorInputPort("actuation", plant.num_actuated_dofs())
@@ -321,11 +275,11 @@ class ExternalTorqueObserver(LeafSystem):
         terms = abstract_value.get_mutable_value()
         x = self._state_port.Eval(context)
         q, v = x[:self._nq], x[self._nq:]
-        plant, shared = self._plant, self._state_terms
-        plant_context = shared.set_state(x)
+        plant, plant_context = self._plant, terms.plant_context
+        plant.SetPositionsAndVelocities(plant_context, x)
         terms.M[:] = plant.CalcMassMatrix(plant_context)
         terms.Mdot_v[:] = self._mdot_v(terms.difference_context, q, v)
-        terms.tau_g[:] = shared.tau_g(x)
+        terms.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
         terms.Cv[:] = plant.CalcBiasTerm(plant_context)
         terms.p[:] = terms.M @ v
         terms.f[:] = terms.tau_g - terms.Cv - self._D * v + terms.Mdot_v
@@ -651,7 +605,6 @@ class VariableImpedanceController(LeafSystem):
         self._feedforward = bool(feedforward_acceleration)
         self._bias = bool(bias_compensation)
         self._limits = _effort_limits(plant)
-        self._state_terms = _StateTerms(plant)
 
         self._state_port = self.DeclareVectorInputPort("state", nq + nv)
         self._q_desired_port = self.DeclareVectorInputPort("q_desired", nv)
@@ -686,14 +639,12 @@ class VariableImpedanceController(LeafSystem):
     def _calc_terms(self, context, abstract_value):
         terms = abstract_value.get_mutable_value()
         x = self._state_port.Eval(context)
-        shared = self._state_terms
-        terms.tau_g[:] = shared.tau_g(x)
-        if self._feedforward or self._bias:
-            plant_context = shared.set_state(x)
-            if self._feedforward:
-                terms.M[:] = self._plant.CalcMassMatrix(plant_context)
-            if self._bias:
-                terms.Cv[:] = self._plant.CalcBiasTerm(plant_context)
+        self._plant.SetPositionsAndVelocities(terms.plant_context, x)
+        terms.tau_g[:] = self._plant.CalcGravityGeneralizedForces(terms.plant_context)
+        if self._feedforward:
+            terms.M[:] = self._plant.CalcMassMatrix(terms.plant_context)
+        if self._bias:
+            terms.Cv[:] = self._plant.CalcBiasTerm(terms.plant_context)
 
     def _unclamped(self, context):
         terms = self._terms.Eval(context)
