@@ -38,24 +38,12 @@ BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
 def load_config(path: Path | None = None, *, full: bool = False):
     """The Hoap3VisionConfig from ``path`` (its ``quick``/``full`` entry if it has them, else the
     whole file); the built-in defaults when ``path`` is None and no default file exists."""
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
-
+    from drake_dmp.experiments import load_sized_config
     from drake_dmp.experiments.hoap3_vision import Hoap3VisionConfig
 
     if path is None:
-        if not DEFAULT_CONFIG.is_file():
-            return Hoap3VisionConfig.full() if full else Hoap3VisionConfig()
-        path = DEFAULT_CONFIG
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such config file: {path}")
-    data = yaml_load(filename=str(path)) or {}
-    child = "full" if full else "quick"
-    if isinstance(data, dict) and ("quick" in data or "full" in data):
-        if child not in data:
-            raise ValueError(f"{path} has no {child!r} entry (it has {sorted(data)})")
-        return yaml_load_typed(schema=Hoap3VisionConfig, filename=str(path), child_name=child)
-    return yaml_load_typed(schema=Hoap3VisionConfig, filename=str(path))
+        return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=False)
+    return load_sized_config(Hoap3VisionConfig, path, full=full)
 
 
 def main(argv=None) -> dict:

@@ -46,23 +46,10 @@ SECTIONS = ("3.1", "3.1-drake", "3.2", "3.3")
 
 
 def load_typed_config(schema, path: Path, *, full: bool, required: bool = True):
-    """A ``schema`` config from ``path`` (its ``quick``/``full`` entry if it has them, else the
-    whole file). A missing file is an error if ``required``, else the built-in defaults
-    (``schema.full()`` or ``schema()``)."""
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
+    """:func:`drake_dmp.experiments.load_sized_config` (the ``quick``/``full`` YAML loader)."""
+    from drake_dmp.experiments import load_sized_config
 
-    if not Path(path).is_file():
-        if required:
-            raise FileNotFoundError(f"no such config file: {path}")
-        return schema.full() if full and hasattr(schema, "full") else schema()
-    path = Path(path)
-    data = yaml_load(filename=str(path)) or {}
-    child = "full" if full else "quick"
-    if isinstance(data, dict) and ("quick" in data or "full" in data):
-        if child not in data:
-            raise ValueError(f"{path} has no {child!r} entry (it has {sorted(data)})")
-        return yaml_load_typed(schema=schema, filename=str(path), child_name=child)
-    return yaml_load_typed(schema=schema, filename=str(path))
+    return load_sized_config(schema, path, full=full, required=required)
 
 
 def load_config(path: Path | None, *, full: bool):

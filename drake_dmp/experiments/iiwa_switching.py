@@ -2201,24 +2201,11 @@ def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
     """The config from ``path`` (its ``quick`` / ``full`` entry if it has them, else the whole
     file), by default :func:`default_config_path`; the built-in quick / full defaults when
     there is no file."""
-    from pathlib import Path
-
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
+    from drake_dmp.experiments import load_sized_config
 
     if path is None:
-        path = default_config_path()
-        if path is None:
-            return IiwaSwitchingConfig.full() if full else IiwaSwitchingConfig()
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such config file: {path}")
-    data = yaml_load(filename=str(path)) or {}
-    child = "full" if full else "quick"
-    if isinstance(data, dict) and ("quick" in data or "full" in data):
-        if child not in data:
-            raise ValueError(f"{path} has no {child!r} entry (it has {sorted(data)})")
-        config = yaml_load_typed(schema=IiwaSwitchingConfig, filename=str(path), child_name=child)
+        config = load_sized_config(IiwaSwitchingConfig, default_config_path(), full=full, required=False)
     else:
-        config = yaml_load_typed(schema=IiwaSwitchingConfig, filename=str(path))
+        config = load_sized_config(IiwaSwitchingConfig, path, full=full)
     config.validate()
     return config
