@@ -25,7 +25,9 @@ Wiring (ports in brackets only with the option)::
                          [-> v -> dmp.yd_start]          restart_from_velocity
     restart_port -------> dmp.restart
     plant.state --------> controller.state, [observer.state]
-    controller.actuation -> plant.actuation, [observer.actuation]
+    controller.actuation -> plant.actuation
+    [plant.generalized_acceleration, net_actuation -> observer]   (inverse_dynamics observer)
+    [controller.actuation -> observer.actuation]                  (momentum observer)
     [observer.tau_external -> switcher.tau_external]
     [switcher.stiffness / damping -> controller.stiffness / damping]
     or constant stiffness / damping sources -> controller
@@ -52,13 +54,15 @@ from drake_dmp import robots
 from drake_dmp.mpg import MPG
 from drake_dmp.systems.control import (
     IIWA_DAMPING_HIGH, IIWA_OBSERVER_GAIN, IIWA_STIFFNESS_HIGH, ExternalTorqueObserver,
-    StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
+    InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
+    VariableImpedanceController, add_inverse_dynamics_torque_estimator,
     default_iiwa_switcher_config, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
 __all__ = [
     "ROBOTS",
+    "OBSERVERS",
     "HOAP3_NOMINAL_POSITIONS",
     "HOAP3_STIFFNESS",
     "JointGains",
@@ -155,6 +159,11 @@ class ClosedLoopConfig:
         goal_filter_time_constant: the DMP's goal filter T_g, s (0 = off).
         interaction_control: add the observer and the stiffness switcher; the switcher's mode
             restarts the DMP.
+        observer: one of :data:`OBSERVERS`: ``"inverse_dynamics"``
+            (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`, C++ systems
+            only, from the plant's last step) or ``"momentum"``
+            (:class:`~drake_dmp.systems.control.ExternalTorqueObserver`, Python, needs no
+            acceleration).
         observer_gain: 1/s.
         switcher: the switcher's gains and rule (default: the iiwa's).
         restart_from_velocity: restart the DMP with the measured velocity (else from rest).
@@ -173,6 +182,7 @@ class ClosedLoopConfig:
     query_period: float = 0.03
     goal_filter_time_constant: float = 0.0
     interaction_control: bool = False
+    observer: str = "inverse_dynamics"
     observer_gain: float = IIWA_OBSERVER_GAIN
     switcher: StiffnessSwitcherConfig = dataclasses.field(
         default_factory=default_iiwa_switcher_config)
@@ -239,7 +249,7 @@ class DmpChain:
 class InteractionHandles:
     """What :func:`add_interaction_control` added."""
 
-    observer: ExternalTorqueObserver
+    observer: InverseDynamicsTorqueEstimator | ExternalTorqueObserver
     switcher: StiffnessSwitcher
 
     @property
@@ -284,7 +294,7 @@ class ClosedLoopHandles:
         return None if self.chain is None else self.chain.gpr_query
 
     @property
-    def observer(self) -> ExternalTorqueObserver | None:
+    def observer(self) -> InverseDynamicsTorqueEstimator | ExternalTorqueObserver | None:
         return None if self.interaction is None else self.interaction.observer
 
     @property
@@ -477,14 +487,24 @@ def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG,
 # Interaction control.
 
 
+#: The external torque observers of :func:`add_interaction_control`.
+OBSERVERS = ("inverse_dynamics", "momentum")
+
+
 def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
                             switcher_config: StiffnessSwitcherConfig | None = None,
-                            observer_gain=IIWA_OBSERVER_GAIN) -> InteractionHandles:
+                            observer_gain=IIWA_OBSERVER_GAIN,
+                            observer: str = "inverse_dynamics") -> InteractionHandles:
     """Adds the external torque observer and the stiffness switcher and drives the
     controller's gains from the switcher.
 
-    The arm must have been added with ``constant_gains=False``. The observer is sampled at the
-    plant's time step (continuous on a continuous plant). Pass
+    The arm must have been added with ``constant_gains=False``. The observer (named
+    ``"observer"``) is ``"inverse_dynamics"``
+    (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`: the plant's last
+    step, all C++, the default) or ``"momentum"``
+    (:class:`~drake_dmp.systems.control.ExternalTorqueObserver`, sampled at the plant's time
+    step, continuous on a continuous plant; it costs about 45 µs of Python per 1 ms step on
+    the iiwa, more than the plant's own step). Pass
     ``InteractionHandles.mode_port`` as ``restart_port`` to :func:`add_dmp_chain` to hold the
     DMP while LOW and restart it from the measured configuration on release.
 
@@ -492,7 +512,11 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
         switcher_config: default :func:`default_iiwa_switcher_config` (required for the
             HOAP-3 arm).
         observer_gain: K, 1/s (scalar or one per joint).
+        observer: one of :data:`OBSERVERS`.
     """
+    if observer not in OBSERVERS:
+        raise ValueError(f"add_interaction_control: observer must be one of {OBSERVERS}, "
+                         f"got {observer!r}")
     if arm.stiffness_source is not None:
         raise ValueError("add_interaction_control: the arm has constant gains; add it with "
                          "constant_gains=False")
@@ -501,16 +525,19 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
             raise ValueError(f"add_interaction_control: give a switcher_config for {arm.robot}")
         switcher_config = default_iiwa_switcher_config()
     plant, controller = arm.plant, arm.controller
-    observer = builder.AddNamedSystem("observer", ExternalTorqueObserver(
-        plant, gain=observer_gain, time_step=plant.time_step()))
+    if observer == "inverse_dynamics":
+        estimator = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
+    else:
+        estimator = builder.AddNamedSystem("observer", ExternalTorqueObserver(
+            plant, gain=observer_gain, time_step=plant.time_step()))
+        builder.Connect(plant.get_state_output_port(), estimator.GetInputPort("state"))
+        builder.Connect(controller.GetOutputPort("actuation"), estimator.GetInputPort("actuation"))
     switcher = builder.AddNamedSystem(
         "switcher", StiffnessSwitcher(switcher_config, num_joints=arm.num_joints))
-    builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("actuation"), observer.GetInputPort("actuation"))
-    builder.Connect(observer.GetOutputPort("tau_external"), switcher.GetInputPort("tau_external"))
+    builder.Connect(estimator.GetOutputPort("tau_external"), switcher.GetInputPort("tau_external"))
     builder.Connect(switcher.GetOutputPort("stiffness"), controller.GetInputPort("stiffness"))
     builder.Connect(switcher.GetOutputPort("damping"), controller.GetInputPort("damping"))
-    return InteractionHandles(observer=observer, switcher=switcher)
+    return InteractionHandles(observer=estimator, switcher=switcher)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -587,7 +614,8 @@ def build_closed_loop(builder: DiagramBuilder, *, config: ClosedLoopConfig, mpg:
     interaction = None
     if config.interaction_control:
         interaction = add_interaction_control(builder, arm=arm, switcher_config=config.switcher,
-                                              observer_gain=config.observer_gain)
+                                              observer_gain=config.observer_gain,
+                                              observer=config.observer)
     chain = add_dmp_chain(
         builder, arm=arm, mpg=mpg, query_port=query_port, query=query,
         initial_query=initial_query, sampled=config.sampled_query, period=config.query_period,

@@ -36,10 +36,14 @@ import numpy as np
 
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.primitives import LinearSystem, Multiplexer
 
 __all__ = [
     "ExternalTorqueObserver",
+    "InverseDynamicsTorqueEstimator",
+    "add_inverse_dynamics_torque_estimator",
     "StiffnessSwitcherConfig",
     "StiffnessSwitcher",
     "VariableImpedanceController",
@@ -331,6 +335,121 @@ class ExternalTorqueObserver(LeafSystem):
             state.get_mutable_discrete_state(self._xd).SetFromVector(p)
         else:
             state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
+
+
+# ---------------------------------------------------------------------------------------------
+# External torque from the plant's last step, in C++ systems only.
+
+
+class InverseDynamicsTorqueEstimator(Diagram):
+    r"""External generalized force of a discrete MultibodyPlant from its last step.
+
+    .. pydrake_system::
+
+        name: InverseDynamicsTorqueEstimator
+        input_ports:
+        - state
+        - generalized_acceleration
+        - net_actuation
+        output_ports:
+        - tau_external
+
+    Connect (or use :func:`add_inverse_dynamics_torque_estimator`): ``state`` from the plant's
+    state port, ``generalized_acceleration`` and ``net_actuation`` from the plant's ports of
+    those names. ``tau_external`` (nv) is the estimate r, the same quantity as
+    :class:`ExternalTorqueObserver`'s: a first-order lag (gain K, time constant 1/K) of
+    everything the model does not know about (pushes through ``ExternallyAppliedSpatialForce``,
+    contact, joint-limit forces, model error).
+
+    A discrete plant (time step h, sampled output ports: Drake's default) reports, after its
+    step from x_n = (q_n, v_n) to x_{n+1}, the acceleration a_n = (v_{n+1} - v_n) / h and the
+    actuation u_n of that step; its discrete dynamics are
+    M(q_n) a_n + C(q_n, v_n) v_n = τ_g(q_n) - D v_{n+1} + B u_n + τ_ext. The residual
+
+        τ̂ = M(q) a_n + C(q, v) v - τ_g(q) + D v - B u_n,    (q, v) = x_{n+1},
+
+    (Drake's ``InverseDynamics`` at the measured state with the desired acceleration a_n) is
+    τ_ext up to the change of the model terms over one step, O(h): on the iiwa tracking
+    q_n + 0.3 sin(2 t) rad, 0.06 N m at most (the momentum observer: 0.02 N m), and the two
+    estimates of a 20 N push agree to 0.03 N m (see the tests). (The terms at x_n would need
+    the state of the previous step: a one-step ``DiscreteTimeDelay`` of the state, whose
+    value before the first step is not the plant's initial state.) A continuous first-order
+    filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths it like the momentum observer's dynamics
+    ṙ = K (τ_ext - r). The simulator integrates r after the discrete updates of each step,
+    when the acceleration and the actuation describe the step just taken, so r(0) = 0 and
+    nothing from before the first step enters the filter.
+
+    On a continuous plant (h = 0) the acceleration port is v̇(x, u) itself. Every part is a C++
+    Drake system: no Python runs in the simulation loop, against three Python callbacks and
+    three mass matrices per step for :class:`ExternalTorqueObserver`. The latter needs no
+    acceleration (on a real robot a differentiated velocity is noisy); in simulation the
+    plant's acceleration is exact.
+
+    ``tau_external`` depends on the filter state only, so it closes no algebraic loop.
+
+    Args:
+        plant: a finalized ``MultibodyPlant`` (double), fully actuated, with q̇ = v; a
+            discrete plant must have sampled output ports (``has_sampled_output_ports()``).
+        gain: K in 1/s, a scalar or one value per velocity, all > 0.
+    """
+
+    def __init__(self, plant, *, gain):
+        super().__init__()
+        who = "InverseDynamicsTorqueEstimator"
+        B = _actuation_permutation(plant, who)
+        nv, nu = plant.num_velocities(), plant.num_actuated_dofs()
+        gain = np.asarray(gain, dtype=float)
+        if gain.ndim > 1 or (gain.ndim == 1 and gain.shape != (nv,)):
+            raise ValueError(f"{who}: gain must be a scalar or have {nv} entries, got shape "
+                             f"{gain.shape}")
+        if not np.all(np.isfinite(gain)) or np.any(gain <= 0.0):
+            raise ValueError(f"{who}: gain must be finite and > 0, got {gain}")
+        time_step = float(plant.time_step())
+        if time_step > 0.0 and not plant.has_sampled_output_ports():
+            raise ValueError(
+                f"{who}: the discrete plant must have sampled output ports (the default; "
+                "MultibodyPlantConfig.use_sampled_output_ports): without them its acceleration "
+                "port reports the next step, not the last one")
+        self._K = np.broadcast_to(gain, (nv,)).copy()
+        self._time_step = time_step
+
+        builder = DiagramBuilder()
+        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(plant))
+        mux = builder.AddNamedSystem("residual_inputs", Multiplexer([nv, nu]))
+        # r' = K (tau_id - B u - r): A = -K, B = K [I, -B], C = I, D = 0.
+        K = np.diag(self._K)
+        lag = builder.AddNamedSystem("lag", LinearSystem(
+            A=-K, B=K @ np.hstack([np.eye(nv), -B]), C=np.eye(nv), D=np.zeros((nv, nv + nu))))
+        builder.ExportInput(inverse_dynamics.get_input_port_estimated_state(), "state")
+        builder.ExportInput(inverse_dynamics.get_input_port_desired_acceleration(),
+                            "generalized_acceleration")
+        builder.Connect(inverse_dynamics.get_output_port(), mux.get_input_port(0))
+        builder.ExportInput(mux.get_input_port(1), "net_actuation")
+        builder.Connect(mux.get_output_port(0), lag.get_input_port())
+        builder.ExportOutput(lag.get_output_port(), "tau_external")
+        builder.BuildInto(self)
+
+    @property
+    def gain(self):
+        """The filter gain K (nv), 1/s."""
+        return self._K.copy()
+
+    @property
+    def time_step(self):
+        """The plant's time step h (0 for a continuous plant), s."""
+        return self._time_step
+
+
+def add_inverse_dynamics_torque_estimator(builder, *, plant, gain, name="observer"):
+    """Adds an :class:`InverseDynamicsTorqueEstimator` of ``plant`` named ``name`` and
+    connects its three inputs to the plant's ports; returns it."""
+    estimator = builder.AddNamedSystem(name, InverseDynamicsTorqueEstimator(plant, gain=gain))
+    builder.Connect(plant.get_state_output_port(), estimator.GetInputPort("state"))
+    builder.Connect(plant.get_generalized_acceleration_output_port(),
+                    estimator.GetInputPort("generalized_acceleration"))
+    builder.Connect(plant.get_net_actuation_output_port(),
+                    estimator.GetInputPort("net_actuation"))
+    return estimator
 
 
 # ---------------------------------------------------------------------------------------------
