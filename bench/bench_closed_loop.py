@@ -279,13 +279,13 @@ def top_functions(stats: pstats.Stats, sort: str, n: int = 15):
 
 # Python callbacks of the systems, by group, for the timing wrappers.
 CALLBACKS = {
-    "controller Calc": (control.VariableImpedanceController, ("_calc_actuation", "_calc_terms")),
+    "controller Calc": (control.VariableImpedanceController, ("_calc_actuation",)),
     "observer": (control.ExternalTorqueObserver,
                  ("_calc_terms", "_discrete_update", "_calc_tau_external",
                   "DoCalcTimeDerivatives")),
     "switcher": (control.StiffnessSwitcher, ("_update", "_calc_stiffness", "_calc_damping")),
     "DMP (derivatives, events)": (dmp_system.DmpSystem,
-                                  ("_calc_y", "_calc_yd", "_calc_params", "_calc_dmp_derivatives",
+                                  ("_calc_y", "_calc_yd", "_calc_params",
                                    "DoCalcTimeDerivatives", "_on_restart_period")),
     "GPR query": (gpr_query.SampledGprQuerySystem, ("_on_period", "_sample")),
     "push source": (sources.PerturbationSource, ("_calc_spatial_forces", "_calc_force_W")),

@@ -578,6 +578,7 @@ class StiffnessSwitcher(LeafSystem):
             self._weights = np.ones(n)
         else:
             self._weights = vector("torque_weights")
+        self._unit_weights = bool(np.all(self._weights == 1.0))
         if not (math.isfinite(config.period) and config.period > 0.0):
             raise ValueError(f"StiffnessSwitcherConfig.period must be finite and > 0, got {config.period}")
         if not (0.0 <= config.threshold_low < config.threshold_high and math.isfinite(config.threshold_high)):
@@ -591,6 +592,9 @@ class StiffnessSwitcher(LeafSystem):
             raise ValueError(
                 f"StiffnessSwitcherConfig.blend_time must be >= 0, got {config.blend_time}")
         self._period = float(config.period)
+        # e > threshold <=> e² > threshold² (e >= 0), without a square root per update.
+        self._high_squared = float(config.threshold_high) ** 2
+        self._low_squared = float(config.threshold_low) ** 2
         self._release_samples = max(1, math.ceil(config.release_dwell / self._period - 1e-9))
         self._blend_step = (
             1.0 if config.blend_time <= 0.0 else min(1.0, self._period / config.blend_time))
@@ -631,33 +635,35 @@ class StiffnessSwitcher(LeafSystem):
         return context.get_discrete_state(self._xd).get_value()
 
     def _update(self, context, discrete_state):
-        old = self._x(context)
-        x = old.copy()
-        e = self.torque_measure(self._tau_port.Eval(context))
-        cfg = self._config
-        x[self.ENDED] = 0.0
-        if x[self.MODE] == self.MODE_HIGH:
-            x[self.TIME_BELOW] = 0.0
-            if e > cfg.threshold_high:
-                x[self.MODE] = self.MODE_LOW
-                x[self.COUNT] += 1.0
-        elif e < cfg.threshold_low:
-            x[self.TIME_BELOW] += self._period
-            if x[self.TIME_BELOW] > (self._release_samples - 0.5) * self._period:
-                x[self.MODE] = self.MODE_HIGH
-                x[self.TIME_BELOW] = 0.0
-                x[self.ENDED] = 1.0
+        # Python floats: this runs every period, and numpy's per-call overhead on 5-vectors
+        # would be most of its cost.
+        old = self._x(context).tolist()
+        mode, time_below, count, _, blend = old
+        tau = self._tau_port.Eval(context)
+        weighted = tau if self._unit_weights else self._weights * tau
+        e_squared = float(weighted @ weighted)
+        ended = 0.0
+        if mode == self.MODE_HIGH:
+            time_below = 0.0
+            if e_squared > self._high_squared:
+                mode = self.MODE_LOW
+                count += 1.0
+        elif e_squared < self._low_squared:
+            time_below += self._period
+            if time_below > (self._release_samples - 0.5) * self._period:
+                mode = self.MODE_HIGH
+                time_below = 0.0
+                ended = 1.0
         else:
-            x[self.TIME_BELOW] = 0.0
-        target = x[self.MODE]
+            time_below = 0.0
         step = self._blend_step
-        x[self.BLEND] = min(target, x[self.BLEND] + step) if target > x[self.BLEND] else max(
-            target, x[self.BLEND] - step)
-        if (x == old).all():
+        blend = min(mode, blend + step) if mode > blend else max(mode, blend - step)
+        new = [mode, time_below, count, ended, blend]
+        if new == old:
             # Nothing changed (e.g. steady HIGH): the Simulator then leaves the state, and so
             # the cached outputs, alone -- a write would recompute every output each period.
             return EventStatus.DidNothing()
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(new)
         return EventStatus.Succeeded()
 
     def _calc_stiffness(self, context, output):
@@ -724,6 +730,7 @@ class VariableImpedanceController(LeafSystem):
         self._feedforward = bool(feedforward_acceleration)
         self._bias = bool(bias_compensation)
         self._limits = _effort_limits(plant)
+        self._neg_limits = -self._limits
 
         self._state_port = self.DeclareVectorInputPort("state", nq + nv)
         self._q_desired_port = self.DeclareVectorInputPort("q_desired", nv)
@@ -736,10 +743,13 @@ class VariableImpedanceController(LeafSystem):
         if self._feedforward:
             self._a_desired_port = self.DeclareVectorInputPort("a_desired", nv)
             ports.append(self._a_desired_port)
-        self._terms = self.DeclareCacheEntry(
-            "model terms at the state input",
-            ValueProducer(allocate=self._allocate_terms, calc=self._calc_terms),
-            {self._state_port.ticket()})
+        # Scratch space, not state: a plant context that every Calc first sets from the
+        # ``state`` input. One per context (no prerequisites: allocated once, never
+        # recomputed), so the control law costs one Python call per evaluation.
+        self._scratch = self.DeclareCacheEntry(
+            "scratch plant context",
+            ValueProducer(allocate=self._allocate_terms, calc=lambda context, value: None),
+            {self.nothing_ticket()})
         tickets = {port.ticket() for port in ports}
         self.DeclareVectorOutputPort(
             "actuation", nu, self._calc_actuation, prerequisites_of_calc=tickets)
@@ -755,27 +765,23 @@ class VariableImpedanceController(LeafSystem):
     def _allocate_terms(self):
         return AbstractValue.Make(_PlantScratch(self._plant))
 
-    def _calc_terms(self, context, abstract_value):
-        terms = abstract_value.get_mutable_value()
-        x = self._state_port.Eval(context)
-        self._plant.SetPositionsAndVelocities(terms.plant_context, x)
-        terms.tau_g[:] = self._plant.CalcGravityGeneralizedForces(terms.plant_context)
-        if self._feedforward:
-            terms.M[:] = self._plant.CalcMassMatrix(terms.plant_context)
-        if self._bias:
-            terms.Cv[:] = self._plant.CalcBiasTerm(terms.plant_context)
-
     def _unclamped(self, context):
-        terms = self._terms.Eval(context)
         x = self._state_port.Eval(context)
-        q, v = x[:self._nq], x[self._nq:]
-        tau = (-terms.tau_g
-               + self._stiffness_port.Eval(context) * (self._q_desired_port.Eval(context) - q)
-               + self._damping_port.Eval(context) * (self._v_desired_port.Eval(context) - v))
-        if self._feedforward:
-            tau = tau + terms.M @ self._a_desired_port.Eval(context)
+        nq = self._nq
+        q, v = x[:nq], x[nq:]
+        plant = self._plant
+        plant_context = self._scratch.Eval(context).plant_context
         if self._bias:
-            tau = tau + terms.Cv
+            plant.SetPositionsAndVelocities(plant_context, x)
+        else:
+            plant.SetPositions(plant_context, q)  # gravity and M depend on q only
+        tau = (self._stiffness_port.Eval(context) * (self._q_desired_port.Eval(context) - q)
+               + self._damping_port.Eval(context) * (self._v_desired_port.Eval(context) - v)
+               - plant.CalcGravityGeneralizedForces(plant_context))
+        if self._feedforward:
+            tau += plant.CalcMassMatrix(plant_context) @ self._a_desired_port.Eval(context)
+        if self._bias:
+            tau += plant.CalcBiasTerm(plant_context)
         return tau if self._B_is_identity else self._B.T @ tau
 
     def _calc_actuation_unclamped(self, context, output):
@@ -783,7 +789,7 @@ class VariableImpedanceController(LeafSystem):
 
     def _calc_actuation(self, context, output):
         # np.minimum / np.maximum: the same clamp as np.clip at a third of its call overhead.
-        output.SetFromVector(np.minimum(np.maximum(self._unclamped(context), -self._limits),
+        output.SetFromVector(np.minimum(np.maximum(self._unclamped(context), self._neg_limits),
                                         self._limits))
 
 

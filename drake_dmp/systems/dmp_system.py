@@ -143,23 +143,22 @@ class DmpSystem(LeafSystem):
             self._y_start_port = self.DeclareVectorInputPort("y_start", dof)
             self._yd_start_port = self.DeclareVectorInputPort("yd_start", dof)
 
-        # Cache: the parameters as a validated DmpParams (recomputed only when the input changes)
-        # and the DMP time derivatives from dmp_time_derivatives.
+        # Cache: the parameters as a validated DmpParams (recomputed only when the input changes,
+        # i.e. when the query system samples). The time derivatives change with the state at
+        # every step and are computed where they are needed, without a cache entry: a cache
+        # would be invalidated by every step anyway and cost a Python call of its own.
         self._params_cache = self.DeclareCacheEntry(
             "DmpParams from the dmp_params input",
             ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_params),
             prerequisites_of_calc={self._params_port.ticket()})
-        self._derivatives_cache = self.DeclareCacheEntry(
-            "DMP time derivatives (dz/dt, dy/dt, dx/dt)",
-            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_dmp_derivatives),
-            prerequisites_of_calc={self.xc_ticket(), self._params_cache.ticket()})
 
         # Outputs.
         state_only = {self.xc_ticket()}
         self.DeclareVectorOutputPort("y_desired", dof, self._calc_y, prerequisites_of_calc=state_only)
+        with_params = {self.xc_ticket(), self._params_cache.ticket()}
         self.DeclareVectorOutputPort("yd_desired", dof, self._calc_yd,
-                                     prerequisites_of_calc={self._derivatives_cache.ticket()})
-        ydd_tickets = {self._derivatives_cache.ticket(), self._params_cache.ticket()}
+                                     prerequisites_of_calc=with_params)
+        ydd_tickets = set(with_params)
         if self._restart_port is not None:
             ydd_tickets.add(self._restart_port.ticket())
         self.DeclareVectorOutputPort("ydd_desired", dof, self._calc_ydd, prerequisites_of_calc=ydd_tickets)
@@ -263,22 +262,13 @@ class DmpSystem(LeafSystem):
                              f"valid DMP: {err}") from None
         value.set_value(params)
 
-    def _calc_dmp_derivatives(self, context, value):
-        # Value: (dz/dt, dy/dt, dx/dt, params, xc), the last two the inputs it was computed
-        # from. An unrestricted update of this system (the restart check, every period)
-        # invalidates the state even when it wrote nothing; then the state and the parameters
-        # are the same and so is the result, which is kept.
-        params = self._params_cache.Eval(context)
-        xc = context.get_continuous_state_vector().CopyToVector()
-        previous = value.get_value()
-        if previous is not None and previous[3] is params and (previous[4] == xc).all():
-            return
+    def _dmp_derivatives(self, xc, params):
+        """(dz/dt, dy/dt, dx/dt) at the continuous state ``xc`` (dmp_time_derivatives)."""
         d = self._dof
         goal = xc[self._g_f] if self._filtered else params.g
-        zd, yd, xd = dmp_time_derivatives(
-            xc[:d], xc[d:2 * d], xc[2 * d], w=params.w, g=goal, tau=params.tau,
+        return dmp_time_derivatives(
+            xc[:d], xc[d:2 * d], float(xc[2 * d]), w=params.w, g=goal, tau=params.tau,
             centers=self._centers, widths=self._widths, config=self._config)
-        value.set_value((zd, yd, xd, params, xc))
 
     def _restarting(self, context) -> bool:
         port = self._restart_port
@@ -287,29 +277,35 @@ class DmpSystem(LeafSystem):
     # ------------------------------------------------------------------ dynamics and outputs
 
     def DoCalcTimeDerivatives(self, context, derivatives):
+        out = derivatives.get_mutable_vector().get_mutable_value()
         if self._restarting(context):
-            derivatives.get_mutable_vector().SetFromVector(np.zeros(derivatives.size()))
+            out[:] = 0.0
             return
-        zd, yd, xd = self._derivatives_cache.Eval(context)[:3]
-        parts = [zd, yd, [xd]]
+        xc = context.get_continuous_state_vector().CopyToVector()
+        params = self._params_cache.Eval(context)
+        zd, yd, xd = self._dmp_derivatives(xc, params)
+        d = self._dof
+        out[:d] = zd
+        out[d:2 * d] = yd
+        out[2 * d] = xd
         if self._filtered:
-            g_f = context.get_continuous_state_vector().CopyToVector()[self._g_f]
-            g = self._params_cache.Eval(context).g
-            parts.append((g - g_f) / self._goal_filter_time_constant)
-        derivatives.get_mutable_vector().SetFromVector(np.concatenate(parts))
+            out[self._g_f] = (params.g - xc[self._g_f]) / self._goal_filter_time_constant
 
     def _calc_y(self, context, output):
         output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[self._y])
 
     def _calc_yd(self, context, output):
-        output.SetFromVector(self._derivatives_cache.Eval(context)[1])
+        # dy/dt = z / tau (Eq. 2, as in dmp_time_derivatives), from the state and tau alone.
+        z = context.get_continuous_state_vector().CopyToVector()[:self._dof]
+        output.SetFromVector(z / self._params_cache.Eval(context).tau)
 
     def _calc_ydd(self, context, output):
         if self._restarting(context):
             output.SetFromVector(np.zeros(self._dof))
             return
-        zd = self._derivatives_cache.Eval(context)[0]
-        output.SetFromVector(zd / self._params_cache.Eval(context).tau)
+        params = self._params_cache.Eval(context)
+        zd = self._dmp_derivatives(context.get_continuous_state_vector().CopyToVector(), params)[0]
+        output.SetFromVector(zd / params.tau)
 
     def _calc_phase(self, context, output):
         output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[self._x:self._x + 1])

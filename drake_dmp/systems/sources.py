@@ -11,6 +11,7 @@ Both are functions of time only (no state, no inputs).
 
 import copy
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -90,7 +91,7 @@ def push_envelope(push: PushConfig, t: float) -> float:
         return 0.0
     s = min(t - t0, t1 - t)
     if s < push.ramp:
-        return 0.5 * (1.0 - np.cos(np.pi * s / push.ramp))
+        return 0.5 * (1.0 - math.cos(math.pi * s / push.ramp))
     return 1.0
 
 
@@ -140,6 +141,8 @@ class PerturbationSource(LeafSystem):
         self._pushes = copy.deepcopy(pushes)
         self._body_indices = [_find_body(plant, push, i).index()
                               for i, push in enumerate(pushes)]
+        # [t_start, t_end) of every push: outside all of them (most steps) nothing is computed.
+        self._windows = [(p.t_start, p.t_start + p.duration) for p in self._pushes]
         self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
@@ -152,6 +155,9 @@ class PerturbationSource(LeafSystem):
     def pushes(self) -> list:
         return copy.deepcopy(self._pushes)
 
+    def _any_active(self, t) -> bool:
+        return any(t0 <= t < t1 for t0, t1 in self._windows)
+
     def _active(self, t):
         for push, body_index in zip(self._pushes, self._body_indices):
             scale = push_envelope(push, t)
@@ -160,6 +166,9 @@ class PerturbationSource(LeafSystem):
 
     def _calc_spatial_forces(self, context, output):
         forces = []
+        if not self._any_active(context.get_time()):
+            output.set_value(forces)
+            return
         for push, body_index, f_W in self._active(context.get_time()):
             force = ExternallyAppliedSpatialForce()
             force.body_index = body_index
@@ -170,6 +179,9 @@ class PerturbationSource(LeafSystem):
 
     def _calc_force_W(self, context, output):
         total = np.zeros(3)
+        if not self._any_active(context.get_time()):
+            output.SetFromVector(total)
+            return
         for _, _, f_W in self._active(context.get_time()):
             total += f_W
         output.SetFromVector(total)
