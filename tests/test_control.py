@@ -26,9 +26,10 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_dmp.robots import add_iiwa
 from drake_dmp.systems.control import (
     IIWA_DAMPING_HIGH, IIWA_DAMPING_LOW, IIWA_NOMINAL_POSITIONS, IIWA_OBSERVER_GAIN,
-    IIWA_STIFFNESS_HIGH, IIWA_STIFFNESS_LOW, ExternalTorqueObserver, StiffnessSwitcher,
-    StiffnessSwitcherConfig, VariableImpedanceController, default_iiwa_switcher_config,
-    impedance_damping)
+    IIWA_STIFFNESS_HIGH, IIWA_STIFFNESS_LOW, ExternalTorqueObserver,
+    InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
+    VariableImpedanceController, add_inverse_dynamics_torque_estimator,
+    default_iiwa_switcher_config, impedance_damping)
 
 QN = np.array(IIWA_NOMINAL_POSITIONS)
 H = 0.001  # the plant's time step
@@ -121,8 +122,11 @@ class Loop:
 
 def build_loop(*, time_step=H, gains="high", push=None, q_desired=QN, sinusoid=None,
                switcher_config=None, observer_gain=IIWA_OBSERVER_GAIN, observer_time_step=0.0,
-               log_period=H):
+               log_period=H, observer="momentum", plant_config=None):
     """iiwa + observer + impedance controller (+ switcher when gains == "switch").
+
+    observer: "momentum" (ExternalTorqueObserver with ``observer_time_step``) or
+        "inverse_dynamics" (InverseDynamicsTorqueEstimator).
 
     gains: "high" / "low" (constant sources with the iiwa defaults), a pair
         (stiffness, damping) of constants, or "switch".
@@ -133,14 +137,17 @@ def build_loop(*, time_step=H, gains="high", push=None, q_desired=QN, sinusoid=N
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step)
     add_iiwa(plant)
     plant.Finalize()
-    observer = builder.AddSystem(ExternalTorqueObserver(
-        plant, gain=observer_gain, time_step=observer_time_step))
     controller = builder.AddSystem(VariableImpedanceController(
         plant, feedforward_acceleration=sinusoid is not None))
-    builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
-    builder.Connect(controller.GetOutputPort("actuation"), observer.GetInputPort("actuation"))
+    if observer == "momentum":
+        observer = builder.AddSystem(ExternalTorqueObserver(
+            plant, gain=observer_gain, time_step=observer_time_step))
+        builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
+        builder.Connect(controller.GetOutputPort("actuation"), observer.GetInputPort("actuation"))
+    else:
+        observer = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
 
     def constant(value, port):
         source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
@@ -350,6 +357,108 @@ def test_observer_discrete_push_and_no_feedthrough():
     assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < 1e-3
     with pytest.raises(ValueError, match="time_step"):
         ExternalTorqueObserver(loop.plant, gain=2000.0, time_step=H)
+
+
+# ------------------------------------------------------------- inverse dynamics estimator
+
+
+def test_estimator_is_cpp_only_with_ports_and_no_feedthrough():
+    plant = iiwa_plant()
+    estimator = InverseDynamicsTorqueEstimator(plant, gain=IIWA_OBSERVER_GAIN)
+    assert [estimator.get_input_port(i).get_name() for i in range(3)] == [
+        "state", "generalized_acceleration", "net_actuation"]
+    assert estimator.GetOutputPort("tau_external").size() == 7
+    assert estimator.time_step == H
+    np.testing.assert_array_equal(estimator.gain, np.full(7, IIWA_OBSERVER_GAIN))
+    for i in range(3):
+        assert not estimator.HasDirectFeedthrough(i, 0)
+    # Every subsystem is a Drake C++ system: nothing in the loop calls back into Python.
+    assert {type(s).__name__ for s in estimator.GetSystems()} == {
+        "InverseDynamics", "Multiplexer", "LinearSystem"}
+    context = estimator.CreateDefaultContext()
+    np.testing.assert_array_equal(
+        estimator.GetOutputPort("tau_external").Eval(context), np.zeros(7))
+
+
+def test_estimator_rejects_bad_plants_and_gains():
+    plant = iiwa_plant()
+    for gain in (0.0, -1.0, np.inf, np.ones(3), np.ones((7, 1))):
+        with pytest.raises(ValueError, match="gain"):
+            InverseDynamicsTorqueEstimator(plant, gain=gain)
+    with pytest.raises(ValueError, match="fully actuated"):
+        InverseDynamicsTorqueEstimator(acrobot_plant(fully_actuated=False), gain=10.0)
+    unfinalized = MultibodyPlant(H)
+    add_iiwa(unfinalized)
+    with pytest.raises(ValueError, match="finalized"):
+        InverseDynamicsTorqueEstimator(unfinalized, gain=10.0)
+    unsampled = MultibodyPlant(H)
+    add_iiwa(unsampled)
+    unsampled.SetUseSampledOutputPorts(False)
+    unsampled.Finalize()
+    with pytest.raises(ValueError, match="sampled output ports"):
+        InverseDynamicsTorqueEstimator(unsampled, gain=10.0)
+
+
+@pytest.mark.parametrize("time_step, bound", [(H, 1e-3), (0.0, 1e-4)])
+def test_estimator_iiwa_push_equals_jacobian_transpose_force(time_step, bound):
+    """The 20 N lateral push of the momentum observer's test: after 1 s tau_external = J^T F
+    (J at the final state, an independent computation). Measured relative error 1.2e-4
+    (1 ms plant) and 6.7e-5 (continuous plant). Before the push the arm is still and the
+    estimate is 0 to 1e-9."""
+    loop = build_loop(time_step=time_step, observer="inverse_dynamics", push=dict(
+        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
+    logs = loop.simulate(1.2)
+    r = loop.observer.GetOutputPort("tau_external").Eval(
+        loop.observer.GetMyContextFromRoot(loop.simulator.get_context()))
+    expected = jacobian_transpose_force(
+        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
+    assert np.linalg.norm(expected) > 10.0
+    assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < bound
+    tau = logs["tau_external"]
+    assert np.abs(tau.data()[:, tau.sample_times() < 0.2]).max() < 1e-9
+
+
+def test_estimator_follows_the_first_order_lag_of_the_push():
+    """A step of the external torque at t0 gives r(t) = (1 - exp(-K (t - t0))) J^T F, as the
+    momentum observer's dynamics ṙ = K (τ_ext - r) do: compared at 1, 2 and 3 time constants
+    (the arm moves under the push, so J^T F changes a little: measured error 1.4% of
+    |J^T F| at most)."""
+    t0 = 0.2
+    loop = build_loop(observer="inverse_dynamics", push=dict(
+        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=t0, t_end=5.0))
+    logs = loop.simulate(1.2)
+    tau = logs["tau_external"]
+    expected = jacobian_transpose_force(
+        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
+    for k in (1, 2, 3):
+        t = t0 + k / IIWA_OBSERVER_GAIN
+        i = np.searchsorted(tau.sample_times(), t - 1e-9)
+        lag = (1.0 - np.exp(-IIWA_OBSERVER_GAIN * (tau.sample_times()[i] - t0))) * expected
+        assert np.linalg.norm(tau.data()[:, i] - lag) < 0.02 * np.linalg.norm(expected)
+
+
+def test_estimator_agrees_with_the_momentum_observer():
+    """Tracking q_n + 0.3 sin(2 t) rad with feedforward and pushed by a 20 N step on [1, 2) s,
+    both estimates side by side (the momentum observer sampled at h). Measured: without the
+    push |estimator| 0.025 N m at most (its model terms are those of the state after each
+    step: O(h)) and the momentum observer 0.006; the two differ by 0.032 N m at most while
+    the push is steady and by 0.125 N m in the 0.1 s after each step of the push (r rises
+    at K 13.6 = 680 N m/s on joint 1 and the two sample the step half a period apart)."""
+    push = dict(p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=1.0, t_end=2.0)
+    sinusoid = dict(q0=QN, amplitude=0.3 * np.ones(7), omega=2.0 * np.ones(7))
+    runs = {}
+    for observer in ("momentum", "inverse_dynamics"):
+        loop = build_loop(observer=observer, observer_time_step=H, push=push, sinusoid=sinusoid)
+        runs[observer] = loop.simulate(3.0, v0=0.6 * np.ones(7))["tau_external"]
+    t = runs["momentum"].sample_times()
+    r_momentum, r_estimator = runs["momentum"].data(), runs["inverse_dynamics"].data()
+    before = t < 0.99
+    assert np.abs(r_estimator[:, before]).max() < 0.05
+    assert np.abs(r_momentum[:, before]).max() < 0.02
+    steady = ((t > 1.1) & (t < 2.0)) | (t > 2.1)
+    assert np.abs(r_estimator - r_momentum)[:, steady].max() < 0.05
+    assert np.abs(r_estimator - r_momentum).max() < 0.2
+    assert np.abs(r_momentum[0, (t > 1.5) & (t < 2.0)]).mean() > 10.0
 
 
 # ---------------------------------------------------------------------------------- switcher
@@ -674,8 +783,9 @@ def transitions(t, values):
     return [(t[i], values[i]) for i in changes]
 
 
-@pytest.mark.parametrize("observer_time_step", [H, 0.0])
-def test_push_switches_high_low_high(observer_time_step):
+@pytest.mark.parametrize("observer_time_step, observer", [
+    (H, "momentum"), (0.0, "momentum"), (H, "inverse_dynamics")])
+def test_push_switches_high_low_high(observer_time_step, observer):
     """iiwa (1 ms) + observer + switcher (iiwa defaults: thresholds 8 / 4 N m, dwell 0.2 s,
     blend 0.05 s) + controller, holding q_n; 20 N lateral push at the gripper on [0.3, 1.3) s.
     The mode goes HIGH -> LOW -> HIGH once, measured LOW from 0.312 s (the observer's 20 ms
@@ -688,8 +798,8 @@ def test_push_switches_high_low_high(observer_time_step):
     the log by the K h ṗ sawtooth: the same times within 5 ms.
     While LOW the arm yields more than 5x as much as the HIGH arm under the same push."""
     config = default_iiwa_switcher_config()
-    loop = build_loop(gains="switch", observer_time_step=observer_time_step, push=dict(
-        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.3, t_end=1.3))
+    loop = build_loop(gains="switch", observer_time_step=observer_time_step, observer=observer,
+                      push=dict(p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.3, t_end=1.3))
     logs = loop.simulate(2.5)
     t = logs["mode"].sample_times()
     mode = logs["mode"].data()[0]
@@ -700,14 +810,18 @@ def test_push_switches_high_low_high(observer_time_step):
     (t_low, _), (t_high, _) = changes
     period = config.period
     tolerance = 1e-9 if observer_time_step > 0.0 else 0.005
+    # The estimator's r(t) is logged at t and read by the switcher's update at t, whose mode
+    # is logged at t + h; the sampled momentum observer's update at t runs before the
+    # switcher's, and both results are logged at t + h.
+    lag = period if observer == "inverse_dynamics" else 0.0
     # HIGH -> LOW: the first logged estimate above threshold_high.
-    t_above = t[np.argmax(norm > config.threshold_high)]
+    t_above = t[np.argmax(norm > config.threshold_high)] + lag
     assert 0.3 < t_above < 0.33
     assert abs(t_low - t_above) <= tolerance
     # LOW -> HIGH: release_dwell after the last logged crossing below threshold_low.
     during = (t >= t_low) & (t < t_high)
     not_below = np.flatnonzero(during & (norm >= config.threshold_low))
-    t_below = t[not_below[-1] + 1]
+    t_below = t[not_below[-1] + 1] + lag
     assert 1.3 < t_below < 1.36
     assert abs(t_high - (t_below + config.release_dwell - period)) <= tolerance
     assert t[ended == 1.0] == pytest.approx([t_high])

@@ -625,22 +625,28 @@ class PrimitiveSelector(LeafSystem):
         - switch_count
 
     Discrete state [primitive, switch_count]; ``primitive`` is 0 (right: y < 0 in the
-    object frame O) or 1 (left). At initialization it is the side of ``p_WE``; then, every
-    ``period``, while ``enable`` > 0.5 (unconnected: always), it changes to the other side
+    object frame O) or 1 (left). At initialization it is the side of ``p_WE``; then, at
+    t = offset + k ``period``, while ``enable`` > 0.5 (unconnected: always), it changes to the other side
     once the end effector is more than ``hysteresis`` past the object's x-z plane
     (y_O > hysteresis from the right, y_O < -hysteresis from the left). With the stiffness
     switcher's mode as ``enable`` the side is decided only while the arm is pushed, i.e.
     when a new movement is being computed: while reaching, the plan is fixed (the grasp
     point ends at the object, on the plane) and so is the primitive.
+
+    Only a query reads ``primitive``, so the closed loop of :func:`build_closed_loop` decides
+    once per query, one plant step before it (``period`` = the query period, ``offset`` = the
+    query period - 1 ms): the query at t = k 0.03 s then sees the side at t - 1 ms, as it
+    would with a check every step, for one Python call per query instead of one per step.
     """
 
     def __init__(self, *, p_WO, hysteresis: float = 0.01, period: float = 0.001,
-                 initial_primitive: int = RIGHT):
+                 offset: float = 0.0, initial_primitive: int = RIGHT):
         super().__init__()
         self._y_O = float(np.asarray(p_WO, dtype=float)[1])
         self._h = float(hysteresis)
-        if not (self._h >= 0 and period > 0):
-            raise ValueError("PrimitiveSelector: hysteresis must be >= 0 and period > 0")
+        if not (self._h >= 0 and period > 0 and offset >= 0):
+            raise ValueError("PrimitiveSelector: hysteresis must be >= 0, period > 0 and "
+                             "offset >= 0")
         self._p = self.DeclareVectorInputPort("p_WE", 3)
         self._enable = self.DeclareVectorInputPort("enable", 1)
         # The default is the start's side: other systems' initialization events read it
@@ -653,7 +659,7 @@ class PrimitiveSelector(LeafSystem):
             "switch_count", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd)[1]),
             prerequisites_of_calc={self.xd_ticket()})
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=float(period), offset_sec=0.0,
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=float(period), offset_sec=float(offset),
                                                 update=self._update)
 
     def side(self, p_WE) -> int:
@@ -924,8 +930,8 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     builder.Connect(arm.state_port, ee.GetInputPort("state"))
     side0 = int(scene.side_of(p_start))
     selector = builder.AddNamedSystem("primitive_selector", PrimitiveSelector(
-        p_WO=scene.p_WO, hysteresis=c.selector_hysteresis, period=arm.time_step,
-        initial_primitive=side0))
+        p_WO=scene.p_WO, hysteresis=c.selector_hysteresis, period=c.query_period,
+        offset=max(0.0, c.query_period - arm.time_step), initial_primitive=side0))
     builder.Connect(ee.GetOutputPort("p_WE"), selector.GetInputPort("p_WE"))
     gpr = builder.AddNamedSystem("gpr_query", SwitchingGprQuerySystem(
         model.mpgs, period=c.query_period, query_bounds=model.query_bounds))

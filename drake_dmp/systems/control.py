@@ -370,8 +370,9 @@ class InverseDynamicsTorqueEstimator(Diagram):
 
     (Drake's ``InverseDynamics`` at the measured state with the desired acceleration a_n) is
     τ_ext up to the change of the model terms over one step, O(h): on the iiwa tracking
-    q_n + 0.3 sin(2 t) rad, 0.06 N m at most (the momentum observer: 0.02 N m), and the two
-    estimates of a 20 N push agree to 0.03 N m (see the tests). (The terms at x_n would need
+    q_n + 0.3 sin(2 t) rad, |r| stays below 0.025 N m without a push (the sampled momentum
+    observer: 0.006 N m), and the two estimates of a steady 20 N push agree to 0.032 N m
+    (see the tests). (The terms at x_n would need
     the state of the previous step: a one-step ``DiscreteTimeDelay`` of the state, whose
     value before the first step is not the plant's initial state.) A continuous first-order
     filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths it like the momentum observer's dynamics
