@@ -1,11 +1,12 @@
 """Benchmark of the closed loops of drake_dmp.systems.builders: real-time factor and profile.
 
     python bench/bench_closed_loop.py [--seconds 5] [--repeats 3] [--no-profile]
-                                      [--loops iiwa,iiwa_push,hoap3]
+                                      [--loops iiwa,iiwa_push,hoap3,switching]
                                       [--out bench/results/closed_loop.json]
 
-Three loops, all on a 1 ms discrete MultibodyPlant (SAP), built with ``build_closed_loop``
-and its default ClosedLoopConfig (explicit Euler for the DMP, loggers every 1 ms):
+Four loops, all on a 1 ms discrete MultibodyPlant (SAP). The first three are built with
+``build_closed_loop`` and its default ClosedLoopConfig (explicit Euler for the DMP, loggers
+every 1 ms):
 
 * ``iiwa``: KUKA iiwa 14, MPG of 144 examples x 7 DOF x 27 basis functions (the synthetic
   reaches of ``_common.arm7_like_database``, the paper's Sec. 3.3 size), SampledGprQuerySystem
@@ -17,6 +18,18 @@ and its default ClosedLoopConfig (explicit Euler for the DMP, loggers every 1 ms
 * ``hoap3``: HOAP-3 right arm, MPG of 75 examples x 4 DOF x 27 basis functions (minimum-jerk
   joint-space reaches inside the joint limits, goals a smooth function of a target on the
   paper's 3 x 5 x 5 grid), SampledGprQuerySystem at 30 Hz, DmpSystem, constant gains, loggers.
+* ``switching``: the diagram of the Sec. 3.3 scenario itself
+  (``drake_dmp.experiments.iiwa_switching.simulate``, the quick config of
+  ``scenarios/configs/iiwa_switching.yaml``, trained here): iiwa, observer, switcher, two
+  MPGs with the primitive selector, DMP, grasp monitor, push source, 16 loggers every 2 ms.
+  Its scenarios ``no_push`` (3.5 s, the reach and the grasp) and ``cross_side`` (5 s, a
+  25 N push across the object) are timed, ``--repeats`` runs each; ``--seconds`` does not
+  apply. The target (10x) is for this loop.
+
+The Python floor of a callback (an output port whose Calc reads one input, and a periodic
+discrete update that reads one input and does nothing, in a loop of the plant under Drake's
+C++ controller) is measured too: it bounds what any diagram with k Python callbacks per step
+can reach.
 
 For each: the real-time factor (simulated seconds per wall-clock second of ``AdvanceTo``,
 best and median of ``--repeats`` runs, and per second of process CPU time, which other load
@@ -73,8 +86,9 @@ from drake_dmp.systems.builders import (  # noqa: E402
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source  # noqa: E402
 
 N_BASIS = 27
-TARGET_RTF = {"iiwa": 5.0}
-LOOPS = ("iiwa", "iiwa_push", "hoap3")
+TARGET_RTF = {"iiwa": 5.0, "switching": 10.0}
+LOOPS = ("iiwa", "iiwa_push", "hoap3", "switching")
+SWITCHING_SCENARIOS = ("no_push", "cross_side")
 IIWA_QUERY = np.array([0.55, 0.0, 0.35])  # a start point inside the 4 x 6 x 6 grid
 HOAP3_QUERY = np.array([0.125, -0.12, 0.15])  # a target inside the 3 x 5 x 5 grid
 IIWA_PUSH = PushConfig(body_name="iiwa_link_7", t_start=1.0, duration=1.0,
@@ -292,8 +306,21 @@ CALLBACKS = {
 }
 
 
+def switching_callbacks():
+    """CALLBACKS plus the systems of the Sec. 3.3 diagram."""
+    from drake_dmp.experiments import iiwa_switching as isw
+    callbacks = dict(CALLBACKS)
+    callbacks.update({
+        "end effector": (isw.EndEffectorPoint, ("_calc_context", "_calc_p", "_calc_v")),
+        "primitive selector": (isw.PrimitiveSelector, ("_update",)),
+        "GPR query": (isw.SwitchingGprQuerySystem, ("_on_period", "_sample", "_calc_variance")),
+        "grasp monitor": (isw.GraspMonitor, ("_update",)),
+    })
+    return callbacks
+
+
 @contextlib.contextmanager
-def timed_callbacks():
+def timed_callbacks(callbacks=None):
     """Wraps the CALLBACKS (class attributes, so build the loop inside) with timers of their
     exclusive time (a nested wrapped callback's time is charged to it, not to its caller)."""
     exclusive, calls, stack = {}, {}, []
@@ -316,7 +343,7 @@ def timed_callbacks():
                     stack[-1] += elapsed
         return timed
 
-    for group, (cls, names) in CALLBACKS.items():
+    for group, (cls, names) in (callbacks or CALLBACKS).items():
         for name in names:
             originals.append((cls, name, cls.__dict__[name]))
             setattr(cls, name, wrap((group, f"{cls.__name__}.{name}"), cls.__dict__[name]))
@@ -445,6 +472,156 @@ def print_loop(name, r, *, mpg_info):
     sys.stdout.flush()
 
 
+# ----------------------------------------------------------------------------------------------
+# the Sec. 3.3 diagram
+
+
+def callback_floor(*, seconds=2.0, repeats=3) -> dict:
+    """us per step of the floor loop (plant + C++ controller) with 0, 1 and 5 trivial Python
+    output-port Calcs in series on the actuation path, and with 1 and 5 trivial periodic
+    (1 ms) Python discrete updates: the per-callback cost of the pydrake bindings."""
+    from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+    class PassThroughPy(LeafSystem):
+        def __init__(self, n):
+            super().__init__()
+            self._u = self.DeclareVectorInputPort("u", n)
+            self.DeclareVectorOutputPort("y", n, lambda c, o: o.SetFromVector(self._u.Eval(c)))
+
+    class PeriodicPy(LeafSystem):
+        def __init__(self, n):
+            super().__init__()
+            self._u = self.DeclareVectorInputPort("u", n)
+            self.DeclareDiscreteState(BasicVector([0.0]))
+            self.DeclarePeriodicDiscreteUpdateEvent(0.001, 0.0, self._update)
+
+        def _update(self, context, state):
+            self._u.Eval(context)
+            return EventStatus.DidNothing()
+
+    def build(kind, count):
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
+        builders.add_robot(plant, robot="iiwa")
+        plant.Finalize()
+        gains = builders.default_joint_gains(plant, robot="iiwa")
+        q0 = np.asarray(control.IIWA_NOMINAL_POSITIONS)
+        cpp = builder.AddSystem(JointStiffnessController(
+            plant, kp=np.asarray(gains.stiffness), kd=np.asarray(gains.damping)))
+        desired = builder.AddSystem(ConstantVectorSource(np.concatenate([q0, np.zeros(7)])))
+        builder.Connect(plant.get_state_output_port(), cpp.get_input_port_estimated_state())
+        builder.Connect(desired.get_output_port(), cpp.get_input_port_desired_state())
+        actuation = cpp.get_output_port_actuation()
+        for _ in range(count):
+            if kind == "calc":
+                system = builder.AddSystem(PassThroughPy(7))
+                builder.Connect(actuation, system.get_input_port(0))
+                actuation = system.get_output_port(0)
+            else:
+                system = builder.AddSystem(PeriodicPy(14))
+                builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
+        builder.Connect(actuation, plant.get_actuation_input_port())
+        return plant, builder.Build(), q0
+
+    out = {}
+    for kind, count in (("calc", 0), ("calc", 1), ("calc", 5), ("update", 1), ("update", 5)):
+        cpus = []
+        for _ in range(repeats):
+            plant, diagram, q0 = build(kind, count)
+            cpus.append(run_once(diagram, plant, q0, seconds)[1]["cpu"])
+        out[f"{kind}_{count}"] = 1e6 * min(cpus) / (seconds / 0.001)
+    out["per_calc_us"] = (out["calc_5"] - out["calc_0"]) / 5
+    out["per_update_us"] = (out["update_5"] - out["calc_0"]) / 5
+    return out
+
+
+def _switching_setup():
+    from drake_dmp.experiments import iiwa_switching as isw
+    config = isw.load_config()
+    training, fit_s = time_once(isw.train, config)
+    return isw, training, fit_s
+
+
+def bench_switching(*, repeats, profile) -> dict:
+    """Timing of the Sec. 3.3 scenarios: simulate()'s own wall and CPU clocks around
+    Initialize and AdvanceTo (diagram building and metrics excluded)."""
+    isw, training, fit_s = _switching_setup()
+    scene, model = training.scene, training.model
+    result = {"training_s": fit_s, "n_basis": training.n_basis, "scenarios": {},
+              "log_period": scene.config.log_period, "query_period": scene.config.query_period}
+    for name in SWITCHING_SCENARIOS:
+        runs = [isw.run_scenario(scene, model, name, keep_logs=False).metrics
+                for _ in range(repeats)]
+        sim = runs[0]["sim_time_s"]
+        walls = [m["wall_s"] for m in runs]
+        cpus = [m["cpu_s"] for m in runs]
+        result["scenarios"][name] = {
+            "sim_time_s": sim, "steps": int(round(sim / 0.001)),
+            "rtf_best": sim / min(walls), "rtf_median": sim / float(np.median(walls)),
+            "rtf_cpu_best": sim / min(cpus), "rtf_cpu_median": sim / float(np.median(cpus)),
+            "us_per_step_median": 1e6 * float(np.median(walls)) / (sim / 0.001),
+            "cpu_us_per_step_best": 1e6 * min(cpus) / (sim / 0.001),
+            "grasped": [bool(m.get("grasped", False)) for m in runs],
+        }
+    q0 = isw.start_configuration(scene, isw.scenario_start(scene))
+    floor_plant, floor_diagram = build_floor("iiwa", q0)
+    floor = [run_once(floor_diagram, floor_plant, q0, 2.0)[1]["cpu"] for _ in range(repeats)]
+    result["floor_cpu_us_per_step_best"] = 1e6 * min(floor) / 2000
+    result["callback_floor"] = callback_floor(repeats=repeats)
+    if profile:
+        with timed_callbacks(switching_callbacks()) as (exclusive, calls):
+            metrics = isw.run_scenario(scene, model, "cross_side", keep_logs=False).metrics
+        steps = metrics["sim_time_s"] / 0.001
+        rows = [[group, callback, calls[(group, callback)] / steps, 1e-3 * ns / steps]
+                for (group, callback), ns in sorted(exclusive.items(), key=lambda kv: -kv[1])]
+        total_us = 1e6 * metrics["cpu_s"] / steps
+        python_us = sum(row[3] for row in rows)
+        result["callbacks"] = {"scenario": "cross_side", "rows": rows,
+                               "total_cpu_us_per_step": total_us,
+                               "python_us_per_step": python_us,
+                               "rest_us_per_step": total_us - python_us,
+                               "python_calls_per_step": sum(row[2] for row in rows)}
+    return result
+
+
+def print_switching(r) -> None:
+    print(f"## switching: the Sec. 3.3 diagram (quick config, N = {r['n_basis']}, trained in "
+          f"{fmt(r['training_s'])} s)")
+    print()
+    target = TARGET_RTF["switching"]
+    rows = []
+    for name, s in r["scenarios"].items():
+        verdict = f"{target:g}x: {'met' if s['rtf_cpu_best'] >= target else 'NOT met'} (CPU best)"
+        rows.append([name, fmt(s["sim_time_s"]), fmt(s["rtf_best"]), fmt(s["rtf_median"]),
+                     fmt(s["rtf_cpu_best"]), fmt(s["cpu_us_per_step_best"]), verdict])
+    rows.append(["plant + C++ JointStiffnessController (floor)", "2", "-", "-",
+                 fmt(1e3 / r["floor_cpu_us_per_step_best"]),
+                 fmt(r["floor_cpu_us_per_step_best"]), "-"])
+    print(markdown_table(["scenario", "simulated s", "RTF best (wall)", "RTF median (wall)",
+                          "RTF best (CPU)", "CPU us/step (best)", "target"], rows))
+    print()
+    f = r["callback_floor"]
+    print(f"- loggers every {r['log_period']} s, queries every {r['query_period']} s")
+    print(f"- one Python callback costs {fmt(f['per_calc_us'])} us per step as an output-port "
+          f"Calc and {fmt(f['per_update_us'])} us as a periodic update (floor loop: "
+          f"{fmt(f['calc_0'])} us/step; with 5 Calcs {fmt(f['calc_5'])}, with 5 updates "
+          f"{fmt(f['update_5'])})")
+    print()
+    if "callbacks" in r:
+        b = r["callbacks"]
+        print(f"Python callbacks of `{b['scenario']}`, exclusive time per step (timing wrappers; "
+              f"total {fmt(b['total_cpu_us_per_step'])} us/step CPU with the wrappers, "
+              f"{fmt(b['python_calls_per_step'])} Python calls per step):")
+        print()
+        rows = [[g, c, fmt(n), fmt(us)] for g, c, n, us in b["rows"]]
+        rows.append(["", "all Python callbacks", "", fmt(b["python_us_per_step"])])
+        rows.append(["", "rest: plant step, C++ observer, SceneGraph, loggers, event dispatch, "
+                     "trampolines", "", fmt(b["rest_us_per_step"])])
+        print(markdown_table(["group", "callback", "calls/step", "us/step"], rows))
+        print()
+    sys.stdout.flush()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
@@ -462,6 +639,11 @@ def main(argv=None):
     for name in args.loops.split(","):
         if name not in LOOPS:
             raise SystemExit(f"unknown loop {name!r}; choose from {LOOPS}")
+        if name == "switching":
+            result = bench_switching(repeats=args.repeats, profile=not args.no_profile)
+            payload["results"][name] = result
+            print_switching(result)
+            continue
         robot = "iiwa" if name.startswith("iiwa") else "hoap3"
         if robot not in mpgs:
             db = arm7_like_database() if robot == "iiwa" else hoap3_reach_database()
