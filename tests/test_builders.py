@@ -213,7 +213,8 @@ def pushed_iiwa(iiwa_mpg):
 
 
 def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration(pushed_iiwa):
-    """HIGH -> LOW -> HIGH once (measured LOW logged at 0.520 s, HIGH at 1.315 s).
+    """HIGH -> LOW -> HIGH once (measured LOW logged at 0.521 s, HIGH at 1.316 s with the
+    default inverse-dynamics observer; 0.520 s and 1.315 s with the momentum observer).
 
     Log timing: a sample at t shows the continuous state integrated to t and the discrete
     state of the updates at t - h. The switcher released at its update of t_r - h; the DMP's
@@ -267,8 +268,10 @@ def test_iiwa_observer_and_gains_follow_the_mode(pushed_iiwa):
     t = logs["mode"].sample_times()
     mode = logs["mode"].data()[0]
     norm = np.linalg.norm(logs["tau_external"].data(), axis=0)
-    # Before the push the sampled observer sees nothing while the arm reaches (measured
-    # 2.6e-3 N m); after the release nothing re-triggers (measured 0.42 N m).
+    # Before the push the observer sees nothing while the arm reaches (measured 4.1e-3 N m);
+    # after the release nothing re-triggers (measured 0.92 N m, while the restarted DMP
+    # accelerates the arm: the estimator's O(h) model error; 0.42 N m with the momentum
+    # observer).
     assert norm[t < PUSH.t_start].max() < 0.05
     assert norm.max() > config.threshold_high
     assert norm[t > t[np.flatnonzero(np.diff(mode))[-1] + 1]].max() < config.threshold_low
@@ -294,6 +297,17 @@ def test_loggers_have_the_expected_signals_and_sizes(pushed_iiwa, iiwa_mpg):
     np.testing.assert_allclose(logs["dmp_params"].data()[:, -1],
                                iiwa_mpg.query_vector(IIWA_QUERY), rtol=0, atol=1e-12)
     assert 0.0 <= logs["variance"].data().min() <= logs["variance"].data().max() < 0.5
+
+
+def test_loggers_exclude_names_and_rejects_unknown_ones(iiwa_mpg):
+    builder = DiagramBuilder()
+    handles = build_closed_loop(builder, config=ClosedLoopConfig(robot="iiwa"), mpg=iiwa_mpg,
+                                query=IIWA_QUERY)
+    loggers = add_loggers(builder, handles, publish_period=0.01, exclude=("query", "variance"))
+    assert "query" not in loggers and "variance" not in loggers
+    assert {"state", "actuation", "q_desired", "dmp_params"} <= set(loggers)
+    with pytest.raises(ValueError, match=r"\['qurey'\] are not logged signals"):
+        add_loggers(builder, handles, exclude=("qurey",))
 
 
 def test_arm_only_loggers_and_publish_period():

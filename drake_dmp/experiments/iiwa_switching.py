@@ -966,13 +966,16 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     handles = ClosedLoopHandles(arm=arm, chain=DmpChain(gpr_query=gpr, dmp=dmp,
                                                         query_port=ee.GetOutputPort("p_WE")),
                                 interaction=interaction)
-    loggers = add_loggers(builder, handles, publish_period=c.log_period)
+    # The query (p_WE) is computed in Python; only the queries, the selector and the grasp
+    # monitor need it, every 10 to 30 ms. Its log is recomputed from the logged state by
+    # simulate() (IiwaKinematics.fk, equal to the plant's to round-off) instead of evaluating
+    # it at every log.
+    loggers = add_loggers(builder, handles, publish_period=c.log_period, exclude=("query",))
     extra = {"primitive": selector.GetOutputPort("primitive"),
              "active": gpr.GetOutputPort("active"),
              "query_used": gpr.GetOutputPort("query_used"),
              "gripper_closed": monitor.GetOutputPort("gripper_closed"),
-             "force_W": source.GetOutputPort("force_W"),
-             "phase": dmp.GetOutputPort("phase")}
+             "force_W": source.GetOutputPort("force_W")}
     for name, port in extra.items():
         loggers[name] = LogVectorOutput(port, builder, c.log_period)
     handles.loggers.update(loggers)
@@ -1039,6 +1042,8 @@ def simulate(scene: Scene, model: Model, *, p_start, pushes=(), variant: str = "
             break
     logs = {name_: (log.sample_times().copy(), log.data().copy())
             for name_, log in loop.handles.logs(context).items()}
+    t_state, x_state = logs["state"]
+    logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)
     grasp = monitor_context.get_discrete_state_vector().CopyToVector()
     timing = np.asarray(loop.gpr.sample_ns, dtype=float)
     cpu_timing = np.asarray(loop.gpr.sample_cpu_ns, dtype=float)

@@ -566,7 +566,7 @@ def _logged_ports(handles: ClosedLoopHandles) -> dict:
 
 
 def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
-                publish_period: float | None = None) -> dict:
+                publish_period: float | None = None, exclude=()) -> dict:
     """Adds a VectorLogSink (``LogVectorOutput``) on every important signal; returns
     name -> sink.
 
@@ -581,13 +581,20 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
     Args:
         publish_period: s; None = the plant's time step (every step for a continuous plant);
             0 = every simulator step.
+        exclude: names of signals not to log (e.g. ``("query",)`` when the query is computed
+            in Python only for the logger and can be recomputed from the logged state).
     """
     if publish_period is None:
         publish_period = handles.arm.time_step
     if not (np.isfinite(publish_period) and publish_period >= 0):
         raise ValueError(f"add_loggers: publish_period must be >= 0, got {publish_period!r}")
+    ports = _logged_ports(handles)
+    unknown = sorted(set(exclude) - set(ports))
+    if unknown:
+        raise ValueError(f"add_loggers: exclude names {unknown} are not logged signals; "
+                         f"the signals are {sorted(ports)}")
     return {name: LogVectorOutput(port, builder, publish_period)
-            for name, port in _logged_ports(handles).items()}
+            for name, port in ports.items() if name not in exclude}
 
 
 # ---------------------------------------------------------------------------------------------
