@@ -2,9 +2,9 @@
 
 Small size: 2 x 24 demonstrations (a 2 x 4 x 3 start grid per side instead of 4 x 6 x 3),
 N = 10, the paper's closed loop. Values measured at this size (Drake 1.51, numpy 2.4), for
-the bounds below: grasp-point error when the gripper closes 0.35-0.45 mm in the three
-scenarios (the gripper closes within 10 mm, slower than 2 cm/s); no push: grasp at 2.5 s;
-same side: LOW at 0.64 s, released at 1.40 s, grasp 3.0 s later, right primitive; across:
+the bounds below: grasp-point error when the gripper closes 0.33-0.40 mm in the three
+scenarios (the gripper closes within 10 mm, slower than 2 cm/s); no push: grasp at 2.6 s;
+same side: LOW at 0.65 s, released at 1.40 s, grasp 3.0 s later, right primitive; across:
 right -> left primitive, grasp 2.6 s after the release, final configuration 2e-3 rad from the
 left grasp posture (1.2 rad from the right one); single DMP restarted after the same push: back
 across the object, grasp from the right, 191 mm on average from the left demonstrations after
@@ -211,13 +211,15 @@ def test_grasp_monitor_closes_once():
 def test_no_push(scenario_runs):
     m = scenario_runs["no_push"].metrics
     assert m["mode_sequence"] == [0.0]
-    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.36 mm
-    assert 2.0 < m["t_grasp"] < 3.5  # measured 2.5 s
+    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.33 mm
+    assert 2.0 < m["t_grasp"] < 3.5  # measured 2.6 s
     assert m["final_error_m"] < 8e-3  # the DMP's tail 1 s after closing: 2-3 mm
     assert m["start_side"] == m["final_primitive"] == m["final_active"] == isw.RIGHT
     assert m["primitive_switches"] == 0 and m["n_perturbations"] == 0
     assert m["query_samples"] == 1  # only the initialization: the plan is never recomputed
-    assert m["peak_tau_ext_nm"] < 0.5  # the observer sees no push (measured 5e-4 N m)
+    # The observer sees no push: measured 0.012 N m, the inverse-dynamics estimator's O(h)
+    # model error while the arm reaches.
+    assert m["peak_tau_ext_nm"] < 0.5
 
 
 def test_same_side(scenario_runs):
@@ -255,8 +257,8 @@ def test_cross_side_switches_primitive_and_reshapes(scenario_runs, trained):
     assert m["start_side"] == isw.RIGHT
     assert m["primitive_at_release"] == m["final_primitive"] == m["final_active"] == isw.LEFT
     assert m["primitive_switches"] == 1
-    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.44 mm
-    assert 1.5 < m["release_to_grasp_s"] < 4.0  # measured 2.5 s
+    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.40 mm
+    assert 1.5 < m["release_to_grasp_s"] < 4.0  # measured 2.6 s
     # The arm reshaped its configuration into the left side's family (measured 2e-3 rad from
     # the left grasp posture at the end; the right one is 1.2 rad away).
     q_end = run.logs["state"][1][:7, -1]

@@ -68,7 +68,7 @@ def test_push_far_above_the_threshold(trained, push_x10):
     scene = trained.scene
     m = push_x10.metrics
     t, q, q_desired, mode, step = _check_loop(push_x10)
-    # LOW once (measured at 0.617 s, 17 ms after the push starts), released once (1.419 s).
+    # LOW once (measured at 0.618 s, 18 ms after the push starts), released once (1.420 s).
     assert m["mode_sequence"] == [0.0, 1.0, 0.0]
     assert 0.6 < m["t_low"][0] < 0.65 and 1.2 < m["t_release"][0] < 1.6
     # The estimated external torque is far above the 8 N m threshold (measured 136 N m).
@@ -108,20 +108,20 @@ def test_push_that_never_ends(trained):
                        name="push_never_ends", max_time=3.0)
     m = run.metrics
     t, q, q_desired, mode, step = _check_loop(run, t_final=3.0)
-    # LOW at 0.646 s and for the rest of the run; no grasp (final error 1.1 m from the grasp).
+    # LOW at 0.647 s and for the rest of the run; no grasp (final error 1.1 m from the grasp).
     assert m["mode_sequence"] == [0.0, 1.0]
     assert m["t_release"] == [] and not m["grasped"]
     assert not push_never_grasped_closed(run)
     assert m["final_error_m"] > 0.3
     # The DMP is held at the measured configuration (restarted from q every step): in LOW
-    # max |q_desired - q| = 7.7 mrad (one step of the pushed arm's motion); at rest under the
+    # max |q_desired - q| = 8.1 mrad (one step of the pushed arm's motion); at rest under the
     # steady push at the end, where the arm still creeps: measured 0.11 mrad over the last 0.5 s.
     low = mode > 0.5
     assert np.abs(q_desired - q)[:, low].max() < 0.015
     end = t > 2.5
     assert np.all(mode[end] > 0.5)
     assert np.abs(q_desired - q)[:, end].max() < 3e-4
-    # Continuous command: measured max |q_desired step| 7.7 mrad per 1 ms.
+    # Continuous command: measured max |q_desired step| 8.1 mrad per 1 ms.
     assert step < 0.015
     assert m["peak_effort_ratio"] < 0.5  # measured 0.17
 
@@ -150,7 +150,7 @@ def test_query_jumping_across_the_region(trained):
     used = run.logs["query_used"][1]
     y_O = used[1] - scene.p_WO[1]
     assert y_O[0] < -0.2 and y_O[-1] > 0.0  # the clamped query went from right to left
-    # Continuous and bounded command: measured max |q_desired step| 5.8 mrad per 1 ms (in LOW,
+    # Continuous and bounded command: measured max |q_desired step| 6.3 mrad per 1 ms (in LOW,
     # following the pushed arm); the switch of primitive and the restart on release make no
     # jump (the DMP starts from the measured configuration).
     assert step < 0.012

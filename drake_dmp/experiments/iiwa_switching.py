@@ -6,8 +6,9 @@ The experiment, as in the paper:
 * Training. 144 demonstrations of reaching for and grasping one object, 72 from its right side
   and 72 from its left, encoded as joint-space DMPs; one MPG per side whose queries are the
   Cartesian start points of the demonstrations. N by leave-one-out.
-* Behaviour. The arm reaches with high joint stiffness. A momentum observer estimates the
-  external joint torques; above a threshold the stiffness switcher goes to low stiffness and
+* Behaviour. The arm reaches with high joint stiffness. An observer estimates the external
+  joint torques (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`, from the
+  plant's last step); above a threshold the stiffness switcher goes to low stiffness and
   the arm is pushed around. While it is (mode LOW) a new movement is generalized every 0.03 s
   from the current end-effector position (the query) and the DMP is held at the measured
   configuration; when the push ends (torque below the lower threshold for the dwell time) the
@@ -18,8 +19,10 @@ The experiment, as in the paper:
 The diagram (:func:`build_closed_loop`)::
 
     PerturbationSource --------------------------------------------> plant (iiwa + gripper)
-    plant.state -> ExternalTorqueObserver -> StiffnessSwitcher -> VariableImpedanceController
-    plant.state -> EndEffectorPoint.p_WE -> PrimitiveSelector.p_WE        (enable = mode)
+    plant.state, acceleration, net_actuation -> InverseDynamicsTorqueEstimator
+                 -> StiffnessSwitcher -> VariableImpedanceController
+    plant.state -> EndEffectorPoint.p_WE -> PrimitiveSelector.p_WE        (enable = mode,
+                                                                 1 ms before each query)
                                          -> SwitchingGprQuerySystem.query (enable = mode,
                    PrimitiveSelector.primitive -> .primitive               every 0.03 s)
     SwitchingGprQuerySystem.dmp_params -> DmpSystem (restart = mode, y_start = measured q)
@@ -1917,14 +1920,16 @@ def _report(report: "Report", training: Training, numbers: dict, runs: dict, ran
         "its right or its left side; it is pushed while reaching; while pushed it is compliant and "
         f"a new movement is generalized every {c.query_period:g} s from where its end effector is; "
         "when the push ends the newest movement is executed, from the primitive of the side the "
-        "arm is on. Here on our iiwa 14 model in Drake (1 ms plant, momentum observer, stiffness "
+        "arm is on. Here on our iiwa 14 model in Drake (1 ms plant, external-torque observer "
+        "(inverse dynamics of the plant's last step), stiffness "
         "switcher, variable joint impedance, DMP restarted from the measured configuration)."))
     report.add_text(
         "**Diagram.** PerturbationSource -> MultibodyPlant (iiwa, gripper); plant state -> "
-        "ExternalTorqueObserver -> StiffnessSwitcher (HIGH/LOW, thresholds 8 / 4 N m, 0.2 s "
+        "InverseDynamicsTorqueEstimator -> StiffnessSwitcher (HIGH/LOW, thresholds 8 / 4 N m, 0.2 s "
         "release dwell) -> VariableImpedanceController gains; plant state -> EndEffectorPoint "
         "(grasp point p_WE) -> PrimitiveSelector (side of the object, hysteresis "
-        f"{100 * c.selector_hysteresis:.0f} cm, decided while LOW) and -> SwitchingGprQuerySystem "
+        f"{100 * c.selector_hysteresis:.0f} cm, decided while LOW, 1 ms before each query) and -> "
+        "SwitchingGprQuerySystem "
         f"(every {c.query_period:g} s while LOW: `mpgs[side].query_vector(p_WE)`, "
         "held) -> DmpSystem (held at the measured q while LOW, restarted from it on release) -> "
         "controller q_desired, v_desired; GraspMonitor closes the gripper when the grasp point is "
