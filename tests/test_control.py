@@ -299,15 +299,19 @@ def test_observer_acrobot_wrong_actuation_is_seen_as_external():
     np.testing.assert_allclose(r, [0.0, 0.3], atol=1e-5)
 
 
-@pytest.mark.parametrize("time_step", [H, 0.0])
-def test_observer_iiwa_push_equals_jacobian_transpose_force(time_step):
+@pytest.mark.parametrize("observer, time_step, bound", [
+    ("momentum", H, 2e-3), ("momentum", 0.0, 2e-4),
+    ("inverse_dynamics", H, 2e-4), ("inverse_dynamics", 0.0, 2e-4)])
+def test_observer_iiwa_push_equals_jacobian_transpose_force(observer, time_step, bound):
     """20 N lateral push at the gripper of the iiwa held by the HIGH impedance: after 1 s
-    (50 observer time constants) tau_external = J^T F within 5% (the issue's bound).
-    Measured relative error 6.9e-4 (1 ms plant; the arm still rings slightly, and the
-    continuous observer lags a discrete plant by K h ṗ) and 6.7e-5 (continuous plant); within
-    5% 60 ms after the push starts (3 time constants). Before the push the estimate is
-    exactly 0 (gravity compensation holds the arm still)."""
-    loop = build_loop(time_step=time_step, push=dict(
+    (50 observer time constants) tau_external = J^T F (J at the final state, an independent
+    computation) within 5% (the issue's bound) and within ``bound`` (about 3x the measured
+    relative error). Measured: momentum observer 6.9e-4 (1 ms plant; the arm still rings
+    slightly, and the continuous observer lags a discrete plant by K h ṗ) and 6.7e-5
+    (continuous plant); inverse-dynamics estimator 6.9e-5 and 6.7e-5. Within 5% 60 ms after
+    the push starts (3 time constants). Before the push the estimate is exactly 0 (gravity
+    compensation holds the arm still)."""
+    loop = build_loop(time_step=time_step, observer=observer, push=dict(
         p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
     logs = loop.simulate(1.2)
     r = loop.observer.GetOutputPort("tau_external").Eval(
@@ -317,7 +321,7 @@ def test_observer_iiwa_push_equals_jacobian_transpose_force(time_step):
     relative_error = np.linalg.norm(r - expected) / np.linalg.norm(expected)
     assert np.linalg.norm(expected) > 10.0
     assert relative_error < 0.05
-    assert relative_error < 2e-3  # regression bound (measured above)
+    assert relative_error < bound
     tau = logs["tau_external"]
     before = tau.data()[:, tau.sample_times() < 0.2]
     assert np.abs(before).max() < 1e-9
@@ -399,30 +403,11 @@ def test_estimator_rejects_bad_plants_and_gains():
         InverseDynamicsTorqueEstimator(unsampled, gain=10.0)
 
 
-@pytest.mark.parametrize("time_step, bound", [(H, 1e-3), (0.0, 1e-4)])
-def test_estimator_iiwa_push_equals_jacobian_transpose_force(time_step, bound):
-    """The 20 N lateral push of the momentum observer's test: after 1 s tau_external = J^T F
-    (J at the final state, an independent computation). Measured relative error 1.2e-4
-    (1 ms plant) and 6.7e-5 (continuous plant). Before the push the arm is still and the
-    estimate is 0 to 1e-9."""
-    loop = build_loop(time_step=time_step, observer="inverse_dynamics", push=dict(
-        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
-    logs = loop.simulate(1.2)
-    r = loop.observer.GetOutputPort("tau_external").Eval(
-        loop.observer.GetMyContextFromRoot(loop.simulator.get_context()))
-    expected = jacobian_transpose_force(
-        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
-    assert np.linalg.norm(expected) > 10.0
-    assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < bound
-    tau = logs["tau_external"]
-    assert np.abs(tau.data()[:, tau.sample_times() < 0.2]).max() < 1e-9
-
-
 def test_estimator_follows_the_first_order_lag_of_the_push():
     """A step of the external torque at t0 gives r(t) = (1 - exp(-K (t - t0))) J^T F, as the
     momentum observer's dynamics ṙ = K (τ_ext - r) do: compared at 1, 2 and 3 time constants
-    (the arm moves under the push, so J^T F changes a little: measured error 1.4% of
-    |J^T F| at most)."""
+    (J^T F at the end of the run; the arm moves under the push, so J^T F changes a little:
+    measured errors 0.35%, 0.50% and 0.51% of |J^T F|)."""
     t0 = 0.2
     loop = build_loop(observer="inverse_dynamics", push=dict(
         p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=t0, t_end=5.0))
@@ -434,7 +419,7 @@ def test_estimator_follows_the_first_order_lag_of_the_push():
         t = t0 + k / IIWA_OBSERVER_GAIN
         i = np.searchsorted(tau.sample_times(), t - 1e-9)
         lag = (1.0 - np.exp(-IIWA_OBSERVER_GAIN * (tau.sample_times()[i] - t0))) * expected
-        assert np.linalg.norm(tau.data()[:, i] - lag) < 0.02 * np.linalg.norm(expected)
+        assert np.linalg.norm(tau.data()[:, i] - lag) < 0.015 * np.linalg.norm(expected)
 
 
 def test_estimator_agrees_with_the_momentum_observer():

@@ -503,8 +503,8 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
     (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`: the plant's last
     step, all C++, the default) or ``"momentum"``
     (:class:`~drake_dmp.systems.control.ExternalTorqueObserver`, sampled at the plant's time
-    step, continuous on a continuous plant; it costs about 45 µs of Python per 1 ms step on
-    the iiwa, more than the plant's own step). Pass
+    step, continuous on a continuous plant; on the iiwa its three callbacks cost about 70 µs
+    of Python per 1 ms step, twice the plant's own step). Pass
     ``InteractionHandles.mode_port`` as ``restart_port`` to :func:`add_dmp_chain` to hold the
     DMP while LOW and restart it from the measured configuration on release.
 

@@ -342,7 +342,7 @@ class ExternalTorqueObserver(LeafSystem):
 
 
 class InverseDynamicsTorqueEstimator(Diagram):
-    r"""External generalized force of a discrete MultibodyPlant from its last step.
+    r"""External generalized force on a MultibodyPlant from the dynamics of its last step.
 
     .. pydrake_system::
 
@@ -372,9 +372,9 @@ class InverseDynamicsTorqueEstimator(Diagram):
     τ_ext up to the change of the model terms over one step, O(h): on the iiwa tracking
     q_n + 0.3 sin(2 t) rad, |r| stays below 0.025 N m without a push (the sampled momentum
     observer: 0.006 N m), and the two estimates of a steady 20 N push agree to 0.032 N m
-    (see the tests). (The terms at x_n would need
-    the state of the previous step: a one-step ``DiscreteTimeDelay`` of the state, whose
-    value before the first step is not the plant's initial state.) A continuous first-order
+    (see the tests). (The terms at x_n would need the state of the previous step, e.g. a
+    one-step ``DiscreteTimeDelay`` of the state, whose value before the first step is not the
+    plant's initial state.) A continuous first-order
     filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths it like the momentum observer's dynamics
     ṙ = K (τ_ext - r). The simulator integrates r after the discrete updates of each step,
     when the acceleration and the actuation describe the step just taken, so r(0) = 0 and
