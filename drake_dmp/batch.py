@@ -172,11 +172,8 @@ class BatchResult:
 def _initialize_worker(setup, setup_args, blas_threads):
     global _WORKER_STATE, _BLAS_LIMITS
     if blas_threads is not None:
-        try:
-            from threadpoolctl import threadpool_limits
-            _BLAS_LIMITS = threadpool_limits(limits=int(blas_threads))
-        except ImportError:  # pragma: no cover - threadpoolctl is optional
-            pass
+        from threadpoolctl import threadpool_limits
+        _BLAS_LIMITS = threadpool_limits(limits=int(blas_threads))
     _WORKER_STATE = None if setup is None else setup(*setup_args)
 
 

@@ -870,13 +870,9 @@ def _median_time(fn, queries, repeats: int) -> float:
 
 
 def _single_thread():
-    """A context in which numpy's BLAS uses one thread (threadpoolctl, when installed), so that
-    timings do not depend on how many cores other processes leave free."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        import contextlib
-        return contextlib.nullcontext()
+    """A context in which numpy's BLAS uses one thread, so that timings do not depend on how
+    many cores other processes leave free."""
+    from threadpoolctl import threadpool_limits
     return threadpool_limits(limits=1)
 
 
