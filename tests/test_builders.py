@@ -310,6 +310,28 @@ def test_loggers_exclude_names_and_rejects_unknown_ones(iiwa_mpg):
         add_loggers(builder, handles, exclude=("qurey",))
 
 
+@pytest.mark.parametrize("observer, kind", [("inverse_dynamics", "InverseDynamicsTorqueEstimator"),
+                                            ("momentum", "ExternalTorqueObserver")])
+def test_interaction_control_observer_choice(iiwa_mpg, observer, kind):
+    config = yaml_load_typed(schema=ClosedLoopConfig, data=f"""
+robot: iiwa
+interaction_control: true
+observer: {observer}
+""")
+    builder = DiagramBuilder()
+    handles = build_closed_loop(builder, config=config, mpg=iiwa_mpg, query=IIWA_QUERY)
+    assert type(handles.observer).__name__ == kind
+    assert handles.observer.get_name() == "observer"
+    diagram = builder.Build()
+    params = iiwa_mpg.query(IIWA_QUERY)
+    _, logs = _simulate(handles, diagram, params.y0, 0.2)
+    # Unpushed reach: the estimate stays far below the switching threshold (4 N m).
+    assert np.abs(logs["tau_external"].data()).max() < 0.5
+    with pytest.raises(ValueError, match=r"observer must be one of \('inverse_dynamics', 'momentum'\)"):
+        arm = add_arm_with_impedance_control(DiagramBuilder(), robot="iiwa", constant_gains=False)
+        add_interaction_control(DiagramBuilder(), arm=arm, observer="kalman")
+
+
 def test_arm_only_loggers_and_publish_period():
     builder = DiagramBuilder()
     arm = add_arm_with_impedance_control(builder, robot="hoap3_left_arm")

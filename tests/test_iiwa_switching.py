@@ -156,6 +156,27 @@ def test_primitive_selector_hysteresis_and_enable():
     assert t.size == 0 and count == 0
 
 
+def test_primitive_selector_decides_at_offset_plus_k_period():
+    """With period 0.03 s and offset 0.029 s (the closed loop's: 1 ms before each query) the
+    side changes only at t = 0.029 + k 0.03 s: the first such time after y_O passes +0.03 m
+    (at 0.65 s) is 0.659 s, logged at 0.660 s."""
+    y = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.5, 0.5], [-0.1, 0.1],
+                                                                 [0.3, 0.3]]))
+    builder = DiagramBuilder()
+    source = builder.AddSystem(TrajectorySource(y))
+    selector = builder.AddSystem(isw.PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], hysteresis=0.03,
+                                                       period=0.03, offset=0.029))
+    builder.Connect(source.get_output_port(), selector.GetInputPort("p_WE"))
+    log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
+    _, context = _simulate(builder, 1.0)
+    data = log.FindLog(context)
+    t, v = _transitions(data.sample_times(), data.data()[0])
+    np.testing.assert_allclose(t, [0.660], atol=1e-9)
+    assert v.tolist() == [isw.LEFT]
+    with pytest.raises(ValueError, match="offset >= 0"):
+        isw.PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], offset=-0.001)
+
+
 def test_switching_gpr_query_system_samples_the_selected_mpg(trained):
     model = trained.model
     lo, hi = model.query_bounds[isw.LEFT]
