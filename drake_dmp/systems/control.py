@@ -2,27 +2,34 @@
 
 The KUKA arm of the paper reaches with high joint stiffness; the external joint torques are
 monitored and, above an empirical threshold, the arm switches to low stiffness so that a person
-can push it; when the push stops it returns to high stiffness. Three small systems do this:
+can push it; when the push stops it returns to high stiffness. Small systems do this:
 
-* :class:`ExternalTorqueObserver` estimates the external generalized force from the commanded
-  actuation and the measured state (generalized-momentum observer, De Luca and Mattone 2005).
+* :class:`InverseDynamicsTorqueEstimator` (the default in the builders) estimates the external
+  generalized force from the plant's last step: Drake's C++ ``InverseDynamics`` of the
+  measured acceleration minus the applied actuation, through a first-order lag; no Python in
+  the loop. :class:`ExternalTorqueObserver` estimates the same from the commanded actuation and
+  the measured state without an acceleration (generalized-momentum observer, De Luca and
+  Mattone 2005), in Python.
 * :class:`StiffnessSwitcher` turns that estimate into a HIGH/LOW stiffness mode with hysteresis
   and a release dwell, and outputs the joint stiffness and damping of the mode.
 * :class:`VariableImpedanceController` is a gravity-compensated joint impedance controller
   whose stiffness and damping are input ports (Drake's ``JointStiffnessController`` fixes its
   gains at construction).
 
-Wiring (``plant`` a MultibodyPlant holding a fully actuated arm)::
+Wiring (``plant`` a MultibodyPlant holding a fully actuated arm; the momentum observer reads
+``controller.actuation`` instead of the plant's acceleration and net actuation)::
 
     plant.state ----------> observer.state, controller.state
-    controller.actuation -> plant.actuation, observer.actuation
+    plant.generalized_acceleration, plant.net_actuation -> observer
+    controller.actuation -> plant.actuation
     observer.tau_external -> switcher.tau_external
     switcher.stiffness ---> controller.stiffness
     switcher.damping -----> controller.damping
 
-There is no algebraic loop: ``tau_external`` depends only on the observer's state and the plant
-state, and every switcher output depends only on the switcher's discrete state. With a discrete
-plant, give the observer ``time_step=plant.time_step()`` (see :class:`ExternalTorqueObserver`).
+There is no algebraic loop: ``tau_external`` depends only on the observer's state (and, for
+the momentum observer, the plant state), and every switcher output depends only on the
+switcher's discrete state. With a discrete plant, give the momentum observer
+``time_step=plant.time_step()`` (see :class:`ExternalTorqueObserver`).
 
 Dynamics convention (Drake's): M(q) v̇ + C(q, v) v = τ_g(q) + B u + τ_damping + τ_ext, with
 τ_g from ``CalcGravityGeneralizedForces``, C(q, v) v from ``CalcBiasTerm`` and
@@ -120,16 +127,16 @@ def _effort_limits(plant):
 _MDOT_V_STEP = 1e-4
 
 
-class _PlantScratch:
-    """Cache value: a plant context (set from the ``state`` input on every Calc) and the
-    model terms computed from it. It holds no simulation state: the cache entry that owns it
-    is recomputed whenever the ``state`` input changes."""
+class _ObserverTerms:
+    """Cache value of :class:`ExternalTorqueObserver`: a plant context (set from the ``state``
+    input on every Calc) and the model terms computed from it. It holds no simulation state:
+    the cache entry that owns it is recomputed whenever the ``state`` input changes."""
 
-    def __init__(self, plant, *, with_difference_context=False):
+    def __init__(self, plant):
         nv = plant.num_velocities()
         self.plant_context = plant.CreateDefaultContext()
         # A second context for the positions q ± ε v of the Ṁ v central difference.
-        self.difference_context = plant.CreateDefaultContext() if with_difference_context else None
+        self.difference_context = plant.CreateDefaultContext()
         self.M = np.zeros((nv, nv))
         self.tau_g = np.zeros(nv)
         self.Cv = np.zeros(nv)
@@ -273,7 +280,7 @@ class ExternalTorqueObserver(LeafSystem):
         return self._D.copy()
 
     def _allocate_terms(self):
-        return AbstractValue.Make(_PlantScratch(self._plant, with_difference_context=True))
+        return AbstractValue.Make(_ObserverTerms(self._plant))
 
     def _calc_terms(self, context, abstract_value):
         terms = abstract_value.get_mutable_value()
@@ -749,7 +756,8 @@ class VariableImpedanceController(LeafSystem):
         # recomputed), so the control law costs one Python call per evaluation.
         self._scratch = self.DeclareCacheEntry(
             "scratch plant context",
-            ValueProducer(allocate=self._allocate_terms, calc=lambda context, value: None),
+            ValueProducer(allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
+                          calc=lambda context, value: None),
             {self.nothing_ticket()})
         tickets = {port.ticket() for port in ports}
         self.DeclareVectorOutputPort(
@@ -763,15 +771,12 @@ class VariableImpedanceController(LeafSystem):
         """Effort limit of each actuation input (inf = none), N m."""
         return self._limits.copy()
 
-    def _allocate_terms(self):
-        return AbstractValue.Make(_PlantScratch(self._plant))
-
     def _unclamped(self, context):
         x = self._state_port.Eval(context)
         nq = self._nq
         q, v = x[:nq], x[nq:]
         plant = self._plant
-        plant_context = self._scratch.Eval(context).plant_context
+        plant_context = self._scratch.Eval(context)
         if self._bias:
             plant.SetPositionsAndVelocities(plant_context, x)
         else:
