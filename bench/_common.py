@@ -162,6 +162,17 @@ def time_interleaved(cases: dict, *, blocks: int = 5, disable_gc: bool = True) -
     return out
 
 
+def blas_limited(threads: int | None):
+    """A context limiting BLAS to ``threads`` threads for a benchmark run (the scripts'
+    ``--blas-threads``); None or 0 leaves BLAS as configured."""
+    import contextlib
+
+    from threadpoolctl import threadpool_limits
+    if not threads:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=int(threads), user_api="blas")
+
+
 def time_once(fn: Callable, *args, **kwargs):
     """(result, seconds) of one call, for long operations such as fitting."""
     t0 = time.perf_counter()

@@ -38,7 +38,7 @@ from threadpoolctl import threadpool_limits
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, hoap3_like_database,
                      interior_queries, markdown_table, print_header, time_interleaved, time_once,
-                     timer_overhead_ns, write_json)
+                     timer_overhead_ns, write_json, blas_limited)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 
@@ -302,12 +302,10 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", nargs="+", choices=sorted(SIZES), help="override the sizes")
     ap.add_argument("--n-basis", nargs="+", type=int, help="override the N values")
     ap.add_argument("--blas-threads", type=int, default=None,
-                    help="limit BLAS threads for the whole run (threadpoolctl); default: leave as is")
+                    help="limit BLAS threads for the whole run (threadpoolctl); default (or 0): leave as is")
     args = ap.parse_args(argv)
-    if args.blas_threads is not None:
-        with threadpool_limits(limits=args.blas_threads, user_api="blas"):
-            return _run(args)
-    return _run(args)
+    with blas_limited(args.blas_threads):
+        return _run(args)
 
 
 def _run(args) -> int:

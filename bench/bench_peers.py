@@ -62,11 +62,10 @@ import sys
 import warnings
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, hoap3_like_database,
                      interior_queries, markdown_table, print_header, time_interleaved, time_once,
-                     timer_overhead_ns, write_json)
+                     timer_overhead_ns, write_json, blas_limited)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 from drake_dmp.dmp import dmp_time_derivatives  # noqa: E402
@@ -385,10 +384,8 @@ def main(argv=None) -> int:
                          "10-100x slower and erratic); 0 = leave as configured")
     ap.add_argument("--out", default=str(REPO_ROOT / "bench" / "results" / "peers.json"))
     args = ap.parse_args(argv)
-    if args.blas_threads:
-        with threadpool_limits(limits=args.blas_threads, user_api="blas"):
-            return _run(args)
-    return _run(args)
+    with blas_limited(args.blas_threads):
+        return _run(args)
 
 
 def _run(args) -> int:

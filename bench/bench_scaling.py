@@ -57,10 +57,9 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from _common import (REPO_ROOT, environment_info, fmt, markdown_table, print_header,
-                     time_interleaved, time_once, time_per_call, write_json)
+                     time_interleaved, time_once, time_per_call, write_json, blas_limited)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 import drake_dmp.gpr as gpr_module  # noqa: E402
@@ -389,10 +388,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-plot", action="store_true")
     ap.add_argument("--out", default=str(REPO_ROOT / "bench" / "results" / "scaling.json"))
     args = ap.parse_args(argv)
-    if args.blas_threads:
-        with threadpool_limits(limits=args.blas_threads, user_api="blas"):
-            return _run(args)
-    return _run(args)
+    with blas_limited(args.blas_threads):
+        return _run(args)
 
 
 def _run(args) -> int:
