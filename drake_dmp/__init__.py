@@ -20,7 +20,7 @@ from drake_dmp.dmp import (DmpConfig, DmpParams, basis_centers_widths, dmp_time_
 from drake_dmp.gpr import GPR, GprHyperparams
 from drake_dmp.loo import LooResult, choose_n_basis, leave_one_out, trajectory_error
 from drake_dmp.minjerk import minimum_jerk
-from drake_dmp.mpg import MPG, ParamsVariance, encode_database, goal_hyperparams
+from drake_dmp.mpg import MPG, ParamsVariance, encode_database, goal_hyperparams, hyperparams_from_outputs
 from drake_dmp.rtg import RTG
 
 __version__ = "0.1.0"
@@ -29,5 +29,6 @@ __all__ = [
     "DatabaseError", "DmpConfig", "DmpParams", "Example", "FormatError", "GPR", "GprHyperparams",
     "LooResult", "MPG", "ParamsVariance", "RTG", "TrajectoryDatabase", "basis_centers_widths",
     "choose_n_basis", "dmp_time_derivatives", "encode_database", "estimate_derivatives", "fit_dmp",
-    "goal_hyperparams", "leave_one_out", "minimum_jerk", "rollout", "trajectory_error",
+    "goal_hyperparams", "hyperparams_from_outputs", "leave_one_out", "minimum_jerk", "rollout",
+    "trajectory_error",
 ]

@@ -33,6 +33,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from drake_dmp._validate import is_integer, is_real, is_zero, positive_finite
+
 __all__ = [
     "DmpConfig",
     "DmpParams",
@@ -46,31 +48,6 @@ __all__ = [
     "rollout",
     "solve_weights",
 ]
-
-
-def _is_integer(value) -> bool:
-    """True for an int, a numpy integer or an integral finite float (not for bool, str, None)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        return False
-    return bool(np.isfinite(value)) and int(value) == value
-
-
-def _is_real(value) -> bool:
-    """True for a real number (Python or numpy scalar, or a 0-d numeric array); not bool or str."""
-    if isinstance(value, (bool, np.bool_)):
-        return False
-    if isinstance(value, np.ndarray):
-        return value.shape == () and value.dtype.kind in "fiu"
-    return isinstance(value, numbers.Real)
-
-
-def _positive_finite(value) -> bool:
-    """True for a finite real number > 0 (False for anything else, including non-numbers)."""
-    return _is_real(value) and bool(np.isfinite(value)) and value > 0
-
-
-def _is_zero(value) -> bool:
-    return _is_real(value) and value == 0
 
 
 def _vector_entry_name(i: int, dof: int) -> str:
@@ -105,7 +82,7 @@ class DmpConfig:
         """Raises ValueError naming the first field that is not a positive finite number."""
         for name in ("alpha_z", "beta_z", "alpha_x"):
             value = getattr(self, name)
-            if not _positive_finite(value):
+            if not positive_finite(value):
                 raise ValueError(f"DmpConfig.{name} must be a positive finite number, got {value!r}")
 
 
@@ -115,7 +92,7 @@ def basis_centers_widths(n_basis: int, *, alpha_x: float = 2.0) -> tuple[np.ndar
     Returns (c, h), each of shape (n_basis,).
     """
     n_basis = _check_n_basis(n_basis)
-    if not _positive_finite(alpha_x):
+    if not positive_finite(alpha_x):
         raise ValueError(f"basis_centers_widths: alpha_x must be a positive finite number, got {alpha_x!r}")
     k = np.arange(n_basis, dtype=float)
     c = np.exp(-alpha_x * k / (n_basis - 1))
@@ -220,7 +197,7 @@ class DmpParams:
         expected = param_vector_size(n_basis, dof)
         if vector.shape != (expected,):
             _check_n_basis(n_basis)
-            if not _is_integer(dof) or dof < 1:
+            if not is_integer(dof) or dof < 1:
                 raise ValueError(f"dof must be an integer >= 1, got {dof!r}")
             raise ValueError(
                 f"DMP parameter vector for n_basis={n_basis}, dof={dof} must have {expected} entries, "
@@ -294,11 +271,11 @@ def rollout(params: DmpParams, *, dt: float = 0.002, duration: float | None = No
     """
     if not isinstance(params, DmpParams):
         raise ValueError(f"rollout: params must be a DmpParams, got {type(params).__name__}")
-    if not _positive_finite(dt):
+    if not positive_finite(dt):
         raise ValueError(f"rollout: dt must be positive and finite, got {dt!r}")
     if duration is None:
         duration = params.tau
-    elif not (_positive_finite(duration) or _is_zero(duration)):
+    elif not (positive_finite(duration) or is_zero(duration)):
         raise ValueError(f"rollout: duration must be non-negative and finite, got {duration!r}")
     duration = float(duration)
     y = params.y0.copy() if y0 is None else _as_dof_vector(y0, params.dof, "y0")
@@ -394,7 +371,7 @@ def dmp_forcing_target(t, y, yd, ydd, *, g, tau, config: DmpConfig = DmpConfig()
 
 def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.ndarray:
     """Least-squares weights W minimizing ||X W - F||^2 + ridge ||W||^2 (SVD-based lstsq)."""
-    if not (_positive_finite(ridge) or _is_zero(ridge)):
+    if not (positive_finite(ridge) or is_zero(ridge)):
         raise ValueError(f"ridge must be finite and >= 0, got {ridge!r}")
     if ridge > 0:
         n_basis = X.shape[1]
@@ -405,7 +382,7 @@ def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.nda
 
 
 def _check_n_basis(n_basis, what="n_basis") -> int:
-    if not _is_integer(n_basis) or n_basis < 2:
+    if not is_integer(n_basis) or n_basis < 2:
         raise ValueError(f"{what} must be an integer >= 2, got {n_basis!r}")
     return int(n_basis)
 

@@ -19,10 +19,11 @@ import numpy as np
 from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
-from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, _is_integer, fit_dmp, param_vector_size
+from drake_dmp._validate import is_integer as _is_integer
+from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, fit_dmp, param_vector_size
 from drake_dmp.gpr import GPR, GprHyperparams
 
-__all__ = ["MPG", "ParamsVariance", "encode_database", "goal_hyperparams"]
+__all__ = ["HYPERPARAM_OUTPUTS", "MPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
 
 FORMAT_NAME = "drake_dmp.MPG"
 FORMAT_VERSION = 1
@@ -48,18 +49,45 @@ def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig =
     return params
 
 
-def goal_hyperparams(db: TrajectoryDatabase, *, n_restarts: int = 4, seed: int = 0) -> GprHyperparams:
-    """Kernel hyperparameters by marginal likelihood on the durations and goals (tau, g) only.
+HYPERPARAM_OUTPUTS = ("tau", "goal", "start")
+"""The DMP parameters :func:`hyperparams_from_outputs` can estimate the shared kernel on: the
+duration tau, the goal g (last sample) and the start y0 (first sample) of each example."""
 
-    The paper shares one kernel by all DMP parameters without saying on which outputs its
-    hyperparameters were estimated. Summing the likelihood over every standardized parameter
-    lets the many weight columns dominate it; the small weights of the late basis functions
-    vary less smoothly over the queries and pull the length scales down. Estimating on (tau, g)
-    -- the parameters the task constrains most directly -- and sharing the result is the other
-    reading; on the HOAP-3 simulation it halves the goal error (see the 3.1 report).
+
+def hyperparams_from_outputs(db: TrajectoryDatabase, *, outputs=("tau", "goal"), n_restarts: int = 4,
+                             seed: int = 0) -> GprHyperparams:
+    """Kernel hyperparameters by marginal likelihood on a subset of the DMP parameters only.
+
+    ``outputs`` is a non-empty sequence of names from :data:`HYPERPARAM_OUTPUTS` (``"tau"``:
+    the durations; ``"goal"``: the final samples g; ``"start"``: the first samples y0), in any
+    order; the GPR is fitted on those columns of every example of ``db`` and its hyperparameters
+    are returned, to be shared by every DMP parameter (one kernel, Eq. 15; pass them to
+    ``MPG.fit(hyperparams=...)``).
+
+    Why a subset: the paper shares one kernel by all DMP parameters without saying on which
+    outputs its hyperparameters were estimated. Summing the likelihood over every standardized
+    parameter lets the many weight columns dominate it; the small weights of the late basis
+    functions vary less smoothly over the queries and pull the length scales down. Estimating on
+    the parameters the task constrains most directly and sharing the result is the other
+    reading; on the HOAP-3 simulation (tau, g) halves the goal error (see the 3.1 report).
     """
-    Y = np.stack([np.concatenate(([ex.duration], ex.y[-1])) for ex in db])
+    if not isinstance(db, TrajectoryDatabase):
+        raise TypeError(f"hyperparams_from_outputs: db must be a TrajectoryDatabase, got {type(db).__name__}")
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    outputs = tuple(outputs)
+    unknown = [o for o in outputs if o not in HYPERPARAM_OUTPUTS]
+    if not outputs or unknown or len(set(outputs)) != len(outputs):
+        raise ValueError(f"hyperparams_from_outputs: outputs must be distinct names from {HYPERPARAM_OUTPUTS}, "
+                         f"got {outputs!r}")
+    columns = {"tau": lambda ex: [ex.duration], "goal": lambda ex: ex.y[-1], "start": lambda ex: ex.y[0]}
+    Y = np.stack([np.concatenate([np.ravel(columns[o](ex)) for o in outputs]) for ex in db])
     return GPR.fit(db.queries, Y, n_restarts=n_restarts, seed=seed).hyperparams
+
+
+def goal_hyperparams(db: TrajectoryDatabase, *, n_restarts: int = 4, seed: int = 0) -> GprHyperparams:
+    """:func:`hyperparams_from_outputs` on the durations and goals (tau, g)."""
+    return hyperparams_from_outputs(db, outputs=("tau", "goal"), n_restarts=n_restarts, seed=seed)
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.dmp import (DmpConfig, DmpParams, _is_integer, _is_zero, _positive_finite, basis_centers_widths,
-                           dmp_time_derivatives, param_vector_size)
+from drake_dmp._validate import is_integer as _is_integer, is_zero as _is_zero, positive_finite as _positive_finite
+from drake_dmp.dmp import DmpConfig, DmpParams, basis_centers_widths, dmp_time_derivatives, param_vector_size
 
 __all__ = ["DmpSystem"]
 

@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.dmp import _is_zero, _positive_finite
+from drake_dmp._validate import is_zero as _is_zero, positive_finite as _positive_finite
 from drake_dmp.mpg import MPG
 
 __all__ = ["GprQuerySystem", "SampledGprQuerySystem"]
