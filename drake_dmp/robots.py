@@ -105,6 +105,9 @@ __all__ = [
     "hoap3_arm_limits",
     "hoap3_arm_fk",
     "hoap3_arm_jacobian",
+    "ARM_FILE_SUFFIXES",
+    "add_arm_from_file",
+    "check_fully_actuated_arm",
 ]
 
 PACKAGE_NAME = "drake_dmp"
@@ -531,3 +534,76 @@ def hoap3_arm_jacobian(theta, *, side: str = "right") -> np.ndarray:
         return _right_arm_jacobian(theta)
     # p_L(theta) = M p_R(-theta)  =>  J_L(theta) = -M J_R(-theta).
     return -_MIRROR[:, None] * _right_arm_jacobian(-theta)
+
+
+# ---------------------------------------------------------------------------------------------
+# The user's own arm (a URDF or SDF file).
+
+#: File suffixes :func:`add_arm_from_file` reads.
+ARM_FILE_SUFFIXES = (".urdf", ".sdf")
+
+
+def add_arm_from_file(plant: MultibodyPlant, path, *, X_WRoot: RigidTransform | None = None) -> ModelInstanceIndex:
+    """Adds the arm model in the URDF or SDF file ``path`` to ``plant`` (not yet finalized),
+    welded to the world at its root body, and returns its model instance.
+
+    The root body is the one body of the model that is no joint's child; if the file already
+    welds it to the world (a joint with parent ``world``), nothing is added. ``X_WRoot`` is the
+    pose of the root body in world (identity if None). ``package://drake_dmp/...`` URLs inside
+    the file resolve to our models. After ``plant.Finalize()`` call
+    :func:`check_fully_actuated_arm`: the impedance controller and the observers need q̇ = v and
+    one actuator per joint.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: another suffix than :data:`ARM_FILE_SUFFIXES`, a finalized plant, a file
+            with more than one model or more than one root body, or a parser error (the
+            parser's message, naming the file).
+    """
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+
+    path = pathlib.Path(path)
+    if path.suffix.lower() not in ARM_FILE_SUFFIXES:
+        raise ValueError(f"add_arm_from_file: {path} must be a {' or '.join(ARM_FILE_SUFFIXES)} file")
+    if not path.is_file():
+        raise FileNotFoundError(f"add_arm_from_file: no such model file: {path}")
+    if plant.is_finalized():
+        raise ValueError("add_arm_from_file: the plant is already finalized")
+    parser = Parser(plant)
+    add_package_paths(parser)
+    try:
+        instances = parser.AddModels(str(path))
+    except RuntimeError as err:
+        raise ValueError(f"add_arm_from_file: {path}: {err}") from None
+    if len(instances) != 1:
+        raise ValueError(f"add_arm_from_file: {path} holds {len(instances)} models; an arm file holds one")
+    instance = instances[0]
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(instance)}
+    roots = [b for b in bodies if b.index() not in children]
+    if len(roots) > 1:
+        raise ValueError(f"add_arm_from_file: {path} has {len(roots)} root bodies "
+                         f"({', '.join(b.name() for b in roots)}); an arm is one kinematic chain")
+    if roots:
+        X = RigidTransform() if X_WRoot is None else X_WRoot
+        plant.WeldFrames(plant.world_frame(), roots[0].body_frame(), X)
+    elif X_WRoot is not None:
+        raise ValueError(f"add_arm_from_file: {path} welds its root to the world already; X_WRoot is not used")
+    return instance
+
+
+def check_fully_actuated_arm(plant: MultibodyPlant, *, where: str = "arm") -> None:
+    """Raises ValueError (naming ``where``) unless the finalized ``plant`` is a fixed-base arm
+    with q̇ = v (nq = nv, no floating or ball joints) and exactly one actuator per velocity."""
+    if not plant.is_finalized():
+        raise ValueError(f"{where}: the plant must be finalized")
+    nq, nv, nu = plant.num_positions(), plant.num_velocities(), plant.num_actuated_dofs()
+    if nv == 0:
+        raise ValueError(f"{where}: the model has no joints")
+    if nq != nv:
+        raise ValueError(f"{where}: nq = {nq} but nv = {nv}: a floating base or a ball joint; weld the "
+                         "base and use revolute or prismatic joints")
+    if nu != nv:
+        raise ValueError(f"{where}: {nu} actuators for {nv} joints; every joint needs a transmission/"
+                         "actuator (fully actuated)")

@@ -44,6 +44,8 @@ q̇ = v). The HOAP-3 arm is the chest (welded: its frame is the world frame, as 
 
 import dataclasses
 import math
+import os
+import pathlib
 import time
 from dataclasses import dataclass
 
@@ -70,6 +72,9 @@ __all__ = [
     "HOAP3_STIFFNESS",
     "JointGains",
     "default_joint_gains",
+    "user_arm_gains",
+    "USER_ARM_NATURAL_FREQUENCY",
+    "USER_ARM_SATURATION_ERROR",
     "ArmHandles",
     "DmpChain",
     "InteractionHandles",
@@ -111,25 +116,70 @@ class JointGains:
     damping: list[float] = dataclasses.field(default_factory=list)
 
 
-def _check_robot(robot: str) -> None:
-    if robot not in ROBOTS:
-        raise ValueError(f"robot must be one of {ROBOTS}, got {robot!r}")
+def _is_model_file(robot) -> bool:
+    return isinstance(robot, os.PathLike) or (
+        isinstance(robot, str) and robot not in ROBOTS
+        and pathlib.Path(robot).suffix.lower() in robots.ARM_FILE_SUFFIXES)
+
+
+def _check_robot(robot) -> None:
+    if _is_model_file(robot):
+        return
+    if not isinstance(robot, str) or robot not in ROBOTS:
+        raise ValueError(f"robot must be one of {ROBOTS} or the path of a URDF/SDF file of your own arm, "
+                         f"got {robot!r}")
 
 
 def _hoap3_side(robot: str) -> str:
     return "right" if robot == "hoap3_right_arm" else "left"
 
 
-def default_joint_gains(plant, *, robot: str) -> JointGains:
+#: The default-gain rule of a user's arm (:func:`user_arm_gains`): natural frequency, Hz ...
+USER_ARM_NATURAL_FREQUENCY = 4.0
+#: ... and the joint error, rad, at which the stiffness alone asks for the effort limit.
+USER_ARM_SATURATION_ERROR = 0.2
+
+
+def user_arm_gains(plant, *, q_nominal=None) -> JointGains:
+    """The default reaching gains of an arm loaded from a file (the documented rule).
+
+    Stiffness: each joint, with the others held, gets the natural frequency
+    f = :data:`USER_ARM_NATURAL_FREQUENCY` (4 Hz) at ``q_nominal`` (default: zeros):
+    K_i = M_ii(q_nominal) (2 pi f)^2, capped at effort_limit_i / :data:`USER_ARM_SATURATION_ERROR`
+    so that a 0.2 rad error alone never asks for more than the joint's effort limit (joints
+    without a finite limit are not capped). Damping: the critical damping of
+    :func:`~drake_dmp.systems.control.impedance_damping` at ``q_nominal``, capped for the
+    plant's time step. On our iiwa the rule gives 4 Hz in the stiffness the paper's HIGH mode
+    approaches (tests/test_builders.py compares).
+    """
+    from drake_dmp.systems.control import _effort_limits
+
+    robots.check_fully_actuated_arm(plant, where="user_arm_gains")
+    context = plant.CreateDefaultContext()
+    q_nominal = np.zeros(plant.num_positions()) if q_nominal is None else np.asarray(q_nominal, dtype=float)
+    plant.SetPositions(context, q_nominal)
+    inertia = np.diag(plant.CalcMassMatrix(context))
+    stiffness = inertia * (2.0 * np.pi * USER_ARM_NATURAL_FREQUENCY) ** 2
+    limits = _effort_limits(plant)
+    stiffness = np.where(np.isfinite(limits), np.minimum(stiffness, limits / USER_ARM_SATURATION_ERROR), stiffness)
+    damping = impedance_damping(plant, stiffness=stiffness, q_nominal=q_nominal, q_stability=[q_nominal],
+                                time_step=plant.time_step() or None)
+    return JointGains(stiffness=stiffness.tolist(), damping=np.asarray(damping).tolist())
+
+
+def default_joint_gains(plant, *, robot) -> JointGains:
     """The reaching (HIGH) gains of ``robot`` on ``plant`` (the finalized arm plant).
 
-    iiwa: :data:`~drake_dmp.systems.control.IIWA_STIFFNESS_HIGH` / ``IIWA_DAMPING_HIGH``.
+    iiwa: :data:`~drake_dmp.robots.IIWA_STIFFNESS_HIGH` / ``IIWA_DAMPING_HIGH``.
     HOAP-3 arm: :data:`HOAP3_STIFFNESS` and the critical damping of
     :func:`~drake_dmp.systems.control.impedance_damping` at :data:`HOAP3_NOMINAL_POSITIONS`,
     capped for the plant's time step over the nominal and the zero configuration (the light
     upper-arm torsion, 1e-4 kg m², gets about 0.05 N m s/rad on a 1 ms plant).
+    A user's arm (a model file): :func:`user_arm_gains`.
     """
     _check_robot(robot)
+    if _is_model_file(robot):
+        return user_arm_gains(plant)
     if robot == "iiwa":
         return JointGains(stiffness=list(IIWA_STIFFNESS_HIGH), damping=list(IIWA_DAMPING_HIGH))
     sign = 1.0 if _hoap3_side(robot) == "right" else -1.0
@@ -315,12 +365,17 @@ class ClosedLoopHandles:
 # The arm.
 
 
-def add_robot(plant, *, robot: str):
-    """Adds ``robot`` (one of :data:`ROBOTS`) to ``plant`` (not finalized); returns its model
-    instance. iiwa: :func:`drake_dmp.robots.add_iiwa` (gripper, welded at the origin); HOAP-3
-    arm: the chest welded at the origin with one arm, the model of
-    :func:`drake_dmp.robots.make_hoap3_arm_plant` (instance ``"hoap3"``)."""
+def add_robot(plant, *, robot):
+    """Adds ``robot`` to ``plant`` (not finalized); returns its model instance.
+
+    ``robot`` is one of :data:`ROBOTS` -- iiwa: :func:`drake_dmp.robots.add_iiwa` (gripper,
+    welded at the origin); HOAP-3 arm: the chest welded at the origin with one arm, the model
+    of :func:`drake_dmp.robots.make_hoap3_arm_plant` (instance ``"hoap3"``) -- or the path
+    (str or ``os.PathLike``) of a URDF/SDF file of your own fixed-base, fully actuated arm,
+    welded at its root body (:func:`drake_dmp.robots.add_arm_from_file`)."""
     _check_robot(robot)
+    if _is_model_file(robot):
+        return robots.add_arm_from_file(plant, robot)
     if robot == "iiwa":
         return robots.add_iiwa(plant)
     return robots.add_hoap3_arm(plant, side=_hoap3_side(robot))
@@ -355,8 +410,10 @@ def add_arm_with_impedance_control(builder: DiagramBuilder, *, robot: str = "iiw
 
     Args:
         robot: ``"iiwa"`` (:func:`drake_dmp.robots.add_iiwa`, with its gripper, welded at the
-            origin) or ``"hoap3_right_arm"`` / ``"hoap3_left_arm"`` (chest welded at the
-            origin, one arm).
+            origin), ``"hoap3_right_arm"`` / ``"hoap3_left_arm"`` (chest welded at the
+            origin, one arm), or the path of a URDF/SDF file of your own fixed-base, fully
+            actuated arm (welded at its root body; default gains from :func:`user_arm_gains`;
+            ValueError if it is not fully actuated with q̇ = v).
         time_step: the plant's discrete time step, s (0 for a continuous plant).
         gains: constant gains (None or empty fields: :func:`default_joint_gains`).
         constant_gains: connect ``gains`` through ConstantVectorSources; False leaves the
@@ -367,6 +424,9 @@ def add_arm_with_impedance_control(builder: DiagramBuilder, *, robot: str = "iiw
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     instance = add_robot(plant, robot=robot)
     plant.Finalize()
+    if _is_model_file(robot):
+        robots.check_fully_actuated_arm(plant, where=f"add_arm_with_impedance_control: {robot}")
+        robot = str(robot)
     controller = builder.AddNamedSystem("controller", VariableImpedanceController(
         plant, feedforward_acceleration=feedforward_acceleration))
     builder.Connect(plant.get_state_output_port(), controller.GetInputPort("state"))

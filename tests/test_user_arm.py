@@ -1,0 +1,136 @@
+"""Your own arm through the public builders: an arm model the project does not ship
+(``tests/models/test_arm3.urdf``, a 3-joint yaw-pitch-pitch arm that exists only for these
+tests) loaded by path, with the default-gain rule, a GPR -> DMP chain and the stiffness switcher.
+
+Bounds were measured with Drake 1.51.1 (values in the comments).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+import drake_dmp as dd
+from drake_dmp.systems.builders import (
+    ClosedLoopHandles, USER_ARM_NATURAL_FREQUENCY, USER_ARM_SATURATION_ERROR, add_arm_with_impedance_control,
+    add_dmp_chain, add_interaction_control, add_loggers, advance_until, default_joint_gains, make_simulator,
+    set_arm_state, user_arm_gains)
+from drake_dmp.systems.control import StiffnessSwitcherConfig
+from drake_dmp.systems.sources import PushConfig, add_perturbation_source
+
+ARM = Path(__file__).parent / "models" / "test_arm3.urdf"
+START = np.array([0.0, 0.3, 0.6])
+
+
+def _database():
+    """12 minimum-jerk joint-space reaches; the query is the goal's (yaw, pitch2, pitch3)."""
+    rng = np.random.default_rng(3)
+    examples = []
+    for _ in range(12):
+        goal = START + rng.uniform([-0.6, -0.3, -0.5], [0.6, 0.3, 0.5])
+        t = np.linspace(0.0, 1.2, 601)
+        y, yd, ydd = dd.minimum_jerk(START, goal, duration=1.2, t=t)
+        examples.append(dd.Example(query=goal, t=t, y=y, yd=yd, ydd=ydd))
+    return dd.TrajectoryDatabase(examples)
+
+
+@pytest.fixture(scope="module")
+def mpg():
+    return dd.MPG.fit(_database(), n_basis=10)
+
+
+def test_user_arm_loads_by_path_with_the_documented_gain_rule():
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM)
+    assert arm.num_joints == 3 and arm.robot == str(ARM)
+    plant = arm.plant
+    context = plant.CreateDefaultContext()
+    M = plant.CalcMassMatrix(context)
+    gains = default_joint_gains(plant, robot=str(ARM))
+    expected = np.diag(M) * (2 * np.pi * USER_ARM_NATURAL_FREQUENCY) ** 2
+    limits = np.array([60.0, 60.0, 30.0]) / USER_ARM_SATURATION_ERROR
+    np.testing.assert_allclose(gains.stiffness, np.minimum(expected, limits), rtol=1e-12)
+    # Critical damping 2 sqrt(K m) (the time-step cap does not bind on this arm at 1 ms).
+    np.testing.assert_allclose(gains.damping, 2 * np.sqrt(np.asarray(gains.stiffness) * np.diag(M)), rtol=1e-9)
+    assert gains == user_arm_gains(plant)
+
+
+def test_user_arm_errors_name_the_problem(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such model file"):
+        add_arm_with_impedance_control(DiagramBuilder(), robot=tmp_path / "missing.urdf")
+    with pytest.raises(ValueError, match="one of .* or the path of a URDF/SDF"):
+        add_arm_with_impedance_control(DiagramBuilder(), robot="my_arm")
+    # An arm with an unactuated joint: the controller needs one actuator per joint.
+    text = ARM.read_text()
+    start = text.index('<transmission name="t3">')
+    end = text.index("</transmission>", start) + len("</transmission>")
+    bad = tmp_path / "unactuated.urdf"
+    bad.write_text(text[:start] + text[end:])
+    with pytest.raises(ValueError, match="2 actuators for 3 joints"):
+        add_arm_with_impedance_control(DiagramBuilder(), robot=bad)
+
+
+def test_user_arm_tracks_a_generalized_dmp(mpg):
+    query = START + np.array([0.3, -0.2, 0.25])  # inside the demonstrations, not one of them
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM)
+    chain = add_dmp_chain(builder, arm=arm, mpg=mpg, query=query)
+    handles = ClosedLoopHandles(arm=arm, chain=chain)
+    handles.loggers.update(add_loggers(builder, handles))
+    diagram = builder.Build()
+    simulator = make_simulator(diagram)
+    context = simulator.get_mutable_context()
+    set_arm_state(arm, context, q=START)
+    advance_until(simulator, t_final=2.0)
+    logs = handles.logs(context)
+    q = logs["state"].data()[:3]
+    q_desired = logs["q_desired"].data()
+    n = min(q.shape[1], q_desired.shape[1])
+    tracking = np.max(np.abs(q[:, :n] - q_desired[:, :n]))
+    final = np.max(np.abs(q[:, -1] - query))
+    # Measured: the generalized goal is the query to 1.4e-6 rad (the demonstrated goal is the
+    # query, a function the GPR interpolates well); tracking error 0.041 rad on the yaw joint,
+    # whose default stiffness is only 2.1 N m/rad (the rule takes the inertia at q = 0, the arm
+    # straight up), 0.001 and 0.005 rad on the pitch joints; final error 0.78 mrad after 2 s.
+    assert np.max(np.abs(mpg.query(query).g - query)) < 5e-6
+    assert tracking < 0.05
+    assert final < 1e-3
+
+
+@pytest.mark.parametrize("pushed", [False, True])
+def test_user_arm_switches_stiffness_under_interaction_control(mpg, pushed):
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM, constant_gains=False)
+    gains = user_arm_gains(arm.plant)
+    low = [0.1 * k for k in gains.stiffness]
+    config = StiffnessSwitcherConfig(stiffness_high=gains.stiffness, damping_high=gains.damping,
+                                     stiffness_low=low, damping_low=[0.3 * d for d in gains.damping])
+    interaction = add_interaction_control(builder, arm=arm, switcher_config=config, observer_gain=50.0)
+    chain = add_dmp_chain(builder, arm=arm, mpg=mpg, query=START + np.array([0.2, 0.1, -0.2]),
+                          restart_port=interaction.mode_port)
+    if pushed:  # 30 N sideways at the tool tip, 0.5 s to 0.9 s
+        add_perturbation_source(builder, plant=arm.plant, pushes=[PushConfig(
+            body_name="link3", t_start=0.5, duration=0.4, force_W=[0.0, 30.0, 0.0], p_BoBq_B=[0.0, 0.0, 0.24],
+            ramp=0.05)])
+    handles = ClosedLoopHandles(arm=arm, chain=chain, interaction=interaction)
+    handles.loggers.update(add_loggers(builder, handles))
+    diagram = builder.Build()
+    simulator = make_simulator(diagram)
+    context = simulator.get_mutable_context()
+    set_arm_state(arm, context, q=START)
+    advance_until(simulator, t_final=2.0)
+    log = handles.logs(context)["mode"]
+    t, mode = log.sample_times(), log.data()[0]
+    if not pushed:
+        # The observer's residual stays below the threshold: the arm stays stiff.
+        assert np.all(mode == 0)
+        return
+    # Measured: the estimated torque peaks at 7.9 / 8.6 / 2.3 N m (yaw, pitch, pitch); LOW from
+    # 0.575 s (75 ms into the push, its norm crossing 8 N m) to 1.083 s (the torque falls below
+    # 4 N m in the ramp-down that starts at 0.85 s, plus the 0.2 s release dwell), then HIGH.
+    low = t[mode == 1]
+    assert low.size > 0
+    assert 0.55 < low[0] < 0.6
+    assert 1.05 < low[-1] < 1.12
+    assert mode[-1] == 0
