@@ -162,6 +162,14 @@ def time_interleaved(cases: dict, *, blocks: int = 5, disable_gc: bool = True) -
     return out
 
 
+def loadavg() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages, rounded to 0.01 (None where the OS has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
 def blas_limited(threads: int | None):
     """A context limiting BLAS to ``threads`` threads for a benchmark run (the scripts'
     ``--blas-threads``); None or 0 leaves BLAS as configured."""

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import os
 import subprocess
 import sys
 import warnings
@@ -38,7 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, hoap3_like_database,
                      interior_queries, markdown_table, print_header, time_interleaved, time_once,
-                     timer_overhead_ns, write_json, blas_limited)
+                     timer_overhead_ns, write_json, blas_limited, loadavg)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 
@@ -54,13 +53,6 @@ def _repeats(quick: bool) -> dict:
                     breakdown=2000, blocks=5)
     return dict(mpg=20000, mpg_warmup=2000, rtg_lstsq=40, rtg_ne=2000, sklearn=5000, floor=20000,
                 breakdown=10000, blocks=5)
-
-
-def _loadavg():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
 
 
 def _core_fingerprint() -> dict:
@@ -323,14 +315,14 @@ def _run(args) -> int:
                                       else f"limited to {args.blas_threads} (--blas-threads)"),
     })
 
-    load_start = _loadavg()
+    load_start = loadavg()
     print(f"- load average at start (1/5/15 min): {load_start}\n", flush=True)
     results = []
     for size in sizes:
         db = SIZES[size]()
         for i, n_basis in enumerate(n_values):
             results.append(bench_case(size, db, n_basis, R, seed=100 + i))
-            results[-1]["loadavg_after"] = _loadavg()
+            results[-1]["loadavg_after"] = loadavg()
 
     print(markdown_table(HEADERS, table_rows(results)))
     print()
@@ -346,7 +338,7 @@ def _run(args) -> int:
           f"within MPG's own rounding spread where K is ill-conditioned): "
           + ", ".join(f"{r['size']} N={r['n_basis']}: {r['sklearn_agreement']['max_rel_to_std']:.1e}"
                       for r in results))
-    load_end = _loadavg()
+    load_end = loadavg()
     print(f"- load average at end (1/5/15 min): {load_end}")
     path = write_json(args.out, {"benchmark": "core", "quick": args.quick, "environment": info,
                                  "blas_threads_limit": args.blas_threads,

@@ -57,7 +57,6 @@ movement_primitives rows are skipped. Speed is reported, never asserted.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 
@@ -65,7 +64,7 @@ import numpy as np
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, hoap3_like_database,
                      interior_queries, markdown_table, print_header, time_interleaved, time_once,
-                     timer_overhead_ns, write_json, blas_limited)
+                     timer_overhead_ns, write_json, blas_limited, loadavg)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 from drake_dmp.dmp import dmp_time_derivatives  # noqa: E402
@@ -86,13 +85,6 @@ except ImportError as err:  # pragma: no cover - optional
 SIZES = {"75x4": hoap3_like_database, "144x7": arm7_like_database}
 BATCH = 256
 DT = 0.002  # 500 Hz, the paper's integrator step
-
-
-def _loadavg():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
 
 
 def _repeats(quick: bool) -> dict:
@@ -238,7 +230,7 @@ def gpr_system_fn(mpg):
 def bench_case(size: str, db, n_basis: int, R: dict, seed: int) -> dict:
     print(f"## {size}, N = {n_basis}", flush=True)
     res = {"size": size, "n_examples": len(db), "dof": db.dof, "query_dim": db.query_dim,
-           "n_basis": n_basis, "loadavg_start": _loadavg()}
+           "n_basis": n_basis, "loadavg_start": loadavg()}
     mpg, t_fit = time_once(dd.MPG.fit, db, n_basis=n_basis)
     rtg = dd.RTG.fit(db, n_basis=n_basis, solver="lstsq")
     rtg_ne = dd.RTG.fit(db, n_basis=n_basis, solver="normal_equations")
@@ -337,7 +329,7 @@ def bench_case(size: str, db, n_basis: int, R: dict, seed: int) -> dict:
         ref = ROWS[key][3]
         r["ratio_to"] = ref
         r["ratio"] = r["median_us"] / rows[ref]["median_us"] if ref in rows else None
-    res.update(rows=rows, extra=extra, timings=timings, loadavg_end=_loadavg())
+    res.update(rows=rows, extra=extra, timings=timings, loadavg_end=loadavg())
     return res
 
 
@@ -404,7 +396,7 @@ def _run(args) -> int:
                      "repeats": ", ".join(f"{k}={v}" for k, v in R.items()),
                      "BLAS threads": ("as configured (--blas-threads 0)" if not args.blas_threads
                                       else f"limited to {args.blas_threads} (--blas-threads)"),
-                     "load average (1/5/15 min)": _loadavg(),
+                     "load average (1/5/15 min)": loadavg(),
                  })
     results = []
     with warnings.catch_warnings():

@@ -50,7 +50,6 @@ reported, never asserted.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
@@ -59,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import (REPO_ROOT, environment_info, fmt, markdown_table, print_header,
-                     time_interleaved, time_once, time_per_call, write_json, blas_limited)
+                     time_interleaved, time_once, time_per_call, write_json, blas_limited, loadavg)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 import drake_dmp.gpr as gpr_module  # noqa: E402
@@ -93,13 +92,6 @@ EXPECTED = {
           "model_mb": "~0 (n m)"},
 }
 COSTS = ("fit_s", "lml_s", "loo_closed_s", "refit_s", "loo_refit_s", "query_us", "model_mb")
-
-
-def _loadavg():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -214,7 +206,7 @@ def measure_point(*, n: int, N: int, dof: int, m: int, quick_timing: bool, refit
         "model_mb": sum(a.nbytes for a in arrays.values()) / 1e6,
         "memory_mb": _array_bytes(gpr) / 1e6,
         "model_arrays_mb": {k: v.nbytes / 1e6 for k, v in arrays.items()},
-        "gpr": repr(gpr), "jitter": gpr.jitter, "loadavg": _loadavg(),
+        "gpr": repr(gpr), "jitter": gpr.jitter, "loadavg": loadavg(),
     }
 
 
@@ -230,7 +222,7 @@ def end_to_end(n: int, N: int = 27) -> dict:
             res, t_closed = time_once(dd.leave_one_out, db, n_basis=[N], refit=False)
             closed.append(t_closed)
         out.update(closed_s=min(closed), refit_s=t_refit, score_closed=float(res.scores[0]),
-                   score_refit=float(r.scores[0]), loadavg=_loadavg())
+                   score_refit=float(r.scores[0]), loadavg=loadavg())
     return out
 
 
@@ -398,7 +390,7 @@ def _run(args) -> int:
                  info, {"base case": BASE, "BLAS threads": ("as configured (--blas-threads 0)"
                                                              if not args.blas_threads else
                                                              f"limited to {args.blas_threads}"),
-                        "load average (1/5/15 min)": _loadavg(),
+                        "load average (1/5/15 min)": loadavg(),
                         "databases": f"synthetic, {RATE_HZ:g} Hz, see scaling_database"})
     t_start = time.perf_counter()
     measure_point(**dict(BASE, n=25), quick_timing=True, refits=2)  # warm-up (imports, first calls)
@@ -473,7 +465,7 @@ def _run(args) -> int:
         png = plot(results, e2e, slope_info, Path(args.out).with_suffix(".png"))
         print(f"plot: {png}" if png else "plot: matplotlib not available")
     elapsed = time.perf_counter() - t_start
-    print(f"load average at end: {_loadavg()}; total {elapsed:.0f} s")
+    print(f"load average at end: {loadavg()}; total {elapsed:.0f} s")
     path = write_json(args.out, {"benchmark": "scaling", "full": args.full, "environment": info,
                                  "blas_threads_limit": args.blas_threads, "base": BASE,
                                  "sweeps": results, "end_to_end": e2e, "slopes": slope_info, "models": models,
