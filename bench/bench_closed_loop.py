@@ -72,7 +72,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, markdown_table,
-                     print_header, time_once, write_json)
+                     loadavg, print_header, time_once, write_json)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph  # noqa: E402
@@ -80,6 +80,7 @@ from pydrake.systems.controllers import JointStiffnessController  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource  # noqa: E402
 
+from drake_dmp import robots  # noqa: E402
 from drake_dmp.systems import builders, control, dmp_system, gpr_query, sources  # noqa: E402
 from drake_dmp.systems.builders import (  # noqa: E402
     ClosedLoopConfig, build_closed_loop, make_simulator)
@@ -308,13 +309,13 @@ CALLBACKS = {
 
 def switching_callbacks():
     """CALLBACKS plus the systems of the Sec. 3.3 diagram."""
-    from drake_dmp.experiments import iiwa_switching as isw
+    from drake_dmp.systems import points, supervision
     callbacks = dict(CALLBACKS)
     callbacks.update({
-        "end effector": (isw.EndEffectorPoint, ("_calc_context", "_calc_p", "_calc_v")),
-        "primitive selector": (isw.PrimitiveSelector, ("_update",)),
-        "GPR query": (isw.SwitchingGprQuerySystem, ("_on_period", "_sample", "_calc_variance")),
-        "grasp monitor": (isw.GraspMonitor, ("_update",)),
+        "end effector": (points.EndEffectorPoint, ("_calc_context", "_calc_p", "_calc_v")),
+        "primitive selector": (supervision.PrimitiveSelector, ("_update",)),
+        "GPR query": (gpr_query.SampledGprQuerySystem, ("_on_period", "_on_initialize", "_sample", "_predict")),
+        "grasp monitor": (supervision.GraspMonitor, ("_update",)),
     })
     return callbacks
 
@@ -505,7 +506,7 @@ def callback_floor(*, seconds=2.0, repeats=3) -> dict:
         builders.add_robot(plant, robot="iiwa")
         plant.Finalize()
         gains = builders.default_joint_gains(plant, robot="iiwa")
-        q0 = np.asarray(control.IIWA_NOMINAL_POSITIONS)
+        q0 = np.asarray(robots.IIWA_NOMINAL_POSITIONS)
         cpp = builder.AddSystem(JointStiffnessController(
             plant, kp=np.asarray(gains.stiffness), kd=np.asarray(gains.damping)))
         desired = builder.AddSystem(ConstantVectorSource(np.concatenate([q0, np.zeros(7)])))
@@ -633,7 +634,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     info = environment_info()
     print_header("drake_dmp closed-loop benchmark (bench/bench_closed_loop.py)", info,
-                 extra={"load average": [round(x, 2) for x in os.getloadavg()]})
+                 extra={"load average": loadavg()})
     payload = {"environment": info, "results": {}}
     mpgs = {}
     for name in args.loops.split(","):

@@ -1,6 +1,6 @@
 """Run every benchmark, each in its own process, and print all their tables.
 
-    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak]
+    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak,batch]
 
 Quick mode (default, about 2 minutes on 2 shared cores):
 
@@ -11,10 +11,12 @@ Quick mode (default, about 2 minutes on 2 shared cores):
 | peers | ``bench_peers.py --quick`` (75x4) |
 | scaling | ``bench_scaling.py`` (n up to 1200) |
 | soak | ``soak.py`` (one simulated hour of the plant-free GPR -> DMP chain) |
+| batch | ``bench_batch.py --quick`` (local pool vs Dask, 1 and 2 workers; skipped without Dask) |
 
 ``--full`` runs each one's full version instead: ``bench_core.py``, ``bench_closed_loop.py``
 (5 s x 3 runs + profiles), ``bench_peers.py`` (both sizes), ``bench_scaling.py --full``
-(n up to 2000), ``soak.py --full`` (one simulated hour of the HOAP-3 arm at 1 kHz); this takes
+(n up to 2000), ``soak.py --full`` (one simulated hour of the HOAP-3 arm at 1 kHz),
+``bench_batch.py`` (larger batches); this takes
 about 20 minutes. JSON goes to ``bench/results/run_all_quick/`` or ``bench/results/run_all_full/``
 (so a quick run never overwrites a full run's files), and the whole output to ``output.txt``
 there. Exits non-zero if any benchmark failed.
@@ -39,6 +41,7 @@ BENCHMARKS = {
     "peers": ("bench_peers.py", ["--quick"], [], "peers.json"),
     "scaling": ("bench_scaling.py", [], ["--full"], "scaling.json"),
     "soak": ("soak.py", [], ["--full"], "soak.json"),
+    "batch": ("bench_batch.py", ["--quick"], [], "batch.json"),
 }
 
 

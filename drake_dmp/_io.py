@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
 import zipfile
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FormatError", "atomic_save_npz", "atomic_write", "checked_array", "load_npz"]
+__all__ = ["FormatError", "as_path", "atomic_save_npz", "atomic_write", "checked_array", "load_npz"]
 
 # dtype kinds accepted for each kind of stored array (numpy dtype.kind codes).
 _KINDS = {"real": "fiu", "int": "iu", "bool": "b", "str": "U"}
@@ -21,6 +22,39 @@ class FormatError(ValueError):
     """A file that is missing, truncated, of another format, or of an unknown version."""
 
 
+def as_path(path, where: str = "path") -> Path:
+    """``path`` (a str or os.PathLike, not empty) as a Path, else TypeError/ValueError naming ``where``."""
+    if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"{where} must be a file name (str or os.PathLike), got {type(path).__name__}: {path!r}")
+    text = os.fspath(path)
+    if not isinstance(text, str) or not text or "\0" in text:
+        raise ValueError(f"{where} must be a non-empty file name without NUL characters, got {path!r}")
+    return Path(text)
+
+
+def _write_target(path: Path) -> Path:
+    """Where writing ``path`` must go: the final target if ``path`` is a symlink (followed as
+    ``open()`` follows it, also when the target does not exist yet), else ``path`` itself."""
+    if not path.is_symlink():
+        return path
+    target = Path(os.path.realpath(path))
+    if target.is_symlink():  # realpath gives up on a loop of links
+        raise OSError(errno.ELOOP, f"cannot save to {path}: a loop of symbolic links", str(path))
+    return target
+
+
+def _temporary_name(target: Path) -> Path:
+    """A fresh hidden name next to ``target`` that fits the file system's name limit."""
+    token = secrets.token_hex(8)
+    try:
+        limit = os.pathconf(target.parent, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = 255
+    room = max(limit - len(f"..{token}.tmp"), 1)
+    stem = os.fsencode(target.name)[:room].decode(errors="ignore") or "f"
+    return target.parent / f".{stem}.{token}.tmp"
+
+
 def atomic_write(path, write) -> Path:
     """Write a file with ``write(binary_file)`` without ever destroying an existing one.
 
@@ -28,19 +62,27 @@ def atomic_write(path, write) -> Path:
     replace ``path`` with ``os.replace`` (atomic on POSIX). If anything fails (including an
     interrupt), the temporary file is removed and the previous file at ``path`` is untouched.
     The new file gets the permissions of a plain ``open(path, "w")`` (0666 less the umask).
+
+    A ``path`` that is a symbolic link is written through: its (final) target is replaced
+    atomically, in the target's directory, and the link stays a link (as ``open(path, "w")``
+    would do, without its truncate-then-write window). Names up to the file system's limit
+    (255 bytes) work: the temporary name is shortened to fit. Returns ``path`` as given.
     """
-    path = Path(path)
-    if not path.parent.exists():
-        raise FileNotFoundError(f"cannot save to {path}: directory {path.parent} does not exist")
+    path = as_path(path)
+    target = _write_target(path)
+    if not target.parent.exists():
+        raise FileNotFoundError(f"cannot save to {path}: directory {target.parent} does not exist")
+    if target.is_dir():
+        raise IsADirectoryError(f"cannot save to {path}: it is a directory")
     # Like tempfile.mkstemp (O_EXCL, random name) but with mode 0666 & ~umask, not 0600.
-    tmp_name = str(path.parent / f".{path.name}.{secrets.token_hex(8)}.tmp")
+    tmp_name = str(_temporary_name(target))
     fd = os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp_name, path)
+        os.replace(tmp_name, target)
     except BaseException:
         try:
             os.unlink(tmp_name)
@@ -65,7 +107,7 @@ def load_npz(path, *, format_name: str, supported_versions) -> tuple[dict, int]:
     not a readable file of ``format_name`` in one of ``supported_versions`` (whatever numpy or
     zipfile raise on a truncated or corrupt file is reported as a FormatError).
     """
-    path = Path(path)
+    path = as_path(path)
     if path.is_dir():
         raise IsADirectoryError(f"{path} is a directory, not a {format_name} file")
     if not path.is_file():

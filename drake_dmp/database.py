@@ -33,7 +33,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
-from drake_dmp.dmp import _check_samples
+from drake_dmp._validate import check_samples as _check_samples, is_integer
 
 __all__ = ["DatabaseError", "Example", "TrajectoryDatabase"]
 
@@ -50,11 +50,15 @@ class Example:
     """One demonstrated movement. Validated on construction; arrays are stored read-only.
 
     Args:
-        query: task parameters q (m,), e.g. the reach target p_WT.
-        t: strictly increasing sample times (n,), n >= 3 (need not start at 0).
-        y: positions (n, dof) (a 1-D y is one DOF).
-        yd, ydd: optional derivatives (n, dof).
-        label: optional class name.
+        query: task parameters q (m,), e.g. the reach target p_WT (a scalar is m = 1; a 2-D
+            query is an error, it is not flattened).
+        t: strictly increasing sample times (n,), n >= 3 (need not start at 0), in s.
+        y: positions (n, dof) (a 1-D y is one DOF; a (dof, n) y is an error that says to
+            transpose it).
+        yd, ydd: optional derivatives (n, dof), per s and per s^2.
+        label: optional class name (a string).
+
+    Every array must hold finite real numbers: complex, bool and string entries are rejected.
     """
 
     query: np.ndarray
@@ -66,9 +70,14 @@ class Example:
 
     def __post_init__(self):
         try:
-            q = np.array(self.query, dtype=float, copy=True).reshape(-1)
-        except (TypeError, ValueError) as err:
+            q = np.asarray(self.query)
+        except Exception as err:  # noqa: BLE001 - ragged sequences and odd objects
             raise DatabaseError(f"query must be an array of numbers, got {self.query!r}: {err}") from None
+        if q.dtype.kind not in "fiu":
+            raise DatabaseError(f"query must be an array of numbers, got {self.query!r} (dtype {q.dtype})")
+        if q.ndim > 1:
+            raise DatabaseError(f"query must be a vector (m,), got shape {q.shape}")
+        q = np.array(q, dtype=float).reshape(-1)  # a scalar is a query of dimension 1
         if q.size == 0:
             raise DatabaseError("query is empty")
         if not np.all(np.isfinite(q)):
@@ -77,6 +86,8 @@ class Example:
             _, y, yd, ydd = _check_samples(self.t, self.y, self.yd, self.ydd)
         except ValueError as err:
             raise DatabaseError(str(err)) from None
+        if not isinstance(self.label, str):
+            raise DatabaseError(f"label must be a string, got {self.label!r}")
         t = np.array(self.t, dtype=float, copy=True)
         arrays = {"query": q, "t": t, "y": np.array(y, copy=True),
                   "yd": None if yd is None else np.array(yd, copy=True),
@@ -104,12 +115,15 @@ class TrajectoryDatabase(Sequence):
     """An immutable, validated sequence of :class:`Example` with equal dof and query dimension."""
 
     def __init__(self, examples: Iterable[Example]):
+        if isinstance(examples, (Example, str, bytes)) or not hasattr(examples, "__iter__"):
+            raise DatabaseError(f"TrajectoryDatabase: examples must be a sequence of Example, got "
+                                f"{type(examples).__name__}")
         examples = list(examples)
         if not examples:
-            raise DatabaseError("a TrajectoryDatabase needs at least one example")
+            raise DatabaseError("TrajectoryDatabase: examples is empty; a TrajectoryDatabase needs at least one example")
         for i, ex in enumerate(examples):
             if not isinstance(ex, Example):
-                raise DatabaseError(f"example {i}: expected an Example, got {type(ex).__name__}")
+                raise DatabaseError(f"example {i}: expected an Example, got {type(ex).__name__} (examples[{i}])")
         first = examples[0]
         for i, ex in enumerate(examples):
             if ex.dof != first.dof:
@@ -125,13 +139,29 @@ class TrajectoryDatabase(Sequence):
     def from_arrays(cls, *, queries, t, y, yd=None, ydd=None, labels=None) -> "TrajectoryDatabase":
         """Build from per-example sequences; an invalid example is named by its index.
 
-        ``queries`` (E, m); ``t``, ``y`` (and optional ``yd``, ``ydd``, ``labels``): length-E
-        sequences of per-example arrays.
+        ``queries`` (E, m) (a 1-D array is E queries of dimension 1); ``t``, ``y`` (and optional
+        ``yd``, ``ydd``, ``labels``): length-E sequences of per-example arrays.
         """
-        n = len(queries)
+        try:
+            array = np.asarray(queries)
+        except Exception:  # noqa: BLE001 - ragged sequences and odd objects
+            raise DatabaseError(f"queries must be an (E, m) array of numbers, got {queries!r}") from None
+        if array.dtype.kind not in "fiu" or array.ndim not in (1, 2):
+            raise DatabaseError(f"queries must be an (E, m) array of numbers, got dtype {array.dtype}, "
+                                f"shape {array.shape}")
+        n = len(array)
         for name, seq in (("t", t), ("y", y), ("yd", yd), ("ydd", ydd), ("labels", labels)):
+            if name in ("t", "y") and seq is None:
+                raise DatabaseError(f"{name} is required: a sequence of {n} per-example arrays")
+            if seq is not None and (isinstance(seq, str) or not hasattr(seq, "__len__")):
+                raise DatabaseError(f"{name} must be a sequence of {n} per-example entries, got "
+                                    f"{type(seq).__name__}")
             if seq is not None and len(seq) != n:
-                raise DatabaseError(f"{name} has {len(seq)} entries but there are {n} queries")
+                hint = ""
+                if array.ndim == 2 and array.shape[1] == len(seq):
+                    hint = (f"; queries looks transposed (m x E = {array.shape}): pass queries.T, of shape "
+                            f"(E, m) = {array.shape[::-1]}")
+                raise DatabaseError(f"{name} has {len(seq)} entries but there are {n} queries{hint}")
         examples = []
         for i in range(n):
             try:
@@ -150,7 +180,14 @@ class TrajectoryDatabase(Sequence):
     def __getitem__(self, index):
         if isinstance(index, slice):
             return TrajectoryDatabase(self._examples[index])
-        return self._examples[index]
+        return self._examples[self._index(index, "index")]
+
+    def _index(self, index, where: str) -> int:
+        if not (is_integer(index) and isinstance(index, (int, np.integer))):
+            raise TypeError(f"TrajectoryDatabase: {where} must be an integer example index, got {index!r}")
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"TrajectoryDatabase: {where} {index} is out of range for {len(self)} examples")
+        return int(index)
 
     def __repr__(self) -> str:
         return (f"TrajectoryDatabase({len(self)} examples, dof={self.dof}, "
@@ -174,16 +211,24 @@ class TrajectoryDatabase(Sequence):
         return [ex.label for ex in self._examples]
 
     def subset(self, indices) -> "TrajectoryDatabase":
-        """A database of the examples at ``indices`` (in that order)."""
-        return TrajectoryDatabase([self._examples[int(i)] for i in indices])
+        """A database of the examples at ``indices`` (a sequence of integers, in that order)."""
+        if is_integer(indices) or isinstance(indices, (str, bytes)) or not hasattr(indices, "__iter__"):
+            raise TypeError(f"TrajectoryDatabase.subset: indices must be a sequence of example indices, "
+                            f"got {indices!r}")
+        chosen = [self._examples[self._index(i, "subset: indices[]")] for i in indices]
+        if not chosen:
+            raise DatabaseError("TrajectoryDatabase.subset: indices is empty; a database needs at least one example")
+        return TrajectoryDatabase(chosen)
 
     def without(self, index: int) -> "TrajectoryDatabase":
         """All examples but one (for leave-one-out)."""
-        index = range(len(self))[index]
+        index = range(len(self))[self._index(index, "without index")]
         return TrajectoryDatabase(self._examples[:index] + self._examples[index + 1:])
 
     def with_label(self, label: str) -> "TrajectoryDatabase":
         """The examples whose label equals ``label``."""
+        if not isinstance(label, str):
+            raise TypeError(f"TrajectoryDatabase.with_label: label must be a string, got {label!r}")
         chosen = [ex for ex in self._examples if ex.label == label]
         if not chosen:
             raise DatabaseError(f"no example has label {label!r}; labels are {sorted(set(self.labels))}")

@@ -57,6 +57,7 @@ from scipy.spatial.distance import cdist
 
 from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import checked_array
+from drake_dmp._validate import check_bool, check_integer, is_real
 
 __all__ = ["GprHyperparams", "GPR", "GprWarning"]
 
@@ -64,6 +65,7 @@ _FORMAT_VERSION = 1
 _LOG_2PI = math.log(2.0 * math.pi)
 _JITTER_START = 1e-10  # relative to sigma_f^2
 _JITTER_MAX = 1.0  # relative to sigma_f^2; beyond this the factorization is hopeless
+_TINY = np.finfo(np.float64).tiny
 
 
 class GprWarning(UserWarning):
@@ -85,9 +87,14 @@ class GprHyperparams:
 
     def __post_init__(self):
         try:
-            ls = np.array(self.length_scales, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise ValueError(f"GprHyperparams.length_scales must be numbers, got {self.length_scales!r}") from None
+            ls = np.asarray(self.length_scales)
+        except Exception:  # noqa: BLE001 - ragged sequences and odd objects
+            ls = np.asarray(None)
+        if ls.dtype.kind not in "fiu":
+            raise ValueError(f"GprHyperparams.length_scales must be numbers, got {self.length_scales!r}")
+        if ls.ndim > 1:
+            raise ValueError(f"GprHyperparams.length_scales must be a vector (m,), got shape {ls.shape}")
+        ls = np.array(ls, dtype=np.float64).reshape(-1)  # a scalar is one length scale
         ls.setflags(write=False)
         object.__setattr__(self, "length_scales", ls)
         for name in ("sigma_f", "sigma_n"):
@@ -97,10 +104,17 @@ class GprHyperparams:
         for i, v in enumerate(ls):
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"GprHyperparams.length_scales[{i}] = {v} must be finite and > 0")
+            if not math.isfinite(1.0 / v):
+                raise ValueError(f"GprHyperparams.length_scales[{i}] = {v} is too small (1 / l overflows)")
         if not (math.isfinite(self.sigma_f) and self.sigma_f > 0.0):
             raise ValueError(f"GprHyperparams.sigma_f = {self.sigma_f} must be finite and > 0")
+        if not (math.isfinite(self.sigma_f * self.sigma_f) and self.sigma_f * self.sigma_f >= _TINY):
+            raise ValueError(f"GprHyperparams.sigma_f = {self.sigma_f} is out of range: sigma_f^2 over- or "
+                             "underflows")
         if not (math.isfinite(self.sigma_n) and self.sigma_n >= 0.0):
             raise ValueError(f"GprHyperparams.sigma_n = {self.sigma_n} must be finite and >= 0")
+        if not math.isfinite(self.sigma_n * self.sigma_n):
+            raise ValueError(f"GprHyperparams.sigma_n = {self.sigma_n} is out of range: sigma_n^2 overflows")
 
     def __eq__(self, other):
         if not isinstance(other, GprHyperparams):
@@ -122,7 +136,11 @@ class GprHyperparams:
 
     @classmethod
     def from_theta(cls, theta) -> "GprHyperparams":
-        theta = np.asarray(theta, dtype=np.float64).reshape(-1)
+        """From theta = (log l_1..l_m, log sigma_f, log sigma_n), a vector of m + 2 reals."""
+        theta = _real_array(theta, "theta")
+        if theta.ndim != 1:
+            raise ValueError(f"theta must be a vector (m + 2,), got shape {theta.shape}")
+        _check_finite(theta, "theta")
         if theta.size < 3:
             raise ValueError(f"theta = (log l_1..l_m, log sigma_f, log sigma_n) needs m + 2 >= 3 entries, "
                              f"got {theta.size}")
@@ -134,14 +152,60 @@ class GprHyperparams:
 
 
 def _scalar(value, name: str) -> float:
-    """A real scalar (a Python number or a size-1 array) as float, else ValueError naming it."""
+    """A real scalar (a Python or numpy number, or a 0-d array) as float, else ValueError
+    naming it (bool, str, complex and arrays of any other shape are rejected)."""
+    if isinstance(value, (list, tuple, np.ndarray)) and np.shape(value) != ():
+        raise ValueError(f"{name} must be a scalar, got shape {np.shape(value)}")
+    if not is_real(value):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+MAX_RESTARTS = 1000
+"""The most optimizer restarts a fit accepts (each is a full L-BFGS-B run)."""
+
+
+def check_restarts(n_restarts, where: str) -> int:
+    """The number of optimizer restarts: an integer in [0, MAX_RESTARTS], else ValueError."""
+    n_restarts = check_integer(n_restarts, where, minimum=0)
+    if n_restarts > MAX_RESTARTS:
+        raise ValueError(f"{where} = {n_restarts} is too many (at most {MAX_RESTARTS} restarts)")
+    return n_restarts
+
+
+def _real_array(value, name: str) -> np.ndarray:
+    """``value`` as a float64 array if its entries are real numbers (not bool, str, complex or
+    objects), else ValueError naming it. Nothing is reshaped."""
     try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if array.size != 1:
-        raise ValueError(f"{name} must be a scalar, got shape {array.shape}")
-    return float(array.reshape(()))
+        array = np.asarray(value)
+    except Exception:  # noqa: BLE001 - ragged sequences and odd objects
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from None
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must hold real numbers, got dtype {array.dtype}")
+    return np.array(array, dtype=np.float64)
+
+
+def _check_data_scale(A: np.ndarray, name: str, column_names=None) -> None:
+    """ValueError naming the column if a column of the finite data ``A`` (n, k) has a scale the
+    GPR cannot represent: its mean, or the square of its range (which bounds the variance and
+    the squared distances), overflows, or the square of a non-zero range underflows (below the
+    smallest normal number, where the variances and distances lose their precision). So a
+    column's range must be 0 or within about 1.5e-154 .. 1.3e154."""
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        mean = A.mean(axis=0)
+        spread = np.max(A, axis=0) - np.min(A, axis=0)
+        squared = spread * spread
+        too_large = ~(np.isfinite(mean) & np.isfinite(squared))
+        too_small = (spread > 0.0) & (squared < _TINY)
+    for bad, what in ((too_large, "too large to standardize: its mean or squared range overflows"),
+                      (too_small, "too small to standardize: its squared range underflows")):
+        if bad.any():
+            j = int(np.argmax(bad))
+            label = f"{name}[:, {j}]" + (f" ({column_names[j]})" if column_names is not None else "")
+            raise ValueError(
+                f"{label} is {what.split(':')[0]}: it spans {np.min(A[:, j]):.3g} .. {np.max(A[:, j]):.3g} "
+                f"and {what.split(': ')[1]} (a range must be 0 or within about 1.5e-154 .. 1.3e154); rescale "
+                "the data (e.g. change its units)")
 
 
 def _check_finite(a: np.ndarray, name: str) -> None:
@@ -155,8 +219,8 @@ def _check_finite(a: np.ndarray, name: str) -> None:
 
 
 def _validate_xy(X, Y) -> tuple[np.ndarray, np.ndarray]:
-    X = np.array(X, dtype=np.float64)  # copy: we keep it
-    Y = np.asarray(Y, dtype=np.float64)
+    X = _real_array(X, "X")  # a copy: we keep it
+    Y = _real_array(Y, "Y")
     if X.ndim == 1:
         X = X.reshape(-1, 1)
     if X.ndim != 2:
@@ -169,11 +233,15 @@ def _validate_xy(X, Y) -> tuple[np.ndarray, np.ndarray]:
     if m < 1:
         raise ValueError("X has no columns: need a query dimension m >= 1")
     if Y.shape[0] != n:
-        raise ValueError(f"X has {n} rows (examples) but Y has {Y.shape[0]}")
+        hint = (f"; Y looks transposed (p x n = {Y.shape}): pass Y.T, of shape (n, p)"
+                if Y.shape[1] == n else "")
+        raise ValueError(f"X has {n} rows (examples) but Y has {Y.shape[0]}{hint}")
     if Y.shape[1] < 1:
         raise ValueError("Y has no columns: need at least one output (p >= 1)")
     _check_finite(X, "X")
     _check_finite(Y, "Y")
+    _check_data_scale(X, "X")
+    _check_data_scale(Y, "Y")
     return np.ascontiguousarray(X), Y
 
 
@@ -298,6 +366,21 @@ def _newton_polish(f, theta, lo, hi, *, max_iter: int = 6, h: float = 1e-5):
     return theta
 
 
+def _query_array(q) -> np.ndarray:
+    """A query as a float64 array; ValueError for entries that are not real numbers (complex
+    values are rejected, never truncated to their real part; bool and str are not numbers)."""
+    if type(q) is not np.ndarray:
+        try:
+            q = np.asarray(q)
+        except Exception:  # noqa: BLE001 - ragged sequences and odd objects
+            raise ValueError(f"query must be an array of real numbers, got {q!r}") from None
+    if q.dtype != np.float64:
+        if q.dtype.kind not in "iuf":
+            raise ValueError(f"query must hold real numbers, got dtype {q.dtype}")
+        q = q.astype(np.float64)
+    return q
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -352,7 +435,26 @@ class GPR:
         for a in (self._X, self._Xs, self._z, self._z_scaled, self._zt_sf2, self._L, self._L_inv,
                   self._L_inv_sf2, self._y_mean, self._y_std, self._var_scale, self._inv_l, self._neg_half):
             a.setflags(write=False)
+        self._check_bounded()
         return self
+
+    def _check_bounded(self) -> None:
+        """Every prediction is finite: |mean_j| <= |y_mean_j| + sum_i |z_ij std_j sigma_f^2| (the
+        unit kernel row is in [0, 1]) and var_j <= sigma_f^2 std_j^2; ValueError naming the
+        output column otherwise (data or arrays whose scale overflows)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            mean_bound = np.abs(self._y_mean) + np.abs(self._zt_sf2).sum(axis=1)
+            var_bound = self._sf2 * self._var_scale
+            ok = np.isfinite(mean_bound) & np.isfinite(var_bound)
+        derived = (self._Xs, self._cs, self._L_inv_sf2)
+        if not ok.all():
+            j = int(np.argmin(ok))
+            name = f" ({self._output_names[j]})" if self._output_names is not None else ""
+            raise ValueError(f"output column {j}{name}: its predictions or variances would overflow "
+                             f"(y_mean = {self._y_mean[j]:.3g}, y_std = {self._y_std[j]:.3g}); rescale the data")
+        if not all(np.all(np.isfinite(a)) for a in derived):
+            raise ValueError("the GPR's scaled queries or inverse Cholesky factor overflow; rescale the queries "
+                             "or the length scales")
 
     @classmethod
     def fit(
@@ -380,15 +482,17 @@ class GPR:
         n, m = X.shape
         p = Y.shape[1]
         if output_names is not None:
-            output_names = [str(s) for s in output_names]
+            if (isinstance(output_names, str) or not hasattr(output_names, "__iter__")
+                    or not all(isinstance(s, str) for s in output_names)):
+                raise ValueError(f"output_names must be a sequence of {p} strings, got {output_names!r}")
+            output_names = list(output_names)
             if len(output_names) != p:
                 raise ValueError(f"output_names has {len(output_names)} entries but Y has {p} columns")
-        n_restarts = int(n_restarts)
-        if n_restarts < 0:
-            raise ValueError(f"n_restarts = {n_restarts} must be >= 0")
+        n_restarts = check_restarts(n_restarts, "GPR.fit: n_restarts")
+        seed = check_integer(seed, "GPR.fit: seed", minimum=0)
+        if not (is_real(noise_floor) and math.isfinite(noise_floor) and 0.0 < noise_floor < 1.0):
+            raise ValueError(f"noise_floor = {noise_floor!r} must be in (0, 1)")
         noise_floor = float(noise_floor)
-        if not (math.isfinite(noise_floor) and 0.0 < noise_floor < 1.0):
-            raise ValueError(f"noise_floor = {noise_floor} must be in (0, 1)")
         if hyperparams is not None:
             if not isinstance(hyperparams, GprHyperparams):
                 raise ValueError("hyperparams must be a GprHyperparams")
@@ -441,6 +545,8 @@ class GPR:
                 stacklevel=2,
             )
         z = scipy.linalg.cho_solve((L, True), Ys, check_finite=False)
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"cannot solve (K + sigma_n^2 I) z = Y with {hp}: z is not finite")
         return cls._new(
             X=X, hp=hp, jitter=jitter, L=L, z=z, y_mean=y_mean, y_std=y_std, const=const, Ys=Ys,
             output_names=output_names,
@@ -587,7 +693,7 @@ class GPR:
         return R
 
     def _as_query(self, q):
-        q = np.asarray(q, dtype=np.float64)
+        q = _query_array(q)
         if q.ndim == 1 and q.shape[0] == self._m:
             for v in q.tolist():
                 if not math.isfinite(v):
@@ -614,7 +720,9 @@ class GPR:
 
         return_var: also the latent (noise-free) predictive variance in original units, same shape.
         """
-        q = np.asarray(q, dtype=np.float64)
+        q = _query_array(q)
+        if return_var is not False and return_var is not True:
+            check_bool(return_var, "GPR.predict: return_var")
         u = self._single_query_row(q)
         if u is not None and not return_var:  # the hot path: one kernel row, one gemv
             mean = self._zt_sf2 @ u
@@ -626,7 +734,7 @@ class GPR:
     def predict_with_variance(self, q):
         """(mean, var, normalized) in one pass: mean and latent variance as in :meth:`predict`,
         plus the shared normalized variance s / sigma_f^2 in [0, 1] (float, or (k,) for a batch)."""
-        q = np.asarray(q, dtype=np.float64)
+        q = _query_array(q)
         u = self._single_query_row(q)
         if u is not None:
             mean = self._zt_sf2 @ u
@@ -681,12 +789,13 @@ class GPR:
         """
         Ys = self._require_ys()
         m = self._m
+        check_bool(eval_gradient, "log_marginal_likelihood: eval_gradient")
         if theta is None:
             hp = self._hp
             log_sn = math.log(hp.sigma_n) if hp.sigma_n > 0.0 else -math.inf  # sigma_n = 0 allowed here
             theta = np.concatenate([np.log(hp.length_scales), [math.log(hp.sigma_f), log_sn]])
         else:
-            theta = np.asarray(theta, dtype=np.float64).reshape(-1)
+            theta = _real_array(theta, "theta")
             if theta.shape != (m + 2,):
                 raise ValueError(f"theta has {theta.size} entries, expected m + 2 = {m + 2}")
             _check_finite(theta, "theta")
@@ -737,6 +846,9 @@ class GPR:
     @classmethod
     def from_arrays(cls, arrays) -> "GPR":
         """Inverse of to_arrays (accepts a dict or an opened npz)."""
+        if not isinstance(arrays, (dict, np.lib.npyio.NpzFile)) and not hasattr(arrays, "keys"):
+            raise TypeError(f"GPR.from_arrays: arrays must be a dict of arrays or an opened npz, got "
+                            f"{type(arrays).__name__}")
         required = ["gpr_format_version", "x_train", "length_scales", "sigma_f", "sigma_n", "jitter",
                     "cholesky", "z", "y_mean", "y_std", "constant_outputs"]
         for key in required:

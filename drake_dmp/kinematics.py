@@ -1,5 +1,9 @@
 """Position inverse kinematics in numpy: damped least squares with null-space posture control.
 
+:class:`SerialChainKinematics` gives such an ``fk`` / ``jacobian`` pair for a point of any
+serial chain of revolute and prismatic joints of a MultibodyPlant (read once from the plant's
+joint frames, then numpy only).
+
 Generic: the robot enters only through a forward kinematics ``fk(theta) -> p`` and its
 translational Jacobian ``jacobian(theta) -> J = dp/dtheta``, both vectorized over leading batch
 dimensions (``theta`` (..., dof) -> ``p`` (..., 3), ``J`` (..., 3, dof)), such as
@@ -40,8 +44,8 @@ import numpy as np
 
 from drake_dmp.robots import hoap3_arm_fk, hoap3_arm_jacobian, hoap3_arm_limits
 
-__all__ = ["IKError", "solve_position_ik", "track_path_ik", "hoap3_fk", "hoap3_jacobian",
-           "hoap3_ik", "hoap3_track_path"]
+__all__ = ["IKError", "solve_position_ik", "track_path_ik", "SerialChainKinematics", "hoap3_fk",
+           "hoap3_jacobian", "hoap3_ik", "hoap3_track_path"]
 
 
 class IKError(ValueError):
@@ -303,6 +307,187 @@ def track_path_ik(path, *, fk: Callable, jacobian: Callable, theta_start, theta_
                       f"> max_joint_step {max_joint_step:g} (another IK branch?)",
                       index=i + 1, target=path[i + 1])
     return theta
+
+
+# --------------------------------------------------------------------------------------------
+# Forward kinematics and Jacobian of a serial chain, read from a MultibodyPlant
+# --------------------------------------------------------------------------------------------
+
+
+def _rotation_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about the unit ``axis`` by ``angle`` (...) (Rodrigues)."""
+    x, y, z = axis
+    c, s = np.cos(angle), np.sin(angle)
+    C = 1.0 - c
+    R = np.empty(np.shape(angle) + (3, 3))
+    R[..., 0, 0] = c + x * x * C
+    R[..., 0, 1] = x * y * C - z * s
+    R[..., 0, 2] = x * z * C + y * s
+    R[..., 1, 0] = y * x * C + z * s
+    R[..., 1, 1] = c + y * y * C
+    R[..., 1, 2] = y * z * C - x * s
+    R[..., 2, 0] = z * x * C - y * s
+    R[..., 2, 1] = z * y * C + x * s
+    R[..., 2, 2] = c + z * z * C
+    return R
+
+
+class SerialChainKinematics:
+    """Vectorized forward kinematics and translational Jacobian of a point Q of a serial chain
+    of a MultibodyPlant, in numpy (for :func:`solve_position_ik` / :func:`track_path_ik`, and
+    wherever the plant's per-configuration calls would cost too much).
+
+    The chain is the path of joints from the world to the body of frame F (``frame_name``);
+    its revolute and prismatic joints are the chain's coordinates q (``dof`` of them, in
+    order from the world out: ``joints``), its weld joints fixed transforms; any other joint
+    (floating, ball, planar, ...) is a ValueError. Q is the point ``p_FQ`` of F (default its
+    origin). Read once from the finalized plant: each joint's frames F_j on its parent and M_j
+    on its child, its axis (in F_j), and the fixed transforms of the welds. Then, for
+    configurations q (..., dof):
+
+    * ``fk(q)`` -> p_WQ (..., 3); ``jacobian(q)`` -> dp_WQ/dq (..., 3, dof) (column j:
+      a_j x (p_WQ - o_j) for a revolute joint of world axis a_j through o_j, a_j for a prismatic
+      one); ``pose(q)`` -> X_WF (..., 4, 4); ``frame_axis(q, axis)`` -> a direction fixed in F,
+      in W.
+    * ``position_indices``: where each coordinate is in the plant's q (``q_plant[...,
+      kin.position_indices]`` gives the chain's q); ``lower`` / ``upper`` / ``limits``: the
+      joints' position limits.
+
+    They agree with the plant's ``CalcPointsPositions`` / ``CalcJacobianTranslationalVelocity``
+    to round-off (tests/test_kinematics.py, on the iiwa and on a chain with a prismatic joint
+    and welds). The last configuration's chain is cached (one entry, keyed by the bytes of q),
+    so ``fk`` and ``jacobian`` of the same q cost one pass.
+    """
+
+    def __init__(self, plant, *, frame_name: str, p_FQ=(0.0, 0.0, 0.0), model_instance=None):
+        from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
+
+        who = "SerialChainKinematics"
+        if not plant.is_finalized():
+            raise ValueError(f"{who}: the plant must be finalized")
+        has = (plant.HasFrameNamed(frame_name) if model_instance is None
+               else plant.HasFrameNamed(frame_name, model_instance))
+        if not has:
+            raise ValueError(f"{who}: the plant has no frame named {frame_name!r}")
+        frame = (plant.GetFrameByName(frame_name) if model_instance is None
+                 else plant.GetFrameByName(frame_name, model_instance))
+        context = plant.CreateDefaultContext()
+        by_child = {}
+        for index in plant.GetJointIndices():
+            joint = plant.get_joint(index)
+            by_child[joint.child_body().index()] = joint
+        path, body = [], frame.body()
+        while body.index() != plant.world_body().index():
+            joint = by_child.get(body.index())
+            if joint is None:  # pragma: no cover (a finalized plant joins every body)
+                raise ValueError(f"{who}: body {body.name()!r} has no inboard joint")
+            path.append(joint)
+            body = joint.parent_body()
+        path.reverse()
+        joints = []
+        for joint in path:
+            if isinstance(joint, (RevoluteJoint, PrismaticJoint)):
+                joints.append(joint)
+            elif not isinstance(joint, WeldJoint):
+                raise ValueError(f"{who}: joint {joint.name()!r} ({joint.type_name()}) between the world and "
+                                 f"{frame_name!r} is not revolute, prismatic or a weld")
+        if not joints:
+            raise ValueError(f"{who}: no revolute or prismatic joint between the world and {frame_name!r}")
+        self.joints = tuple(joint.name() for joint in joints)
+        self.dof = len(joints)
+        self.position_indices = np.array([joint.position_start() for joint in joints])
+        base = joints[0].parent_body()
+        self._X_WBase = base.body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+        self._X_PF, self._X_MC, self._axes, self._prismatic, self._X_between = [], [], [], [], []
+        previous = None
+        for joint in joints:
+            if previous is not None:
+                # Welds between the previous joint's child and this joint's parent (constant).
+                same = joint.parent_body().index() == previous.index()
+                self._X_between.append(None if same else plant.CalcRelativeTransform(
+                    context, previous.body_frame(), joint.parent_body().body_frame()).GetAsMatrix4())
+            prismatic = isinstance(joint, PrismaticJoint)
+            axis = joint.translation_axis() if prismatic else joint.revolute_axis()
+            self._X_PF.append(joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4())
+            self._X_MC.append(joint.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4())
+            self._axes.append(np.asarray(axis, dtype=float))
+            self._prismatic.append(prismatic)
+            previous = joint.child_body()
+        self._X_between.append(None)
+        X_LastF = plant.CalcRelativeTransform(context, previous.body_frame(), frame)
+        p_FQ = np.asarray(p_FQ, dtype=float)
+        if p_FQ.shape != (3,) or not np.all(np.isfinite(p_FQ)):
+            raise ValueError(f"{who}: p_FQ must be 3 finite numbers, got {p_FQ}")
+        self._X_LastF = X_LastF.GetAsMatrix4()
+        self._p_LastQ = (X_LastF.translation() if not p_FQ.any() else X_LastF.multiply(p_FQ)).copy()
+        self._frame_rotation = X_LastF.rotation().matrix().copy()
+        # Revolute joints about +-z of their frame: only two columns of the pose change.
+        self._z_sign = [float(a[2]) if (not pr and np.allclose(a[:2], 0.0)) else 0.0
+                        for a, pr in zip(self._axes, self._prismatic)]
+        self._any_prismatic = any(self._prismatic)
+        self._cache_key, self._cache = None, None
+        self.lower = np.array([joint.position_lower_limits()[0] for joint in joints])
+        self.upper = np.array([joint.position_upper_limits()[0] for joint in joints])
+
+    @property
+    def limits(self) -> np.ndarray:
+        """Joint position limits (dof, 2) [lower, upper] (rad or m)."""
+        return np.column_stack([self.lower, self.upper])
+
+    def _chain(self, q):
+        q = np.asarray(q, dtype=float)
+        if q.shape[-1:] != (self.dof,):
+            raise ValueError(f"SerialChainKinematics: q must have {self.dof} entries in its last axis "
+                             f"({', '.join(self.joints)}), got shape {q.shape}")
+        key = (q.shape, q.tobytes())
+        if self._cache_key == key:
+            return self._cache
+        X = np.broadcast_to(self._X_WBase, q.shape[:-1] + (4, 4)).copy()
+        axes_W, origins_W = [], []
+        for i in range(self.dof):
+            X = X @ self._X_PF[i]  # joint frame F_i on the parent (= its mobilizer frame)
+            axes_W.append(X[..., :3, :3] @ self._axes[i])
+            origins_W.append(X[..., :3, 3].copy())
+            sign = self._z_sign[i]
+            if self._prismatic[i]:
+                X[..., :3, 3] = X[..., :3, 3] + axes_W[-1] * q[..., i, None]
+            elif sign != 0.0:
+                c, s = np.cos(q[..., i])[..., None], sign * np.sin(q[..., i])[..., None]
+                x0, x1 = X[..., :, 0].copy(), X[..., :, 1]
+                X[..., :, 0] = c * x0 + s * x1
+                X[..., :, 1] = c * x1 - s * x0
+            else:
+                J = np.zeros(q.shape[:-1] + (4, 4))
+                J[..., :3, :3] = _rotation_about(self._axes[i], q[..., i])
+                J[..., 3, 3] = 1.0
+                X = X @ J
+            X = X @ self._X_MC[i]
+            if self._X_between[i] is not None:
+                X = X @ self._X_between[i]
+        p = X[..., :3, :3] @ self._p_LastQ + X[..., :3, 3]
+        self._cache_key = key
+        self._cache = (p, X, np.stack(axes_W, axis=-2), np.stack(origins_W, axis=-2))
+        return self._cache
+
+    def fk(self, q) -> np.ndarray:
+        """Point position p_WQ (..., 3) for joints q (..., dof)."""
+        return self._chain(q)[0].copy()
+
+    def pose(self, q) -> np.ndarray:
+        """Pose X_WF (..., 4, 4) of the frame F."""
+        return self._chain(q)[1] @ self._X_LastF
+
+    def frame_axis(self, q, axis=(1.0, 0.0, 0.0)) -> np.ndarray:
+        """A direction fixed in F (default its +x), expressed in W: (..., 3)."""
+        return self._chain(q)[1][..., :3, :3] @ self._frame_rotation @ np.asarray(axis, dtype=float)
+
+    def jacobian(self, q) -> np.ndarray:
+        """Translational Jacobian dp_WQ/dq (..., 3, dof)."""
+        p, _, axes, origins = self._chain(q)
+        J = np.cross(axes, p[..., None, :] - origins)
+        if self._any_prismatic:
+            J[..., self._prismatic, :] = axes[..., self._prismatic, :]
+        return np.swapaxes(J, -1, -2)
 
 
 # --------------------------------------------------------------------------------------------

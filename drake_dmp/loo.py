@@ -30,8 +30,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from drake_dmp._validate import (check_array, check_bool, check_callable, check_choice, check_non_negative,
+                                 check_positive, is_integer, positive_finite)
 from drake_dmp.database import TrajectoryDatabase
-from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, _check_samples, rollout
+from drake_dmp.dmp import _DEFAULT_CONFIG, DmpConfig, DmpParams, _check_n_basis, _check_samples, rollout
 from drake_dmp.mpg import MPG
 from drake_dmp.rtg import RTG
 
@@ -42,7 +44,12 @@ METHODS = ("mpg", "rtg")
 
 @dataclass(frozen=True)
 class LooResult:
-    """Leave-one-out scores for each N (rows follow ``n_basis``)."""
+    """Leave-one-out scores for each N (rows follow ``n_basis``).
+
+    ``errors`` and ``scores`` are in the units of the demonstrations' y (``unit``, e.g. "rad"),
+    the Cartesian ones in the units of ``fk``'s output (``unit_cartesian``, e.g. "m"), the
+    duration errors and ``seconds`` in s.
+    """
 
     method: str
     n_basis: tuple[int, ...]
@@ -55,29 +62,44 @@ class LooResult:
     tolerance: float
     selected_on: str
     seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))  # wall time per N (fit + LOO)
+    unit: str = "units of y"             # of errors and scores
+    unit_cartesian: str = "units of fk"  # of errors_cartesian and scores_cartesian
 
     def summary(self) -> str:
+        """A table: per N the mean Eq. 17 error (Eq. 18 score) with its unit, the mean duration
+        error (s) and the time the fit and the leave-one-out took (s)."""
+        cartesian = self.scores_cartesian is not None
         lines = [f"leave-one-out ({self.method}), chosen N = {self.chosen_n_basis} "
                  f"(smallest within {100 * self.tolerance:.0f}% of the best {self.selected_on} score)",
-                 "   N   score (DOF)" + ("   score (Cartesian)" if self.scores_cartesian is not None else "")]
+                 f"   N   score (DOF, {self.unit})" + (f"   score (Cartesian, {self.unit_cartesian})" if cartesian else "")
+                 + "   mean |tau error| (s)" + ("   time (s)" if len(self.seconds) else "")]
         for i, n in enumerate(self.n_basis):
-            row = f"{n:4d}   {self.scores[i]:.6g}"
-            if self.scores_cartesian is not None:
-                row += f"   {self.scores_cartesian[i]:.6g}"
+            row = f"{n:4d}   {self.scores[i]:.6g} {self.unit}"
+            if cartesian:
+                row += f"   {self.scores_cartesian[i]:.6g} {self.unit_cartesian}"
+            row += f"   {float(np.mean(self.duration_errors[i])):.4g} s"
+            if len(self.seconds):
+                row += f"   {self.seconds[i]:.2f} s"
             lines.append(row)
         return "\n".join(lines)
 
 
 def choose_n_basis(n_basis: Sequence[int], scores: Sequence[float], *, tolerance: float = 0.05) -> int:
-    """The smallest N whose score is within ``tolerance`` (relative) of the best score."""
-    n_basis = np.asarray(n_basis)
-    scores = np.asarray(scores, dtype=float)
-    if n_basis.shape != scores.shape or n_basis.size == 0:
+    """The smallest N whose score is within ``tolerance`` (relative) of the best score.
+
+    n_basis: the N tried (integers >= 2); scores: their finite scores >= 0 (any unit, the same
+    for all); tolerance: a finite number >= 0 (0.05 = 5 %).
+    """
+    n_basis = _n_basis_tuple(n_basis, "choose_n_basis")
+    scores = check_array(scores, "choose_n_basis: scores", finite=False)
+    if scores.shape != (len(n_basis),) or not n_basis:
         raise ValueError("choose_n_basis: n_basis and scores must be non-empty and of equal length")
+    n_basis = np.asarray(n_basis)
     if not np.all(np.isfinite(scores)):
         raise ValueError(f"choose_n_basis: scores must be finite, got {scores}")
-    if not (np.isfinite(tolerance) and tolerance >= 0):
-        raise ValueError(f"choose_n_basis: tolerance must be finite and >= 0, got {tolerance!r}")
+    if np.any(scores < 0):
+        raise ValueError(f"choose_n_basis: scores must be >= 0 (errors), got {scores}")
+    _check_tolerance(tolerance, "choose_n_basis")
     best = scores.min()
     ok = scores <= best * (1 + tolerance) + 1e-300
     return int(n_basis[ok].min())
@@ -85,14 +107,30 @@ def choose_n_basis(n_basis: Sequence[int], scores: Sequence[float], *, tolerance
 
 def trajectory_error(params: DmpParams, t_ref, y_ref, *, dt: float = 0.002,
                      fk: Callable | None = None) -> tuple[float, float | None]:
-    """Eq. 17 between a DMP and a reference trajectory (t_ref (n,), y_ref (n, dof)).
+    """Eq. 17 between a DMP and a reference trajectory.
 
-    Returns (error in DOF space, error in Cartesian space or None without ``fk``).
+    Args:
+        params: the DMP (tau in s).
+        t_ref: reference sample times (n,), in s, strictly increasing.
+        y_ref: reference positions (n, dof), in the units of the DMP's y (e.g. rad).
+        dt: Euler step of the rollout (s).
+        fk: optional forward kinematics, (n, dof) array -> (n, k) array (e.g. positions in m).
+
+    Returns:
+        (error in DOF space, in the units of y; error in Cartesian space, in the units of fk's
+        output, or None without ``fk``): the mean distance over the n samples (Eq. 17), with the
+        rollout started at y_ref[0] and compared at the same normalized time t / tau.
     """
+    if not isinstance(params, DmpParams):
+        raise ValueError(f"trajectory_error: params must be a DmpParams, got {type(params).__name__}")
     try:
         t_ref, y_ref, _, _ = _check_samples(t_ref, y_ref)  # t_ref now starts at 0
     except ValueError as err:
         raise ValueError(f"trajectory_error: the reference trajectory: {err}") from None
+    if y_ref.shape[1] != params.dof:
+        raise ValueError(f"trajectory_error: y_ref has {y_ref.shape[1]} DOF columns, the DMP has {params.dof}")
+    check_positive(dt, "trajectory_error: dt (s)")
+    check_callable(fk, "trajectory_error: fk")
     t_gen, y_gen, _, _ = rollout(params, dt=dt, y0=y_ref[0])
     s = t_ref / t_ref[-1]
     at = np.minimum(s * params.tau, t_gen[-1])
@@ -100,14 +138,39 @@ def trajectory_error(params: DmpParams, t_ref, y_ref, *, dt: float = 0.002,
     err = float(np.linalg.norm(y_cmp - y_ref, axis=1).mean())
     err_c = None
     if fk is not None:
-        err_c = float(np.linalg.norm(np.asarray(fk(y_cmp)) - np.asarray(fk(y_ref)), axis=1).mean())
+        p_cmp, p_ref = (_fk_points(fk, y, len(y_ref)) for y in (y_cmp, y_ref))
+        if p_cmp.shape != p_ref.shape:
+            raise ValueError(f"trajectory_error: fk gave arrays of shapes {p_cmp.shape} and {p_ref.shape}")
+        err_c = float(np.linalg.norm(p_cmp - p_ref, axis=1).mean())
     return err, err_c
 
 
+def _fk_points(fk, y, n) -> np.ndarray:
+    points = check_array(fk(y), "trajectory_error: the output of fk")
+    if points.ndim != 2 or points.shape[0] != n:
+        raise ValueError(f"trajectory_error: fk must map (n, dof) to (n, k) with n = {n}, got shape {points.shape}")
+    return points
+
+
+def _n_basis_tuple(n_basis, where: str) -> tuple[int, ...]:
+    if is_integer(n_basis) or isinstance(n_basis, (str, bytes)) or not hasattr(n_basis, "__iter__"):
+        raise TypeError(f"{where}: n_basis must be a sequence of integers >= 2 (e.g. (10, 18, 27); for one N "
+                        f"write ({n_basis!r},)), got {n_basis!r}")
+    return tuple(_check_n_basis(n, what=f"{where}: every n_basis") for n in n_basis)
+
+
+def _check_tolerance(tolerance, where: str) -> float:
+    try:
+        return check_non_negative(tolerance, "tolerance")
+    except ValueError:
+        raise ValueError(f"{where}: tolerance must be finite and >= 0, got {tolerance!r}") from None
+
+
 def leave_one_out(db: TrajectoryDatabase, *, method: str = "mpg", n_basis: Sequence[int] = (10, 18, 27),
-                  config: DmpConfig = DmpConfig(), fk: Callable | None = None, dt: float = 0.002,
+                  config: DmpConfig = _DEFAULT_CONFIG, fk: Callable | None = None, dt: float = 0.002,
                   tolerance: float = 0.05, select_on: str = "dof", refit: bool = False,
-                  progress: Callable[[str], None] | None = None, **fit_kwargs) -> LooResult:
+                  progress: Callable[[str], None] | None = None, unit: str = "units of y",
+                  unit_cartesian: str = "units of fk", **fit_kwargs) -> LooResult:
     """Leave-one-out cross-validation of ``method`` ("mpg" or "rtg") for each N in ``n_basis``.
 
     Args:
@@ -118,23 +181,34 @@ def leave_one_out(db: TrajectoryDatabase, *, method: str = "mpg", n_basis: Seque
         select_on: "dof" or "cartesian" (needs ``fk``): which score picks N.
         refit: MPG only -- refit the GPR on the other examples explicitly (same hyperparameters)
             instead of the closed form; for verification.
-        progress: optional callback receiving a line per N.
+        progress: optional callback receiving a line per N (scores with their units, time in s).
+        unit, unit_cartesian: the units of y and of fk's output (e.g. "rad", "m"), printed with
+            the scores (:meth:`LooResult.summary`, ``progress``).
         fit_kwargs: passed to :meth:`MPG.fit` / :meth:`RTG.fit` (e.g. ``influence_radius``).
     """
-    if method not in METHODS:
-        raise ValueError(f"leave_one_out: method must be one of {METHODS}, got {method!r}")
-    if select_on not in ("dof", "cartesian"):
-        raise ValueError(f"leave_one_out: select_on must be 'dof' or 'cartesian', got {select_on!r}")
+    if not isinstance(db, TrajectoryDatabase):
+        raise TypeError(f"leave_one_out: db must be a TrajectoryDatabase, got {type(db).__name__}")
+    check_choice(method, METHODS, "leave_one_out: method")
+    check_choice(select_on, ("dof", "cartesian"), "leave_one_out: select_on")
+    check_callable(fk, "leave_one_out: fk")
+    check_callable(progress, "leave_one_out: progress")
+    check_bool(refit, "leave_one_out: refit")
+    if not isinstance(config, DmpConfig):
+        raise ValueError(f"leave_one_out: config must be a DmpConfig, got {type(config).__name__}")
+    for name, value in (("unit", unit), ("unit_cartesian", unit_cartesian)):
+        if not isinstance(value, str):
+            raise TypeError(f"leave_one_out: {name} must be a string, got {value!r}")
     if select_on == "cartesian" and fk is None:
         raise ValueError("leave_one_out: select_on='cartesian' needs a forward kinematics function fk")
+    if refit and method != "mpg":
+        raise ValueError("leave_one_out: refit=True is for method='mpg' only (RTG's leave-one-out is exact)")
     if len(db) < 3:
         raise ValueError(f"leave_one_out needs at least 3 examples, got {len(db)}")
-    n_basis = tuple(_check_n_basis(n, what="leave_one_out: every n_basis") for n in n_basis)
+    n_basis = _n_basis_tuple(n_basis, "leave_one_out")
     if not n_basis:
         raise ValueError("leave_one_out: n_basis is empty")
-    if not (np.isfinite(tolerance) and tolerance >= 0):
-        raise ValueError(f"leave_one_out: tolerance must be finite and >= 0, got {tolerance!r}")
-    if not (np.isfinite(dt) and dt > 0):
+    _check_tolerance(tolerance, "leave_one_out")
+    if not positive_finite(dt):
         raise ValueError(f"leave_one_out: dt must be positive and finite, got {dt!r}")
     E = len(db)
     errors = np.zeros((len(n_basis), E))
@@ -163,13 +237,14 @@ def leave_one_out(db: TrajectoryDatabase, *, method: str = "mpg", n_basis: Seque
             dur[i, k] = abs(params.tau - ex.duration)
         seconds[i] = time.perf_counter() - start
         if progress is not None:
-            line = f"  {method.upper()} N={n:3d}: score {errors[i].mean():.4g}"
+            line = f"  {method.upper()} N={n:3d}: score {errors[i].mean():.4g} {unit}"
             if errors_c is not None:
-                line += f" (Cartesian {errors_c[i].mean():.4g})"
+                line += f" (Cartesian {errors_c[i].mean():.4g} {unit_cartesian})"
             progress(line + f"  [{seconds[i]:.1f} s]")
     scores = errors.mean(axis=1)
     scores_c = None if errors_c is None else errors_c.mean(axis=1)
     chosen = choose_n_basis(n_basis, scores if select_on == "dof" else scores_c, tolerance=tolerance)
     return LooResult(method=method, n_basis=n_basis, errors=errors, scores=scores,
                      errors_cartesian=errors_c, scores_cartesian=scores_c, duration_errors=dur,
-                     chosen_n_basis=chosen, tolerance=tolerance, selected_on=select_on, seconds=seconds)
+                     chosen_n_basis=chosen, tolerance=tolerance, selected_on=select_on, seconds=seconds,
+                     unit=unit, unit_cartesian=unit_cartesian)

@@ -10,7 +10,6 @@ queries, z and the hyperparameters.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,9 +18,10 @@ import numpy as np
 from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
-from drake_dmp._validate import is_integer as _is_integer
-from drake_dmp.dmp import DmpConfig, DmpParams, _check_n_basis, fit_dmp, param_vector_size
-from drake_dmp.gpr import GPR, GprHyperparams
+from drake_dmp._validate import check_bool, check_choice, check_integer, is_integer as _is_integer
+from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpParams, _check_n_basis,
+                           _check_ridge, _vector_entry_name, fit_dmp, param_vector_size)
+from drake_dmp.gpr import GPR, GprHyperparams, _check_data_scale, _query_array, check_restarts
 
 __all__ = ["HYPERPARAM_OUTPUTS", "MPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
 
@@ -29,15 +29,17 @@ FORMAT_NAME = "drake_dmp.MPG"
 FORMAT_VERSION = 1
 
 
-def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
+def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = _DEFAULT_CONFIG,
                     derivative_method: str = "finite_difference", ridge: float = 0.0) -> list[DmpParams]:
     """Encode every example as a DMP with ``n_basis`` basis functions (Eqs. 7-9)."""
     if not isinstance(db, TrajectoryDatabase):
-        raise TypeError(f"expected a TrajectoryDatabase, got {type(db).__name__}")
+        raise TypeError(f"db: expected a TrajectoryDatabase, got {type(db).__name__}")
     # Arguments first, so that a bad n_basis is not reported as a problem of example 0.
     n_basis = _check_n_basis(n_basis)
     if not isinstance(config, DmpConfig):
         raise ValueError(f"config must be a DmpConfig, got {type(config).__name__}")
+    check_choice(derivative_method, DERIVATIVE_METHODS, "derivative_method")
+    _check_ridge(ridge)
     params = []
     with single_threaded_blas():
         for i, ex in enumerate(db):
@@ -75,14 +77,23 @@ def hyperparams_from_outputs(db: TrajectoryDatabase, *, outputs=("tau", "goal"),
         raise TypeError(f"hyperparams_from_outputs: db must be a TrajectoryDatabase, got {type(db).__name__}")
     if isinstance(outputs, str):
         outputs = (outputs,)
-    outputs = tuple(outputs)
-    unknown = [o for o in outputs if o not in HYPERPARAM_OUTPUTS]
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        outputs = (outputs,)
+    n_restarts, seed = _check_restarts(n_restarts, seed, "hyperparams_from_outputs")
+    unknown = [o for o in outputs if not isinstance(o, str) or o not in HYPERPARAM_OUTPUTS]
     if not outputs or unknown or len(set(outputs)) != len(outputs):
         raise ValueError(f"hyperparams_from_outputs: outputs must be distinct names from {HYPERPARAM_OUTPUTS}, "
                          f"got {outputs!r}")
     columns = {"tau": lambda ex: [ex.duration], "goal": lambda ex: ex.y[-1], "start": lambda ex: ex.y[0]}
     Y = np.stack([np.concatenate([np.ravel(columns[o](ex)) for o in outputs]) for ex in db])
     return GPR.fit(db.queries, Y, n_restarts=n_restarts, seed=seed).hyperparams
+
+
+def _check_restarts(n_restarts, seed, where: str) -> tuple[int, int]:
+    return (check_restarts(n_restarts, f"{where}: n_restarts"),
+            check_integer(seed, f"{where}: seed", minimum=0))
 
 
 def goal_hyperparams(db: TrajectoryDatabase, *, n_restarts: int = 4, seed: int = 0) -> GprHyperparams:
@@ -124,7 +135,7 @@ class ParamsVariance:
 class MPG:
     """Generalizes DMPs to new queries. Build with :meth:`fit` or :meth:`load`."""
 
-    def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = DmpConfig()):
+    def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = _DEFAULT_CONFIG):
         if not isinstance(gpr, GPR):
             raise ValueError(f"MPG: gpr must be a GPR, got {type(gpr).__name__}")
         n_basis = _check_n_basis(n_basis, what="MPG: n_basis")
@@ -140,10 +151,10 @@ class MPG:
         self.n_basis = int(n_basis)
         self.dof = int(dof)
         self.query_dim = gpr.input_dim
-        self.config = dataclasses.replace(config)  # a validated copy, shared by every query's DmpParams
+        self.config = config  # immutable, shared by every query's DmpParams
 
     @classmethod
-    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
+    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = _DEFAULT_CONFIG,
             hyperparams: GprHyperparams | None = None, hyperparams_from: str = "all",
             n_restarts: int = 4, seed: int = 0,
             derivative_method: str = "finite_difference", ridge: float = 0.0) -> "MPG":
@@ -160,13 +171,20 @@ class MPG:
             n_restarts, seed: deterministic optimizer restarts.
             derivative_method, ridge: passed to :func:`~drake_dmp.dmp.fit_dmp`.
         """
-        if hyperparams_from not in ("all", "goal"):
+        if not (isinstance(hyperparams_from, str) and hyperparams_from in ("all", "goal")):
             raise ValueError(f"MPG.fit: hyperparams_from must be 'all' or 'goal', got {hyperparams_from!r}")
+        if hyperparams is not None and not isinstance(hyperparams, GprHyperparams):
+            raise ValueError(f"MPG.fit: hyperparams must be a GprHyperparams or None, got "
+                             f"{type(hyperparams).__name__}")
+        n_restarts, seed = _check_restarts(n_restarts, seed, "MPG.fit")
         params = encode_database(db, n_basis=n_basis, config=config,
                                  derivative_method=derivative_method, ridge=ridge)
+        _check_data_scale(db.queries, "MPG.fit: the queries")
+        Y = np.stack([p.to_vector() for p in params])
+        _check_data_scale(Y, "MPG.fit: the DMP parameters [tau, g, y0, w]",
+                          [_vector_entry_name(j, db.dof) for j in range(Y.shape[1])])
         if hyperparams is None and hyperparams_from == "goal":
             hyperparams = goal_hyperparams(db, n_restarts=n_restarts, seed=seed)
-        Y = np.stack([p.to_vector() for p in params])
         gpr = GPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)
         return cls(gpr=gpr, n_basis=n_basis, dof=db.dof, config=config)
 
@@ -193,6 +211,8 @@ class MPG:
 
     def query(self, q, *, return_var: bool = False):
         """Generalize to query ``q`` (m,): a :class:`DmpParams`, plus a :class:`ParamsVariance`."""
+        if return_var is not False and return_var is not True:
+            check_bool(return_var, "MPG.query: return_var")
         if return_var:
             mean, var, normalized = self._gpr.predict_with_variance(q)
             self._check_single(mean)
@@ -204,7 +224,7 @@ class MPG:
 
     def query_batch(self, Q) -> list[DmpParams]:
         """Generalize to queries Q (k, m)."""
-        Q = np.asarray(Q, dtype=float)
+        Q = _query_array(Q)
         if Q.ndim != 2:
             raise ValueError(f"query_batch expects queries of shape (k, {self.query_dim}), got {Q.shape}")
         return [self.params_from_vector(v) for v in self._gpr.predict(Q)]
@@ -212,7 +232,11 @@ class MPG:
     def params_from_vector(self, vector) -> DmpParams:
         """Unpack a parameter vector; a non-positive generalized duration is an error."""
         if type(vector) is not np.ndarray or vector.dtype != np.float64:
-            vector = np.asarray(vector, dtype=float)
+            vector = np.asarray(vector)
+            if vector.dtype.kind not in "fiu":
+                raise ValueError(f"MPG.params_from_vector: the parameter vector must hold real numbers, got "
+                                 f"dtype {vector.dtype}")
+            vector = vector.astype(np.float64)
         if vector.shape != self._param_shape:
             raise ValueError(f"MPG.params_from_vector: the parameter vector must have shape "
                              f"({self.param_size},) for n_basis={self.n_basis}, dof={self.dof}, "
@@ -248,6 +272,17 @@ class MPG:
 
     @classmethod
     def load(cls, path) -> "MPG":
+        """A model saved by :meth:`save` (no training data needed).
+
+        Units are those of the training data, unchanged: the queries q in the units of the
+        database's queries (e.g. m for a reach target), tau in s, g, y0 and the weights w in the
+        units of the demonstrated positions y (e.g. rad for joint angles; w in units of y, as the
+        forcing term is tau^2 ydd - ...). The hyperparameters' length scales are in query units;
+        sigma_f and sigma_n in standardized output units.
+
+        Raises FileNotFoundError for a missing file and :class:`~drake_dmp.FormatError` for a
+        file that is not a complete, consistent MPG model of a known version.
+        """
         arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
         try:
             n_basis = checked_array(arrays, "n_basis", kind="int", ndim=0)

@@ -29,6 +29,7 @@ Every file is written atomically (a temporary file in the same directory, then
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import math
@@ -38,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_dmp._io import atomic_write
+from drake_dmp._io import as_path, atomic_write
 
 __all__ = ["Report", "Section", "ComparisonRow", "atomic_write_text", "to_jsonable"]
 
@@ -70,15 +71,20 @@ def to_jsonable(value):
 
 
 def _atomic_replace(path: Path, write) -> Path:
-    """:func:`drake_dmp._io.atomic_write`, creating the folder first."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """:func:`drake_dmp._io.atomic_write` (symlinks written through, long names), creating the
+    folder first."""
+    path = as_path(path)
+    if not path.is_symlink():
+        path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write(path, write)
 
 
 def atomic_write_text(path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` via a temporary file and ``os.replace``."""
-    return _atomic_replace(Path(path), lambda f: f.write(text.encode("utf-8")))
+    """Write ``text`` (UTF-8) to ``path`` via a temporary file and ``os.replace``
+    (:func:`drake_dmp._io.atomic_write`: a symlink is written through to its target)."""
+    if not isinstance(text, str):
+        raise TypeError(f"atomic_write_text: text must be a str, got {type(text).__name__}")
+    return _atomic_replace(path, lambda f: f.write(text.encode("utf-8")))
 
 
 @dataclass
@@ -105,6 +111,17 @@ class Section:
         return "\n\n".join(b.strip("\n") for b in self.blocks if b.strip())
 
 
+def _json_field(data: dict, key: str, kind: type, default):
+    value = data.get(key, default)
+    return _json_item(value, kind, key)
+
+
+def _json_item(value, kind: type, where: str):
+    if not isinstance(value, kind):
+        raise ValueError(f"'{where}' must be a JSON {kind.__name__}, got {type(value).__name__}")
+    return value
+
+
 def _cell(value) -> str:
     return str(value).replace("|", "\\|").replace("\n", " ")
 
@@ -114,7 +131,10 @@ class Report:
 
     def __init__(self, out_dir, *, title: str = "Reproduction of Forte, Gams, Morimoto, Ude (2012)",
                  intro: str = "", figures_dir: str = "figures"):
-        self.out_dir = Path(out_dir)
+        self.out_dir = as_path(out_dir, "Report: out_dir")
+        for name, value in (("title", title), ("intro", intro), ("figures_dir", figures_dir)):
+            if not isinstance(value, str):
+                raise TypeError(f"Report: {name} must be a str, got {type(value).__name__}")
         self.title = title
         self.intro = intro
         if not _NAME_RE.match(figures_dir):
@@ -263,18 +283,33 @@ class Report:
             return cls(out_dir, **kwargs)
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
             raise ValueError(f"{path}: not a readable report summary: {err}") from None
-        if data.get("format") != FORMAT_NAME or data.get("version") != FORMAT_VERSION:
+        if not isinstance(data, dict) or data.get("format") != FORMAT_NAME or data.get("version") != FORMAT_VERSION:
             raise ValueError(f"{path}: not a {FORMAT_NAME} summary of version {FORMAT_VERSION}")
-        state = data.get("report", {})
-        report = cls(out_dir, title=kwargs.get("title", data.get("title", "")),
-                     intro=kwargs.get("intro", state.get("intro", "")),
-                     figures_dir=state.get("figures_dir", "figures"))
-        report.sections = [Section(key=s["key"], title=s["title"], blocks=list(s["blocks"]),
-                                   figures=list(s.get("figures", [])))
-                           for s in state.get("sections", [])]
-        report.rows = [ComparisonRow(**r) for r in data.get("comparison", [])]
-        report.results = dict(data.get("results", {}))
-        report.meta = dict(data.get("meta", {}))
+        try:
+            state = _json_field(data, "report", dict, {})
+            report = cls(out_dir, title=kwargs.get("title", _json_field(data, "title", str, "")),
+                         intro=kwargs.get("intro", _json_field(state, "intro", str, "")),
+                         figures_dir=_json_field(state, "figures_dir", str, "figures"))
+            report.sections = []
+            for i, sec in enumerate(_json_field(state, "sections", list, [])):
+                where = f"report.sections[{i}]"
+                sec = _json_item(sec, dict, where)
+                report.sections.append(Section(
+                    key=_json_item(sec.get("key"), str, f"{where}.key"),
+                    title=_json_item(sec.get("title"), str, f"{where}.title"),
+                    blocks=[_json_item(b, str, f"{where}.blocks[]") for b in _json_item(sec.get("blocks"), list, f"{where}.blocks")],
+                    figures=[_json_item(f, str, f"{where}.figures[]") for f in _json_item(sec.get("figures", []), list, f"{where}.figures")]))
+            report.rows = []
+            for i, row in enumerate(_json_field(data, "comparison", list, [])):
+                row = _json_item(row, dict, f"comparison[{i}]")
+                names = {f.name for f in dataclasses.fields(ComparisonRow)}
+                if not {"section", "quantity", "paper", "ours"} <= set(row) <= names:
+                    raise ValueError(f"comparison[{i}] must have the keys {sorted(names)}, got {sorted(row)}")
+                report.rows.append(ComparisonRow(**{k: _json_item(v, str, f"comparison[{i}].{k}") for k, v in row.items()}))
+            report.results = dict(_json_field(data, "results", dict, {}))
+            report.meta = dict(_json_field(data, "meta", dict, {}))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{path}: not a valid report summary: {err}") from None
         return report

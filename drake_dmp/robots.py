@@ -82,6 +82,13 @@ __all__ = [
     "IIWA_EE_FRAME",
     "IIWA_GRASP_FRAME",
     "IIWA_GRIPPER_LINKS",
+    "IIWA_NOMINAL_POSITIONS",
+    "IIWA_STIFFNESS_HIGH",
+    "IIWA_STIFFNESS_LOW",
+    "IIWA_DAMPING_HIGH",
+    "IIWA_DAMPING_LOW",
+    "IIWA_OBSERVER_GAIN",
+    "default_iiwa_switcher_config",
     "add_iiwa",
     "HOAP3_URL",
     "HOAP3_ARM_LINK1",
@@ -99,12 +106,16 @@ __all__ = [
     "HOAP3_ARM_LIMITS",
     "HOAP3_LEFT_ARM_LIMITS",
     "HOAP3_ARM_EFFORT_LIMIT",
+    "HOAP3_NOMINAL_POSITIONS",
+    "HOAP3_STIFFNESS",
     "add_hoap3",
     "make_hoap3_arm_plant",
     "hoap3_arm_joints",
     "hoap3_arm_limits",
     "hoap3_arm_fk",
     "hoap3_arm_jacobian",
+    "HOAP3_MIRROR",
+    "mirror_database",
     "ARM_FILE_SUFFIXES",
     "add_arm_from_file",
     "check_fully_actuated_arm",
@@ -235,6 +246,38 @@ IIWA_GRIPPER_LINKS = (
 """Bodies of the rigid gripper (palm 0.10 kg, two fingers 0.02 kg each; total 0.14 kg)."""
 _IIWA_FILE = "iiwa14/iiwa14.urdf"
 
+#: Nominal iiwa configuration for the gains: the arm bent forward over a table.
+IIWA_NOMINAL_POSITIONS = (0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0)
+#: HIGH (reaching) joint stiffness of the iiwa, N m/rad.
+IIWA_STIFFNESS_HIGH = (800.0, 800.0, 600.0, 600.0, 250.0, 150.0, 50.0)
+#: LOW (compliant) joint stiffness, 10x lower.
+IIWA_STIFFNESS_LOW = (80.0, 80.0, 60.0, 60.0, 25.0, 15.0, 5.0)
+#: Damping from ``impedance_damping(iiwa, stiffness=..., damping_ratio=1,
+#: q_nominal=IIWA_NOMINAL_POSITIONS, q_stability=[zeros], time_step=0.001)``, rounded down
+#: (:func:`drake_dmp.systems.control.impedance_damping`).
+IIWA_DAMPING_HIGH = (29.0, 109.0, 10.0, 44.0, 3.8, 3.1, 0.44)
+IIWA_DAMPING_LOW = (29.0, 34.0, 10.0, 14.0, 1.3, 1.0, 0.14)
+#: External-torque observer gain for the iiwa, 1/s (time constant 20 ms).
+IIWA_OBSERVER_GAIN = 50.0
+
+
+def default_iiwa_switcher_config():
+    """The iiwa's :class:`~drake_dmp.systems.control.StiffnessSwitcherConfig` (a fresh copy):
+    the HIGH / LOW gains above, switch to LOW above 8 N m of ||tau_ext||, back to HIGH after
+    0.2 s below 4 N m, checked every 1 ms, gains blended over 0.05 s."""
+    from drake_dmp.systems.control import StiffnessSwitcherConfig
+
+    return StiffnessSwitcherConfig(
+        stiffness_high=list(IIWA_STIFFNESS_HIGH),
+        stiffness_low=list(IIWA_STIFFNESS_LOW),
+        damping_high=list(IIWA_DAMPING_HIGH),
+        damping_low=list(IIWA_DAMPING_LOW),
+        threshold_high=8.0,
+        threshold_low=4.0,
+        release_dwell=0.2,
+        period=0.001,
+        blend_time=0.05)
+
 
 def add_iiwa(
     plant: MultibodyPlant,
@@ -337,6 +380,14 @@ def hoap3_arm_limits(side: str = "right") -> np.ndarray:
     """Returns the joint ranges of one arm (rad), shape (4, 2) [lower, upper]."""
     _check_side(side)
     return HOAP3_ARM_LIMITS if side == "right" else HOAP3_LEFT_ARM_LIMITS
+
+
+#: Right-arm configuration for the HOAP-3 gains (inside the joint limits): the arm lowered
+#: forward, slightly abducted, elbow bent. The left arm uses it negated.
+HOAP3_NOMINAL_POSITIONS = (0.3, -0.3, 0.0, -0.8)
+#: HOAP-3 arm joint stiffness, N m/rad (pitch, roll, torsion, elbow): 0.1 rad of error asks
+#: 2 N m of the 3 N m servos on the shoulder.
+HOAP3_STIFFNESS = (20.0, 20.0, 8.0, 10.0)
 
 
 def add_hoap3(plant: MultibodyPlant, *, name: str = "hoap3") -> ModelInstanceIndex:
@@ -534,6 +585,55 @@ def hoap3_arm_jacobian(theta, *, side: str = "right") -> np.ndarray:
         return _right_arm_jacobian(theta)
     # p_L(theta) = M p_R(-theta)  =>  J_L(theta) = -M J_R(-theta).
     return -_MIRROR[:, None] * _right_arm_jacobian(-theta)
+
+
+# ---------------------------------------------------------------------------------------------
+# The other arm's database (Sec. 3.2: "the right arm's database for the left arm").
+
+#: M = diag(1, -1, 1) as a vector: the reflection across the x-z plane of the HOAP-3 CHEST frame,
+#: which maps the right arm's workspace onto the left arm's (``p_left(-theta) = M p_right(theta)``).
+HOAP3_MIRROR = _MIRROR.copy()
+HOAP3_MIRROR.setflags(write=False)
+
+
+def mirror_database(db, *, query_reflection=HOAP3_MIRROR, joint_signs=-1.0):
+    """The database of the mirror-image arm: every example's query multiplied component-wise by
+    ``query_reflection`` and its joint trajectories y (and yd, ydd when present) by
+    ``joint_signs``; times and labels unchanged.
+
+    With the defaults this is the HOAP-3 right arm -> left arm transform of Sec. 3.2 (the paper:
+    "changing the signs of all joints"): the left arm is the right arm reflected across the CHEST
+    x-z plane, ``hoap3_arm_fk(-theta, side="left") = M hoap3_arm_fk(theta)`` with
+    M = :data:`HOAP3_MIRROR`, so the demonstration reaching p with the right arm, negated, reaches
+    M p with the left arm, and its query (a point in the CHEST frame) becomes M q. Applying it
+    twice gives the database back.
+
+    Args:
+        db: a :class:`~drake_dmp.database.TrajectoryDatabase`.
+        query_reflection: one factor per query component (usually +-1).
+        joint_signs: a scalar or one factor per joint (e.g. the iiwa's alternating signs).
+
+    Raises:
+        ValueError: factors of the wrong length or not finite.
+    """
+    from drake_dmp.database import Example, TrajectoryDatabase
+
+    if not isinstance(db, TrajectoryDatabase):
+        raise TypeError(f"mirror_database: db must be a TrajectoryDatabase, got {type(db).__name__}")
+    reflection = np.asarray(query_reflection, dtype=float).reshape(-1)
+    if reflection.shape != (db.query_dim,) or not np.all(np.isfinite(reflection)):
+        raise ValueError(f"mirror_database: query_reflection must be {db.query_dim} finite numbers (one per "
+                         f"query component), got {query_reflection!r}")
+    signs = np.asarray(joint_signs, dtype=float)
+    if signs.ndim > 1 or (signs.ndim == 1 and signs.shape != (db.dof,)) or not np.all(np.isfinite(signs)):
+        raise ValueError(f"mirror_database: joint_signs must be a finite number or {db.dof} of them (one per "
+                         f"joint), got {joint_signs!r}")
+
+    def flip(a):
+        return None if a is None else signs * a
+
+    return TrajectoryDatabase([Example(query=reflection * ex.query, t=ex.t, y=signs * ex.y, yd=flip(ex.yd),
+                                       ydd=flip(ex.ydd), label=ex.label) for ex in db])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """Sec. 3.2 of Forte et al. (2012) in Drake: vision-guided reaching and grasping with the HOAP-3.
 
-Builds 140 synthetic kinesthetic demonstrations of the right arm, their vision-estimated queries
-and the MPG (N by leave-one-out), then runs the behaviours (each also a function of
-drake_dmp.experiments.hoap3_vision):
+A thin command line over ``drake_dmp.experiments.hoap3_vision``: builds 140 synthetic kinesthetic
+demonstrations of the right arm, their vision-estimated queries and the MPG (N by leave-one-out),
+then runs the behaviours
 
     static    a static object in the workspace (closed loop with vision)
     accuracy  accuracy map on a 1 cm grid, the systematic vision error learned or not
@@ -13,10 +13,12 @@ drake_dmp.experiments.hoap3_vision):
 
 and adds sections "3.2a" .. "3.2g" to the report in --out (other sections are kept):
 
-    <out>/report.md, <out>/summary.json, <out>/figures/fig32*.png, <out>/logs/hoap3_vision_*.npz
+    <out>/report.md, <out>/summary.json, <out>/figures/fig32*.png,
+    <out>/logs/3.2/result.json and <group>.npz (what run() returned; --report-only rewrites from them)
 
     python scenarios/hoap3_vision.py [--full] [--out results/paper] [--config FILE]
                                      [--behaviours static,moving] [--static] [--moving] ...
+                                     [--report-only DIR]
 """
 
 from __future__ import annotations
@@ -36,18 +38,13 @@ BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
 
 
 def load_config(path: Path | None = None, *, full: bool = False):
-    """The Hoap3VisionConfig from ``path`` (its ``quick``/``full`` entry if it has them, else the
-    whole file); the built-in defaults when ``path`` is None and no default file exists."""
-    from drake_dmp.experiments import load_sized_config
-    from drake_dmp.experiments.hoap3_vision import Hoap3VisionConfig
+    """The Hoap3VisionConfig from ``path`` (``drake_dmp.experiments.hoap3_vision.load_config``)."""
+    from drake_dmp.experiments.hoap3_vision import load_config as load
 
-    if path is None:
-        return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=False)
-    return load_sized_config(Hoap3VisionConfig, path, full=full)
+    return load(path, full=full)
 
 
-def main(argv=None) -> dict:
-    """Command line entry point; returns the numbers (also in summary.json)."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true", help="the full leave-one-out sweep over N")
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="results directory")
@@ -57,35 +54,63 @@ def main(argv=None) -> dict:
     for name in BEHAVIOURS:
         parser.add_argument(f"--{name.replace('_', '-')}", dest=f"only_{name}", action="store_true",
                             help=f"run the {name} behaviour (flags combine; none = all configured)")
+    parser.add_argument("--report-only", type=Path, default=None, metavar="DIR",
+                        help="write the 3.2 sections of DIR's report again from the result saved there")
+    return parser
+
+
+def main(argv=None) -> dict:
+    """Command line entry point; returns the numbers (also in summary.json)."""
+    from drake_dmp.experiments._cli import (check_config_file, check_out_dir, load_config_or_exit,
+                                            load_report_or_exit, save_and_report)
+
+    parser = _parser()
     args = parser.parse_args(argv)
 
     import matplotlib
     matplotlib.use("Agg")
 
     from drake_dmp.experiments import hoap3_vision
-    from drake_dmp.report import Report
+    from drake_dmp.experiments._results import load_result
 
-    config = load_config(args.config, full=args.full)
+    if args.report_only is not None:
+        if not args.report_only.is_dir():
+            parser.error(f"--report-only {args.report_only}: no such directory")
+        report = load_report_or_exit(parser, args.report_only)
+        try:
+            result = load_result(args.report_only, hoap3_vision.SECTION)
+        except (FileNotFoundError, ValueError) as err:
+            parser.error(f"--report-only {args.report_only}: {err}")
+        hoap3_vision.write_report(report, result)
+        md, js = report.write()
+        print(f"report (from the saved 3.2 result): {md}  summary: {js}", flush=True)
+        return {"report": str(md), "summary": str(js), "hoap3_vision": result.numbers}
+
+    out = check_out_dir(parser, args.out)
+    check_config_file(parser, args.config)
+    config = load_config_or_exit(parser, load_config, args.config, full=args.full,
+                                 what=str(args.config or DEFAULT_CONFIG))
     chosen = [e.strip() for e in args.behaviours.split(",") if e.strip()] if args.behaviours else []
     chosen += [name for name in BEHAVIOURS if getattr(args, f"only_{name}")]
     if chosen:
-        config = dataclasses.replace(config, behaviours=list(dict.fromkeys(chosen)))
-    config.validate()
+        config = load_config_or_exit(parser, lambda: dataclasses.replace(config, behaviours=list(dict.fromkeys(chosen))),
+                                     what="--behaviours")
+    report = load_report_or_exit(parser, out)
     size = "full" if args.full else "quick"
 
     def progress(line: str) -> None:
         print(line, flush=True)
 
     start = time.perf_counter()
-    progress(f"hoap3_vision: {size} size, behaviours {config.behaviours}, results in {args.out}")
-    report = Report.load(args.out)
-    results = hoap3_vision.run(config, report=report, progress=progress)
+    progress(f"hoap3_vision: {size} size, behaviours {config.behaviours}, results in {out}")
+    result = hoap3_vision.run(config, progress=progress)
+    report.meta.update({"hoap3_vision_size": size, "hoap3_vision_config": dataclasses.asdict(config)})
+    save_and_report(hoap3_vision, result, report=report, progress=progress)
     seconds = time.perf_counter() - start
-    report.meta.update({"hoap3_vision_size": size, "hoap3_vision_seconds": seconds,
-                        "hoap3_vision_config": dataclasses.asdict(config)})
+    report.meta["hoap3_vision_seconds"] = seconds
     md, js = report.write()
     progress(f"report: {md}  summary: {js}  ({seconds:.1f} s)")
-    return {"size": size, "seconds": seconds, "report": str(md), "summary": str(js), "hoap3_vision": results}
+    return {"size": size, "seconds": seconds, "report": str(md), "summary": str(js), "hoap3_vision": result.numbers}
 
 
 if __name__ == "__main__":

@@ -5,13 +5,21 @@ randomized pushes, and write the report section "3.3" with its figures.
     python scenarios/iiwa_switching.py [--full] [--out results/paper] [--config FILE]
         [--no-push] [--same-side] [--cross-side] [--two-pushes] [--final-approach]
         [--batch N] [--processes P] [--no-baseline]
+        [--scheduler ADDRESS | --workers N] [--report-only DIR]
 
 Without a scenario flag every scenario runs; with flags, only those. ``--batch N`` sets the
-number of randomized pushes (quick default 12, ``--full`` 60; 0 for none). The report in
-``--out`` is extended: sections other programs wrote there are kept, this one is replaced.
+number of randomized pushes (quick default 12, ``--full`` 60; 0 for none). The closed-loop
+runs go to ``--processes`` local worker processes, or to a Dask cluster: ``--scheduler
+tcp://host:8786`` (a running scheduler) or ``--workers N`` (a local cluster of N workers;
+both need ``dask[distributed]``). The report in ``--out`` is extended: sections other
+programs wrote there are kept, this one is replaced; what ``run()`` returned is saved under
+``<out>/logs/3.3/`` and ``--report-only DIR`` writes the section again from it.
 """
 
+from __future__ import annotations
+
 import argparse
+import contextlib
 import dataclasses
 import sys
 import time
@@ -28,7 +36,7 @@ SCENARIO_FLAGS = {"no_push": "--no-push", "same_side": "--same-side", "cross_sid
                   "two_pushes": "--two-pushes", "final_approach": "--final-approach"}
 
 
-def parse_args(argv=None):
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true", help="the full size (more N, 60 pushes)")
@@ -41,21 +49,75 @@ def parse_args(argv=None):
     parser.add_argument("--processes", type=int, default=None,
                         help="worker processes (0: run in this process)")
     parser.add_argument("--no-baseline", action="store_true", help="skip the single-DMP baselines")
-    return parser.parse_args(argv)
+    cluster = parser.add_mutually_exclusive_group()
+    cluster.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                         help="run the closed-loop jobs on the Dask scheduler at ADDRESS (tcp://host:port)")
+    cluster.add_argument("--workers", type=int, default=None, metavar="N",
+                         help="run the closed-loop jobs on a local Dask cluster of N worker processes")
+    parser.add_argument("--report-only", type=Path, default=None, metavar="DIR",
+                        help="write the 3.3 section of DIR's report again from the result saved there")
+    return parser
+
+
+def parse_args(argv=None):
+    return _parser().parse_args(argv)
+
+
+def _client(args):
+    """The Dask client of --scheduler / --workers (drake_dmp.batch.dask_client, imported only
+    then), or a null context (local processes)."""
+    if args.scheduler is None and args.workers is None:
+        return contextlib.nullcontext(None)
+    from drake_dmp.batch import dask_client
+
+    return dask_client(scheduler=args.scheduler, workers=args.workers)
+
+
+def _summary_line(numbers: dict) -> str:
+    """What ran and what it gave: the scenarios, the baselines, the random pushes."""
+    parts = []
+    for name, m in numbers["scenarios"].items():
+        parts.append(f"{name}: " + (f"grasped at {m['t_grasp']:.2f} s" if m["grasped"] else "not grasped")
+                     + f", modes {'-'.join('HL'[int(v)] for v in m['mode_sequence'])}")
+    b = numbers["batch"]
+    if b["runs"]:
+        parts.append(f"random pushes: grasped {b['grasped']}/{b['runs']}")
+    return "iiwa_switching: " + ("; ".join(parts) if parts else "nothing ran")
 
 
 def main(argv=None) -> dict:
-    args = parse_args(argv)
+    """Command line entry point; returns the numbers (also in summary.json)."""
+    from drake_dmp.experiments._cli import (check_config_file, check_out_dir, load_config_or_exit,
+                                            load_report_or_exit, save_and_report)
+
+    parser = _parser()
+    args = parser.parse_args(argv)
 
     import matplotlib
     matplotlib.use("Agg")
 
     from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.report import Report
+    from drake_dmp.experiments._results import load_result
 
-    config = iiwa_switching.load_config(args.config if args.config is not None
-                                        else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None),
-                                        full=args.full)
+    if args.report_only is not None:
+        if not args.report_only.is_dir():
+            parser.error(f"--report-only {args.report_only}: no such directory")
+        report = load_report_or_exit(parser, args.report_only)
+        try:
+            result = load_result(args.report_only, iiwa_switching.SECTION)
+        except (FileNotFoundError, ValueError) as err:
+            parser.error(f"--report-only {args.report_only}: {err}")
+        iiwa_switching.write_report(report, result)
+        md, js = report.write()
+        print(f"report (from the saved 3.3 result): {md}  summary: {js}", flush=True)
+        return result.numbers
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    out = check_out_dir(parser, args.out)
+    check_config_file(parser, args.config)
+    path = args.config if args.config is not None else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
+    config = load_config_or_exit(parser, iiwa_switching.load_config, path, full=args.full,
+                                 what=str(path or "the built-in config"))
     chosen = [name for name in SCENARIO_FLAGS if getattr(args, name)]
     changes = {}
     if chosen:
@@ -66,24 +128,30 @@ def main(argv=None) -> dict:
         changes["processes"] = args.processes
     if args.no_baseline:
         changes["baseline"] = False
-    config = dataclasses.replace(config, **changes)
-    config.validate()
+    config = load_config_or_exit(parser, lambda: dataclasses.replace(config, **changes),
+                                 what="the command-line options")
+    report = load_report_or_exit(parser, out)
 
     def progress(line: str) -> None:
         print(line, flush=True)
 
     start = time.perf_counter()
     size = "full" if args.full else "quick"
+    where = (f"the Dask scheduler {args.scheduler}" if args.scheduler else
+             f"a local Dask cluster of {args.workers} workers" if args.workers else
+             f"{config.processes} local processes")
     progress(f"iiwa_switching: {size} size, scenarios {config.scenarios}, {config.batch_runs} "
-             f"random pushes, results in {args.out}")
-    report = Report.load(args.out)
-    results = iiwa_switching.run(config, report=report, progress=progress)
-    report.meta["iiwa_switching"] = {"size": size, "seconds": results["seconds"],
+             f"random pushes, on {where}, results in {out}")
+    with _client(args) as client:
+        result = iiwa_switching.run(config, progress=progress, client=client)
+    report.meta["iiwa_switching"] = {"size": size, "seconds": result.numbers["seconds"],
                                      "config": dataclasses.asdict(config)}
+    save_and_report(iiwa_switching, result, report=report, progress=progress)
+    progress(_summary_line(result.numbers))
     md, js = report.write()
     seconds = time.perf_counter() - start
     progress(f"report: {md}  summary: {js}  ({seconds:.1f} s)")
-    return results
+    return result.numbers
 
 
 if __name__ == "__main__":

@@ -59,6 +59,9 @@ def test_results_are_ordered_and_seeds_do_not_depend_on_the_process_count():
     parallel = run_batch(square, specs, seed=11, processes=2, stream=stream, label="squares")
     serial = run_batch(square, specs, seed=11, processes=0, progress=False)
     assert isinstance(parallel, BatchResult) and len(parallel) == 8 and parallel.n_ok == 8
+    assert (parallel.engine, parallel.processes, serial.engine, serial.processes) == \
+        ("local", 2, "inline", 0)
+    assert all(r.worker is None for r in parallel)  # a Dask worker's address, on Dask only
     assert [r.index for r in parallel] == specs
     assert [v["square"] for v in parallel.values] == [s * s for s in specs]
     assert [v["seed"] for v in parallel.values] == [v["seed"] for v in serial.values] \

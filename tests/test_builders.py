@@ -19,7 +19,7 @@ from drake_dmp.systems.builders import (
     HOAP3_NOMINAL_POSITIONS, ClosedLoopConfig, ClosedLoopHandles, JointGains,
     add_arm_with_impedance_control, add_dmp_chain, add_interaction_control, add_loggers,
     build_closed_loop, default_joint_gains, make_simulator, set_arm_state)
-from drake_dmp.systems.control import IIWA_NOMINAL_POSITIONS, default_iiwa_switcher_config
+from drake_dmp.robots import IIWA_NOMINAL_POSITIONS, default_iiwa_switcher_config
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source
 
 H = 0.001
@@ -386,3 +386,114 @@ def test_bad_arguments_raise(hoap3_mpg, iiwa_mpg):
     with pytest.raises(ValueError, match="ClosedLoopConfig"):
         build_closed_loop(DiagramBuilder(), config=dataclasses.asdict(ClosedLoopConfig()),
                           mpg=hoap3_mpg, query=HOAP3_QUERY)
+
+
+def test_full_body_hoap3_holds_its_references_and_splits_the_state_by_part():
+    """add_hoap3_with_base_control: 11 joints under one controller; each part's references go to
+    its joints (the permutation P), its measured ports are its joints; held references are held."""
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_dmp.systems.builders import HOAP3_BODY_PARTS, add_hoap3_with_base_control
+
+    builder = DiagramBuilder()
+    robot = add_hoap3_with_base_control(builder, time_step=H, base_stiffness=[4000.0, 4000.0, 300.0])
+    plant = robot.plant
+    assert plant.num_positions() == plant.num_velocities() == 11 == plant.num_actuated_dofs()
+    P = robot.plant_from_parts
+    np.testing.assert_array_equal(P @ P.T, np.eye(11))
+    names = robots.HOAP3_BASE_JOINTS + robots.HOAP3_RIGHT_ARM_JOINTS + robots.HOAP3_LEFT_ARM_JOINTS
+    for i, name in enumerate(names):
+        assert P[plant.GetJointByName(name).position_start(), i] == 1.0
+    target = {"base": [0.03, -0.02, 0.1], "right_arm": [0.4, -0.3, 0.1, -0.9], "left_arm": [-0.2, 0.4, 0.0, 0.6]}
+    measured = {}
+    for part in HOAP3_BODY_PARTS:
+        limb = robot.part(part)
+        assert limb.num_joints == len(target[part]) and limb.robot == f"hoap3_{part}"
+        q_ref = builder.AddSystem(ConstantVectorSource(np.asarray(target[part])))
+        v_ref = builder.AddSystem(ConstantVectorSource(np.zeros(limb.num_joints)))
+        builder.Connect(q_ref.get_output_port(), limb.q_desired_input)
+        builder.Connect(v_ref.get_output_port(), limb.v_desired_input)
+        measured[part] = LogVectorOutput(limb.measured_positions, builder, 0.01)
+    refs = LogVectorOutput(robot.q_desired, builder, 0.01)
+    diagram = builder.Build()
+    simulator = make_simulator(diagram)
+    context = simulator.get_mutable_context()
+    start = {"base": [0.0, 0.0, 0.0], "right_arm": [0.3, -0.3, 0.0, -0.8], "left_arm": [-0.3, 0.3, 0.0, 0.8]}
+    robot.set_state(context, base=start["base"], right_arm=start["right_arm"], left_arm=start["left_arm"])
+    q_plant = plant.GetPositions(plant.GetMyContextFromRoot(context))
+    np.testing.assert_array_equal(robot.to_parts(q_plant), np.concatenate([start[p] for p in HOAP3_BODY_PARTS]))
+    simulator.AdvanceTo(1.5)
+    q = robot.to_parts(plant.GetPositions(plant.GetMyContextFromRoot(context)))
+    np.testing.assert_array_equal(robot.to_parts(refs.FindLog(context).data()[:, -1]),
+                                  np.concatenate([target[p] for p in HOAP3_BODY_PARTS]))
+    # At rest on its references after 1.5 s (gravity compensated): measured 2e-13 from them.
+    np.testing.assert_allclose(q[:3], target["base"], atol=1e-9)
+    np.testing.assert_allclose(q[3:], target["right_arm"] + target["left_arm"], atol=1e-9)
+    offsets = {"base": 0, "right_arm": 3, "left_arm": 7}
+    for part, log in measured.items():
+        n = len(target[part])
+        np.testing.assert_allclose(log.FindLog(context).data()[:, -1], q[offsets[part]:offsets[part] + n], atol=1e-9)
+    with pytest.raises(ValueError, match="base_stiffness"):
+        add_hoap3_with_base_control(DiagramBuilder(), base_stiffness=[1.0, -1.0, 1.0])
+    with pytest.raises(ValueError, match="part"):
+        robot.part("head")
+
+
+def test_arm_frame_positions_are_the_plant_kinematics():
+    """ArmHandles.frame_positions: the HOAP-3 hand by the plant equals the numpy model of
+    drake_dmp.robots (the chest is the plant's world)."""
+    arm = add_arm_with_impedance_control(DiagramBuilder(), robot="hoap3_right_arm")
+    q = np.array([[0.0, 0.0, 0.0, 0.0], [1.0, -0.8, -1.1, -1.5], [0.3, -0.3, 0.0, -0.8]])
+    p = arm.frame_positions(robots.HOAP3_RIGHT_HAND_FRAME, q)
+    np.testing.assert_allclose(p, robots.hoap3_arm_fk(q), atol=1e-12)
+    with pytest.raises(ValueError, match="no frame"):
+        arm.frame_positions("no_such_frame", q)
+    with pytest.raises(ValueError, match=r"\(n, 4\)"):
+        arm.frame_positions(robots.HOAP3_RIGHT_HAND_FRAME, q[0])
+
+
+def test_meshcat_replay_records_two_diagrams_into_one_page(tmp_path):
+    """add_meshcat_replay: a second diagram given the first one's replay (``previous``) goes on
+    with its recording, so the page holds both (it is larger than the page of one); the
+    visualizer does not change the simulation."""
+    from drake_dmp.systems.builders import add_meshcat_replay
+
+    try:
+        from pydrake.geometry import StartMeshcat
+        meshcat = StartMeshcat()
+    except Exception as err:  # noqa: BLE001 -- no local port in this environment
+        pytest.skip(f"Meshcat unavailable: {err}")
+    with pytest.raises(ValueError, match="publish_period"):
+        add_meshcat_replay(DiagramBuilder(), scene_graph=None, meshcat=meshcat, publish_period=0.0)
+
+    def simulate(t_start, **replay_args):
+        builder = DiagramBuilder()
+        arm = add_arm_with_impedance_control(builder, robot="hoap3_right_arm")
+        q_ref = builder.AddSystem(ConstantVectorSource(np.array([0.3, -0.3, 0.0, -0.8])))
+        v_ref = builder.AddSystem(ConstantVectorSource(np.zeros(4)))
+        builder.Connect(q_ref.get_output_port(), arm.controller.GetInputPort("q_desired"))
+        builder.Connect(v_ref.get_output_port(), arm.controller.GetInputPort("v_desired"))
+        replay = (add_meshcat_replay(builder, scene_graph=arm.scene_graph, **replay_args)
+                  if replay_args else None)
+        simulator = make_simulator(builder.Build())
+        context = simulator.get_mutable_context()
+        context.SetTime(t_start)
+        simulator.Initialize()
+        simulator.AdvanceTo(t_start + 0.5)
+        if replay is not None:
+            replay.publish(context)
+        return arm.plant.GetPositions(arm.plant.GetMyContextFromRoot(context)), replay
+
+    q_one, one = simulate(0.0, meshcat=meshcat, publish_period=0.016)
+    size_one = one.save_html(tmp_path / "one.html")
+    _, first = simulate(0.0, meshcat=meshcat, publish_period=0.016)  # a new recording
+    _, second = simulate(1.0, previous=first)
+    assert second.meshcat is meshcat and second.publish_period == 0.016
+    size_two = second.save_html(tmp_path / "two.html")
+    text = (tmp_path / "two.html").read_text(encoding="utf-8")
+    assert size_two == (tmp_path / "two.html").stat().st_size and "meshcat" in text.lower()
+    assert size_one > 100_000 and size_two > size_one + 1000
+    q_plain, _ = simulate(0.0)
+    np.testing.assert_allclose(q_one, q_plain, atol=1e-12)  # the visualizer changes nothing
+    with pytest.raises(ValueError, match="not both"):
+        add_meshcat_replay(DiagramBuilder(), scene_graph=None, meshcat=meshcat, previous=first)

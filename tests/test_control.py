@@ -23,13 +23,13 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_dmp.robots import add_iiwa
+from drake_dmp.robots import (
+    IIWA_DAMPING_HIGH, IIWA_DAMPING_LOW, IIWA_NOMINAL_POSITIONS, IIWA_OBSERVER_GAIN, IIWA_STIFFNESS_HIGH,
+    IIWA_STIFFNESS_LOW, add_iiwa, default_iiwa_switcher_config)
+from drake_dmp.systems import control
 from drake_dmp.systems.control import (
-    IIWA_DAMPING_HIGH, IIWA_DAMPING_LOW, IIWA_NOMINAL_POSITIONS, IIWA_OBSERVER_GAIN,
-    IIWA_STIFFNESS_HIGH, IIWA_STIFFNESS_LOW, ExternalTorqueObserver,
-    InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
-    VariableImpedanceController, add_inverse_dynamics_torque_estimator,
-    default_iiwa_switcher_config, impedance_damping)
+    ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
+    VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
 
 QN = np.array(IIWA_NOMINAL_POSITIONS)
 H = 0.001  # the plant's time step
@@ -164,7 +164,7 @@ def build_loop(*, time_step=H, gains="high", push=None, q_desired=QN, sinusoid=N
     logs = {}
     if gains == "switch":
         switcher = builder.AddSystem(StiffnessSwitcher(
-            switcher_config or default_iiwa_switcher_config(), num_joints=7))
+            config=switcher_config or default_iiwa_switcher_config(), num_joints=7))
         builder.Connect(observer.GetOutputPort("tau_external"),
                         switcher.GetInputPort("tau_external"))
         builder.Connect(switcher.GetOutputPort("stiffness"), controller.GetInputPort("stiffness"))
@@ -477,26 +477,36 @@ blend_time: 0
     assert config == small_config()
     with pytest.raises(RuntimeError, match="unknown"):
         yaml_load_typed(schema=StiffnessSwitcherConfig, data="threshold_hgih: 3\n")
-    # The defaults are the iiwa gains.
-    assert StiffnessSwitcherConfig() == default_iiwa_switcher_config()
-    StiffnessSwitcher(StiffnessSwitcherConfig(), num_joints=7)
+    # The generic config has no gains (a robot's own): the iiwa's are in drake_dmp.robots, and
+    # the switching rule's defaults are theirs.
+    iiwa = default_iiwa_switcher_config()
+    assert iiwa == dataclasses.replace(StiffnessSwitcherConfig(), stiffness_high=list(IIWA_STIFFNESS_HIGH),
+                                       stiffness_low=list(IIWA_STIFFNESS_LOW), damping_high=list(IIWA_DAMPING_HIGH),
+                                       damping_low=list(IIWA_DAMPING_LOW))
+    assert (iiwa.threshold_high, iiwa.threshold_low, iiwa.release_dwell) == (8.0, 4.0, 0.2)
+    assert StiffnessSwitcherConfig().stiffness_high == []
+    assert not any(name.startswith("IIWA") or "iiwa" in name for name in vars(control))
+    with pytest.raises(ValueError, match=r"stiffness_high must have 7 entries, got 0 \(the gains have no default"):
+        StiffnessSwitcher(config=StiffnessSwitcherConfig(), num_joints=7)
+    StiffnessSwitcher(config=iiwa, num_joints=7)
+    with pytest.raises(TypeError):
+        StiffnessSwitcher(iiwa, 7)  # keyword-only
     with pytest.raises(ValueError, match="stiffness_low must have 7"):
-        StiffnessSwitcher(dataclasses.replace(StiffnessSwitcherConfig(), stiffness_low=[1.0]),
-                          num_joints=7)
+        StiffnessSwitcher(config=dataclasses.replace(iiwa, stiffness_low=[1.0]), num_joints=7)
     with pytest.raises(ValueError, match="threshold_low < threshold_high"):
-        StiffnessSwitcher(small_config(threshold_low=5.0), num_joints=2)
+        StiffnessSwitcher(config=small_config(threshold_low=5.0), num_joints=2)
     with pytest.raises(ValueError, match="damping_high"):
-        StiffnessSwitcher(small_config(damping_high=[-1.0, 1.0]), num_joints=2)
+        StiffnessSwitcher(config=small_config(damping_high=[-1.0, 1.0]), num_joints=2)
     with pytest.raises(ValueError, match="period"):
-        StiffnessSwitcher(small_config(period=0.0), num_joints=2)
+        StiffnessSwitcher(config=small_config(period=0.0), num_joints=2)
     with pytest.raises(ValueError, match="release_dwell"):
-        StiffnessSwitcher(small_config(release_dwell=-1.0), num_joints=2)
+        StiffnessSwitcher(config=small_config(release_dwell=-1.0), num_joints=2)
     with pytest.raises(ValueError, match="torque_weights"):
-        StiffnessSwitcher(small_config(torque_weights=[1.0]), num_joints=2)
+        StiffnessSwitcher(config=small_config(torque_weights=[1.0]), num_joints=2)
 
 
 def test_switcher_has_no_direct_feedthrough():
-    switcher = StiffnessSwitcher(small_config(), 2)
+    switcher = StiffnessSwitcher(config=small_config(), num_joints=2)
     assert switcher.num_input_ports() == 1
     for j in range(switcher.num_output_ports()):
         assert not switcher.HasDirectFeedthrough(0, j)
@@ -505,7 +515,7 @@ def test_switcher_has_no_direct_feedthrough():
 
 def test_switcher_steps_with_hysteresis_and_dwell():
     """Step the discrete update by hand over a scripted ||tau_external|| sequence."""
-    switcher = StiffnessSwitcher(small_config(), num_joints=2)
+    switcher = StiffnessSwitcher(config=small_config(), num_joints=2)
     context = switcher.CreateDefaultContext()
     port = switcher.GetInputPort("tau_external")
     high = dict(stiffness=[100, 50], damping=[10, 5])
@@ -540,7 +550,7 @@ def test_switcher_steps_with_hysteresis_and_dwell():
 
 
 def test_switcher_torque_weights():
-    switcher = StiffnessSwitcher(small_config(torque_weights=[0.0, 1.0]), num_joints=2)
+    switcher = StiffnessSwitcher(config=small_config(torque_weights=[0.0, 1.0]), num_joints=2)
     assert switcher.torque_measure([100.0, 3.0]) == 3.0
     context = switcher.CreateDefaultContext()
     switcher.GetInputPort("tau_external").FixValue(context, [100.0, 3.0])
@@ -550,7 +560,7 @@ def test_switcher_torque_weights():
 
 def test_switcher_blends_gains():
     """blend_time = 4 periods: the gains move to the other mode's in 4 equal steps."""
-    switcher = StiffnessSwitcher(small_config(blend_time=0.004, release_dwell=0.0),
+    switcher = StiffnessSwitcher(config=small_config(blend_time=0.004, release_dwell=0.0),
                                  num_joints=2)
     context = switcher.CreateDefaultContext()
     port = switcher.GetInputPort("tau_external")
@@ -574,7 +584,7 @@ def test_switcher_timing_in_simulation():
     samples = np.array([[0.0, 10.0, 3.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0]])
     script = builder.AddSystem(TrajectorySource(
         PiecewisePolynomial.ZeroOrderHold(breaks, samples)))
-    switcher = builder.AddSystem(StiffnessSwitcher(config, num_joints=2))
+    switcher = builder.AddSystem(StiffnessSwitcher(config=config, num_joints=2))
     builder.Connect(script.get_output_port(), switcher.GetInputPort("tau_external"))
     mode_log = LogVectorOutput(switcher.GetOutputPort("mode"), builder, config.period)
     ended_log = LogVectorOutput(
@@ -832,6 +842,6 @@ def test_push_switches_high_low_high(observer_time_step, observer):
                                           ("release_dwell", float("nan")), ("blend_time", float("inf")),
                                           ("threshold_high", float("inf"))])
 def test_switcher_rejects_non_finite_timing_and_thresholds(field, value):
-    config = dataclasses.replace(StiffnessSwitcherConfig(), **{field: value})
+    config = dataclasses.replace(default_iiwa_switcher_config(), **{field: value})
     with pytest.raises(ValueError, match=field):
-        StiffnessSwitcher(config, 7)
+        StiffnessSwitcher(config=config, num_joints=7)

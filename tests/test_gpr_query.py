@@ -24,17 +24,7 @@ def mpg():
 
     Fixed hyperparameters keep the fit fast and the normalized variance informative.
     """
-    queries, times, ys = [], [], []
-    for a in (0.3, 0.5, 0.7):
-        for b in (-0.2, 0.0, 0.2):
-            q = np.array([a, b])
-            duration = 0.8 + 0.5 * a ** 2
-            t = np.linspace(0.0, duration, 201)
-            y, _, _ = dd.minimum_jerk(0.1 * q[::-1], q, duration=duration, t=t)
-            queries.append(q)
-            times.append(t)
-            ys.append(y)
-    db = dd.TrajectoryDatabase.from_arrays(queries=queries, t=times, y=ys)
+    db = mpg_database()
     hp = dd.GprHyperparams(length_scales=[0.3, 0.3], sigma_f=1.0, sigma_n=1e-3)
     return dd.MPG.fit(db, n_basis=N_BASIS, hyperparams=hp)
 
@@ -121,6 +111,8 @@ def test_sampled_ports_and_no_direct_feedthrough(mpg):
     system = SampledGprQuerySystem(mpg)
     assert [system.get_input_port(i).get_name() for i in range(2)] == ["query", "enable"]
     assert [system.get_output_port(i).get_name() for i in range(3)] == list(OUTPUTS)
+    assert system.num_input_ports() == 2 and system.num_output_ports() == 4  # + query_used
+    assert not system.HasOutputPort("active") and system.mpgs == [mpg]
     assert (system.period, system.offset) == (PERIOD, 0.0)
     for i in range(system.num_input_ports()):
         for j in range(system.num_output_ports()):
@@ -247,3 +239,109 @@ def test_dmp_system_starts_from_sampled_plan(mpg):
     sim.AdvanceTo(3.0)  # the goal moves with the query until t = 2 and the DMP follows it
     last = mpg.query(_query_at(2.0))
     np.testing.assert_allclose(dmp.GetOutputPort("y_desired").Eval(context), last.g, atol=1e-3)
+
+
+# ------------------------------------------------------------------ several MPGs (primitives)
+
+
+@pytest.fixture(scope="module")
+def mpg_shifted(mpg):
+    """A second primitive: the same reaches with every goal moved by +0.2 (same N, dof, query)."""
+    base = list(mpg_database())
+    db = dd.TrajectoryDatabase.from_arrays(queries=[ex.query for ex in base], t=[ex.t for ex in base],
+                                           y=[ex.y + 0.2 for ex in base])
+    return dd.MPG.fit(db, n_basis=N_BASIS, hyperparams=mpg.hyperparams)
+
+
+def mpg_database():
+    """2-DOF minimum-jerk reaches on a 3 x 3 grid of goals (see :func:`mpg`)."""
+    queries, times, ys = [], [], []
+    for a in (0.3, 0.5, 0.7):
+        for b in (-0.2, 0.0, 0.2):
+            q = np.array([a, b])
+            duration = 0.8 + 0.5 * a ** 2
+            t = np.linspace(0.0, duration, 201)
+            y, _, _ = dd.minimum_jerk(0.1 * q[::-1], q, duration=duration, t=t)
+            queries.append(q)
+            times.append(t)
+            ys.append(y)
+    return dd.TrajectoryDatabase.from_arrays(queries=queries, t=times, y=ys)
+
+
+def _switching_diagram(mpgs, primitive, *, query, enable=None, **kwargs):
+    builder = DiagramBuilder()
+    system = builder.AddSystem(SampledGprQuerySystem(mpgs=mpgs, **kwargs))
+    for port, value in (("query", query), ("enable", enable)):
+        if value is None:
+            continue
+        source = (builder.AddSystem(TrajectorySource(value)) if isinstance(value, PiecewisePolynomial)
+                  else builder.AddSystem(ConstantVectorSource(np.asarray(value, float))))
+        builder.Connect(source.get_output_port(), system.GetInputPort(port))
+    source = builder.AddSystem(TrajectorySource(primitive))
+    builder.Connect(source.get_output_port(), system.GetInputPort("primitive"))
+    loggers = {name: LogVectorOutput(system.GetOutputPort(name), builder, publish_period=0.01)
+               for name in ("dmp_params", "active", "query_used", "variance")}
+    return system, builder.Build(), loggers
+
+
+def test_several_mpgs_sample_the_selected_one(mpg, mpg_shifted):
+    """primitive 0 on [0, 0.5) s, 1 after: every sample predicts with the MPG it selects (and
+    says which in ``active``); the query is clamped to that MPG's box."""
+    primitive = PiecewisePolynomial.ZeroOrderHold([0.0, 0.5, 2.0], np.array([[0.0, 1.0, 1.0]]))
+    bounds = [([0.3, -0.2], [0.7, 0.2]), ([0.4, -0.1], [0.6, 0.1])]
+    system, diagram, loggers = _switching_diagram([mpg, mpg_shifted], primitive, query=QUERY_PATH,
+                                                  query_bounds=bounds)
+    assert system.num_input_ports() == 3 and system.HasOutputPort("active")
+    assert system.mpg is mpg and system.mpgs == [mpg, mpg_shifted]
+    np.testing.assert_array_equal(system.query_bounds[1][0], [0.4, -0.1])
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(1.0)
+    context = simulator.get_context()
+    logs = {name: sink.FindLog(context) for name, sink in loggers.items()}
+    t = logs["active"].sample_times()
+    active = logs["active"].data()[0]
+    # The sample at 0.51 s (0.5 + 1 ms is the first after the switch: 0.51 = 17 x 0.03) is MPG 1's.
+    assert np.all(active[t < 0.5] == 0.0) and np.all(active[t > 0.52] == 1.0)
+    for k in (10, 80):  # t = 0.1 s (sampled at 0.09 s) and 0.8 s (sampled at 0.78 s)
+        t_sample = 0.03 * np.floor(t[k] / 0.03 + 1e-9)
+        index = int(active[k])
+        lo, hi = (np.asarray(b) for b in bounds[index])
+        q = np.clip(_query_at(t_sample), lo, hi)
+        np.testing.assert_allclose(logs["query_used"].data()[:, k], q, rtol=1e-12, atol=1e-15)
+        mean, _, normalized = [mpg, mpg_shifted][index].query_vector_with_variance(q)
+        np.testing.assert_allclose(logs["dmp_params"].data()[:, k], mean, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(logs["variance"].data()[0, k], normalized, rtol=1e-12, atol=1e-15)
+    # The shifted primitive's goals are 0.2 higher: the held goal jumped at the switch.
+    goal = logs["dmp_params"].data()[1:3]
+    assert goal[:, t > 0.6].mean() - goal[:, t < 0.4].mean() > 0.15
+
+
+def test_several_mpgs_enable_and_bad_inputs(mpg, mpg_shifted):
+    primitive = PiecewisePolynomial.ZeroOrderHold([0.0, 2.0], np.array([[1.0, 1.0]]))
+    system, diagram, _ = _switching_diagram([mpg, mpg_shifted], primitive, query=[0.5, 0.0], enable=[0.0])
+    calls = []
+    sample = system._sample
+    system._sample = lambda c, s: calls.append(c.get_time()) or sample(c, s)
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.1)
+    assert calls == [0.0]  # the initialization only: enable = 0 keeps the held plan
+    assert system.GetOutputPort("active").Eval(system.GetMyContextFromRoot(simulator.get_context()))[0] == 1.0
+    bad = PiecewisePolynomial.ZeroOrderHold([0.0, 2.0], np.array([[2.0, 2.0]]))
+    _, diagram, _ = _switching_diagram([mpg, mpg_shifted], bad, query=[0.5, 0.0])
+    with pytest.raises(ValueError, match=r"input 'primitive' at t = 0 s is 2.0; it selects one of 2 MPGs"):
+        Simulator(diagram).Initialize()
+    small = dd.MPG.fit(mpg_database(), n_basis=N_BASIS - 2, hyperparams=mpg.hyperparams)
+    with pytest.raises(ValueError, match=r"mpgs\[1\] has n_basis=6"):
+        SampledGprQuerySystem(mpgs=[mpg, small])
+    with pytest.raises(ValueError, match="exactly one of mpg and mpgs"):
+        SampledGprQuerySystem(mpg, mpgs=[mpg])
+    with pytest.raises(ValueError, match="mpgs is empty"):
+        SampledGprQuerySystem(mpgs=[])
+    with pytest.raises(ValueError, match=r"mpgs\[0\]: expected an MPG"):
+        SampledGprQuerySystem(mpgs=["not an MPG"])
+    with pytest.raises(ValueError, match="one \\(lo, hi\\) per MPG \\(2\\), got 1"):
+        SampledGprQuerySystem(mpgs=[mpg, mpg_shifted], query_bounds=[([0, 0], [1, 1])])
+    with pytest.raises(ValueError, match=r"query_bounds\[0\] has lo > hi"):
+        SampledGprQuerySystem(mpg, query_bounds=[([1, 0], [0, 1])])
+    with pytest.raises(ValueError, match=r"query_bounds\[0\] must be two vectors of 2 numbers"):
+        SampledGprQuerySystem(mpg, query_bounds=[([0, 0, 0], [1, 1, 1])])

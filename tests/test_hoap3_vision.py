@@ -63,6 +63,28 @@ def test_yaml_config_quick_is_the_default_and_full_loads():
         small_config(hyperparams_from="tau").validate()
 
 
+def test_config_round_trips_through_the_saved_result_dict():
+    for config in (hv.Hoap3VisionConfig(), small_config(behaviours=["static"], query_filter_time_constant=0.02)):
+        assert hv.config_from_dict(dataclasses.asdict(config)) == config
+    assert hv.load_config() == hv.Hoap3VisionConfig()
+
+
+def test_metrics_are_pure_functions_of_the_logs():
+    from drake_dmp.experiments.hoap3_vision import metrics
+
+    t = np.arange(0, 201) * 0.001
+    period = 1.0 / 30.0
+    fr = metrics.frame_indices(t, period)
+    # Frames at 0, 33.3, ..., 166.7 ms: the first sample strictly after each frame time (the frame
+    # at 200 ms, the last sample, has no sample after it).
+    np.testing.assert_array_equal(fr, [1, 34, 67, 101, 134, 167])
+    path = np.column_stack([np.linspace(0, 0.1, 50), np.zeros(50), np.zeros(50)])
+    assert metrics.path_distance(path, path + [0.0, 0.003, 0.004]) == pytest.approx(0.005, abs=1e-15)
+    r = metrics.resample_by_arc_length(path, 11)
+    np.testing.assert_allclose(np.diff(r[:, 0]), 0.01, atol=1e-15)
+    assert metrics.round_floats({"a": 1.234567, "b": 3, "c": "x"}, 2) == {"a": 1.23, "b": 3, "c": "x"}
+
+
 # ------------------------------------------------------------------------------ demonstrations
 
 
@@ -106,7 +128,15 @@ def test_demonstrations_are_seeded_human_like_reaches_through_one_ik(setup):
 
 
 def test_leave_one_out_chooses_n_by_the_tolerance_rule(setup):
-    out = hv.training_and_loo(setup)
+    out, logs = hv.training_and_loo(setup)
+    # The figures' demonstrations come back from the log group exactly.
+    from drake_dmp.experiments.hoap3_vision.figures import demos_from_log
+    back = demos_from_log(logs["training"])
+    assert len(back) == len(setup.demos)
+    for d, b in zip(setup.demos, back):
+        np.testing.assert_array_equal(b.p, d.p)
+        np.testing.assert_array_equal(b.theta_measured, d.theta_measured)
+        np.testing.assert_array_equal(b.t, d.t)
     loo = out["loo"]
     assert loo["n_basis"] == [6, 10]
     assert out["n_basis_used"] == loo["chosen_n_basis"] == setup.chosen_n_basis()
@@ -118,7 +148,7 @@ def test_leave_one_out_chooses_n_by_the_tolerance_rule(setup):
 
 
 def test_accuracy_map_learns_the_systematic_vision_error(setup):
-    out = hv.accuracy_map(setup)
+    out, logs = hv.accuracy_map(setup)
     cases = out["cases"]
     vision = out["vision_systematic_error_mm"]["mean"]
     # Measured: learned 6.3 mm, not learned 17.9 mm, vision 18.6 mm (systematic 18.2), GPR alone 4.0 mm.
@@ -129,7 +159,7 @@ def test_accuracy_map_learns_the_systematic_vision_error(setup):
 
 
 def test_static_object_reached_like_the_nearest_demonstrations(setup):
-    out = hv.static_object(setup)
+    out, logs = hv.static_object(setup)
     assert out["inside_box"]
     assert out["final_error_mm"] < 5.5  # measured 3.5 mm; the vision estimate is 13-15 mm off
     assert out["final_vision_error_mm"] > 2 * out["final_error_mm"]
@@ -139,7 +169,7 @@ def test_static_object_reached_like_the_nearest_demonstrations(setup):
 
 
 def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
-    out = hv.moving_object(setup)
+    out, logs = hv.moving_object(setup)
     g = out["variants"]["goal_filter"]
     assert out["object_travel_mm"] > 100
     assert out["original_plan_final_error_mm"] > 80  # the plan made at the start would miss it
@@ -150,7 +180,7 @@ def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
 
 
 def test_walking_ends_inside_the_workspace_then_reaches(setup):
-    out = hv.walk_and_reach(setup)
+    out, logs = hv.walk_and_reach(setup)
     assert out["start_outside_by_mm"] > 50 and out["start_variance"] > setup.config.walking.variance_threshold
     assert out["steps"] >= 2  # measured 3
     assert out["inside_at_reach"] and out["inside_margin_at_reach_mm"] > 0
@@ -162,7 +192,7 @@ def test_walking_ends_inside_the_workspace_then_reaches(setup):
 
 
 def test_left_arm_mirrored_reach_ends_at_the_mirrored_target(setup):
-    out = hv.left_arm(setup)
+    out, logs = hv.left_arm(setup)
     assert out["target_left"][1] == -out["target_right"][1] > 0
     assert out["database_mirror_identity_rad"] < 1e-9
     assert out["joint_mirror_deviation_rad"] < 1e-9  # the negated right-arm run
@@ -172,7 +202,7 @@ def test_left_arm_mirrored_reach_ends_at_the_mirrored_target(setup):
 
 
 def test_vision_faults_do_not_make_the_arm_jump(setup):
-    out = hv.vision_faults(setup)
+    out, logs = hv.vision_faults(setup)
     f = out["faults"]
     assert f["same_noise_as_reference_until_first_fault"] and f["first_fault_s"] > 0.1
     assert f["frames_dropped"] >= len(setup.config.faults.dropped_frames)  # measured 12
@@ -206,6 +236,13 @@ def test_scenario_writes_the_report_sections_figures_and_logs(tmp_path):
         assert row in md
     for name in ("fig32a_training_set", "fig32b_static_object", "fig32c_accuracy_map"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 10_000
-    log = np.load(out / "logs" / "hoap3_vision_static.npz")
+    log = np.load(out / "logs" / "3.2" / "static.npz")
     assert log["q"].shape[1] == 4 and log["t"].shape[0] == log["q"].shape[0] > 1000
     assert summary["results"]["3.2c"]["cases"]["learned"]["mean_mm"] > 0
+    assert summary["results"]["3.2b"]["log"] == "logs/3.2/static.npz"
+    # The report again from the saved result, without simulating: the same sections and numbers.
+    (out / "report.md").unlink()
+    again = scenario.main(["--report-only", str(out)])
+    assert again["hoap3_vision"]["static"]["final_error_mm"] == result["hoap3_vision"]["static"]["final_error_mm"]
+    assert (out / "report.md").read_text() == md
+    assert [s["key"] for s in json.loads((out / "summary.json").read_text())["report"]["sections"]] == keys

@@ -11,6 +11,7 @@ across the object, grasp from the right, 191 mm on average from the left demonst
 the release (the generalized movement 23 mm). The bounds are a few times the measured values.
 """
 
+import contextlib
 import dataclasses
 import importlib.util
 import json
@@ -18,21 +19,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (
-    ConstantVectorSource,
-    LogVectorOutput,
-    TrajectorySource,
-)
-from pydrake.trajectories import PiecewisePolynomial
+from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dmp import robots
 from drake_dmp.experiments import iiwa_switching as isw
+from drake_dmp.experiments._results import ExperimentResult, load_result, save_result
 from drake_dmp.report import Report
-from drake_dmp.systems.control import default_iiwa_switcher_config
+from drake_dmp.robots import default_iiwa_switcher_config
+from drake_dmp.systems.gpr_query import SampledGprQuerySystem
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -61,29 +56,6 @@ def _transitions(t, values):
 # ------------------------------------------------------------------ kinematics and demonstrations
 
 
-def test_kinematics_match_the_plant():
-    plant = MultibodyPlant(0.0)
-    robots.add_iiwa(plant)
-    plant.Finalize()
-    kin = isw.IiwaKinematics(plant)
-    context = plant.CreateDefaultContext()
-    frame = plant.GetFrameByName(robots.IIWA_GRASP_FRAME)
-    world = plant.world_frame()
-    q = np.random.default_rng(3).uniform(-2.0, 2.0, (20, 7))
-    p, J, axis = kin.fk(q), kin.jacobian(q), kin.tool_axis(q)
-    assert p.shape == (20, 3) and J.shape == (20, 3, 7)
-    for i, qi in enumerate(q):
-        plant.SetPositions(context, qi)
-        X = frame.CalcPoseInWorld(context)
-        np.testing.assert_allclose(p[i], X.translation(), atol=1e-12)
-        np.testing.assert_allclose(axis[i], X.rotation().matrix()[:, 0], atol=1e-12)
-        np.testing.assert_allclose(J[i], plant.CalcJacobianTranslationalVelocity(
-            context, JacobianWrtVariable.kV, frame, np.zeros(3), world, world), atol=1e-12)
-    # The cache of the last configuration must not leak between different inputs.
-    np.testing.assert_allclose(kin.fk(q[:1])[0], p[0], atol=0)
-    np.testing.assert_allclose(kin.fk(q[1]), p[1], atol=0)
-
-
 def test_demonstrations(trained):
     scene = trained.scene
     c = scene.config
@@ -109,6 +81,9 @@ def test_demonstrations(trained):
             assert np.all(d.q < scene.kin.upper - np.radians(10))
             # Rest at both ends (clamped spline, minimum-jerk time scaling).
             assert np.abs(d.qd[[0, -1]]).max() < 1e-12
+    # The start grid is drake_dmp.grids.lattice of the side's region.
+    np.testing.assert_array_equal(np.array([d.start for d in trained.demos[isw.RIGHT]])[[0, -1]],
+                                  np.stack(scene.regions[isw.RIGHT]))
     # Seeded: the same demonstration again.
     again = scene.demonstration(isw.LEFT, trained.demos[isw.LEFT][5].start,
                                 rng=np.random.default_rng([c.seed, isw.LEFT, 5]))
@@ -118,7 +93,7 @@ def test_demonstrations(trained):
     assert all(r.scores_cartesian[0] < 0.012 for r in trained.loo)
 
 
-# ------------------------------------------------------------------ systems
+# ------------------------------------------------------------------ the loop's query timing
 
 
 def _simulate(builder, t_final):
@@ -128,64 +103,20 @@ def _simulate(builder, t_final):
     return diagram, simulator.get_context()
 
 
-def test_primitive_selector_hysteresis_and_enable():
-    # y in O goes from -0.1 to +0.1 on [0, 1] s and back to -0.1 on [1, 2] s.
-    y = PiecewisePolynomial.FirstOrderHold([0.0, 1.0, 2.0], np.array([[0.5, 0.5, 0.5],
-                                                                     [-0.1, 0.1, -0.1],
-                                                                     [0.3, 0.3, 0.3]]))
-    out = {}
-    for enable in (1.0, 0.0):
-        builder = DiagramBuilder()
-        source = builder.AddSystem(TrajectorySource(y))
-        selector = builder.AddSystem(isw.PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], hysteresis=0.03,
-                                                           period=0.001))
-        builder.Connect(source.get_output_port(), selector.GetInputPort("p_WE"))
-        on = builder.AddSystem(ConstantVectorSource([enable]))
-        builder.Connect(on.get_output_port(), selector.GetInputPort("enable"))
-        log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
-        _, context = _simulate(builder, 2.0)
-        data = log.FindLog(context)
-        out[enable] = _transitions(data.sample_times(), data.data()[0])
-        count = selector.GetOutputPort("switch_count").Eval(selector.GetMyContextFromRoot(context))
-        out[enable] += (count[0],)
-    t, v, count = out[1.0]
-    # Right -> left once y > +0.03 (t = 0.65 s), left -> right once y < -0.03 (t = 1.65 s).
-    np.testing.assert_allclose(t, [0.651, 1.651], atol=2e-3)
-    assert v.tolist() == [isw.LEFT, isw.RIGHT] and count == 2
-    t, v, count = out[0.0]
-    assert t.size == 0 and count == 0
-
-
-def test_primitive_selector_decides_at_offset_plus_k_period():
-    """With period 0.03 s and offset 0.029 s (the closed loop's: 1 ms before each query) the
-    side changes only at t = 0.029 + k 0.03 s: the first such time after y_O passes +0.03 m
-    (at 0.65 s) is 0.659 s, logged at 0.660 s."""
-    y = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.5, 0.5], [-0.1, 0.1],
-                                                                 [0.3, 0.3]]))
-    builder = DiagramBuilder()
-    source = builder.AddSystem(TrajectorySource(y))
-    selector = builder.AddSystem(isw.PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], hysteresis=0.03,
-                                                       period=0.03, offset=0.029))
-    builder.Connect(source.get_output_port(), selector.GetInputPort("p_WE"))
-    log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
-    _, context = _simulate(builder, 1.0)
-    data = log.FindLog(context)
-    t, v = _transitions(data.sample_times(), data.data()[0])
-    np.testing.assert_allclose(t, [0.660], atol=1e-9)
-    assert v.tolist() == [isw.LEFT]
-    with pytest.raises(ValueError, match="offset >= 0"):
-        isw.PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], offset=-0.001)
-
-
-def test_switching_gpr_query_system_samples_the_selected_mpg(trained):
+def test_sample_timer_times_every_sample_outside_the_system(trained):
+    """The switching SampledGprQuerySystem of the loop samples the selected MPG; the
+    experiment's SampleTimer (not the system) records each sample's wall and CPU time and its
+    MPG call: initialization + t = 0, 0.03, 0.06, 0.09 s while enabled, only the first
+    otherwise."""
     model = trained.model
     lo, hi = model.query_bounds[isw.LEFT]
     inside = 0.5 * (lo + hi)
     outside = hi + [0.1, 0.2, 0.0]
     for enable, query, samples in ((1.0, inside, 5), (0.0, outside, 1)):
         builder = DiagramBuilder()
-        system = builder.AddSystem(isw.SwitchingGprQuerySystem(
-            model.mpgs, period=0.03, query_bounds=model.query_bounds))
+        system = builder.AddSystem(SampledGprQuerySystem(
+            mpgs=model.mpgs, period=0.03, query_bounds=model.query_bounds))
+        timer = isw.SampleTimer(system)
         for port, value in (("query", query), ("primitive", [float(isw.LEFT)]), ("enable", [enable])):
             src = builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
             builder.Connect(src.get_output_port(), system.GetInputPort(port))
@@ -198,32 +129,24 @@ def test_switching_gpr_query_system_samples_the_selected_mpg(trained):
         assert system.GetOutputPort("active").Eval(sc)[0] == isw.LEFT
         variance = system.GetOutputPort("variance").Eval(sc)[0]
         assert 0.0 <= variance < 0.5
-        # Initialization, then t = 0, 0.03, 0.06, 0.09 while enabled; only the first otherwise.
-        assert len(system.sample_ns) == len(system.mpg_ns) == len(system.sample_cpu_ns) == samples
-    from drake_dmp.mpg import MPG
-    small = MPG.fit(trained.databases[0], n_basis=6, hyperparams=trained.hyperparams[0])
-    with pytest.raises(ValueError, match="n_basis"):
-        isw.SwitchingGprQuerySystem([model.mpgs[0], small])
+        assert len(timer.sample_ns) == len(timer.mpg_ns) == len(timer.sample_cpu_ns) == samples
+        assert all(0 < m < s for m, s in zip(timer.mpg_ns, timer.sample_ns))
+        assert not any(hasattr(system, name) for name in ("sample_ns", "mpg_ns", "sample_cpu_ns"))
 
 
-def test_grasp_monitor_closes_once():
-    p_grasp = np.array([0.55, 0.0, 0.25])
-    # The grasp point approaches at 1 cm/s (slow enough) and passes; mode LOW until 0.5 s.
-    times = [0.0, 2.0]
-    p = PiecewisePolynomial.FirstOrderHold(times, np.stack([p_grasp - [0.0, 0.015, 0.0],
-                                                            p_grasp + [0.0, 0.005, 0.0]], axis=1))
-    v = PiecewisePolynomial.ZeroOrderHold(times, np.array([[0.0, 0.0], [0.01, 0.01], [0.0, 0.0]]))
-    mode = PiecewisePolynomial.ZeroOrderHold([0.0, 0.5, 2.0], np.array([[1.0, 0.0, 0.0]]))
-    builder = DiagramBuilder()
-    monitor = builder.AddSystem(isw.GraspMonitor(p_grasp=p_grasp, tolerance=0.01, speed=0.02))
-    for port, traj in (("p_WE", p), ("v_WE", v), ("mode", mode)):
-        src = builder.AddSystem(TrajectorySource(traj))
-        builder.Connect(src.get_output_port(), monitor.GetInputPort(port))
-    _, context = _simulate(builder, 2.0)
-    closed, t_closed, error = monitor.GetOutputPort("grasp").Eval(monitor.GetMyContextFromRoot(context))
-    # Within 10 mm from t = 0.5 s (and HIGH from 0.5 s): closes at the first check there.
-    assert closed == 1.0 and t_closed == pytest.approx(0.51, abs=0.011)
-    assert error == pytest.approx(0.01 - 0.01 * (t_closed - 0.5), abs=1e-3)
+def test_the_loop_is_built_from_the_library_systems(trained):
+    scene, model = trained.scene, trained.model
+    p_start = isw.scenario_start(scene)
+    loop = isw.build_closed_loop(scene, model, p_start=p_start, q_start=isw.start_configuration(scene, p_start))
+    names = {loop.diagram.GetSubsystemByName(n).__class__.__module__ for n in (
+        "end_effector", "primitive_selector", "gpr_query", "dmp", "grasp_monitor", "switcher", "controller")}
+    assert all(m.startswith("drake_dmp.systems.") or m.startswith("pydrake") for m in names)
+    assert loop.gpr.mpgs == model.mpgs and loop.gpr.HasInputPort("primitive")
+    assert set(loop.loggers) >= {"state", "mode", "primitive", "active", "query_used", "gripper_closed",
+                                 "force_W", "q_desired", "tau_external"}
+    assert "query" not in loop.loggers  # recomputed from the state by simulate()
+    with pytest.raises(ValueError, match="variant must be one of"):
+        isw.build_closed_loop(scene, model, p_start=p_start, q_start=np.zeros(7), variant="other")
 
 
 # ------------------------------------------------------------------ scenarios
@@ -319,13 +242,18 @@ def test_random_runs_are_seeded_and_run_as_batch_jobs(trained):
     assert len(full_specs) == 5 + 4 + 12
 
 
-def test_run_writes_the_report_section(trained, tmp_path):
+@pytest.fixture(scope="module")
+def small_result(trained):
+    lines = []
+    return isw.run(SMALL, progress=lines.append, training=trained), lines
+
+
+def test_run_returns_a_result_and_the_report_is_written_from_it_alone(trained, small_result, tmp_path):
     import matplotlib
     matplotlib.use("Agg")
-    report = Report(tmp_path)
-    lines = []
-    numbers = isw.run(SMALL, report=report, progress=lines.append, training=trained)
-    report.write()
+    result, lines = small_result
+    assert result.section == isw.SECTION == "3.3"
+    numbers = result.numbers
     b = numbers["batch"]
     assert b["runs"] == 1 and not b["job_errors"] and b["grasped"] == 1
     assert numbers["loo"]["chosen_n_basis"] == 10
@@ -333,18 +261,53 @@ def test_run_writes_the_report_section(trained, tmp_path):
     ql = numbers["query_loop_us"]
     assert ql["per_sample"]["n"] >= 1 and ql["per_sample"]["median"] > 0
     assert numbers["real_time_factor"]["wall"]["median"] > 0
-    text = (tmp_path / "report.md").read_text()
+    # The figures' arrays are logs, not numbers.
+    run_log = result.log("run.no_push.generalized")
+    assert run_log["p"].shape == (3, run_log["t"].size) and run_log["q"].shape == (7, run_log["t"].size)
+    np.testing.assert_allclose(run_log["p"][:, -1], trained.scene.grasp_point, atol=8e-3)
+    assert result.log("demos")["start"].shape == (48, 3) and result.log("random")["grasped"].tolist() == [1.0]
+    assert result.config == dataclasses.asdict(SMALL)
+    # The training was reused, the closed loop ran; no report was touched.
+    assert not any(line.startswith("[3.3] demonstrations") for line in lines)
+    assert any(line.startswith("[3.3] closed loop") and "grasped 1/1 random pushes" in line for line in lines)
+    assert not (tmp_path / "report.md").exists()
+    # Saved and loaded back, the report is written without simulating, and equals the direct one.
+    save_result(result, tmp_path / "saved")
+    texts = []
+    for where, source in (("direct", result), ("loaded", load_result(tmp_path / "saved", "3.3"))):
+        report = Report(tmp_path / where)
+        isw.write_report(report, source)
+        report.write()
+        texts.append((tmp_path / where / "report.md").read_text())
+        for name in ("fig14_iiwa_demonstrations", "fig15_iiwa_scenarios_3d", "fig_iiwa_random_pushes"):
+            assert (tmp_path / where / "figures" / f"{name}.png").is_file()
+        summary = json.loads((tmp_path / where / "summary.json").read_text())
+        assert summary["results"]["3.3"]["batch"]["runs"] == 1
+    assert texts[0] == texts[1]
+    text = texts[0]
     assert "## 3.3 Switching between two movement primitives" in text
     assert "Differences from the paper" in text and "Randomized pushes" in text
-    for name in ("fig14_iiwa_demonstrations", "fig15_iiwa_scenarios_3d", "fig_iiwa_random_pushes"):
-        assert (tmp_path / "figures" / f"{name}.png").is_file()
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["results"]["3.3"]["batch"]["runs"] == 1
-    # The training was reused, the closed loop ran.
-    assert not any(line.startswith("[3.3] demonstrations") for line in lines)
-    assert any(line.startswith("[3.3] closed loop") for line in lines)
+    assert "nan" not in text.replace("nanoseconds", "")
+    # A finding is printed only when the data support it: all runs grasped here.
+    assert "(all 2 random and scenario runs grasped)" in text
     with pytest.raises(ValueError, match="another config"):
         isw.run(dataclasses.replace(SMALL, seed=1), training=trained)
+
+
+def test_report_states_findings_only_when_the_data_support_them(small_result, tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    result, _ = small_result
+    numbers = json.loads(json.dumps(result.numbers, default=float))
+    numbers["batch"]["grasped"] = 0
+    numbers["batch"]["runs_detail"][0]["grasped"] = False
+    report = Report(tmp_path)
+    isw.write_report(report, ExperimentResult(section="3.3", numbers=numbers, logs=result.logs,
+                                                  config=result.config))
+    report.write()
+    text = (tmp_path / "report.md").read_text()
+    assert "random and scenario runs grasped" not in text
+    assert "0 of 1 random runs grasped" in text
 
 
 # ------------------------------------------------------------------ configuration and CLI
@@ -374,3 +337,35 @@ def test_cli_flags_select_scenarios():
     assert [n for n in cli.SCENARIO_FLAGS if getattr(args, n)] == ["cross_side", "two_pushes"]
     assert args.batch == 3 and args.no_baseline and not args.full
     assert set(cli.SCENARIO_FLAGS) == set(isw.SCENARIOS)
+
+
+def test_cli_dask_flags_and_the_subset_summary(monkeypatch):
+    spec = importlib.util.spec_from_file_location("iiwa_switching_cli2", REPO / "scenarios" / "iiwa_switching.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    with pytest.raises(SystemExit):  # one way to reach a cluster
+        cli.parse_args(["--scheduler", "tcp://h:8786", "--workers", "2"])
+    with cli._client(cli.parse_args([])) as client:
+        assert client is None  # local processes; dask is not imported for that
+    import drake_dmp.batch
+    calls = []
+
+    @contextlib.contextmanager
+    def fake(**kwargs):
+        calls.append(kwargs)
+        yield "client"
+
+    monkeypatch.setattr(drake_dmp.batch, "dask_client", fake)
+    for argv, expected in ((["--workers", "3"], {"scheduler": None, "workers": 3}),
+                           (["--scheduler", "tcp://h:8786"], {"scheduler": "tcp://h:8786", "workers": None})):
+        with cli._client(cli.parse_args(argv)) as client:
+            assert client == "client"
+        assert calls[-1] == expected
+    # A subset run (--no-push --batch 0 --no-baseline) reports that scenario, not "grasped 0/0".
+    numbers = {"scenarios": {"no_push": {"grasped": True, "t_grasp": 2.58, "mode_sequence": [0.0]}},
+               "baseline": {}, "batch": {"runs": 0, "grasped": 0}}
+    line = cli._summary_line(numbers)
+    assert line == "iiwa_switching: no_push: grasped at 2.58 s, modes H"
+    finished = isw._finished_line(numbers, type("B", (), {"seconds": 3.0})())
+    assert finished == "[3.3] closed loop ... 3.0 s; scenarios grasped 1/1 (no_push at 2.58 s)"
+    assert "0/0" not in line + finished

@@ -131,3 +131,126 @@ def test_bad_arguments():
         track_path_ik(np.zeros((3, 2)), fk=hoap3_fk, jacobian=hoap3_jacobian, theta_start=REST)
     with pytest.raises(ValueError, match="limits"):
         hoap3_ik(_targets(1)[0], theta_init=REST, limits=np.zeros((3, 2)))
+
+
+# ------------------------------------------------------------------ serial-chain kinematics of a plant
+
+
+def _iiwa_plant():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_dmp import robots
+    plant = MultibodyPlant(0.0)
+    robots.add_iiwa(plant)
+    plant.Finalize()
+    return plant
+
+
+def _compare_with_plant(plant, kin, frame_name, q_chain, p_FQ=np.zeros(3)):
+    from pydrake.multibody.tree import JacobianWrtVariable
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName(frame_name)
+    world = plant.world_frame()
+    p, J, axis = kin.fk(q_chain), kin.jacobian(q_chain), kin.frame_axis(q_chain)
+    assert p.shape == (len(q_chain), 3) and J.shape == (len(q_chain), 3, kin.dof)
+    for i, qi in enumerate(q_chain):
+        q = plant.GetPositions(context).copy()
+        q[kin.position_indices] = qi
+        plant.SetPositions(context, q)
+        X = frame.CalcPoseInWorld(context)
+        np.testing.assert_allclose(p[i], plant.CalcPointsPositions(context, frame, p_FQ, world)[:, 0], atol=1e-12)
+        np.testing.assert_allclose(axis[i], X.rotation().matrix()[:, 0], atol=1e-12)
+        np.testing.assert_allclose(kin.pose(qi), X.GetAsMatrix4(), atol=1e-12)
+        Jv = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kQDot, frame, p_FQ, world, world)
+        np.testing.assert_allclose(J[i], Jv[:, kin.position_indices], atol=1e-12)
+
+
+def test_serial_chain_kinematics_match_the_iiwa_plant():
+    from drake_dmp import robots
+    from drake_dmp.kinematics import SerialChainKinematics
+    plant = _iiwa_plant()
+    kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+    assert kin.dof == 7 and kin.joints == robots.IIWA_JOINTS
+    np.testing.assert_array_equal(kin.position_indices, np.arange(7))
+    np.testing.assert_array_equal(kin.limits, np.column_stack([plant.GetPositionLowerLimits(),
+                                                              plant.GetPositionUpperLimits()]))
+    q = np.random.default_rng(3).uniform(-2.0, 2.0, (20, 7))
+    _compare_with_plant(plant, kin, robots.IIWA_GRASP_FRAME, q)
+    # The cache of the last configuration must not leak between different inputs.
+    p = kin.fk(q)
+    np.testing.assert_allclose(kin.fk(q[:1])[0], p[0], atol=0)
+    np.testing.assert_allclose(kin.fk(q[1]), p[1], atol=0)
+    # A point off the frame's origin: the palm push point of link 7.
+    push = SerialChainKinematics(plant, frame_name="iiwa_link_7", p_FQ=[0.0, 0.0, 0.08])
+    _compare_with_plant(plant, push, "iiwa_link_7", q[:5], p_FQ=np.array([0.0, 0.0, 0.08]))
+    # Generic IK with it reaches a grasp-point target.
+    target = kin.fk(q[0] * 0.3)
+    theta = solve_position_ik(target, fk=kin.fk, jacobian=kin.jacobian, theta_init=np.zeros(7),
+                              limits=kin.limits)
+    np.testing.assert_allclose(kin.fk(theta), target, atol=1e-9)
+    with pytest.raises(ValueError, match="no frame named 'nowhere'"):
+        SerialChainKinematics(plant, frame_name="nowhere")
+    with pytest.raises(ValueError, match="must have 7 entries"):
+        kin.fk(np.zeros(6))
+
+
+def test_serial_chain_kinematics_with_a_prismatic_joint_welds_and_other_joints():
+    """A chain the iiwa does not have: world -weld- base -revolute(x)- link1 -weld- link1b
+    -prismatic(tilted axis)- link2 -revolute(z)- link3, and a floating body (not a chain)."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, RevoluteJoint, SpatialInertia, WeldJoint
+
+    from drake_dmp.kinematics import SerialChainKinematics
+    plant = MultibodyPlant(0.0)
+    inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
+    bodies = {name: plant.AddRigidBody(name, inertia) for name in ("base", "link1", "link1b", "link2", "link3", "free")}
+
+    def X(rpy, p):
+        return RigidTransform(RollPitchYaw(rpy), p)
+
+    plant.AddJoint(WeldJoint("weld_base", plant.world_frame(), bodies["base"].body_frame(),
+                             X([0.1, 0.0, 0.3], [0.2, 0.0, 0.5])))
+    j1_F = plant.AddFrame(FixedOffsetFrame("j1_F", bodies["base"].body_frame(), X([0.0, 0.2, 0.0], [0.0, 0.1, 0.2])))
+    plant.AddJoint(RevoluteJoint("j1", j1_F, bodies["link1"].body_frame(), [1.0, 0.0, 0.0]))
+    plant.AddJoint(WeldJoint("weld_1b", bodies["link1"].body_frame(), bodies["link1b"].body_frame(),
+                             X([0.0, 0.0, 0.4], [0.3, 0.0, 0.0])))
+    plant.AddJoint(PrismaticJoint("j2", bodies["link1b"].body_frame(), bodies["link2"].body_frame(),
+                                  np.array([0.6, 0.0, 0.8]), -1.0, 1.0))
+    plant.AddJoint(RevoluteJoint("j3", bodies["link2"].body_frame(), bodies["link3"].body_frame(), [0.0, 0.0, 1.0]))
+    plant.AddFrame(FixedOffsetFrame("tool", bodies["link3"].body_frame(), X([0.3, -0.2, 0.1], [0.1, 0.05, 0.2])))
+    plant.Finalize()
+    kin = SerialChainKinematics(plant, frame_name="tool")
+    assert kin.joints == ("j1", "j2", "j3") and kin.dof == 3
+    np.testing.assert_array_equal(kin.limits[1], [-1.0, 1.0])
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, (10, 3))
+    _compare_with_plant(plant, kin, "tool", q)
+    with pytest.raises(ValueError, match="is not revolute, prismatic or a weld"):
+        SerialChainKinematics(plant, frame_name="free")
+    with pytest.raises(ValueError, match="no revolute or prismatic joint"):
+        SerialChainKinematics(plant, frame_name="base")
+
+
+def test_end_effector_point_matches_the_kinematics():
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_dmp import robots
+    from drake_dmp.kinematics import SerialChainKinematics
+    from drake_dmp.systems.points import EndEffectorPoint, add_end_effector_point
+    plant = _iiwa_plant()
+    kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+    point = EndEffectorPoint(plant=plant, frame_name=robots.IIWA_GRASP_FRAME)
+    context = point.CreateDefaultContext()
+    q, v = np.linspace(-1.0, 1.0, 7), np.linspace(0.5, -0.5, 7)
+    point.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    np.testing.assert_allclose(point.GetOutputPort("p_WE").Eval(context), kin.fk(q), atol=1e-12)
+    np.testing.assert_allclose(point.GetOutputPort("v_WE").Eval(context), kin.jacobian(q) @ v, atol=1e-12)
+    assert context.num_total_states() == 0
+    with pytest.raises(ValueError, match="no frame named"):
+        EndEffectorPoint(plant=plant, frame_name="nowhere")
+    with pytest.raises(TypeError):
+        EndEffectorPoint(plant, robots.IIWA_GRASP_FRAME)  # keyword-only
+    builder = DiagramBuilder()
+    arm = builder.AddSystem(plant)
+    added = add_end_effector_point(builder, plant=arm, frame_name=robots.IIWA_GRASP_FRAME)
+    assert added.get_name() == "end_effector"

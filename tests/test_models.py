@@ -614,3 +614,42 @@ def test_gravity_compensation_holds_arm_still(add, q0):
     # above is not vacuous (and the 1 ms plant stays finite while falling).
     drift_free, _ = simulate_drift(add, q0, compensate=False)
     assert drift_free > 0.05, drift_free
+
+
+def test_mirror_database_maps_right_arm_reaches_onto_the_left_arm():
+    """robots.mirror_database: the right arm's demonstration negated reaches the mirrored point
+    with the left arm; the queries are mirrored; applying it twice gives the database back."""
+    from drake_dmp.database import Example, TrajectoryDatabase
+
+    t = np.linspace(0.0, 1.0, 21)
+    examples = []
+    for k, theta_end in enumerate(([0.6, -0.4, 0.2, -1.0], [0.9, -0.2, -0.3, -0.7])):
+        y = np.outer(1 - t, [0.3, -0.3, 0.0, -0.8]) + np.outer(t, theta_end)
+        examples.append(Example(query=robots.hoap3_arm_fk(y[-1]), t=t, y=y, yd=np.gradient(y, t, axis=0),
+                                label=f"reach{k}"))
+    right = TrajectoryDatabase(examples + [Example(query=[0.2, -0.1, 0.0], t=t, y=np.outer(t, [0.1, -0.1, 0, -0.2]))])
+    left = robots.mirror_database(right)
+    assert len(left) == len(right)
+    np.testing.assert_array_equal(robots.HOAP3_MIRROR, MIRROR)
+    for r, m in zip(right, left):
+        np.testing.assert_array_equal(m.query, MIRROR * r.query)
+        np.testing.assert_array_equal(m.y, -r.y)
+        np.testing.assert_array_equal(m.t, r.t)
+        assert m.label == r.label
+        assert (m.yd is None) == (r.yd is None) and (m.ydd is None) == (r.ydd is None)
+        if r.yd is not None:
+            np.testing.assert_array_equal(m.yd, -r.yd)
+    for m in list(left)[:2]:  # the mirrored demonstration ends at its (mirrored) query
+        np.testing.assert_allclose(robots.hoap3_arm_fk(m.y[-1], side="left"), m.query, atol=1e-15)
+    back = robots.mirror_database(left)
+    for r, b in zip(right, back):
+        np.testing.assert_array_equal(b.query, r.query)
+        np.testing.assert_array_equal(b.y, r.y)
+    signs = robots.mirror_database(right, query_reflection=[1, 1, 1], joint_signs=[1, -1, 1, -1])
+    np.testing.assert_array_equal(list(signs)[0].y, list(right)[0].y * [1, -1, 1, -1])
+    with pytest.raises(ValueError, match="query_reflection"):
+        robots.mirror_database(right, query_reflection=[1, -1])
+    with pytest.raises(ValueError, match="joint_signs"):
+        robots.mirror_database(right, joint_signs=[1, -1])
+    with pytest.raises(TypeError, match="TrajectoryDatabase"):
+        robots.mirror_database(list(right))

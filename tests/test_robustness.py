@@ -593,7 +593,7 @@ def test_non_finite_dmp_parameter_is_named(data):
 @pytest.mark.parametrize("tau, message", [
     (0.0, "must be a positive finite duration, got 0.0"), (-1.0, "must be a positive finite duration, got -1.0"),
     (np.nan, "must be a positive finite duration, got nan"), (np.inf, "must be a positive finite duration, got inf"),
-    (None, "must be a positive finite duration, got nan"),
+    (None, "must be a positive finite duration, got None"),
     ("1 s", "must be a positive finite duration, got '1 s'"),
     (np.array([1.0, 2.0]), r"must be a scalar duration, got shape \(2,\)"),
 ])
@@ -954,8 +954,8 @@ def test_ik_bad_inputs_are_named():
 
 @pytest.mark.parametrize("value", [0.0, -0.03, np.nan, np.inf])
 def test_non_positive_periods_and_durations_of_systems(value):
-    from drake_dmp.systems import (DmpSystem, NoisyVision, SampledGprQuerySystem, StiffnessSwitcher,
-                                   StiffnessSwitcherConfig, VisionConfig)
+    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems import DmpSystem, NoisyVision, SampledGprQuerySystem, StiffnessSwitcher, VisionConfig
     with pytest.raises(ValueError, match="VisionConfig.period must be > 0"):
         NoisyVision(VisionConfig(period=value))
     with pytest.raises(ValueError, match="SampledGprQuerySystem: period must be > 0"):
@@ -963,7 +963,7 @@ def test_non_positive_periods_and_durations_of_systems(value):
     with pytest.raises(ValueError, match="DmpSystem: restart_period must be > 0 or None"):
         DmpSystem(n_basis=6, dof=3, restart_period=value)
     with pytest.raises(ValueError, match="StiffnessSwitcherConfig.period must be finite and > 0"):
-        StiffnessSwitcher(dataclasses.replace(StiffnessSwitcherConfig(), period=value), 7)
+        StiffnessSwitcher(config=dataclasses.replace(default_iiwa_switcher_config(), period=value), num_joints=7)
     if value != 0.0:
         with pytest.raises(ValueError, match="goal_filter_time_constant must be >= 0 and finite"):
             DmpSystem(n_basis=6, dof=3, goal_filter_time_constant=value if value < 0 or not np.isfinite(value)
@@ -991,13 +991,13 @@ def iiwa_plant():
 def test_bad_push_durations(kwargs, message):
     from drake_dmp.systems import PerturbationSource, PushConfig
     with pytest.raises(ValueError, match=message):
-        PerturbationSource(iiwa_plant(), [PushConfig(body_name="iiwa_link_7", **kwargs)])
+        PerturbationSource(plant=iiwa_plant(), pushes=[PushConfig(body_name="iiwa_link_7", **kwargs)])
 
 
 def test_zero_duration_push_applies_no_force():
-    from drake_dmp.systems import PerturbationSource, PushConfig, push_envelope
+    from drake_dmp.systems.sources import PerturbationSource, PushConfig, push_envelope
     push = PushConfig(body_name="iiwa_link_7", t_start=0.5, duration=0.0, force_W=[10.0, 0, 0])
-    source = PerturbationSource(iiwa_plant(), [push])
+    source = PerturbationSource(plant=iiwa_plant(), pushes=[push])
     context = source.CreateDefaultContext()
     for t in (0.0, 0.5, 1.0):
         assert push_envelope(push, t) == 0.0
@@ -1080,7 +1080,8 @@ def _config_modules() -> list[str]:
     import drake_dmp.systems
     names = ["drake_dmp.dmp"]
     for package in (drake_dmp.systems, drake_dmp.experiments):
-        names += [f"{package.__name__}.{m.name}" for m in pkgutil.iter_modules(package.__path__)]
+        # walk_packages: the experiment packages' modules too (iiwa_switching.config, ...).
+        names += [m.name for m in pkgutil.walk_packages(package.__path__, prefix=f"{package.__name__}.")]
     return names
 
 
@@ -1160,7 +1161,7 @@ def test_config_defaults_round_trip_through_yaml(name):
     field types become strings pydrake cannot read: an AssertionError deep in pydrake)."""
     from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
     schema = CONFIG_CLASSES[name]
-    if schema.__dataclass_params__.frozen:
+    if schema.__dataclass_params__.frozen and not getattr(schema, "_yaml_loadable_when_frozen", False):
         pytest.skip(f"{name} is frozen (an immutable value type); build it from yaml_load's dict")
     try:
         text = yaml_dump_typed(schema())

@@ -1,4 +1,4 @@
-"""The Drake run of Sec. 3.1 (drake_dmp.experiments.sim_drake_run) at the tiny 3.1 size.
+"""The Drake run of Sec. 3.1 (the package drake_dmp.experiments.sim_drake_run) at the tiny 3.1 size.
 
 Tiny size as in tests/test_sim_generalization.py (6 cm training grid, 18 reaches; 4 cell-centre
 test queries), N = 18, the 2 spread queries (0.13, -0.16, 0.11) and (0.13, -0.10, 0.17) m in R,
@@ -18,7 +18,11 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_dmp.experiments import sim_drake_run as sdr
 from drake_dmp.experiments import sim_generalization as sg
-from drake_dmp.report import Report
+from drake_dmp.experiments._results import load_result, save_result
+from drake_dmp.experiments.sim_drake_run import loop as sdr_loop
+from drake_dmp.experiments.sim_drake_run import metrics as sdr_metrics
+from drake_dmp.systems.builders import ClosedLoopConfig
+from drake_dmp.report import Report, to_jsonable
 from drake_dmp.robots import HOAP3_ARM_EFFORT_LIMIT
 
 TINY = sg.SimGeneralizationConfig(train_spacing=0.06, test_spacing=0.02, n_basis=[6, 18],
@@ -37,10 +41,12 @@ def drake_run(setup, tmp_path_factory):
     out_dir = tmp_path_factory.mktemp("sim_drake_run")
     report = Report(out_dir)
     lines = []
-    results = sdr.run(setup, report=report, progress=lines.append,
-                      config=sdr.SimDrakeRunConfig(n_queries=2))
+    result = sdr.run(sdr.SimDrakeRunConfig(n_queries=2), setup=setup, progress=lines.append, meshcat_dir=out_dir)
+    assert result.section == sdr.SECTION == "3.1-drake"
+    sdr.write_report(report, result)
     report.write()
-    return results, report, out_dir, lines
+    save_result(result, out_dir)
+    return result.numbers, report, out_dir, lines
 
 
 def test_queries_are_spread_cell_centres(setup, drake_run):
@@ -81,7 +87,7 @@ def test_drake_desired_equals_core_rollout(drake_run):
 
 def test_simulate_query_logs(setup):
     config = sdr.SimDrakeRunConfig(settle_time=0.1)
-    run = sdr.simulate_query(setup, setup.test_queries[0], config)
+    run = sdr.simulate_query(setup, setup.test_queries[0], config=config)
     n = len(run.t)
     assert n == int(round((run.params.tau + 0.1) / 0.001)) + 1
     for a in (run.q, run.q_desired, run.q_rollout, run.actuation):
@@ -124,14 +130,49 @@ def test_report_section_and_results(drake_run):
     assert gains["stiffness"] == [20.0, 20.0, 8.0, 10.0] and all(d > 0 for d in gains["damping"])
 
 
-def test_run_from_a_config_with_explicit_queries():
-    """run() builds the Setup itself; explicit queries; no report, no Meshcat."""
+def test_run_with_explicit_queries(setup, tmp_path):
+    """Explicit queries, a continuous GPR query, no meshcat_dir: no Meshcat; the report says
+    the queries are the config's (not cell centres)."""
+    import matplotlib
+    matplotlib.use("Agg")
     config = sdr.SimDrakeRunConfig(queries=[[0.13, -0.13, 0.14]], settle_time=0.2, meshcat=True,
-                                   sampled_query=False)
-    results = sdr.run(TINY, config=config)
+                                   loop=ClosedLoopConfig(robot="hoap3_right_arm", sampled_query=False))
+    result = sdr.run(config, setup=setup)
+    results = result.numbers
     assert results["n_queries"] == 1 and results["queries"][0]["query_R"] == [0.13, -0.13, 0.14]
-    assert results["meshcat"]["available"] is None  # no report and no html_dir: nothing written
+    assert results["meshcat"]["available"] is None  # no meshcat_dir: nothing written
     assert results["summary"]["desired_vs_rollout_max_rad"] < 1e-9
+    assert not results["sampled_query"]
+    report = Report(tmp_path)
+    sdr.write_report(report, result)
+    report.write()
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "1 queries given in the config" in md and "GprQuerySystem" in md and "cell centres" not in md
+    assert "Meshcat replay:** not written" in md
+
+
+def test_run_needs_a_setup():
+    with pytest.raises(ValueError, match="setup"):
+        sdr.run(sdr.SimDrakeRunConfig(), setup=TINY)
+
+
+def test_report_rewritten_from_the_saved_result(drake_run, tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    _, report, out_dir, _ = drake_run
+    result = load_result(out_dir, sdr.SECTION)
+    assert {"scene", "query_0", "query_1"} <= set(result.logs)
+    again = Report(tmp_path)
+    sdr.write_report(again, result)
+    assert again.section(sdr.SECTION_KEY).blocks[0] == report.section(sdr.SECTION_KEY).blocks[0]
+    assert to_jsonable(again.results[sdr.RESULTS_KEY]) == to_jsonable(report.results[sdr.RESULTS_KEY])
+
+
+def test_on_steps_resamples_and_marks_missing_steps():
+    times = np.array([0.0, 0.001, 0.003, 0.003])
+    data = np.array([[1.0, 2.0, 3.0, 4.0]])
+    out = sdr_metrics.on_steps(times, data, 0.0, 0.001, 4)
+    assert out[:, 0].tolist()[:2] == [1.0, 2.0] and np.isnan(out[2, 0]) and out[3, 0] == 4.0
 
 
 def test_config_yaml_and_validation():
@@ -139,15 +180,25 @@ def test_config_yaml_and_validation():
 n_basis: 10
 n_queries: 3
 settle_time: 0.25
-gains:
-  stiffness: [10, 10, 5, 5]
+loop:
+  gains:
+    stiffness: [10, 10, 5, 5]
 meshcat: false
 """)
-    assert config.n_basis == 10 and config.gains.stiffness == [10, 10, 5, 5] and not config.meshcat
+    assert config.n_basis == 10 and config.loop.gains.stiffness == [10, 10, 5, 5] and not config.meshcat
+    assert config.loop.robot == "hoap3_right_arm"  # the defaults of the loop are kept
     config.validate()
+    # (SimulatorConfig has no ==: compare as plain data.) The YAML file holds the defaults.
+    default = sdr.config_dict(sdr.SimDrakeRunConfig())
+    assert sdr.config_dict(sdr.load_config()) == default
+    assert sdr.config_dict(sdr.load_config(full=True)) == default
+    assert default["loop"]["simulator"]["integration_scheme"] == "explicit_euler"
     with pytest.raises(RuntimeError):
         yaml_load_typed(schema=sdr.SimDrakeRunConfig, data="no_such_key: 1\n")
-    bad = [dict(n_basis=1), dict(n_queries=0), dict(time_step=0.0), dict(settle_time=-1.0),
+    loop = sdr.SimDrakeRunConfig().loop
+    bad = [dict(n_basis=1), dict(n_queries=0), dict(loop=dataclasses.replace(loop, time_step=0.0)),
+           dict(loop=dataclasses.replace(loop, robot="iiwa")), dict(loop=dataclasses.replace(loop, log_period=0.01)),
+           dict(loop=dataclasses.replace(loop, interaction_control=True)), dict(settle_time=-1.0),
            dict(meshcat_file="../x.html"), dict(meshcat_file="x.txt"), dict(queries=[[0.1, 0.2]])]
     for kwargs in bad:
         with pytest.raises(ValueError, match="SimDrakeRunConfig"):
@@ -155,10 +206,10 @@ meshcat: false
 
 
 def test_meshcat_unavailable_is_skipped_with_a_note(setup, tmp_path, monkeypatch):
-    monkeypatch.setattr(sdr, "_start_meshcat", lambda: (None, "RuntimeError: no free port"))
+    monkeypatch.setattr(sdr_loop, "_start_meshcat", lambda: (None, "RuntimeError: no free port"))
     lines = []
-    out = sdr.write_meshcat_replay(setup, [], sdr.SimDrakeRunConfig(), tmp_path / "replay.html",
-                                   progress=lines.append)
+    out = sdr.record_replay(setup, [], sdr.SimDrakeRunConfig(), tmp_path / "replay.html",
+                            progress=lines.append)
     assert out["available"] is False and "no free port" in out["note"]
     assert not (tmp_path / "replay.html").exists()
     assert lines and "Meshcat could not start" in lines[0]

@@ -1,4 +1,4 @@
-"""The paper's Sec. 3.1 experiment (drake_dmp.experiments.sim_generalization) at a tiny size.
+"""The paper's Sec. 3.1 experiment (the package drake_dmp.experiments.sim_generalization) at a tiny size.
 
 Tiny size: the paper's box with a 6 cm training grid (2 x 3 x 3 = 18 reaches), a 2 cm test grid,
 N in {6, 18}. Values measured at this size (numpy 2.4, scipy 1.17), for the bounds below:
@@ -18,6 +18,9 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_dmp.experiments import sim_generalization as sg
+from drake_dmp.experiments._results import load_result, save_result
+from drake_dmp.experiments.sim_generalization import metrics
+from drake_dmp.grids import grid_points
 from drake_dmp.report import Report
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,9 +37,12 @@ def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("sim31")
     report = Report(out)
     lines = []
-    results = sg.run(TINY, report=report, progress=lines.append)
+    result = sg.run(TINY, progress=lines.append)
+    assert result.section == sg.SECTION == "3.1"
+    sg.write_report(report, result)
     report.write()
-    return results, out, lines
+    save_result(result, out)
+    return result.numbers, out, lines
 
 
 def test_training_set(tiny):
@@ -132,6 +138,10 @@ def test_config_yaml_matches_dataclass():
     (dict(experiments=["goal"]), "experiments"),
     (dict(gpr_hyperparams_from="weights"), "gpr_hyperparams_from"),
     (dict(n_basis=[1]), "n_basis"),
+    (dict(p_CR=[0.09, 0.0]), "SimGeneralizationConfig.p_CR"),
+    (dict(test_spacing=0.0), "SimGeneralizationConfig.test_spacing"),
+    (dict(extension_margin=-0.01), "SimGeneralizationConfig.extension_margin"),
+    (dict(compare_n_basis=1), "SimGeneralizationConfig.compare_n_basis"),
 ])
 def test_config_validation(change, match):
     with pytest.raises(ValueError, match=match):
@@ -145,9 +155,83 @@ def test_frame_choice_paper_box_unreachable_in_chest_frame():
     corners = np.array([[x, y, z] for x in (cfg.box_lo[0], cfg.box_hi[0])
                         for y in (cfg.box_lo[1], cfg.box_hi[1]) for z in (cfg.box_lo[2], cfg.box_hi[2])])
     shoulder = np.array([0.0, -0.111, 0.0])
-    grid = sg.grid_points(cfg.box_lo, cfg.box_hi, 0.01)
+    grid = grid_points(cfg.box_lo, cfg.box_hi, 0.01)
     r_chest = np.linalg.norm(grid - shoulder, axis=1)
     r_task = np.linalg.norm(grid + np.asarray(cfg.p_CR) - shoulder, axis=1)
     assert r_chest.min() < 0.16  # the elbow range keeps the hand >= 0.1597 m from the shoulder
     assert 0.17 < r_task.min() and r_task.max() < 0.27
     assert corners.shape == (8, 3)
+
+
+def test_report_rewritten_from_the_saved_result(tiny, tmp_path):
+    """write_report reads only the result: the report from the saved numbers and logs equals
+    the one written from the run."""
+    import matplotlib
+    matplotlib.use("Agg")
+    _, out, _ = tiny
+    result = load_result(out, sg.SECTION)
+    assert {"training", "goal_error", "goal_only", "loo"} <= set(result.logs)
+    report = Report(tmp_path)
+    sg.write_report(report, result)
+    report.write()
+    first = json.loads((out / "summary.json").read_text())
+    again = json.loads((tmp_path / "summary.json").read_text())
+    assert again["results"] == first["results"]
+    blocks = [s["blocks"][0] for s in first["report"]["sections"]]
+    assert [s["blocks"][0] for s in again["report"]["sections"]] == blocks
+    md = (tmp_path / "report.md").read_text()
+    assert "## 3.1a Training set: 18 minimum-jerk reaches (Fig. 1)" in md  # the size, not the paper's 75
+
+
+def test_report_findings_follow_the_numbers(tiny):
+    """The sentences that state a finding are printed only when the numbers support them."""
+    _, out, _ = tiny
+    md = (out / "report.md").read_text()
+    # At this size MPG is within 10% of its best from N = 6 on, so 18 is enough ...
+    assert "for every N >= 6, so 18 is enough as in the paper" in md
+    # ... and the DMP approximation does not level off between N = 6 and 18: no floor claim.
+    assert "levels off" not in md
+    assert "Leave-one-out picks" in md and "MPG N = 18" in md
+
+
+def test_finding_helpers():
+    ns = [6, 10, 14, 18, 27]
+    assert metrics.within_tolerance_from(ns, [3.0, 1.2, 1.05, 1.0, 1.02], 0.1) == 14
+    # A later N that leaves the tolerance again moves the point beyond it.
+    assert metrics.within_tolerance_from(ns, [3.0, 1.0, 1.2, 1.05, 1.02], 0.1) == 18
+    assert metrics.within_tolerance_from(ns, [1.0, 1.0, 1.0, 1.0, 2.0], 0.1) is None
+    assert metrics.is_flat([2.24, 2.25, 2.246]) and not metrics.is_flat([1.0, 1.2])
+    assert metrics.is_increasing([1, 2, 3]) and not metrics.is_increasing([1, 3, 2]) and not metrics.is_increasing([1])
+    # The paper's box in CHEST coordinates: nearest point 0.128 m from the shoulder, inside the
+    # 0.160 m the elbow range allows.
+    cfg = sg.SimGeneralizationConfig()
+    near = metrics.nearest_box_distance(metrics.shoulder_position(), cfg.box_lo, cfg.box_hi)
+    assert near == pytest.approx(np.hypot(0.10, 0.08))
+    r_min, r_max = metrics.reach_shell()
+    assert near < r_min and r_min == pytest.approx(0.1597, abs=1e-3) and r_max == pytest.approx(0.282, abs=1e-3)
+    assert metrics.spread(np.array([[0.0, 0, 0], [1, 1, 1], [0.1, 0, 0], [0.9, 1, 1]]), 2) == [0, 1]
+    assert metrics.lattice_class(np.array([[0.1, 0.1, 0.1], [0.1, 0.115, 0.1]]), np.zeros(3), 0.05).tolist() == [3, 2]
+
+
+def test_load_config_default_file():
+    assert sg.load_config() == sg.SimGeneralizationConfig()
+    assert sg.load_config(full=True) == sg.SimGeneralizationConfig.full()
+    assert sg.load_config(CONFIG_YAML, full=True).n_basis == list(range(6, 41, 2))
+
+
+def test_check_fields_names_type_and_field():
+    """drake_dmp._validate.check_fields: the shared field checks of the configs' validate()."""
+    from drake_dmp._validate import check_fields
+
+    cfg = sg.SimGeneralizationConfig()
+    check_fields(cfg, vectors={"p_CR": 3}, positive=("train_spacing",), non_negative=("extension_margin",),
+                 at_least={"compare_n_basis": 2})
+    cases = [(dict(p_CR=[0.0, float("nan"), 0.0]), dict(vectors={"p_CR": 3}), "SimGeneralizationConfig.p_CR"),
+             (dict(p_CR=[[0.0, 0.0, 0.0]]), dict(vectors={"p_CR": 3}), "p_CR must be 3 finite numbers"),
+             (dict(train_spacing=True), dict(positive=("train_spacing",)), "train_spacing must be a finite number > 0"),
+             (dict(extension_margin=-1e-3), dict(non_negative=("extension_margin",)), "extension_margin"),
+             (dict(compare_n_basis=2.5), dict(at_least={"compare_n_basis": 2}), "an integer >= 2, got 2.5"),
+             (dict(compare_n_basis=True), dict(at_least={"compare_n_basis": 0}), "compare_n_basis")]
+    for change, checks, match in cases:
+        with pytest.raises(ValueError, match=match):
+            check_fields(dataclasses.replace(cfg, **change), **checks)

@@ -79,7 +79,7 @@ def test_configs_reject_unknown_keys(schema, key):
 def test_bad_body_name_lists_the_bodies():
     plant = _acrobot()
     with pytest.raises(ValueError) as info:
-        PerturbationSource(plant, [PUSH, dataclasses.replace(PUSH, body_name="forearm")])
+        PerturbationSource(plant=plant, pushes=[PUSH, dataclasses.replace(PUSH, body_name="forearm")])
     message = str(info.value)
     assert "pushes[1].body_name" in message and "'forearm'" in message
     for name in ["base_link", "upper_link", "lower_link"]:
@@ -94,9 +94,9 @@ def test_model_instance_scoping():
     second = parser.AddModels(FindResourceOrThrow(ACROBOT))[0]
     plant.Finalize()
     with pytest.raises(ValueError, match="ambiguous"):
-        PerturbationSource(plant, [PUSH])
+        PerturbationSource(plant=plant, pushes=[PUSH])
     name = plant.GetModelInstanceName(second)
-    source = PerturbationSource(plant, [dataclasses.replace(PUSH, model_instance=name)])
+    source = PerturbationSource(plant=plant, pushes=[dataclasses.replace(PUSH, model_instance=name)])
     context = source.CreateDefaultContext()
     context.SetTime(2.0)
     (force,) = source.GetOutputPort("spatial_forces").Eval(context)
@@ -110,7 +110,7 @@ def test_model_instance_scoping():
 ])
 def test_bad_push_raises(field, value):
     with pytest.raises(ValueError, match=f"pushes\\[0\\].{field}"):
-        PerturbationSource(_acrobot(), [dataclasses.replace(PUSH, **{field: value})])
+        PerturbationSource(plant=_acrobot(), pushes=[dataclasses.replace(PUSH, **{field: value})])
 
 
 def test_ramp_is_half_cosine():
@@ -152,7 +152,7 @@ def test_generalized_force_is_jacobian_transpose_times_force(t):
     plant.SetVelocities(plant_context, [0.3, 0.2])
     second = dataclasses.replace(PUSH, body_name="upper_link", t_start=0.0, duration=4.0,
                                  force_W=[0.0, 1.0, -2.0], p_BoBq_B=[0.0, 0.0, -0.3], ramp=1.0)
-    source = PerturbationSource(plant, [PUSH, second])
+    source = PerturbationSource(plant=plant, pushes=[PUSH, second])
     source_context = source.CreateDefaultContext()
     source_context.SetTime(t)
     forces = source.GetOutputPort("spatial_forces").Eval(source_context)
@@ -177,7 +177,7 @@ def test_generalized_force_is_jacobian_transpose_times_force(t):
 @pytest.mark.parametrize("t", [0.0, 0.999, 3.0, 10.0])
 def test_zero_outside_pushes(t):
     plant = _acrobot()
-    source = PerturbationSource(plant, [PUSH])
+    source = PerturbationSource(plant=plant, pushes=[PUSH])
     source_context = source.CreateDefaultContext()
     source_context.SetTime(t)
     forces = source.GetOutputPort("spatial_forces").Eval(source_context)
@@ -295,7 +295,14 @@ def test_bad_motion_config_raises(kwargs, match):
 
 def test_sources_have_no_inputs_and_depend_on_time_only():
     plant = _acrobot()
-    for system in [PerturbationSource(plant, [PUSH]), ObjectMotionSource(ObjectMotionConfig())]:
+    for system in [PerturbationSource(plant=plant, pushes=[PUSH]), ObjectMotionSource(ObjectMotionConfig())]:
         assert system.num_input_ports() == 0
         assert system.num_continuous_states() == 0
         assert system.num_discrete_state_groups() == 0
+
+
+def test_perturbation_source_takes_keywords_only():
+    plant = _acrobot()
+    with pytest.raises(TypeError):
+        PerturbationSource(plant, [PUSH])
+    assert PerturbationSource(plant=plant, pushes=[PUSH]).pushes == [PUSH]

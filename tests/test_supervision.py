@@ -219,3 +219,101 @@ def test_vision_fault_schedule_drops_and_rejects_the_scheduled_frames():
     assert x[after(8)] == pytest.approx(0.3 * 8 * config.period)
     with pytest.raises(ValueError, match="frame indices"):
         VisionFaultSchedule(period=0.1, dropped_frames=[-1])
+
+
+# ------------------------------------------------------------------ Sec. 3.3: primitive selector, grasp monitor
+
+
+def _run(builder, t_final):
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(t_final)
+    return diagram, simulator.get_context()
+
+
+def _transitions(t, values):
+    k = np.flatnonzero(np.diff(values) != 0) + 1
+    return t[k], values[k]
+
+
+def test_primitive_selector_hysteresis_and_enable():
+    from drake_dmp.systems.supervision import PrimitiveSelector
+    # y in O goes from -0.1 to +0.1 on [0, 1] s and back to -0.1 on [1, 2] s.
+    y = PiecewisePolynomial.FirstOrderHold([0.0, 1.0, 2.0], np.array([[0.5, 0.5, 0.5],
+                                                                     [-0.1, 0.1, -0.1],
+                                                                     [0.3, 0.3, 0.3]]))
+    out = {}
+    for enable in (1.0, 0.0):
+        builder = DiagramBuilder()
+        source = builder.AddSystem(TrajectorySource(y))
+        selector = builder.AddSystem(PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], hysteresis=0.03, period=0.001))
+        builder.Connect(source.get_output_port(), selector.GetInputPort("p_WE"))
+        on = builder.AddSystem(ConstantVectorSource([enable]))
+        builder.Connect(on.get_output_port(), selector.GetInputPort("enable"))
+        log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
+        _, context = _run(builder, 2.0)
+        data = log.FindLog(context)
+        out[enable] = _transitions(data.sample_times(), data.data()[0])
+        count = selector.GetOutputPort("switch_count").Eval(selector.GetMyContextFromRoot(context))
+        out[enable] += (count[0],)
+    t, v, count = out[1.0]
+    # Right -> left once y > +0.03 (t = 0.65 s), left -> right once y < -0.03 (t = 1.65 s).
+    np.testing.assert_allclose(t, [0.651, 1.651], atol=2e-3)
+    assert v.tolist() == [1, 0] and count == 2
+    t, v, count = out[0.0]
+    assert t.size == 0 and count == 0
+
+
+def test_primitive_selector_decides_at_offset_plus_k_period_and_takes_any_plane():
+    """With period 0.03 s and offset 0.029 s (the closed loop's: 1 ms before each query) the
+    side changes only at t = 0.029 + k 0.03 s: the first such time after y_O passes +0.03 m
+    (at 0.65 s) is 0.659 s, logged at 0.660 s. The same motion against the plane x = 0.5
+    (normal -x) never switches: x stays on it."""
+    from drake_dmp.systems.supervision import PrimitiveSelector, add_primitive_selector
+    y = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.5, 0.5], [-0.1, 0.1], [0.3, 0.3]]))
+    results = {}
+    for normal in ((0.0, 2.0, 0.0), (-1.0, 0.0, 0.0)):
+        builder = DiagramBuilder()
+        source = builder.AddSystem(TrajectorySource(y))
+        selector = add_primitive_selector(builder, p_WE_port=source.get_output_port(), p_WO=[0.5, 0.0, 0.3],
+                                          normal_W=normal, hysteresis=0.03, period=0.03, offset=0.029)
+        log = LogVectorOutput(selector.GetOutputPort("primitive"), builder, 0.001)
+        _, context = _run(builder, 1.0)
+        data = log.FindLog(context)
+        results[normal] = _transitions(data.sample_times(), data.data()[0])
+        assert selector.distance([0.5, 0.2, 0.3]) == pytest.approx(0.2 * normal[1] / np.linalg.norm(normal))
+    t, v = results[(0.0, 2.0, 0.0)]
+    np.testing.assert_allclose(t, [0.660], atol=1e-9)
+    assert v.tolist() == [1]
+    assert results[(-1.0, 0.0, 0.0)][0].size == 0
+    with pytest.raises(ValueError, match="offset >= 0"):
+        PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], offset=-0.001)
+    with pytest.raises(ValueError, match="normal_W must not be zero"):
+        PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], normal_W=[0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="initial_primitive must be 0 or 1"):
+        PrimitiveSelector(p_WO=[0.5, 0.0, 0.3], initial_primitive=2)
+    with pytest.raises(ValueError, match="p_WO must be 3 finite numbers"):
+        PrimitiveSelector(p_WO=[0.5, 0.0])
+
+
+def test_grasp_monitor_closes_once():
+    from drake_dmp.systems.supervision import GraspMonitor
+    p_grasp = np.array([0.55, 0.0, 0.25])
+    # The grasp point approaches at 1 cm/s (slow enough) and passes; mode LOW until 0.5 s.
+    times = [0.0, 2.0]
+    p = PiecewisePolynomial.FirstOrderHold(times, np.stack([p_grasp - [0.0, 0.015, 0.0],
+                                                            p_grasp + [0.0, 0.005, 0.0]], axis=1))
+    v = PiecewisePolynomial.ZeroOrderHold(times, np.array([[0.0, 0.0], [0.01, 0.01], [0.0, 0.0]]))
+    mode = PiecewisePolynomial.ZeroOrderHold([0.0, 0.5, 2.0], np.array([[1.0, 0.0, 0.0]]))
+    builder = DiagramBuilder()
+    monitor = builder.AddSystem(GraspMonitor(p_grasp=p_grasp, tolerance=0.01, speed=0.02))
+    for port, traj in (("p_WE", p), ("v_WE", v), ("mode", mode)):
+        src = builder.AddSystem(TrajectorySource(traj))
+        builder.Connect(src.get_output_port(), monitor.GetInputPort(port))
+    _, context = _run(builder, 2.0)
+    closed, t_closed, error = monitor.GetOutputPort("grasp").Eval(monitor.GetMyContextFromRoot(context))
+    # Within 10 mm from t = 0.5 s (and HIGH from 0.5 s): closes at the first check there.
+    assert closed == 1.0 and t_closed == pytest.approx(0.51, abs=0.011)
+    assert error == pytest.approx(0.01 - 0.01 * (t_closed - 0.5), abs=1e-3)
+    with pytest.raises(ValueError, match="GraspMonitor tolerance must be > 0"):
+        GraspMonitor(p_grasp=p_grasp, tolerance=0.0, speed=0.02)

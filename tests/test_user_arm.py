@@ -134,3 +134,36 @@ def test_user_arm_switches_stiffness_under_interaction_control(mpg, pushed):
     assert 0.55 < low[0] < 0.6
     assert 1.05 < low[-1] < 1.12
     assert mode[-1] == 0
+
+
+def test_plant_starts_where_the_dmp_starts(mpg):
+    """Without set_arm_state the plant's default positions are the generalized start y0, so
+    the arm does not jump from q = 0 (issue 14, point 2)."""
+    query = START + np.array([-0.2, 0.1, 0.1])
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM)
+    add_dmp_chain(builder, arm=arm, mpg=mpg, query=query)
+    diagram = builder.Build()
+    simulator = make_simulator(diagram)
+    simulator.Initialize()  # the sampled GPR holds its first plan from here on
+    context = simulator.get_context()
+    q0 = arm.plant.GetPositions(arm.plant.GetMyContextFromRoot(context))
+    np.testing.assert_allclose(q0, mpg.query(query).y0, atol=1e-12)
+    # The demonstrations all start at START, so the generalized start is START (the GPR mean
+    # of a constant; measured exactly 0 difference).
+    np.testing.assert_allclose(q0, START, atol=1e-9)
+    # The first commanded torque is then gravity compensation alone (measured 0, -1.60,
+    # -0.55 N m); from q = 0 the stiffness would add K (y0 - 0), 28 N m on joint 2.
+    controller = diagram.GetSubsystemByName("controller")
+    u = controller.GetOutputPort("actuation_unclamped").Eval(controller.GetMyContextFromRoot(context))
+    assert np.all(np.abs(u) < 2.0)
+
+
+def test_start_plant_at_rejects_a_start_outside_the_limits():
+    from drake_dmp.systems.builders import start_plant_at
+
+    arm = add_arm_with_impedance_control(DiagramBuilder(), robot=ARM)
+    with pytest.raises(ValueError, match="joint joint2 is outside its limits"):
+        start_plant_at(arm, q=[0.0, 2.5, 0.0])
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        start_plant_at(arm, q=[0.0, np.nan, 0.0])

@@ -17,6 +17,7 @@ from drake_dmp.systems.vision import (
     NoisyVision,
     SystematicVisionError,
     VisionConfig,
+    VisionFaults,
     add_noisy_vision,
     seed_vision_noise,
 )
@@ -29,7 +30,7 @@ def _box_samples(error, n, rng):
     return c + h * rng.uniform(-1.0, 1.0, size=(n, 3))
 
 
-def _simulate(config, *, seed, duration, p_true=P_TRUE):
+def _simulate(config, *, seed, duration, p_true=P_TRUE, faults=None):
     """Simulates vision of a fixed point; returns one row per periodic frame.
 
     Returns (times, estimates (N, 3), valid (N,)), one entry per frame, deduplicated with the
@@ -38,7 +39,7 @@ def _simulate(config, *, seed, duration, p_true=P_TRUE):
     builder = DiagramBuilder()
     source = builder.AddSystem(ConstantVectorSource(np.asarray(p_true, dtype=float)))
     vision = add_noisy_vision(builder, config=config, seed=seed,
-                              p_WO_true_port=source.get_output_port())
+                              p_WO_true_port=source.get_output_port(), faults=faults)
     est_log = LogVectorOutput(vision.GetOutputPort("p_WO_estimated"), builder)
     valid_log = LogVectorOutput(vision.GetOutputPort("valid"), builder)
     count_log = LogVectorOutput(vision.GetOutputPort("sample_count"), builder)
@@ -234,7 +235,7 @@ def test_simulation_reproduces_bias_plus_noise_exactly():
     plant.SetVelocities(plant.GetMyMutableContextFromRoot(root), [1.0, -1.0])
     seed_vision_noise(vision, root)
     simulator.Initialize()
-    noise_source = vision._random_sources[0]
+    noise_source = vision.random_sources[0]
     extractor_ctx = extractor.GetMyContextFromRoot(root)
     moved = []
     for k in [6, 15, 27]:
@@ -419,3 +420,44 @@ def test_feedback_through_vision_is_not_an_algebraic_loop():
 def test_not_a_config_raises():
     with pytest.raises(ValueError, match="VisionConfig"):
         NoisyVision({"period": 0.1})
+
+
+# ---------------------------------------------------------------- scheduled faults, set_estimate
+
+
+def test_scheduled_faults_drop_and_corrupt_exactly_those_frames_with_the_same_noise():
+    """add_noisy_vision(faults=...): the scheduled frames are dropped (held) or carry an outlier
+    that the gate rejects; every other frame is the fault-free run's, same seed."""
+    cfg = VisionConfig(dropout_probability=1e-12, outlier_probability=1e-12)
+    faults = VisionFaults(dropped_frames=[5, 6, 7], outlier_frames=[12])
+    times, est, valid, vision = _simulate(cfg, seed=4, duration=0.6, faults=faults)
+    _, ref, ref_valid, plain = _simulate(cfg, seed=4, duration=0.6)
+    assert vision.fault_schedule is not None and plain.fault_schedule is None
+    assert vision.fault_schedule.dropped_frames == (5, 6, 7)
+    assert len(vision.random_sources) == 2
+    np.testing.assert_allclose(np.diff(times), cfg.period, rtol=1e-9)  # row k: periodic frame k
+    invalid = np.flatnonzero(valid == 0.0)
+    np.testing.assert_array_equal(invalid, [5, 6, 7, 12])  # the outlier of 20 cm is rejected by the gate
+    assert np.all(ref_valid == 1.0)
+    np.testing.assert_array_equal(est[:5], ref[:5])  # the same noise up to the first fault
+    np.testing.assert_array_equal(est[5:8], np.repeat(ref[4:5], 3, axis=0))  # held through the drop
+    np.testing.assert_array_equal(est[8:12], ref[8:12])  # then the same frames again
+    np.testing.assert_array_equal(est[12], est[11])  # the outlier frame is held
+    np.testing.assert_array_equal(est[13:], ref[13:])
+    with pytest.raises(ValueError, match="VisionFaults"):
+        add_noisy_vision(DiagramBuilder(), config=cfg, seed=0,
+                         p_WO_true_port=ConstantVectorSource(P_TRUE).get_output_port(), faults=[5])
+
+
+def test_set_estimate_sets_the_held_estimate_in_the_context():
+    vision = NoisyVision(VisionConfig())
+    context = vision.CreateDefaultContext()
+    p = np.array([0.2, -0.1, 0.05])
+    vision.set_estimate(context, p)
+    np.testing.assert_array_equal(vision.GetOutputPort("p_WO_estimated").Eval(context), p)
+    other = vision.CreateDefaultContext()  # no state outside the context
+    assert not np.array_equal(vision.GetOutputPort("p_WO_estimated").Eval(other), p)
+    with pytest.raises(ValueError, match="set_estimate"):
+        vision.set_estimate(context, [0.1, np.nan, 0.0])
+    with pytest.raises(ValueError, match="set_estimate"):
+        vision.set_estimate(context, [0.1, 0.2])

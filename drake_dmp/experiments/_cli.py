@@ -14,7 +14,7 @@ from pathlib import Path
 from drake_dmp.experiments._results import ExperimentResult, save_result
 
 __all__ = ["check_config_dir", "check_config_file", "check_out_dir", "load_config_or_exit", "load_report_or_exit",
-           "save_and_report"]
+           "report_only", "save_and_report"]
 
 
 def check_out_dir(parser: argparse.ArgumentParser, out: Path) -> Path:
@@ -74,3 +74,36 @@ def save_and_report(module, result: ExperimentResult, *, report, progress=None) 
     report.write()
     progress(f"[{result.section}] report and figures ... {time.perf_counter() - t0:.1f} s")
     return result
+
+
+def report_only(parser: argparse.ArgumentParser, directory: Path, modules, *, require_all: bool = True) -> list:
+    """``--report-only DIR``: writes the report sections of ``modules`` (experiment packages,
+    each with ``SECTION`` and ``write_report``) in ``directory`` again from the results saved
+    there (:func:`~drake_dmp.experiments._results.load_result`), without simulating; returns the
+    results. A missing directory, a corrupt saved result or report, or (``require_all``) a
+    section without a saved result is a usage error; otherwise sections without one are skipped."""
+    from drake_dmp.experiments._results import load_result
+
+    directory = Path(directory)
+    if not directory.is_dir():
+        parser.error(f"--report-only {directory}: no such directory")
+    report = load_report_or_exit(parser, directory)
+    results = []
+    for module in modules:
+        try:
+            result = load_result(directory, module.SECTION)
+        except FileNotFoundError as err:
+            if require_all:
+                parser.error(f"--report-only {directory}: {err}")
+            continue
+        except ValueError as err:
+            parser.error(f"--report-only {directory}: {err}")
+        module.write_report(report, result)
+        results.append(result)
+    if not results:
+        parser.error(f"--report-only {directory}: no saved results there")
+    md, js = report.write()
+    print(f"report (from the saved results of {', '.join(r.section for r in results)}): {md}  summary: {js}",
+          flush=True)
+    return results
+

@@ -43,160 +43,56 @@ q̇ = v). The HOAP-3 arm is the chest (welded: its frame is the world frame, as 
 """
 
 import dataclasses
-import math
-import os
-import pathlib
-import time
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.mpg import MPG
+from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_OBSERVER_GAIN, default_iiwa_switcher_config
 from drake_dmp.systems.control import (
-    IIWA_DAMPING_HIGH, IIWA_OBSERVER_GAIN, IIWA_STIFFNESS_HIGH, ExternalTorqueObserver,
-    InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
-    VariableImpedanceController, add_inverse_dynamics_torque_estimator,
-    default_iiwa_switcher_config, impedance_damping)
+    ExternalTorqueObserver, impedance_damping, StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
+    add_inverse_dynamics_torque_estimator)
 from drake_dmp.systems.dmp_system import DmpSystem
+from drake_dmp.systems.gains import (ROBOTS, USER_ARM_NATURAL_FREQUENCY, USER_ARM_SATURATION_ERROR, JointGains,
+                                     _check_robot, _hoap3_side, _is_model_file, default_joint_gains, user_arm_gains)
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
+from drake_dmp.systems.handles import (HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
+                                       InteractionHandles, LimbHandles, MeshcatReplay, set_arm_state)
+from drake_dmp.systems.simulation import AdvanceResult, advance_until, default_simulator_config, make_simulator
 
+# The builders' own names; the gains, handles and simulator helpers they return or use are
+# defined in drake_dmp.systems.gains / .handles / .simulation (and importable from here too).
 __all__ = [
-    "ROBOTS",
     "OBSERVERS",
-    "HOAP3_NOMINAL_POSITIONS",
-    "HOAP3_STIFFNESS",
-    "JointGains",
-    "default_joint_gains",
-    "user_arm_gains",
-    "USER_ARM_NATURAL_FREQUENCY",
-    "USER_ARM_SATURATION_ERROR",
-    "ArmHandles",
-    "DmpChain",
-    "InteractionHandles",
-    "ClosedLoopHandles",
     "ClosedLoopConfig",
     "add_robot",
     "add_arm_with_impedance_control",
+    "set_arm_state",
+    "start_plant_at",
+    "add_hoap3_with_base_control",
     "add_dmp_chain",
+    "add_vision_dmp_chain",
+    "add_walk_then_reach",
     "add_interaction_control",
     "add_loggers",
+    "add_switching_primitives",
     "build_closed_loop",
-    "make_simulator",
-    "set_arm_state",
-    "AdvanceResult",
-    "advance_until",
+    "add_meshcat_replay",
 ]
 
-#: Robots the builders know.
-ROBOTS = ("iiwa", "hoap3_right_arm", "hoap3_left_arm")
+_REEXPORTED = (ROBOTS, USER_ARM_NATURAL_FREQUENCY, USER_ARM_SATURATION_ERROR, JointGains, default_joint_gains,
+               user_arm_gains, HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
+               InteractionHandles, LimbHandles, MeshcatReplay, AdvanceResult, advance_until, make_simulator,
+               HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS)
 
-#: Right-arm configuration for the HOAP-3 gains (inside the joint limits): the arm lowered
-#: forward, slightly abducted, elbow bent. The left arm uses it negated.
-HOAP3_NOMINAL_POSITIONS = (0.3, -0.3, 0.0, -0.8)
-#: HOAP-3 arm joint stiffness, N m/rad (pitch, roll, torsion, elbow): 0.1 rad of error asks
-#: 2 N m of the 3 N m servos on the shoulder.
-HOAP3_STIFFNESS = (20.0, 20.0, 8.0, 10.0)
 
 
 # ---------------------------------------------------------------------------------------------
-# Gains and configuration.
-
-
-@dataclasses.dataclass
-class JointGains:
-    """Constant joint impedance gains: stiffness (N m/rad) and damping (N m s/rad), one per
-    joint. Empty lists mean the robot's defaults (:func:`default_joint_gains`)."""
-
-    stiffness: list[float] = dataclasses.field(default_factory=list)
-    damping: list[float] = dataclasses.field(default_factory=list)
-
-
-def _is_model_file(robot) -> bool:
-    return isinstance(robot, os.PathLike) or (
-        isinstance(robot, str) and robot not in ROBOTS
-        and pathlib.Path(robot).suffix.lower() in robots.ARM_FILE_SUFFIXES)
-
-
-def _check_robot(robot) -> None:
-    if _is_model_file(robot):
-        return
-    if not isinstance(robot, str) or robot not in ROBOTS:
-        raise ValueError(f"robot must be one of {ROBOTS} or the path of a URDF/SDF file of your own arm, "
-                         f"got {robot!r}")
-
-
-def _hoap3_side(robot: str) -> str:
-    return "right" if robot == "hoap3_right_arm" else "left"
-
-
-#: The default-gain rule of a user's arm (:func:`user_arm_gains`): natural frequency, Hz ...
-USER_ARM_NATURAL_FREQUENCY = 4.0
-#: ... and the joint error, rad, at which the stiffness alone asks for the effort limit.
-USER_ARM_SATURATION_ERROR = 0.2
-
-
-def user_arm_gains(plant, *, q_nominal=None) -> JointGains:
-    """The default reaching gains of an arm loaded from a file (the documented rule).
-
-    Stiffness: each joint, with the others held, gets the natural frequency
-    f = :data:`USER_ARM_NATURAL_FREQUENCY` (4 Hz) at ``q_nominal`` (default: zeros):
-    K_i = M_ii(q_nominal) (2 pi f)^2, capped at effort_limit_i / :data:`USER_ARM_SATURATION_ERROR`
-    so that a 0.2 rad error alone never asks for more than the joint's effort limit (joints
-    without a finite limit are not capped). Damping: the critical damping of
-    :func:`~drake_dmp.systems.control.impedance_damping` at ``q_nominal``, capped for the
-    plant's time step. On our iiwa the rule gives 4 Hz in the stiffness the paper's HIGH mode
-    approaches (tests/test_builders.py compares).
-    """
-    from drake_dmp.systems.control import _effort_limits
-
-    robots.check_fully_actuated_arm(plant, where="user_arm_gains")
-    context = plant.CreateDefaultContext()
-    q_nominal = np.zeros(plant.num_positions()) if q_nominal is None else np.asarray(q_nominal, dtype=float)
-    plant.SetPositions(context, q_nominal)
-    inertia = np.diag(plant.CalcMassMatrix(context))
-    stiffness = inertia * (2.0 * np.pi * USER_ARM_NATURAL_FREQUENCY) ** 2
-    limits = _effort_limits(plant)
-    stiffness = np.where(np.isfinite(limits), np.minimum(stiffness, limits / USER_ARM_SATURATION_ERROR), stiffness)
-    damping = impedance_damping(plant, stiffness=stiffness, q_nominal=q_nominal, q_stability=[q_nominal],
-                                time_step=plant.time_step() or None)
-    return JointGains(stiffness=stiffness.tolist(), damping=np.asarray(damping).tolist())
-
-
-def default_joint_gains(plant, *, robot) -> JointGains:
-    """The reaching (HIGH) gains of ``robot`` on ``plant`` (the finalized arm plant).
-
-    iiwa: :data:`~drake_dmp.robots.IIWA_STIFFNESS_HIGH` / ``IIWA_DAMPING_HIGH``.
-    HOAP-3 arm: :data:`HOAP3_STIFFNESS` and the critical damping of
-    :func:`~drake_dmp.systems.control.impedance_damping` at :data:`HOAP3_NOMINAL_POSITIONS`,
-    capped for the plant's time step over the nominal and the zero configuration (the light
-    upper-arm torsion, 1e-4 kg m², gets about 0.05 N m s/rad on a 1 ms plant).
-    A user's arm (a model file): :func:`user_arm_gains`.
-    """
-    _check_robot(robot)
-    if _is_model_file(robot):
-        return user_arm_gains(plant)
-    if robot == "iiwa":
-        return JointGains(stiffness=list(IIWA_STIFFNESS_HIGH), damping=list(IIWA_DAMPING_HIGH))
-    sign = 1.0 if _hoap3_side(robot) == "right" else -1.0
-    q_nominal = sign * np.asarray(HOAP3_NOMINAL_POSITIONS)
-    damping = impedance_damping(
-        plant, stiffness=HOAP3_STIFFNESS, q_nominal=q_nominal, q_stability=[np.zeros(4)],
-        time_step=plant.time_step() or None)
-    return JointGains(stiffness=list(HOAP3_STIFFNESS), damping=damping.tolist())
-
-
-def _default_simulator_config() -> SimulatorConfig:
-    # The only continuous state is the DMP's; the paper integrates it with Euler's method at
-    # the control rate. With a 1 ms discrete plant every simulator step is 1 ms long (the
-    # periodic events), so explicit Euler costs one DMP derivative evaluation per step. The
-    # DMP's fastest eigenvalue is -alpha_z / (2 tau) (-24/s for tau = 1 s): h |lambda| = 0.024.
-    return SimulatorConfig(integration_scheme="explicit_euler", max_step_size=0.001,
-                           use_error_control=False)
+# Robots and configuration.
 
 
 @dataclasses.dataclass
@@ -243,122 +139,11 @@ class ClosedLoopConfig:
         default_factory=default_iiwa_switcher_config)
     restart_from_velocity: bool = False
     log_period: float = 0.001
-    simulator: SimulatorConfig = dataclasses.field(default_factory=_default_simulator_config)
+    simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
 
 
 # ---------------------------------------------------------------------------------------------
 # Handles.
-
-
-@dataclasses.dataclass
-class ArmHandles:
-    """What :func:`add_arm_with_impedance_control` added.
-
-    ``measured_positions`` / ``measured_velocities`` are the plant state split into q and v
-    (a Demultiplexer); ``stiffness_source`` / ``damping_source`` are the constant gain
-    sources (None when the gains are left to :func:`add_interaction_control`).
-    """
-
-    robot: str
-    plant: object
-    scene_graph: object
-    model_instance: object
-    controller: VariableImpedanceController
-    state_demux: Demultiplexer
-    stiffness_source: ConstantVectorSource | None = None
-    damping_source: ConstantVectorSource | None = None
-
-    @property
-    def num_joints(self) -> int:
-        return self.plant.num_velocities()
-
-    @property
-    def time_step(self) -> float:
-        return self.plant.time_step()
-
-    @property
-    def state_port(self) -> OutputPort:
-        return self.plant.get_state_output_port()
-
-    @property
-    def measured_positions(self) -> OutputPort:
-        return self.state_demux.get_output_port(0)
-
-    @property
-    def measured_velocities(self) -> OutputPort:
-        return self.state_demux.get_output_port(1)
-
-
-@dataclasses.dataclass
-class DmpChain:
-    """What :func:`add_dmp_chain` added: the GPR query system, the DMP, the port that feeds
-    the query and, for a constant query, its source."""
-
-    gpr_query: GprQuerySystem | SampledGprQuerySystem
-    dmp: DmpSystem
-    query_port: OutputPort
-    query_source: ConstantVectorSource | None = None
-
-
-@dataclasses.dataclass
-class InteractionHandles:
-    """What :func:`add_interaction_control` added."""
-
-    observer: InverseDynamicsTorqueEstimator | ExternalTorqueObserver
-    switcher: StiffnessSwitcher
-
-    @property
-    def mode_port(self) -> OutputPort:
-        """The switcher's mode (0 HIGH, 1 LOW): the DMP restart signal."""
-        return self.switcher.GetOutputPort("mode")
-
-
-@dataclasses.dataclass
-class ClosedLoopHandles:
-    """The parts of a closed loop and its loggers (name -> VectorLogSink)."""
-
-    arm: ArmHandles
-    chain: DmpChain | None = None
-    interaction: InteractionHandles | None = None
-    loggers: dict = dataclasses.field(default_factory=dict)
-
-    # Shortcuts to the parts (None where the part was not added).
-
-    @property
-    def plant(self):
-        return self.arm.plant
-
-    @property
-    def scene_graph(self):
-        return self.arm.scene_graph
-
-    @property
-    def model_instance(self):
-        return self.arm.model_instance
-
-    @property
-    def controller(self) -> VariableImpedanceController:
-        return self.arm.controller
-
-    @property
-    def dmp(self) -> DmpSystem | None:
-        return None if self.chain is None else self.chain.dmp
-
-    @property
-    def gpr_query(self):
-        return None if self.chain is None else self.chain.gpr_query
-
-    @property
-    def observer(self) -> InverseDynamicsTorqueEstimator | ExternalTorqueObserver | None:
-        return None if self.interaction is None else self.interaction.observer
-
-    @property
-    def switcher(self) -> StiffnessSwitcher | None:
-        return None if self.interaction is None else self.interaction.switcher
-
-    def logs(self, root_context) -> dict:
-        """name -> VectorLog of every logger, read from the root context."""
-        return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -448,12 +233,129 @@ def add_arm_with_impedance_control(builder: DiagramBuilder, *, robot: str = "iiw
     return arm
 
 
-def set_arm_state(arm: ArmHandles, root_context, *, q, v=None) -> None:
-    """Sets the arm's positions (and velocities, default 0) in the root context."""
-    plant_context = arm.plant.GetMyMutableContextFromRoot(root_context)
-    arm.plant.SetPositions(plant_context, np.asarray(q, dtype=float))
-    arm.plant.SetVelocities(plant_context, np.zeros(arm.num_joints) if v is None
-                            else np.asarray(v, dtype=float))
+# ---------------------------------------------------------------------------------------------
+# The full-body HOAP-3: planar base and both arms under one impedance controller.
+
+
+def _reference_interface(builder: DiagramBuilder, *, name: str, size: int):
+    """A diagram ``name`` passing ``q_desired`` / ``v_desired`` (``size`` each) through."""
+    from pydrake.systems.primitives import PassThrough
+
+    inner = DiagramBuilder()
+    for port in ("q_desired", "v_desired"):
+        through = inner.AddNamedSystem(port, PassThrough(size))
+        inner.ExportInput(through.get_input_port(), port)
+        inner.ExportOutput(through.get_output_port(), port)
+    diagram = inner.Build()
+    diagram.set_name(name)
+    return builder.AddSystem(diagram)
+
+
+def add_hoap3_with_base_control(builder: DiagramBuilder, *, time_step: float = 0.001, base_stiffness,
+                                arm_stiffness=HOAP3_STIFFNESS) -> Hoap3BodyHandles:
+    """Adds the full-body HOAP-3 (:func:`drake_dmp.robots.add_hoap3`: planar base joints x, y,
+    yaw and both arms) and one joint impedance controller on all 11 joints.
+
+    The base joints are position-controlled with ``base_stiffness`` (N/m, N/m, N m/rad: a
+    scripted walking pattern drives them, there are no legs); each arm gets ``arm_stiffness``
+    (N m/rad, the left arm the same values). Damping: the critical damping of
+    :func:`~drake_dmp.systems.control.impedance_damping` at the base at zero and the arms at
+    :data:`HOAP3_NOMINAL_POSITIONS` (negated for the left arm), capped for the time step over
+    that and the zero configuration.
+
+    Wiring::
+
+        <part>_references.q_desired / v_desired  (one diagram per part, the LimbHandles' inputs)
+          -> q_desired_mux / v_desired_mux [3, 4, 4] -> [q/v_desired_order: P] -> controller
+        plant.state -> controller.state;  controller.actuation -> plant.actuation
+        plant.state -> state_demux -> q, v (the body's ArmHandles)
+        plant.state -> parts_state (P^T on q and v) -> parts_state_demux -> each part's q, v
+
+    Every part's references must be connected (e.g. a DMP through :func:`add_dmp_chain` with
+    ``arm=handles.part("right_arm")``, a stepping pattern to the base, a constant posture).
+    """
+    from pydrake.systems.primitives import MatrixGain, Multiplexer
+
+    base_stiffness = np.asarray(base_stiffness, dtype=float).reshape(-1)
+    arm_stiffness = np.asarray(arm_stiffness, dtype=float).reshape(-1)
+    if base_stiffness.shape != (3,) or not np.all(np.isfinite(base_stiffness)) or np.any(base_stiffness <= 0):
+        raise ValueError(f"add_hoap3_with_base_control: base_stiffness must be 3 finite numbers > 0 (x, y, yaw), "
+                         f"got {base_stiffness}")
+    if arm_stiffness.shape != (4,) or not np.all(np.isfinite(arm_stiffness)) or np.any(arm_stiffness < 0):
+        raise ValueError(f"add_hoap3_with_base_control: arm_stiffness must be 4 finite numbers >= 0, "
+                         f"got {arm_stiffness}")
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    instance = robots.add_hoap3(plant)
+    plant.Finalize()
+    nq = plant.num_positions()
+    names = robots.HOAP3_BASE_JOINTS + robots.HOAP3_RIGHT_ARM_JOINTS + robots.HOAP3_LEFT_ARM_JOINTS
+    order = np.array([plant.GetJointByName(name).position_start() for name in names])
+    P = np.zeros((nq, nq))
+    P[order, np.arange(nq)] = 1.0  # plant vector = P @ [base, right, left]
+    stiffness = P @ np.concatenate([base_stiffness, arm_stiffness, arm_stiffness])
+    q_nominal = P @ np.concatenate([np.zeros(3), HOAP3_NOMINAL_POSITIONS, -np.asarray(HOAP3_NOMINAL_POSITIONS)])
+    damping = impedance_damping(plant, stiffness=stiffness, q_nominal=q_nominal, q_stability=[np.zeros(nq)],
+                                time_step=time_step or None)
+    controller = builder.AddNamedSystem("controller", VariableImpedanceController(plant))
+    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
+    sources = {}
+    for name, value in (("stiffness", stiffness), ("damping", damping)):
+        sources[name] = builder.AddNamedSystem(f"{name}_source", ConstantVectorSource(value))
+        builder.Connect(sources[name].get_output_port(), controller.GetInputPort(name))
+    # The parts' state, for the parts' measured positions / velocities.
+    parts_state = builder.AddNamedSystem("parts_state", MatrixGain(np.kron(np.eye(2), P.T)))
+    builder.Connect(plant.get_state_output_port(), parts_state.get_input_port())
+    sizes = [3, 4, 4]
+    parts_demux = builder.AddNamedSystem("parts_state_demux", Demultiplexer(sizes + sizes))
+    builder.Connect(parts_state.get_output_port(), parts_demux.get_input_port(0))
+    state_demux = builder.AddNamedSystem("state_demux", Demultiplexer([nq, plant.num_velocities()]))
+    builder.Connect(plant.get_state_output_port(), state_demux.get_input_port(0))
+    body = ArmHandles(robot="hoap3", plant=plant, scene_graph=scene_graph, model_instance=instance,
+                      controller=controller, state_demux=state_demux, stiffness_source=sources["stiffness"],
+                      damping_source=sources["damping"])
+    parts = {}
+    refs = {}
+    for kind in ("q", "v"):
+        mux = builder.AddNamedSystem(f"{kind}_desired_mux", Multiplexer(sizes))
+        port = mux.get_output_port(0)
+        if not np.array_equal(P, np.eye(nq)):
+            gain = builder.AddNamedSystem(f"{kind}_desired_order", MatrixGain(P))
+            builder.Connect(port, gain.get_input_port())
+            port = gain.get_output_port()
+        builder.Connect(port, controller.GetInputPort(f"{kind}_desired"))
+        refs[kind] = (mux, port)
+    for i, (part, size) in enumerate(zip(HOAP3_BODY_PARTS, sizes)):
+        interface = _reference_interface(builder, name=f"{part}_references", size=size)
+        for kind in ("q", "v"):
+            builder.Connect(interface.GetOutputPort(f"{kind}_desired"), refs[kind][0].get_input_port(i))
+        parts[part] = LimbHandles(robot=f"hoap3_{part}", plant=plant,
+                                  controller=interface, measured_positions=parts_demux.get_output_port(i),
+                                  measured_velocities=parts_demux.get_output_port(3 + i), num_joints=size)
+    return Hoap3BodyHandles(body=body, parts=parts, plant_from_parts=P, q_desired=refs["q"][1],
+                            v_desired=refs["v"][1])
+
+
+def start_plant_at(arm: ArmHandles, *, q) -> None:
+    """Makes ``q`` the arm's default positions (velocities zero), so that a context made after
+    this starts the plant where the DMP starts. :func:`add_dmp_chain` calls it with the
+    generalized start y0 whenever that is known when building (a constant ``query`` or an
+    ``initial_query``): forgetting :func:`set_arm_state` then no longer leaves the plant at
+    q = 0 while the DMP starts at y0 (on the iiwa that saturated the actuation at 320 N m in
+    the first 10 ms). Positions outside the joint limits are a ValueError naming the joint."""
+    plant = arm.plant
+    q = np.asarray(q, dtype=float).reshape(-1)
+    if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+        raise ValueError(f"start_plant_at: q must be {plant.num_positions()} finite numbers, got {q}")
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    outside = np.flatnonzero((q < lower - 1e-9) | (q > upper + 1e-9))
+    if outside.size:
+        i = int(outside[0])
+        joint = next((plant.get_joint(j).name() for j in plant.GetJointIndices()
+                      if plant.get_joint(j).num_positions() and plant.get_joint(j).position_start() == i), str(i))
+        raise ValueError(f"start_plant_at: the start {q[i]:.4f} of joint {joint} is outside its limits "
+                         f"[{lower[i]:.4f}, {upper[i]:.4f}]")
+    plant.SetDefaultPositions(q)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -468,22 +370,31 @@ def _as_query(mpg, value, name):
     return value
 
 
-def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG,
-                  query_port: OutputPort | None = None, query=None, initial_query=None,
-                  sampled: bool = True,
-                  period: float = 0.03, goal_filter_time_constant: float = 0.0,
+def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG | None = None,
+                  query_system=None, query_port: OutputPort | None = None, query=None,
+                  initial_query=None, initial_params=None, sampled: bool | None = None,
+                  period: float | None = None, goal_filter_time_constant: float = 0.0,
                   enable_port: OutputPort | None = None, restart_port: OutputPort | None = None,
-                  restart_from_velocity: bool = False) -> DmpChain:
+                  restart_from_velocity: bool = False,
+                  y_start_port: OutputPort | None = None, primitive_port: OutputPort | None = None,
+                  gpr_name: str = "gpr_query", dmp_name: str = "dmp") -> DmpChain:
     """Adds query -> (Sampled)GprQuerySystem -> DmpSystem -> the arm controller's references.
 
     Args:
         arm: from :func:`add_arm_with_impedance_control`; the MPG's dof must be its joints.
-        mpg: the trained MPG.
+        mpg: the trained MPG (default with ``query_system``: its ``mpg``).
+        query_system: a prebuilt query system to add instead of making one (any system with a
+            ``query`` input and a ``dmp_params`` output: e.g. a SampledGprQuerySystem of
+            several MPGs, whose ``primitive`` input the caller connects, or a filtered one);
+            ``sampled`` and ``period`` are then not used (ValueError if given).
         query_port: the output port that gives the query (e.g. vision); or
         query: a constant query (a ConstantVectorSource is added). Exactly one of the two.
         initial_query: with ``query_port``, the query whose generalized start y0 (and goal)
             is the DMP's default state (see below); default: ``query``.
-        sampled: SampledGprQuerySystem with ``period`` (True) or GprQuerySystem (False).
+        initial_params: the DMP's default state as DmpParams (instead of ``initial_query``;
+            e.g. the generalized movement with y0 replaced by the measured start).
+        sampled: SampledGprQuerySystem with ``period`` (True, the default; 0.03 s) or
+            GprQuerySystem (False).
         enable_port: (sampled only) a 1-vector port; samples with enable <= 0.5 keep the held
             plan (e.g. the switcher's ``mode``: recompute only while pushed, as in the paper's
             Sec. 3.3).
@@ -493,6 +404,12 @@ def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG,
             starts from there when it drops. None: no restart ports and no restart event.
         restart_from_velocity: restart with the measured velocity (``yd_start``) instead of
             from rest.
+        y_start_port: with ``restart_port``, the configuration the DMP is held at and
+            restarts from (default: the arm's measured positions; e.g. a constant posture
+            the arm holds while the robot walks, as in Sec. 3.2).
+        primitive_port: with a ``query_system`` of several MPGs, the 1-vector port that
+            selects the MPG (its ``primitive`` input; e.g. a PrimitiveSelector).
+        gpr_name, dmp_name: the names of the query system and the DMP in the diagram.
 
     Start. With a constant ``query`` or an ``initial_query`` the DMP's default state is the
     generalized start, ``initial_params = mpg.query(initial_query)`` (set the arm there with
@@ -503,37 +420,64 @@ def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG,
     is controlled towards the DMP's zero default: give ``initial_query``, or set the DMP state
     with ``DmpSystem.SetInitialState`` before initializing.
     """
+    if query_system is not None:
+        if sampled is not None or period is not None:
+            raise ValueError("add_dmp_chain: sampled and period describe the query system it makes; "
+                             "they are not used with query_system")
+        for kind, port in (("input", "query"), ("output", "dmp_params")):
+            if not getattr(query_system, f"Has{kind.capitalize()}Port")(port):
+                raise ValueError(f"add_dmp_chain: query_system {type(query_system).__name__} has no "
+                                 f"{kind} port {port!r}")
+        for port, name in ((enable_port, "enable"), (primitive_port, "primitive")):
+            if port is not None and not query_system.HasInputPort(name):
+                raise ValueError(f"add_dmp_chain: query_system {type(query_system).__name__} has no "
+                                 f"{name!r} input for {name}_port")
+        mpg = getattr(query_system, "mpg", None) if mpg is None else mpg
+    sampled = True if sampled is None else sampled
+    period = 0.03 if period is None else period
     if not isinstance(mpg, MPG):
         raise ValueError(f"add_dmp_chain: mpg must be an MPG, got {type(mpg).__name__}")
+    if initial_query is not None and initial_params is not None:
+        raise ValueError("add_dmp_chain: give at most one of initial_query and initial_params")
     if mpg.dof != arm.num_joints:
         raise ValueError(f"add_dmp_chain: the MPG has {mpg.dof} DOF, the {arm.robot} "
                          f"{arm.num_joints} joints")
     if (query_port is None) == (query is None):
         raise ValueError("add_dmp_chain: give exactly one of query_port and query")
-    if enable_port is not None and not sampled:
+    if enable_port is not None and not sampled and query_system is None:
         raise ValueError("add_dmp_chain: enable_port needs sampled=True")
+    if primitive_port is not None and query_system is None:
+        raise ValueError("add_dmp_chain: primitive_port needs a query_system of several MPGs")
     if restart_from_velocity and restart_port is None:
         raise ValueError("add_dmp_chain: restart_from_velocity needs a restart_port")
-    query_source = initial_params = None
+    if y_start_port is not None and restart_port is None:
+        raise ValueError("add_dmp_chain: y_start_port needs a restart_port")
+    query_source = None
     if query_port is None:
         query = _as_query(mpg, query, "query")
         query_source = builder.AddNamedSystem("query_source", ConstantVectorSource(query))
         query_port = query_source.get_output_port()
-        initial_query = query if initial_query is None else initial_query
+        if initial_params is None:
+            initial_query = query if initial_query is None else initial_query
     if initial_query is not None:
         initial_params = mpg.query(_as_query(mpg, initial_query, "initial_query"))
-    gpr = builder.AddNamedSystem(
-        "gpr_query", SampledGprQuerySystem(mpg, period=period) if sampled else GprQuerySystem(mpg))
+    if initial_params is not None:
+        start_plant_at(arm, q=initial_params.y0)
+    if query_system is None:
+        query_system = SampledGprQuerySystem(mpg, period=period) if sampled else GprQuerySystem(mpg)
+    gpr = builder.AddNamedSystem(gpr_name, query_system)
     restart_period = None
     if restart_port is not None:
         restart_period = arm.time_step if arm.time_step > 0 else 0.001
-    dmp = builder.AddNamedSystem("dmp", DmpSystem(
+    dmp = builder.AddNamedSystem(dmp_name, DmpSystem(
         n_basis=mpg.n_basis, dof=mpg.dof, config=mpg.config,
         goal_filter_time_constant=goal_filter_time_constant, initial_params=initial_params,
         start_from_params_y0=initial_params is None, restart_period=restart_period))
     builder.Connect(query_port, gpr.GetInputPort("query"))
     if enable_port is not None:
         builder.Connect(enable_port, gpr.GetInputPort("enable"))
+    if primitive_port is not None:
+        builder.Connect(primitive_port, gpr.GetInputPort("primitive"))
     builder.Connect(gpr.GetOutputPort("dmp_params"), dmp.GetInputPort("dmp_params"))
     controller = arm.controller
     builder.Connect(dmp.GetOutputPort("y_desired"), controller.GetInputPort("q_desired"))
@@ -542,10 +486,73 @@ def add_dmp_chain(builder: DiagramBuilder, *, arm: ArmHandles, mpg: MPG,
         builder.Connect(dmp.GetOutputPort("ydd_desired"), controller.GetInputPort("a_desired"))
     if restart_port is not None:
         builder.Connect(restart_port, dmp.GetInputPort("restart"))
-        builder.Connect(arm.measured_positions, dmp.GetInputPort("y_start"))
+        builder.Connect(arm.measured_positions if y_start_port is None else y_start_port,
+                        dmp.GetInputPort("y_start"))
         if restart_from_velocity:
             builder.Connect(arm.measured_velocities, dmp.GetInputPort("yd_start"))
     return DmpChain(gpr_query=gpr, dmp=dmp, query_port=query_port, query_source=query_source)
+
+
+def add_vision_dmp_chain(builder: DiagramBuilder, *, arm, mpg: MPG, p_WO_true_port: OutputPort, vision_config,
+                         seed: int, faults=None, reflection=None, query_filter_time_constant: float = 0.0,
+                         **chain_options):
+    """Adds p_WO_true -> [reflection "mirror_in"] -> NoisyVision (``add_noisy_vision`` with the
+    scheduled ``faults``) -> [reflection "mirror_out"] -> [FirstOrderLowPassFilter "query_filter",
+    if ``query_filter_time_constant`` > 0] -> :func:`add_dmp_chain` (``chain_options``).
+    ``reflection`` (3 numbers, e.g. (1, -1, 1)): a vision symmetric about a plane (the object's
+    mirror image is seen and its estimate mirrored back). Returns (vision, query_filter or
+    None, chain); set the filter's start with ``set_initial_output_value``."""
+    from pydrake.systems.primitives import FirstOrderLowPassFilter, MatrixGain
+
+    from drake_dmp.systems.vision import add_noisy_vision
+
+    def reflect(port, name):
+        if reflection is None:
+            return port
+        gain = builder.AddNamedSystem(name, MatrixGain(np.diag(np.asarray(reflection, dtype=float))))
+        builder.Connect(port, gain.get_input_port())
+        return gain.get_output_port()
+
+    vision = add_noisy_vision(builder, config=vision_config, seed=seed, faults=faults,
+                              p_WO_true_port=reflect(p_WO_true_port, "mirror_in"))
+    query_port, query_filter = reflect(vision.GetOutputPort("p_WO_estimated"), "mirror_out"), None
+    if query_filter_time_constant > 0:
+        query_filter = builder.AddNamedSystem("query_filter", FirstOrderLowPassFilter(query_filter_time_constant, 3))
+        builder.Connect(query_port, query_filter.get_input_port())
+        query_port = query_filter.get_output_port()
+    return vision, query_filter, add_dmp_chain(builder, arm=arm, mpg=mpg, query_port=query_port, **chain_options)
+
+
+def add_walk_then_reach(builder: DiagramBuilder, *, robot: Hoap3BodyHandles, mpg: MPG, estimate_port: OutputPort,
+                        supervisor_config, stepping_config, arm_start, **chain_options):
+    """On a HOAP-3 of :func:`add_hoap3_with_base_control`: a ReachSupervisor (WALK -> REACH ->
+    DONE; its ``hold`` restarts the right arm's GPR -> DMP chain, held at ``arm_start``) and a
+    SteppingPattern on the base; the left arm holds -``arm_start``. ``estimate_port`` (the
+    object in the CHEST frame) feeds the GPR, supervisor and stepper; the GPR variance, the
+    DMP phase and ``stepping`` feed the supervisor, its ``walk`` the stepper. Returns
+    (supervisor, stepper, chain)."""
+    from drake_dmp.systems.supervision import ReachSupervisor, SteppingPattern
+
+    arm_start = np.asarray(arm_start, dtype=float)
+    supervisor = builder.AddNamedSystem("supervisor", ReachSupervisor(supervisor_config))
+    start = builder.AddNamedSystem("arm_start", ConstantVectorSource(arm_start))
+    chain = add_dmp_chain(builder, arm=robot.part("right_arm"), mpg=mpg, query_port=estimate_port,
+                          restart_port=supervisor.GetOutputPort("hold"), y_start_port=start.get_output_port(),
+                          **chain_options)
+    stepper = builder.AddNamedSystem("stepping_pattern", SteppingPattern(stepping_config))
+    base, left = robot.part("base"), robot.part("left_arm")
+    hold = builder.AddNamedSystem("left_arm_hold", ConstantVectorSource(-arm_start))
+    zeros = builder.AddNamedSystem("left_arm_zero_velocity", ConstantVectorSource(np.zeros(left.num_joints)))
+    sup, step = supervisor.GetInputPort, stepper.GetInputPort
+    for source, sink in ((estimate_port, sup("p_CO_estimated")), (chain.gpr_query.GetOutputPort("variance"),
+                         sup("variance")), (stepper.GetOutputPort("stepping"), sup("stepping")),
+                         (chain.dmp.GetOutputPort("phase"), sup("phase")), (supervisor.GetOutputPort("walk"),
+                         step("walk")), (estimate_port, step("p_CO_estimated")),
+                         (stepper.GetOutputPort("q_base_desired"), base.q_desired_input),
+                         (stepper.GetOutputPort("v_base_desired"), base.v_desired_input),
+                         (hold.get_output_port(), left.q_desired_input), (zeros.get_output_port(), left.v_desired_input)):
+        builder.Connect(source, sink)
+    return supervisor, stepper, chain
 
 
 # ---------------------------------------------------------------------------------------------
@@ -598,7 +605,7 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
         builder.Connect(plant.get_state_output_port(), estimator.GetInputPort("state"))
         builder.Connect(controller.GetOutputPort("actuation"), estimator.GetInputPort("actuation"))
     switcher = builder.AddNamedSystem(
-        "switcher", StiffnessSwitcher(switcher_config, num_joints=arm.num_joints))
+        "switcher", StiffnessSwitcher(config=switcher_config, num_joints=arm.num_joints))
     builder.Connect(estimator.GetOutputPort("tau_external"), switcher.GetInputPort("tau_external"))
     builder.Connect(switcher.GetOutputPort("stiffness"), controller.GetInputPort("stiffness"))
     builder.Connect(switcher.GetOutputPort("damping"), controller.GetInputPort("damping"))
@@ -631,7 +638,7 @@ def _logged_ports(handles: ClosedLoopHandles) -> dict:
 
 
 def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
-                publish_period: float | None = None, exclude=()) -> dict:
+                publish_period: float | None = None, exclude=(), extra=None) -> dict:
     """Adds a VectorLogSink (``LogVectorOutput``) on every important signal; returns
     name -> sink.
 
@@ -648,6 +655,8 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
             0 = every simulator step.
         exclude: names of signals not to log (e.g. ``("query",)`` when the query is computed
             in Python only for the logger and can be recomputed from the logged state).
+        extra: more signals to log, name -> vector output port (a name must not be one of
+            the signals above).
     """
     if publish_period is None:
         publish_period = handles.arm.time_step
@@ -658,8 +667,106 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
     if unknown:
         raise ValueError(f"add_loggers: exclude names {unknown} are not logged signals; "
                          f"the signals are {sorted(ports)}")
-    return {name: LogVectorOutput(port, builder, publish_period)
-            for name, port in ports.items() if name not in exclude}
+    ports = {name: port for name, port in ports.items() if name not in exclude}
+    clash = sorted(set(extra or {}) & set(ports))
+    if clash:
+        raise ValueError(f"add_loggers: extra names {clash} are already logged signals")
+    ports.update(extra or {})
+    return {name: LogVectorOutput(port, builder, publish_period) for name, port in ports.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# Switching between two movement primitives under physical interaction (the paper's Sec. 3.3).
+
+
+def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, p_WO, frame_name: str,
+                             initial_query, q_start, query_bounds=None, normal_W=(0.0, 1.0, 0.0),
+                             query_period: float = 0.03, hysteresis: float = 0.03, pushes=(),
+                             grasp_point=None, grasp_tolerance: float = 0.01, grasp_speed: float = 0.02,
+                             switcher_config: StiffnessSwitcherConfig | None = None, regenerate: bool = True,
+                             restart_on_release: bool = True, log_period: float | None = None,
+                             log_query: bool = False):
+    """Adds the loop of the paper's Sec. 3.3 to an arm added with ``constant_gains=False``:
+    interaction control, two MPGs (one per side of a plane through ``p_WO``), a movement
+    generalized anew while the arm is pushed and restarted from where the arm is on release.
+
+    Wiring (the systems' names in quotes)::
+
+        "perturbation_source" (pushes) ------------------------------------------> plant
+        plant -> "observer" -> "switcher" -> controller gains   (add_interaction_control)
+        plant.state -> "end_effector" (EndEffectorPoint of frame_name).p_WE
+            -> "primitive_selector".p_WE  (enable = mode, one plant step before each query)
+            -> "gpr_query".query  (SampledGprQuerySystem(mpgs=mpgs), enable = mode, every query_period)
+        "primitive_selector".primitive -> "gpr_query".primitive
+        "gpr_query".dmp_params -> "dmp" (restart = mode, y_start = measured q) -> controller
+        "end_effector".p_WE, v_WE, mode -> "grasp_monitor"   (with grasp_point)
+
+    While the switcher's mode is LOW the selector decides the side (primitive 0 where
+    (p_WE - p_WO) . normal_W < 0, 1 beyond ``hysteresis`` on the other side), a new movement is
+    generalized from p_WE every ``query_period`` (clamped to the selected MPG's ``query_bounds``
+    box) and the DMP is held at the measured q; on release the newest movement starts from
+    there. The DMP starts with ``mpgs[i].query(initial_query)`` (clamped), y0 = ``q_start`` (also
+    the plant's default positions), i the side of ``initial_query``.
+
+    Args:
+        mpgs: two MPGs of the arm's joints with 3-D (Cartesian) queries, indexed by side.
+        regenerate: False: a single DMP, generalized at the start only (selector and query
+            never enabled).
+        restart_on_release: False: the DMP is never held or restarted (it runs on while pushed).
+        grasp_point, grasp_tolerance, grasp_speed: of the :class:`GraspMonitor` (none if None).
+        log_period: of :func:`add_loggers` (None: the plant step). Logged: its signals (``query``,
+            p_WE computed in Python, only with ``log_query``) and ``primitive``, ``active``,
+            ``query_used``, ``force_W`` and ``gripper_closed`` (with a grasp point).
+
+    Returns a :class:`SwitchingHandles` (``handles.logs(context)`` reads the logs). Example::
+
+        arm = add_arm_with_impedance_control(builder, robot="iiwa", constant_gains=False)
+        loop = add_switching_primitives(builder, arm=arm, mpgs=[right, left], p_WO=p_object,
+                                        frame_name=robots.IIWA_GRASP_FRAME, initial_query=p_start,
+                                        q_start=q0, pushes=[push], grasp_point=p_object)
+        diagram = builder.Build()  # then set_arm_state(arm, context, q=q0) and simulate
+    """
+    from drake_dmp._validate import check_vector
+    from drake_dmp.systems.handles import SwitchingHandles
+    from drake_dmp.systems.points import add_end_effector_point
+    from drake_dmp.systems.sources import add_perturbation_source
+    from drake_dmp.systems.supervision import add_grasp_monitor, add_primitive_selector
+
+    where = "add_switching_primitives"
+    mpgs = list(mpgs)
+    if len(mpgs) != 2 or not all(isinstance(m, MPG) and m.query_dim == 3 for m in mpgs):
+        raise ValueError(f"{where}: mpgs must be two MPGs with 3-D queries (one per side), got {mpgs!r}")
+    p_WO = check_vector(p_WO, 3, f"{where}: p_WO")
+    initial_query = check_vector(initial_query, 3, f"{where}: initial_query")
+    interaction = add_interaction_control(builder, arm=arm, switcher_config=switcher_config)
+    mode = interaction.mode_port
+    point = add_end_effector_point(builder, plant=arm.plant, frame_name=frame_name)
+    p_WE = point.GetOutputPort("p_WE")
+    enable = mode if regenerate else builder.AddNamedSystem("never", ConstantVectorSource([0.0])).get_output_port()
+    side = int(np.dot(initial_query - p_WO, check_vector(normal_W, 3, f"{where}: normal_W")) >= 0.0)
+    selector = add_primitive_selector(
+        builder, p_WE_port=p_WE, enable_port=enable, p_WO=p_WO, normal_W=normal_W, hysteresis=hysteresis,
+        period=query_period, offset=max(0.0, query_period - arm.time_step), initial_primitive=side)
+    gpr = SampledGprQuerySystem(mpgs=mpgs, period=query_period, query_bounds=query_bounds)
+    if query_bounds is not None:
+        initial_query = np.clip(initial_query, *gpr.query_bounds[side])
+    initial = mpgs[side].query(initial_query).replace(y0=check_vector(q_start, arm.num_joints, f"{where}: q_start"))
+    chain = add_dmp_chain(builder, arm=arm, query_system=gpr, query_port=p_WE,
+                          primitive_port=selector.GetOutputPort("primitive"), initial_params=initial,
+                          enable_port=enable, restart_port=mode if restart_on_release else None)
+    source = add_perturbation_source(builder, plant=arm.plant, pushes=list(pushes))
+    monitor = None if grasp_point is None else add_grasp_monitor(
+        builder, point=point, mode_port=mode, p_grasp=grasp_point, tolerance=grasp_tolerance, speed=grasp_speed)
+    handles = SwitchingHandles(arm=arm, chain=chain, interaction=interaction, point=point, selector=selector,
+                               monitor=monitor, perturbation=source)
+    extra = {"primitive": selector.GetOutputPort("primitive"), "active": gpr.GetOutputPort("active"),
+             "query_used": gpr.GetOutputPort("query_used")}
+    if monitor is not None:
+        extra["gripper_closed"] = monitor.GetOutputPort("gripper_closed")
+    extra["force_W"] = source.GetOutputPort("force_W")
+    handles.loggers.update(add_loggers(builder, handles, publish_period=log_period,
+                                       exclude=() if log_query else ("query",), extra=extra))
+    return handles
 
 
 # ---------------------------------------------------------------------------------------------
@@ -699,66 +806,45 @@ def build_closed_loop(builder: DiagramBuilder, *, config: ClosedLoopConfig, mpg:
     return handles
 
 
-def make_simulator(diagram, *, config: SimulatorConfig | None = None) -> Simulator:
-    """A Simulator of ``diagram`` with ``config`` applied (default: fixed-step RK2, 1 ms, the
-    setting of :class:`ClosedLoopConfig`)."""
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(config if config is not None else _default_simulator_config(), simulator)
-    return simulator
+# ---------------------------------------------------------------------------------------------
+# Meshcat replay.
 
 
-@dataclass
-class AdvanceResult:
-    """What :func:`advance_until` did: the simulated time reached, whether ``done`` stopped it
-    (and when), and the wall-clock and process CPU seconds spent in ``Initialize`` and
-    ``AdvanceTo``."""
+def add_meshcat_replay(builder: DiagramBuilder, *, scene_graph, meshcat=None,
+                       publish_period: float = 1.0 / 64.0,
+                       previous: MeshcatReplay | None = None) -> MeshcatReplay:
+    """Adds a MeshcatVisualizer of ``scene_graph`` whose publishes are recorded into an
+    animation (:meth:`MeshcatReplay.save_html` writes it as a page after the simulation).
 
-    t: float
-    stopped: bool
-    t_done: float
-    wall_seconds: float
-    cpu_seconds: float
+    Args:
+        meshcat: the Meshcat to record into (a new recording: ``StartRecording`` discards an
+            earlier one); None starts one (``StartMeshcat``: a RuntimeError where no local port
+            can be opened).
+        publish_period: s, also the animation's frame period. On a discrete plant make it a
+            whole number of plant steps: a publish between two steps would split a simulator
+            step (and change an explicit-Euler integration of continuous state).
+        previous: the replay of a diagram simulated before this one: its Meshcat and
+            recording go on (give ``t_start`` of this diagram's context past the previous
+            one's end), so several diagrams play one after the other in one animation. Its
+            ``publish_period`` is used; ``meshcat`` must then be None.
 
-
-def advance_until(simulator: Simulator, *, t_final: float, done=None, check_period: float = 0.1,
-                  settle_time: float = 0.0, initialize: bool = True) -> AdvanceResult:
-    """Advances ``simulator`` to ``t_final`` in steps of ``check_period``, stopping early once
-    ``done(context)`` returns a time (a finite float, the time the task finished; True means
-    the current time): then it advances to ``min(t_done + settle_time, t_final)`` and stops.
-
-    ``done`` is called with the root context after each step; ``None`` runs to ``t_final``.
-    ``initialize`` calls ``simulator.Initialize()`` first (counted in the timings). Every
-    closed loop of the experiments runs through this one loop.
+    The visualizer keeps its scene on the initialization event
+    (``delete_on_initialization_event=False``), so objects drawn with the Meshcat before the
+    simulation (targets, paths) stay in the recording.
     """
-    if not (np.isfinite(t_final) and t_final >= 0):
-        raise ValueError(f"advance_until: t_final must be a finite time >= 0, got {t_final!r}")
-    if not (np.isfinite(check_period) and check_period > 0):
-        raise ValueError(f"advance_until: check_period must be > 0, got {check_period!r}")
-    if not (np.isfinite(settle_time) and settle_time >= 0):
-        raise ValueError(f"advance_until: settle_time must be >= 0, got {settle_time!r}")
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    if initialize:
-        simulator.Initialize()
-    context = simulator.get_context()
-    t = context.get_time()
-    stopped, t_done = False, math.nan
-    while t < t_final - 1e-12:
-        t = min(t + check_period, t_final)
-        simulator.AdvanceTo(t)
-        if done is None:
-            continue
-        result = done(context)
-        if result is None or result is False:
-            continue
-        t_done = t if result is True else float(result)
-        if not math.isfinite(t_done):
-            continue
-        stopped = True
-        t_end = min(max(t_done + settle_time, t), t_final)
-        if t_end > t:
-            simulator.AdvanceTo(t_end)
-            t = t_end
-        break
-    return AdvanceResult(t=float(context.get_time()), stopped=stopped, t_done=t_done,
-                         wall_seconds=time.perf_counter() - wall0, cpu_seconds=time.process_time() - cpu0)
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, StartMeshcat
+
+    if previous is not None:
+        if meshcat is not None:
+            raise ValueError("add_meshcat_replay: give meshcat or previous, not both")
+        meshcat, publish_period = previous.meshcat, previous.publish_period
+    if not (np.isfinite(publish_period) and publish_period > 0):
+        raise ValueError(f"add_meshcat_replay: publish_period must be > 0, got {publish_period!r}")
+    if meshcat is None:
+        meshcat = StartMeshcat()
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(
+        publish_period=publish_period, delete_on_initialization_event=False))
+    if previous is None:
+        meshcat.StartRecording(frames_per_second=1.0 / publish_period, set_visualizations_while_recording=False)
+    return MeshcatReplay(meshcat=meshcat, visualizer=visualizer, publish_period=publish_period)
 

@@ -37,6 +37,7 @@ Dynamics convention (Drake's): M(q) v̇ + C(q, v) v = τ_g(q) + B u + τ_damping
 """
 
 import dataclasses
+import enum
 import math
 
 import numpy as np
@@ -51,17 +52,11 @@ __all__ = [
     "ExternalTorqueObserver",
     "InverseDynamicsTorqueEstimator",
     "add_inverse_dynamics_torque_estimator",
+    "StiffnessMode",
     "StiffnessSwitcherConfig",
     "StiffnessSwitcher",
     "VariableImpedanceController",
     "impedance_damping",
-    "default_iiwa_switcher_config",
-    "IIWA_NOMINAL_POSITIONS",
-    "IIWA_STIFFNESS_HIGH",
-    "IIWA_STIFFNESS_LOW",
-    "IIWA_DAMPING_HIGH",
-    "IIWA_DAMPING_LOW",
-    "IIWA_OBSERVER_GAIN",
 ]
 
 
@@ -464,11 +459,22 @@ def add_inverse_dynamics_torque_estimator(builder, *, plant, gain, name="observe
 # Stiffness switcher.
 
 
+class StiffnessMode(enum.IntEnum):
+    """The mode of :class:`StiffnessSwitcher` (its ``mode`` output, logged as 0.0 / 1.0; as an
+    ``IntEnum`` each member compares equal to the logged value): ``HIGH`` while reaching,
+    ``LOW`` while pushed."""
+
+    HIGH = 0
+    LOW = 1
+
+
 @dataclasses.dataclass
 class StiffnessSwitcherConfig:
     """Gains and switching rule of :class:`StiffnessSwitcher`.
 
-    The defaults are the iiwa gains (see :func:`default_iiwa_switcher_config`).
+    The gains have no default (a robot's own: the iiwa's are
+:func:`drake_dmp.robots.default_iiwa_switcher_config`); the switching rule's defaults (8 / 4
+N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point measured on the iiwa.
 
     Attributes:
         stiffness_high: joint stiffness while reaching (HIGH mode), N m/rad, one per joint.
@@ -495,14 +501,10 @@ class StiffnessSwitcherConfig:
         torque_weights: per-joint weights w of the norm; empty means all ones.
     """
 
-    stiffness_high: list[float] = dataclasses.field(
-        default_factory=lambda: list(IIWA_STIFFNESS_HIGH))
-    stiffness_low: list[float] = dataclasses.field(
-        default_factory=lambda: list(IIWA_STIFFNESS_LOW))
-    damping_high: list[float] = dataclasses.field(
-        default_factory=lambda: list(IIWA_DAMPING_HIGH))
-    damping_low: list[float] = dataclasses.field(
-        default_factory=lambda: list(IIWA_DAMPING_LOW))
+    stiffness_high: list[float] = dataclasses.field(default_factory=list)
+    stiffness_low: list[float] = dataclasses.field(default_factory=list)
+    damping_high: list[float] = dataclasses.field(default_factory=list)
+    damping_low: list[float] = dataclasses.field(default_factory=list)
     threshold_high: float = 8.0
     threshold_low: float = 4.0
     release_dwell: float = 0.2
@@ -555,12 +557,12 @@ class StiffnessSwitcher(LeafSystem):
         num_joints: n, the size of the input and of the gain outputs.
     """
 
-    MODE_HIGH = 0.0
-    MODE_LOW = 1.0
+    MODE_HIGH = float(0)  # StiffnessMode.HIGH, as the float the state holds
+    MODE_LOW = float(1)   # StiffnessMode.LOW
     # Indices into the discrete state.
     MODE, TIME_BELOW, COUNT, ENDED, BLEND = range(5)
 
-    def __init__(self, config, num_joints):
+    def __init__(self, *, config, num_joints):
         super().__init__()
         n = int(num_joints)
         if n < 1:
@@ -570,8 +572,10 @@ class StiffnessSwitcher(LeafSystem):
         def vector(name, minimum=0.0):
             value = np.asarray(getattr(config, name), dtype=float)
             if value.shape != (n,):
+                hint = (" (the gains have no default: give the robot's, e.g. "
+                        "drake_dmp.robots.default_iiwa_switcher_config())") if value.size == 0 else ""
                 raise ValueError(
-                    f"StiffnessSwitcherConfig.{name} must have {n} entries, got {value.size}")
+                    f"StiffnessSwitcherConfig.{name} must have {n} entries, got {value.size}{hint}")
             if not np.all(np.isfinite(value)) or np.any(value < minimum):
                 raise ValueError(
                     f"StiffnessSwitcherConfig.{name} must be finite and >= {minimum}, "
@@ -839,31 +843,3 @@ def impedance_damping(plant, *, stiffness, damping_ratio=1.0, q_nominal=None,
             m_min = np.minimum(m_min, 1.0 / np.diag(np.linalg.inv(plant.CalcMassMatrix(context))))
         kd = np.minimum(kd, max_step_ratio * m_min / time_step)
     return kd
-
-
-#: Nominal iiwa configuration for the gains: the arm bent forward over a table.
-IIWA_NOMINAL_POSITIONS = (0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0)
-#: HIGH (reaching) joint stiffness of the iiwa, N m/rad.
-IIWA_STIFFNESS_HIGH = (800.0, 800.0, 600.0, 600.0, 250.0, 150.0, 50.0)
-#: LOW (compliant) joint stiffness, 10x lower.
-IIWA_STIFFNESS_LOW = (80.0, 80.0, 60.0, 60.0, 25.0, 15.0, 5.0)
-#: Damping from ``impedance_damping(iiwa, stiffness=..., damping_ratio=1,
-#: q_nominal=IIWA_NOMINAL_POSITIONS, q_stability=[zeros], time_step=0.001)``, rounded down.
-IIWA_DAMPING_HIGH = (29.0, 109.0, 10.0, 44.0, 3.8, 3.1, 0.44)
-IIWA_DAMPING_LOW = (29.0, 34.0, 10.0, 14.0, 1.3, 1.0, 0.14)
-#: Observer gain for the iiwa, 1/s (time constant 20 ms).
-IIWA_OBSERVER_GAIN = 50.0
-
-
-def default_iiwa_switcher_config():
-    """The switcher configuration for the iiwa (a fresh copy; same as the dataclass defaults)."""
-    return StiffnessSwitcherConfig(
-        stiffness_high=list(IIWA_STIFFNESS_HIGH),
-        stiffness_low=list(IIWA_STIFFNESS_LOW),
-        damping_high=list(IIWA_DAMPING_HIGH),
-        damping_low=list(IIWA_DAMPING_LOW),
-        threshold_high=8.0,
-        threshold_low=4.0,
-        release_dwell=0.2,
-        period=0.001,
-        blend_time=0.05)

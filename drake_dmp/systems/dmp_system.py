@@ -14,11 +14,18 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, Valu
 
 from drake_dmp._validate import is_integer as _is_integer, is_zero as _is_zero, positive_finite as _positive_finite
 from drake_dmp.dmp import DmpConfig, DmpParams, basis_centers_widths, dmp_time_derivatives, param_vector_size
+from drake_dmp.systems._ports import NonFiniteInputError, eval_finite, first_non_finite, non_finite_message
 
 __all__ = ["DmpSystem"]
 
-# Indices into the discrete state group "start_pending".
-_PENDING_Y, _PENDING_GOAL = 0, 1
+# Indices into the discrete state group "start_pending": which parts of the start are still to
+# be taken from dmp_params, and whether the initialization event has run (the first step not).
+_PENDING_Y, _PENDING_GOAL, _AWAITING_FIRST_STEP = 0, 1, 2
+
+
+class _NonFiniteParamsError(NonFiniteInputError, ValueError):
+    """A NaN or inf on ``dmp_params``: a :class:`NonFiniteInputError` (a RuntimeError), and a
+    ValueError as an invalid parameter vector always was."""
 
 
 class DmpSystem(LeafSystem):
@@ -40,6 +47,14 @@ class DmpSystem(LeafSystem):
         - state
         - <span style="color:gray">filtered_goal</span>
 
+    Each port has an accessor as in Drake's own systems (``get_dmp_params_input_port()``,
+    ``get_restart_input_port()``, ``get_y_start_input_port()``, ``get_yd_start_input_port()``,
+    ``get_y_desired_output_port()``, ``get_yd_desired_output_port()``,
+    ``get_ydd_desired_output_port()``, ``get_phase_output_port()``, ``get_state_output_port()``,
+    ``get_filtered_goal_output_port()``) besides its name; the accessor of an optional port
+    the system does not have raises a ``RuntimeError`` saying which argument declares it.
+    :meth:`from_mpg` sizes the system from an MPG.
+
     Inputs:
 
     * ``dmp_params`` (p = 1 + 2 dof + n_basis dof): [tau, g, y0, w.ravel()] as in
@@ -50,16 +65,46 @@ class DmpSystem(LeafSystem):
       (z, y, x) = (tau * yd_start, y_start, 1) (and g_f = g): a periodic unrestricted update
       every ``restart_period`` writes that state and the time derivatives are zero in between.
       When ``restart`` returns to 0 the movement starts from there, deterministically. These
-      three ports exist only if ``restart_period`` is not None.
+      three ports exist only if ``restart_period`` is not None (the default is None: no
+      restart ports, and no periodic event that would stop the integrator every period).
+
+    Non-finite inputs (the package's one rule: a clear error, or a documented safe behaviour;
+    never a hang, never a silent NaN on an output):
+
+    * ``dmp_params``: a NaN or inf entry raises a ``NonFiniteInputError`` (a RuntimeError; also
+      a ValueError) naming the entry, its value, the time and the system, e.g. "DmpSystem:
+      input 'dmp_params' at t = 0.5 s is not a valid DMP: DMP parameter vector[3] (y0[0]) is
+      not finite (nan) (system 'dmp')", wherever the parameters are read (time derivatives, ``yd_desired``,
+      ``ydd_desired``, the start and restart events). It is checked once per new input value
+      (a cache entry), not per integration step. The one exception is the initialization
+      event: a sampled plan is NaN until its first sample (``SampledGprQuerySystem``), so that
+      event leaves the state alone and the first step applies the start (an error then if the
+      input is still not finite).
+    * ``restart``: a NaN or inf raises ``NonFiniteInputError`` at every read (NaN would
+      otherwise read as "not restarting"); the check is the comparison with 0.5 itself.
+    * ``y_start``, ``yd_start``: read only while ``restart`` is held (by the restart events);
+      a NaN or inf entry then raises ``NonFiniteInputError`` naming the system, port, entry,
+      value and time (a held NaN velocity made the integrator loop, a NaN position came out
+      silently on ``y_desired``). The initialization event skips them as it skips
+      ``dmp_params``. While ``restart`` is not held they are not read, so a NaN there is harmless.
 
     Continuous state ``[z (dof), y (dof), x (1)]`` -- one phase shared by all DOFs -- followed by
     the filtered goal ``g_f (dof)`` if ``goal_filter_time_constant`` T_g > 0. Then the DMP
     attracts to g_f, and ``dg_f/dt = (g - g_f) / T_g``: a goal step no longer makes the
     commanded acceleration jump by ``alpha_z beta_z dg / tau^2``.
 
-    Discrete state ``start_pending`` (2: [y, goal], only if ``start_from_params_y0`` or
-    T_g > 0): which parts of the start are still to be taken from ``dmp_params``
-    (see "Start" below).
+    What the goal filter does not smooth: a change of the *query* upstream. A GPR changes all
+    the parameters at once, and the weights w (which encode -alpha_z beta_z (g - y0) at the
+    start, among others) step with the query while only g is filtered, so the forcing term
+    still jumps (and filtering g without w bends the start of the reach). To smooth a query
+    change, low-pass the query before the GPR (Drake's ``FirstOrderLowPassFilter``, e.g.
+    ``FirstOrderLowPassFilter(time_constant, query_size)`` between the query source and the
+    ``GprQuerySystem``): every DMP parameter then stays consistent and continuous.
+
+    Discrete state ``start_pending`` (3: [y, goal, awaiting_first_step], only if
+    ``start_from_params_y0`` or T_g > 0): which parts of the start are still to be taken from
+    ``dmp_params`` (see "Start" below), and whether the initialization event has run while
+    the first step has not.
 
     Outputs: ``y_desired`` = y (state only: no direct feedthrough, so a controller may feed
     back); ``yd_desired`` = z / tau (needs tau from the input); ``ydd_desired`` = (dz/dt) / tau
@@ -73,10 +118,42 @@ class DmpSystem(LeafSystem):
     by an initialization event *and again* by a per-step event at the first step: Drake
     applies unrestricted initialization updates (this system's) before discrete ones, so at
     Initialize an upstream discrete-state source (``SampledGprQuerySystem``, ``NoisyVision``)
-    still holds its default; at the first step it has been initialized. If ``dmp_params`` is
-    not finite at Initialize the initialization event leaves the state alone.
+    still holds its default; at the first step it has been initialized. If an input the start
+    reads is not finite at Initialize the initialization event leaves the state alone.
     :meth:`SetInitialState` sets the start explicitly and cancels those overrides; a held
     ``restart`` takes precedence over all of them.
+
+    The publish of ``Simulator.Initialize`` (the loggers' sample at t = 0) comes after the
+    discrete initialization of such a source but before the first step, i.e. before this
+    system's start from the source's first sample. There ``ydd_desired`` is computed from the
+    start the first step applies (z = 0, y = y0, x = 1, g_f = g of the current ``dmp_params``,
+    for the parts still pending): it is the commanded acceleration at t = 0. (It used to be
+    computed from the default state: -331 instead of -2.17 for a sampled 2-DOF plan with a
+    goal filter, -1.82 one millisecond later.) The state outputs (``y_desired``, ``state``,
+    ``phase``, ``filtered_goal``) cannot read the input without becoming direct feedthrough,
+    so that one sample shows the default state; pass ``initial_params`` (e.g.
+    ``mpg.query(q0)``) to make the default the start, and every output is then the start at
+    t = 0.
+
+    Reproducing :func:`drake_dmp.dmp.rollout` exactly. ``rollout`` is explicit Euler at a fixed
+    step ``dt`` with a constant goal from y0; the same in a diagram (no goal filter, no restart
+    ports, the start from ``dmp_params``) agrees to rounding (1e-12)::
+
+        dmp = builder.AddSystem(DmpSystem(n_basis=params.n_basis, dof=params.dof,
+                                          config=params.config))
+        source = builder.AddSystem(ConstantVectorSource(params.to_vector()))
+        builder.Connect(source.get_output_port(), dmp.get_dmp_params_input_port())
+        logger = LogVectorOutput(dmp.get_y_desired_output_port(), builder, publish_period=dt)
+        simulator = Simulator(builder.Build())
+        ApplySimulatorConfig(SimulatorConfig(integration_scheme="explicit_euler",
+                                             max_step_size=dt, use_error_control=False),
+                             simulator)
+        t, y, yd, ydd = dd.rollout(params, dt=dt)
+        simulator.AdvanceTo(t[-1])
+        # logger.FindLog(simulator.get_context()).data().T equals y
+
+    Drake's default integrator (RK3, error-controlled) gives the exact solution to its
+    accuracy instead, which differs from Euler's by Euler's own first-order error.
 
     Args:
         n_basis, dof: size of the DMP (the parameter vector has 1 + 2 dof + n_basis dof entries).
@@ -84,13 +161,14 @@ class DmpSystem(LeafSystem):
         goal_filter_time_constant: T_g in seconds; 0 (default) disables the goal filter.
         initial_params: default state and fallback for an unconnected ``dmp_params``.
         start_from_params_y0: start at y0 of ``dmp_params`` (see "Start").
-        restart_period: period of the restart check (s). The integrator stops at every
-            period, so pass None (no restart ports, no event) when nothing restarts the DMP.
+        restart_period: period of the restart check (s), or None (default): no restart ports
+            and no event. The integrator stops at every period, so give it only when
+            something restarts the DMP (e.g. the plant's time step).
     """
 
     def __init__(self, *, n_basis: int, dof: int, config: DmpConfig = DmpConfig(),
                  goal_filter_time_constant: float = 0.0, initial_params: DmpParams | None = None,
-                 start_from_params_y0: bool = True, restart_period: float | None = 0.001):
+                 start_from_params_y0: bool = True, restart_period: float | None = None):
         super().__init__()
         if not _is_integer(n_basis) or n_basis < 2:
             raise ValueError(f"DmpSystem: n_basis must be an integer >= 2, got {n_basis!r}")
@@ -154,26 +232,31 @@ class DmpSystem(LeafSystem):
 
         # Outputs.
         state_only = {self.xc_ticket()}
-        self.DeclareVectorOutputPort("y_desired", dof, self._calc_y, prerequisites_of_calc=state_only)
+        self._y_desired_port = self.DeclareVectorOutputPort(
+            "y_desired", dof, self._calc_y, prerequisites_of_calc=state_only)
         with_params = {self.xc_ticket(), self._params_cache.ticket()}
-        self.DeclareVectorOutputPort("yd_desired", dof, self._calc_yd,
-                                     prerequisites_of_calc=with_params)
-        ydd_tickets = set(with_params)
+        self._yd_desired_port = self.DeclareVectorOutputPort(
+            "yd_desired", dof, self._calc_yd, prerequisites_of_calc=with_params)
+        # ydd_desired also reads start_pending (the start the first step applies, see "Start").
+        ydd_tickets = with_params | {self.xd_ticket()}
         if self._restart_port is not None:
             ydd_tickets.add(self._restart_port.ticket())
-        self.DeclareVectorOutputPort("ydd_desired", dof, self._calc_ydd, prerequisites_of_calc=ydd_tickets)
-        self.DeclareVectorOutputPort("phase", 1, self._calc_phase, prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("state", self._dmp_size, self._calc_state,
-                                     prerequisites_of_calc=state_only)
+        self._ydd_desired_port = self.DeclareVectorOutputPort(
+            "ydd_desired", dof, self._calc_ydd, prerequisites_of_calc=ydd_tickets)
+        self._phase_port = self.DeclareVectorOutputPort(
+            "phase", 1, self._calc_phase, prerequisites_of_calc=state_only)
+        self._state_port = self.DeclareVectorOutputPort(
+            "state", self._dmp_size, self._calc_state, prerequisites_of_calc=state_only)
+        self._filtered_goal_port = None
         if self._filtered:
-            self.DeclareVectorOutputPort("filtered_goal", dof, self._calc_filtered_goal,
-                                         prerequisites_of_calc=state_only)
+            self._filtered_goal_port = self.DeclareVectorOutputPort(
+                "filtered_goal", dof, self._calc_filtered_goal, prerequisites_of_calc=state_only)
 
         # Events.
         self._pending_index = None
         if start_from_params_y0 or self._filtered:
             self._pending_index = self.DeclareDiscreteState(
-                BasicVector([float(bool(start_from_params_y0)), float(self._filtered)]))
+                BasicVector([float(bool(start_from_params_y0)), float(self._filtered), 0.0]))
             self.DeclareInitializationUnrestrictedUpdateEvent(self._on_initialize)
             self.DeclarePerStepUnrestrictedUpdateEvent(self._on_step)
         elif restart_period is not None:
@@ -181,6 +264,70 @@ class DmpSystem(LeafSystem):
         if restart_period is not None:
             self.DeclarePeriodicUnrestrictedUpdateEvent(
                 period_sec=float(restart_period), offset_sec=0.0, update=self._on_restart_period)
+
+    @classmethod
+    def from_mpg(cls, mpg, **options) -> DmpSystem:
+        """A DmpSystem sized for ``mpg`` (its n_basis, dof and DMP config); ``options`` are the
+        other keyword arguments of the constructor (``goal_filter_time_constant``,
+        ``initial_params``, ``start_from_params_y0``, ``restart_period``)."""
+        from drake_dmp.mpg import MPG
+
+        if not isinstance(mpg, MPG):
+            raise TypeError(f"DmpSystem.from_mpg: mpg must be an MPG, got {type(mpg).__name__}")
+        sized = sorted({"n_basis", "dof", "config"} & options.keys())
+        if sized:
+            raise TypeError(f"DmpSystem.from_mpg: {', '.join(sized)} come from the MPG "
+                            f"(n_basis={mpg.n_basis}, dof={mpg.dof}); do not pass them")
+        return cls(n_basis=mpg.n_basis, dof=mpg.dof, config=mpg.config, **options)
+
+    # ------------------------------------------------------------------ port accessors
+
+    def _optional_port(self, port, name: str, needs: str):
+        if port is None:
+            raise RuntimeError(f"DmpSystem '{self.get_name()}' has no '{name}' port: it exists only "
+                               f"with {needs}")
+        return port
+
+    def get_dmp_params_input_port(self):
+        """The ``dmp_params`` input port (p = 1 + 2 dof + n_basis dof)."""
+        return self._params_port
+
+    def get_restart_input_port(self):
+        """The ``restart`` input port (1); only with ``restart_period``."""
+        return self._optional_port(self._restart_port, "restart", "restart_period (not None)")
+
+    def get_y_start_input_port(self):
+        """The ``y_start`` input port (dof); only with ``restart_period``."""
+        return self._optional_port(self._y_start_port, "y_start", "restart_period (not None)")
+
+    def get_yd_start_input_port(self):
+        """The ``yd_start`` input port (dof); only with ``restart_period``."""
+        return self._optional_port(self._yd_start_port, "yd_start", "restart_period (not None)")
+
+    def get_y_desired_output_port(self):
+        """The ``y_desired`` output port (dof)."""
+        return self._y_desired_port
+
+    def get_yd_desired_output_port(self):
+        """The ``yd_desired`` output port (dof)."""
+        return self._yd_desired_port
+
+    def get_ydd_desired_output_port(self):
+        """The ``ydd_desired`` output port (dof)."""
+        return self._ydd_desired_port
+
+    def get_phase_output_port(self):
+        """The ``phase`` output port (1)."""
+        return self._phase_port
+
+    def get_state_output_port(self):
+        """The ``state`` output port (2 dof + 1: [z, y, x])."""
+        return self._state_port
+
+    def get_filtered_goal_output_port(self):
+        """The ``filtered_goal`` output port (dof); only with goal_filter_time_constant > 0."""
+        return self._optional_port(self._filtered_goal_port, "filtered_goal",
+                                   "goal_filter_time_constant > 0")
 
     # ------------------------------------------------------------------ properties
 
@@ -258,8 +405,12 @@ class DmpSystem(LeafSystem):
             params = DmpParams.from_vector(vector, n_basis=self._n_basis, dof=self._dof,
                                            config=self._config)
         except ValueError as err:
-            raise ValueError(f"DmpSystem: input 'dmp_params' at t = {context.get_time():g} s is not a "
-                             f"valid DMP: {err}") from None
+            name = self.get_name()
+            message = (f"DmpSystem: input 'dmp_params' at t = {context.get_time():g} s is not a "
+                       f"valid DMP: {err}" + (f" (system '{name}')" if name else ""))
+            if first_non_finite(vector) is not None:
+                raise _NonFiniteParamsError(message) from None
+            raise ValueError(message) from None
         value.set_value(params)
 
     def _dmp_derivatives(self, xc, params):
@@ -271,8 +422,35 @@ class DmpSystem(LeafSystem):
             centers=self._centers, widths=self._widths, config=self._config)
 
     def _restarting(self, context) -> bool:
+        """restart > 0.5; NonFiniteInputError for NaN or inf (no test beyond the comparison)."""
         port = self._restart_port
-        return port is not None and port.HasValue(context) and port.Eval(context)[0] > 0.5
+        if port is None or not port.HasValue(context):
+            return False
+        value = port.Eval(context)
+        r = value[0]
+        if -math.inf < r <= 0.5:
+            return False
+        if 0.5 < r < math.inf:
+            return True
+        raise NonFiniteInputError(non_finite_message(self, port, context, 0, value))
+
+    def _start_inputs_finite(self, context) -> bool:
+        """Whether every input the start (or the hold) reads is finite: the initialization
+        event's test (upstream discrete-state sources may still hold a NaN default)."""
+        if first_non_finite(self._params_vector(context)) is not None:
+            return False
+        port = self._restart_port
+        if port is None or not port.HasValue(context):
+            return True
+        restart = port.Eval(context)
+        if first_non_finite(restart) is not None:
+            return False
+        if restart[0] <= 0.5:
+            return True
+        if first_non_finite(self._y_start_port.Eval(context)) is not None:
+            return False
+        yd_port = self._yd_start_port
+        return not yd_port.HasValue(context) or first_non_finite(yd_port.Eval(context)) is None
 
     # ------------------------------------------------------------------ dynamics and outputs
 
@@ -304,7 +482,13 @@ class DmpSystem(LeafSystem):
             output.SetFromVector(np.zeros(self._dof))
             return
         params = self._params_cache.Eval(context)
-        zd = self._dmp_derivatives(context.get_continuous_state_vector().CopyToVector(), params)[0]
+        xc = context.get_continuous_state_vector().CopyToVector()
+        if self._pending_index is not None:
+            flags = context.get_discrete_state(self._pending_index).get_value()
+            if flags[_AWAITING_FIRST_STEP] > 0.5:
+                # Between Initialize and the first step: the start that step applies.
+                xc = self._start_state(xc, params, flags > 0.5)
+        zd = self._dmp_derivatives(xc, params)[0]
         output.SetFromVector(zd / params.tau)
 
     def _calc_phase(self, context, output):
@@ -319,11 +503,11 @@ class DmpSystem(LeafSystem):
     # ------------------------------------------------------------------ events
 
     def _write_hold(self, context, state):
-        """(z, y, x) = (tau * yd_start, y_start, 1) and g_f = g."""
+        """(z, y, x) = (tau * yd_start, y_start, 1) and g_f = g; y_start, yd_start finite."""
         params = self._params_cache.Eval(context)
-        y = self._y_start_port.Eval(context)
+        y = eval_finite(self, self._y_start_port, context)
         if self._yd_start_port.HasValue(context):
-            z = params.tau * self._yd_start_port.Eval(context)
+            z = params.tau * eval_finite(self, self._yd_start_port, context)
         else:
             z = np.zeros(self._dof)
         xc = np.concatenate((z, y, [1.0]))
@@ -331,41 +515,53 @@ class DmpSystem(LeafSystem):
             xc = np.concatenate((xc, params.g))
         state.get_mutable_continuous_state().SetFromVector(xc)
 
-    def _write_start(self, context, state, pending) -> bool:
-        """Applies the pending parts of the start from dmp_params; False if nothing to do."""
-        if not pending.any():
-            return False
-        params = self._params_cache.Eval(context)
-        xc = context.get_continuous_state_vector().CopyToVector()
+    def _start_state(self, xc, params, pending) -> np.ndarray:
+        """``xc`` with its pending parts replaced by the start from ``params``."""
+        xc = xc.copy()
         if pending[_PENDING_Y]:
             xc[:self._dmp_size] = np.concatenate((np.zeros(self._dof), params.y0, [1.0]))
         if pending[_PENDING_GOAL]:
             xc[self._g_f] = params.g
+        return xc
+
+    def _write_start(self, context, state, pending) -> bool:
+        """Applies the pending parts of the start from dmp_params; False if nothing to do."""
+        if not (pending[_PENDING_Y] or pending[_PENDING_GOAL]):
+            return False
+        params = self._params_cache.Eval(context)
+        xc = self._start_state(context.get_continuous_state_vector().CopyToVector(), params, pending)
         state.get_mutable_continuous_state().SetFromVector(xc)
         return True
 
     def _pending(self, context) -> np.ndarray:
         if self._pending_index is None:
-            return np.zeros(2, dtype=bool)
+            return np.zeros(3, dtype=bool)
         return context.get_discrete_state(self._pending_index).CopyToVector() > 0.5
 
     def _clear_pending(self, state):
         if self._pending_index is not None:
             state.get_mutable_discrete_state().get_mutable_vector(
-                int(self._pending_index)).SetFromVector([0.0, 0.0])
+                int(self._pending_index)).SetFromVector([0.0, 0.0, 0.0])
 
     def _on_initialize(self, context, state):
+        changed = False
         # Upstream discrete-state systems may not be initialized yet: skip non-finite inputs,
         # the per-step event at the first step applies the start.
-        if not np.all(np.isfinite(self._params_vector(context))):
-            return EventStatus.DidNothing()
-        # The pending flags stay set: the first step applies the start (or the hold) again.
-        if self._restarting(context):
-            self._write_hold(context, state)
-            return EventStatus.Succeeded()
-        if self._write_start(context, state, self._pending(context)):
-            return EventStatus.Succeeded()
-        return EventStatus.DidNothing()
+        if self._start_inputs_finite(context):
+            # The pending flags stay set: the first step applies the start (or the hold) again.
+            if self._restarting(context):
+                self._write_hold(context, state)
+                changed = True
+            else:
+                changed = self._write_start(context, state, self._pending(context))
+        if self._pending_index is not None:
+            flags = context.get_discrete_state(self._pending_index).CopyToVector()
+            if flags[_PENDING_Y] > 0.5 or flags[_PENDING_GOAL] > 0.5:
+                flags[_AWAITING_FIRST_STEP] = 1.0
+                state.get_mutable_discrete_state().get_mutable_vector(
+                    int(self._pending_index)).SetFromVector(flags)
+                changed = True
+        return EventStatus.Succeeded() if changed else EventStatus.DidNothing()
 
     def _on_step(self, context, state):
         pending = self._pending(context)

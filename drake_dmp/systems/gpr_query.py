@@ -1,4 +1,5 @@
-"""Drake LeafSystems that query an MPG: continuously (cached) or sampled at a fixed period.
+"""Drake LeafSystems that query an MPG: continuously (cached) or sampled at a fixed period; the
+sampled one can also switch between several MPGs (movement primitives) by an input port.
 
 Both call the MPG once per prediction (:meth:`drake_dmp.mpg.MPG.query_vector_with_variance`,
 one kernel row for the mean and the variance) and never repeat the GPR math. The parameter vector follows the layout of
@@ -91,7 +92,8 @@ class GprQuerySystem(LeafSystem):
 
 
 class SampledGprQuerySystem(LeafSystem):
-    """Generalizes DMP parameters to its query at a fixed period and holds the result.
+    """Generalizes DMP parameters to its query at a fixed period and holds the result; with
+    several MPGs, from the one a ``primitive`` input selects.
 
     .. pydrake_system::
 
@@ -99,10 +101,13 @@ class SampledGprQuerySystem(LeafSystem):
         input_ports:
         - query
         - <span style="color:gray">enable</span>
+        - primitive
         output_ports:
         - dmp_params
         - variance
         - param_variance
+        - query_used
+        - active
 
     The paper recomputes the movement every 0.03 s while the robot is pushed (Forte et al.
     2012, Sec. 3.3); this system does that with a periodic discrete update at
@@ -110,38 +115,80 @@ class SampledGprQuerySystem(LeafSystem):
     optional, unconnected = enabled): at a sample with ``enable <= 0.5`` the held value is
     kept, so a supervisor can freeze the plan.
 
-    Discrete state, three groups, each copied to the output of the same name (no direct
-    feedthrough): ``dmp_params`` (p), ``variance`` (1), ``param_variance`` (p). Their default
-    is NaN ("not sampled yet"); an initialization event samples the query at Initialize
-    (regardless of ``enable``), before the first step. A forced discrete update samples too.
+    One MPG (``mpg``) or several (``mpgs``, one per movement primitive, e.g. the two sides
+    of an object in Sec. 3.3): with ``mpgs`` the input ``primitive`` (1, required) selects,
+    at each sample, the MPG i = round(primitive) whose prediction is held, and the output
+    ``active`` (1) is the i of the held parameters; without, neither port exists. All MPGs
+    must have the same N, dof, query size and DMP constants (the DMP downstream is one).
+
+    ``query_bounds`` (optional, one (lo, hi) box per MPG): the query is clamped to the box of
+    the selected MPG first. Far from its data a GPR returns its prior mean, an average of all
+    examples, and may even predict a negative duration; the clamped query gives the movement
+    of the nearest demonstrated examples. ``query_used`` (m) is the query the held parameters
+    were predicted at (the clamped one).
+
+    Discrete state, one group per output of the same name (no direct feedthrough):
+    ``dmp_params`` (p), ``variance`` (1, normalized), ``param_variance`` (p),
+    ``query_used`` (m) and, with ``mpgs``, ``active`` (1). Their default is NaN ("not sampled
+    yet"); an initialization event samples the query at Initialize (regardless of
+    ``enable``), before the first step. A forced discrete update samples too. Every sample
+    (initialization, periodic, forced) goes through one method, ``_sample``, and its MPG call
+    through ``_predict``: the system keeps no timings, but a caller that wants the cost of the
+    query loop can wrap those two on an instance (``drake_dmp.experiments.iiwa_switching``
+    does).
     """
 
-    def __init__(self, mpg: MPG, *, period: float = 0.03, offset: float = 0.0):
+    def __init__(self, mpg: MPG | None = None, *, mpgs=None, period: float = 0.03, offset: float = 0.0,
+                 query_bounds=None):
         super().__init__()
-        self._mpg = _check_mpg(mpg, "SampledGprQuerySystem")
+        who = "SampledGprQuerySystem"
+        if (mpg is None) == (mpgs is None):
+            raise ValueError(f"{who}: give exactly one of mpg and mpgs")
+        self._switching = mpgs is not None
+        models = list(mpgs) if self._switching else [mpg]
+        if not models:
+            raise ValueError(f"{who}: mpgs is empty")
+        models = [_check_mpg(m, f"{who}: mpgs[{i}]" if self._switching else who)
+                  for i, m in enumerate(models)]
+        first = models[0]
+        for i, m in enumerate(models[1:], start=1):
+            if (m.n_basis, m.dof, m.query_dim, m.config) != (first.n_basis, first.dof, first.query_dim,
+                                                              first.config):
+                raise ValueError(f"{who}: mpgs[{i}] has n_basis={m.n_basis}, dof={m.dof}, "
+                                 f"query_dim={m.query_dim}; mpgs[0] has {first.n_basis}, {first.dof}, "
+                                 f"{first.query_dim} (and the DMP constants must match)")
         if not _positive_finite(period):
-            raise ValueError(f"SampledGprQuerySystem: period must be > 0, got {period!r}")
+            raise ValueError(f"{who}: period must be > 0, got {period!r}")
         if not (_positive_finite(offset) or _is_zero(offset)):
-            raise ValueError(f"SampledGprQuerySystem: offset must be >= 0, got {offset!r}")
+            raise ValueError(f"{who}: offset must be >= 0, got {offset!r}")
+        self._mpgs = models
         self._period, self._offset = float(period), float(offset)
-        p = mpg.param_size
-        self._query_port = self.DeclareVectorInputPort("query", mpg.query_dim)
+        self._bounds = None if query_bounds is None else _check_bounds(query_bounds, models, who)
+        p, m = first.param_size, first.query_dim
+        self._query_port = self.DeclareVectorInputPort("query", m)
         self._enable_port = self.DeclareVectorInputPort("enable", 1)
-        self._indices = (self.DeclareDiscreteState(BasicVector(np.full(p, np.nan))),
-                         self.DeclareDiscreteState(BasicVector([np.nan])),
-                         self.DeclareDiscreteState(BasicVector(np.full(p, np.nan))))
-        params_index, variance_index, param_variance_index = self._indices
-        self.DeclareStateOutputPort("dmp_params", params_index)
-        self.DeclareStateOutputPort("variance", variance_index)
-        self.DeclareStateOutputPort("param_variance", param_variance_index)
-        self.DeclareInitializationDiscreteUpdateEvent(self._sample)
+        self._primitive_port = self.DeclareVectorInputPort("primitive", 1) if self._switching else None
+        sizes = {"dmp_params": p, "variance": 1, "param_variance": p, "query_used": m}
+        if self._switching:
+            sizes["active"] = 1
+        self._indices = {name: self.DeclareDiscreteState(BasicVector(np.full(n, np.nan)))
+                         for name, n in sizes.items()}
+        for name, index in self._indices.items():
+            self.DeclareStateOutputPort(name, index)
+        self.DeclareInitializationDiscreteUpdateEvent(self._on_initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._period, offset_sec=self._offset, update=self._on_period)
-        self.DeclareForcedDiscreteUpdateEvent(self._sample)
+        self.DeclareForcedDiscreteUpdateEvent(self._on_forced)
 
     @property
     def mpg(self) -> MPG:
-        return self._mpg
+        """The MPG (with ``mpgs``: the first; they share N, dof and the DMP constants)."""
+        return self._mpgs[0]
+
+    @property
+    def mpgs(self) -> list:
+        """The MPGs, indexed by ``primitive`` (one without ``mpgs``)."""
+        return list(self._mpgs)
 
     @property
     def period(self) -> float:
@@ -151,17 +198,69 @@ class SampledGprQuerySystem(LeafSystem):
     def offset(self) -> float:
         return self._offset
 
+    @property
+    def query_bounds(self) -> list | None:
+        """The (lo, hi) box of each MPG's queries, or None (no clamping)."""
+        return None if self._bounds is None else [(lo.copy(), hi.copy()) for lo, hi in self._bounds]
+
+    def _selected(self, context) -> int:
+        if not self._switching:
+            return 0
+        value = float(self._primitive_port.Eval(context)[0])
+        index = round(value) if np.isfinite(value) else -1
+        if not 0 <= index < len(self._mpgs):
+            raise ValueError(f"SampledGprQuerySystem: input 'primitive' at t = {context.get_time():g} s is "
+                             f"{value!r}; it selects one of {len(self._mpgs)} MPGs (0 .. {len(self._mpgs) - 1})")
+        return int(index)
+
+    def _predict(self, index: int, q, context):
+        """(mean, var, normalized) of MPG ``index`` at ``q``: the one GPR call of a sample."""
+        return _predict(self._mpgs[index], q, "SampledGprQuerySystem", context)
+
     def _sample(self, context, discrete_state):
-        mean, var, normalized = _predict(self._mpg, self._query_port.Eval(context), "SampledGprQuerySystem",
-                                         context)
-        params_index, variance_index, param_variance_index = self._indices
-        discrete_state.get_mutable_vector(params_index).SetFromVector(mean)
-        discrete_state.get_mutable_vector(variance_index).SetFromVector(normalized)
-        discrete_state.get_mutable_vector(param_variance_index).SetFromVector(var)
+        index = self._selected(context)
+        q = self._query_port.Eval(context)
+        if self._bounds is not None:
+            lo, hi = self._bounds[index]
+            q = np.minimum(np.maximum(q, lo), hi)
+        mean, var, normalized = self._predict(index, q, context)
+        groups = self._indices
+        discrete_state.get_mutable_vector(groups["dmp_params"]).SetFromVector(mean)
+        discrete_state.get_mutable_vector(groups["variance"]).SetFromVector(normalized)
+        discrete_state.get_mutable_vector(groups["param_variance"]).SetFromVector(var)
+        discrete_state.get_mutable_vector(groups["query_used"]).SetFromVector(q)
+        if self._switching:
+            discrete_state.get_mutable_vector(groups["active"]).SetFromVector([float(index)])
         return EventStatus.Succeeded()
+
+    def _on_initialize(self, context, discrete_state):
+        return self._sample(context, discrete_state)
+
+    def _on_forced(self, context, discrete_state):
+        return self._sample(context, discrete_state)
 
     def _on_period(self, context, discrete_state):
         port = self._enable_port
         if port.HasValue(context) and not port.Eval(context)[0] > 0.5:
             return EventStatus.DidNothing()
         return self._sample(context, discrete_state)
+
+
+def _check_bounds(query_bounds, mpgs, who) -> list:
+    bounds = list(query_bounds)
+    if len(bounds) != len(mpgs):
+        raise ValueError(f"{who}: query_bounds must have one (lo, hi) per MPG ({len(mpgs)}), got {len(bounds)}")
+    out = []
+    for i, (box, mpg) in enumerate(zip(bounds, mpgs)):
+        try:
+            lo, hi = (np.asarray(v, dtype=float).reshape(-1) for v in box)
+        except (TypeError, ValueError):
+            raise ValueError(f"{who}: query_bounds[{i}] must be a pair (lo, hi), got {box!r}") from None
+        m = mpg.query_dim
+        if lo.shape != (m,) or hi.shape != (m,) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+            raise ValueError(f"{who}: query_bounds[{i}] must be two vectors of {m} numbers (not NaN), "
+                             f"got {lo}, {hi}")
+        if np.any(lo > hi):
+            raise ValueError(f"{who}: query_bounds[{i}] has lo > hi: {lo} > {hi}")
+        out.append((lo, hi))
+    return out

@@ -133,7 +133,7 @@ class PerturbationSource(LeafSystem):
     at construction.
     """
 
-    def __init__(self, plant, pushes: list):
+    def __init__(self, *, plant, pushes: list):
         super().__init__()
         pushes = list(pushes)
         for i, push in enumerate(pushes):
@@ -190,7 +190,7 @@ class PerturbationSource(LeafSystem):
 def add_perturbation_source(builder: DiagramBuilder, *, plant, pushes: list,
                             name: str = "perturbation_source") -> PerturbationSource:
     """Adds a PerturbationSource and connects it to the plant's applied spatial force input."""
-    source = builder.AddNamedSystem(name, PerturbationSource(plant, pushes))
+    source = builder.AddNamedSystem(name, PerturbationSource(plant=plant, pushes=pushes))
     builder.Connect(source.GetOutputPort("spatial_forces"),
                     plant.get_applied_spatial_force_input_port())
     return source

@@ -1,5 +1,6 @@
 """Supervision of a vision-guided reach (Forte et al. 2012, Sec. 3.2): walk until the object is
-inside the learned workspace, then reach; and the small helpers that scenario needs.
+inside the learned workspace, then reach; and the small helpers that scenario needs; and the
+primitive selection and grasp of Sec. 3.3.
 
 * :class:`ReachSupervisor` -- the discrete mode WALK -> REACH -> DONE. While walking it holds
   the DMP (its ``hold`` output goes to ``DmpSystem.restart``) and lets the stepping pattern
@@ -12,6 +13,9 @@ inside the learned workspace, then reach; and the small helpers that scenario ne
   the object at a target point of the chest frame.
 * :class:`PointInBodyFrame` -- p_BO = X_WB^-1 p_WO: an object's position in a body frame
   (the vision of a walking robot reports the object in its CHEST frame).
+* :class:`PrimitiveSelector` and :class:`GraspMonitor` (Sec. 3.3) -- which of two movement
+  primitives is active (the side of a plane through the object the end effector is on, with
+  hysteresis), and the gripper closing at the end of the reach.
 * :class:`VisionFaultSchedule` -- scripted camera faults for :class:`~drake_dmp.systems.vision.
   NoisyVision`: forces a dropout or an outlier on chosen frames by overriding the uniform
   draws that decide them, and passes the random draws through otherwise.
@@ -22,6 +26,7 @@ No randomness inside a Calc; every decision is a discrete update of declared sta
 
 import copy
 import dataclasses
+import enum
 import math
 
 import numpy as np
@@ -33,7 +38,7 @@ __all__ = [
     "WALK",
     "REACH",
     "DONE",
-    "MODE_NAMES",
+    "ReachMode",
     "ReachSupervisorConfig",
     "ReachSupervisor",
     "SteppingPatternConfig",
@@ -41,11 +46,23 @@ __all__ = [
     "plan_step",
     "PointInBodyFrame",
     "VisionFaultSchedule",
+    "PrimitiveSelector",
+    "GraspMonitor",
+    "add_primitive_selector",
+    "add_grasp_monitor",
 ]
 
-#: Modes of :class:`ReachSupervisor` (the value of its ``mode`` output).
-WALK, REACH, DONE = 0, 1, 2
-MODE_NAMES = ("WALK", "REACH", "DONE")
+class ReachMode(enum.IntEnum):
+    """Modes of :class:`ReachSupervisor` (the value of its ``mode`` output and of its state's
+    first entry): walk towards the object, reach for it, done (grasped). As an ``IntEnum`` each
+    compares equal to the logged value (``ReachMode(int(x)).name`` names a logged sample)."""
+
+    WALK = 0
+    REACH = 1
+    DONE = 2
+
+
+WALK, REACH, DONE = ReachMode.WALK, ReachMode.REACH, ReachMode.DONE
 
 
 def _vec(value, n: int, where: str) -> np.ndarray:
@@ -454,3 +471,174 @@ class VisionFaultSchedule(LeafSystem):
         if k in self._outliers:
             u[1] = 0.0
         output.SetFromVector(u)
+
+
+# ---------------------------------------------------------------------------------------------
+# Switching between two movement primitives (Sec. 3.3): which side of an object, and the grasp.
+
+
+class PrimitiveSelector(LeafSystem):
+    """Which of two movement primitives is active: the side of a plane the end effector is on.
+
+    .. pydrake_system::
+
+        name: PrimitiveSelector
+        input_ports:
+        - p_WE
+        - <span style="color:gray">enable</span>
+        output_ports:
+        - primitive
+        - switch_count
+
+    The plane passes through ``p_WO`` with unit normal ``normal_W`` (default +y: the object's
+    x-z plane, Sec. 3.3's right (y < y_O) and left sides). With d = (p_WE - p_WO) . normal_W,
+    primitive 0 is the side d < 0, primitive 1 the side d >= 0.
+
+    Discrete state [primitive, switch_count]. At initialization ``primitive`` is the side of
+    ``p_WE``; then, at t = offset + k ``period``, while ``enable`` > 0.5 (unconnected:
+    always), it changes to the other side once the end effector is more than ``hysteresis``
+    past the plane (d > hysteresis from side 0, d < -hysteresis from side 1), counting the
+    switches. With a stiffness switcher's mode as ``enable`` the side is decided only while
+    the arm is pushed, i.e. while a new movement is being computed: while reaching, the plan
+    is fixed (and the grasp point ends on the plane) and so is the primitive.
+
+    If only a sampled query reads ``primitive``, decide once per query, one plant step before
+    it (``period`` = the query period, ``offset`` = the query period - the plant step): the
+    query at t = k period then sees the side at t - 1 step, as it would with a check every
+    step, for one Python call per query instead of one per step.
+
+    Args:
+        p_WO: a point of the plane (3).
+        normal_W: its normal (3, normalized here).
+        hysteresis: m, >= 0.
+        period, offset: of the periodic decision, s (> 0, >= 0).
+        initial_primitive: the default state (other systems' initialization events may read
+            ``primitive`` before this system's own one has run: give the start's side).
+    """
+
+    def __init__(self, *, p_WO, normal_W=(0.0, 1.0, 0.0), hysteresis: float = 0.01,
+                 period: float = 0.001, offset: float = 0.0, initial_primitive: int = 0):
+        super().__init__()
+        self._o = [float(v) for v in _vec(p_WO, 3, "PrimitiveSelector p_WO")]
+        n = _vec(normal_W, 3, "PrimitiveSelector normal_W")
+        if not np.linalg.norm(n) > 0:
+            raise ValueError("PrimitiveSelector normal_W must not be zero")
+        self._n = [float(v) for v in n / np.linalg.norm(n)]
+        self._h = float(hysteresis)
+        if not (math.isfinite(self._h) and self._h >= 0 and math.isfinite(period) and period > 0
+                and math.isfinite(offset) and offset >= 0):
+            raise ValueError("PrimitiveSelector: hysteresis must be >= 0, period > 0 and "
+                             f"offset >= 0, got {hysteresis!r}, {period!r}, {offset!r}")
+        if initial_primitive not in (0, 1):
+            raise ValueError(f"PrimitiveSelector initial_primitive must be 0 or 1, got {initial_primitive!r}")
+        self._p = self.DeclareVectorInputPort("p_WE", 3)
+        self._enable = self.DeclareVectorInputPort("enable", 1)
+        self._xd = self.DeclareDiscreteState(BasicVector([float(initial_primitive), 0.0]))
+        self.DeclareVectorOutputPort(
+            "primitive", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd)[0]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "switch_count", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd)[1]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=float(period), offset_sec=float(offset),
+                                                update=self._update)
+
+    def distance(self, p_WE) -> float:
+        """d, the signed distance of ``p_WE`` from the plane (m)."""
+        o, n = self._o, self._n
+        return n[0] * (p_WE[0] - o[0]) + n[1] * (p_WE[1] - o[1]) + n[2] * (p_WE[2] - o[2])
+
+    def side(self, p_WE) -> int:
+        """The side of ``p_WE`` without hysteresis: 0 (d < 0) or 1."""
+        return 0 if self.distance(p_WE) < 0.0 else 1
+
+    def _initialize(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(
+            [float(self.side(self._p.Eval(context))), 0.0])
+        return EventStatus.Succeeded()
+
+    def _update(self, context, discrete_state):
+        enable = self._enable
+        if enable.HasValue(context) and not enable.Eval(context)[0] > 0.5:
+            return EventStatus.DidNothing()
+        index, count = context.get_discrete_state(self._xd).get_value()
+        d = self.distance(self._p.Eval(context))
+        if index == 0 and d > self._h:
+            index = 1
+        elif index == 1 and d < -self._h:
+            index = 0
+        else:
+            return EventStatus.DidNothing()
+        discrete_state.get_mutable_vector(self._xd).SetFromVector([float(index), count + 1.0])
+        return EventStatus.Succeeded()
+
+
+class GraspMonitor(LeafSystem):
+    """Closes the gripper at the end of a reach.
+
+    .. pydrake_system::
+
+        name: GraspMonitor
+        input_ports:
+        - p_WE
+        - v_WE
+        - mode
+        output_ports:
+        - gripper_closed
+        - grasp
+
+    Every ``period``: if the gripper is open, the stiffness ``mode`` is HIGH (<= 0.5), the
+    grasp point ``p_WE`` is within ``tolerance`` (m) of ``p_grasp`` and slower than ``speed``
+    (m/s, ||v_WE||), the gripper closes (and stays closed). Discrete state [closed, t_closed,
+    error_at_close (m)]; ``gripper_closed`` (1) is the flag, ``grasp`` (3) the whole state
+    (t_closed and the error NaN until closed).
+    """
+
+    def __init__(self, *, p_grasp, tolerance: float, speed: float, period: float = 0.01):
+        super().__init__()
+        self._p_grasp = _vec(p_grasp, 3, "GraspMonitor p_grasp")
+        self._tol = _positive(tolerance, "GraspMonitor tolerance")
+        self._speed = _positive(speed, "GraspMonitor speed")
+        self._p = self.DeclareVectorInputPort("p_WE", 3)
+        self._v = self.DeclareVectorInputPort("v_WE", 3)
+        self._mode = self.DeclareVectorInputPort("mode", 1)
+        self._xd = self.DeclareDiscreteState(BasicVector([0.0, np.nan, np.nan]))
+        self.DeclareVectorOutputPort(
+            "gripper_closed", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd)[0]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("grasp", self._xd)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=_positive(period, "GraspMonitor period"),
+                                                offset_sec=0.0, update=self._update)
+
+    def _update(self, context, discrete_state):
+        if context.get_discrete_state(self._xd)[0] > 0.5 or self._mode.Eval(context)[0] > 0.5:
+            return EventStatus.DidNothing()
+        error = float(np.linalg.norm(self._p.Eval(context) - self._p_grasp))
+        if error > self._tol or np.linalg.norm(self._v.Eval(context)) > self._speed:
+            return EventStatus.DidNothing()
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(
+            [1.0, context.get_time(), error])
+        return EventStatus.Succeeded()
+
+
+def add_primitive_selector(builder, *, p_WE_port, enable_port=None, name: str = "primitive_selector",
+                           **kwargs) -> PrimitiveSelector:
+    """Adds a :class:`PrimitiveSelector` (``kwargs`` its arguments) named ``name``, its
+    ``p_WE`` from ``p_WE_port`` and, if given, its ``enable`` from ``enable_port``."""
+    selector = builder.AddNamedSystem(name, PrimitiveSelector(**kwargs))
+    builder.Connect(p_WE_port, selector.GetInputPort("p_WE"))
+    if enable_port is not None:
+        builder.Connect(enable_port, selector.GetInputPort("enable"))
+    return selector
+
+
+def add_grasp_monitor(builder, *, point, mode_port, name: str = "grasp_monitor", **kwargs) -> GraspMonitor:
+    """Adds a :class:`GraspMonitor` (``kwargs`` its arguments) named ``name``, reading
+    ``p_WE`` / ``v_WE`` of ``point`` (an :class:`~drake_dmp.systems.points.EndEffectorPoint`)
+    and the stiffness ``mode_port``."""
+    monitor = builder.AddNamedSystem(name, GraspMonitor(**kwargs))
+    builder.Connect(point.GetOutputPort("p_WE"), monitor.GetInputPort("p_WE"))
+    builder.Connect(point.GetOutputPort("v_WE"), monitor.GetInputPort("v_WE"))
+    builder.Connect(mode_port, monitor.GetInputPort("mode"))
+    return monitor

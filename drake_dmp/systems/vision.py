@@ -12,8 +12,10 @@ models that sensor:
   through input ports (``noise``, ``uniform``) fed by Drake's ``RandomSource``; no Calc draws
   random numbers.
 * :class:`BodyPositionExtractor` -- takes a body's position out of the plant's ``body_poses``.
-* :func:`add_noisy_vision` wires NoisyVision with its two RandomSources;
-  :func:`seed_vision_noise` seeds them deterministically in a Context.
+* :func:`add_noisy_vision` wires NoisyVision with its two RandomSources (and, with
+  :class:`VisionFaults`, a :class:`~drake_dmp.systems.supervision.VisionFaultSchedule` that
+  forces dropped and outlier frames); :func:`seed_vision_noise` seeds them deterministically in
+  a Context.
 """
 
 import copy
@@ -28,6 +30,7 @@ from pydrake.systems.primitives import RandomSource
 
 __all__ = [
     "VisionConfig",
+    "VisionFaults",
     "SystematicVisionError",
     "NoisyVision",
     "BodyPositionExtractor",
@@ -72,6 +75,22 @@ class VisionConfig:
     # After this many consecutive gate rejections the next frame is accepted anyway
     # (re-acquisition, so that a real fast motion of the object is not rejected forever).
     max_consecutive_rejections: int = 3
+
+
+@dataclasses.dataclass
+class VisionFaults:
+    """Scheduled faults of a NoisyVision (see :func:`add_noisy_vision`): periodic frame k is
+    taken at t = k * period (k >= 1; frame 0 follows the acquisition frame at t = 0).
+
+    A scheduled frame forces the vision's draw below its probability, so the frame is dropped
+    only if ``VisionConfig.dropout_probability > 0`` and gets an outlier only if
+    ``VisionConfig.outlier_probability > 0`` (a tiny probability adds no random faults).
+    """
+
+    dropped_frames: list[int] = dataclasses.field(default_factory=list)
+    """Frames that are dropped (no detection: the estimate is held)."""
+    outlier_frames: list[int] = dataclasses.field(default_factory=list)
+    """Frames that carry an outlier of ``VisionConfig.outlier_magnitude``."""
 
 
 def _as_vec3(value, name: str) -> np.ndarray:
@@ -252,7 +271,10 @@ class NoisyVision(LeafSystem):
 
     An initialization event takes a first frame at t = 0 so an estimate exists before the
     first step; that acquisition frame is always accepted (no dropout, outlier or gate) and
-    is not counted in ``sample_count``. The periodic frame at t = 0 then follows it.
+    is not counted in ``sample_count``. The periodic frame at t = 0 then follows it. The
+    default held estimate (before that frame) is the noise-free estimate of the workspace
+    centre; :meth:`set_estimate` sets another one in a context (what systems that read the
+    estimate during initialization see).
     """
 
     def __init__(self, config: VisionConfig = None):
@@ -281,10 +303,39 @@ class NoisyVision(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=config.period, offset_sec=0.0, update=self._take_frame)
         self.DeclareForcedDiscreteUpdateEvent(self._take_frame)
+        # Wiring recorded by add_noisy_vision (fixed when the diagram is built, not state).
+        self._random_sources = ()
+        self._default_seed = None
+        self._fault_schedule = None
 
     @property
     def config(self) -> VisionConfig:
         return copy.deepcopy(self._config)
+
+    @property
+    def random_sources(self) -> tuple:
+        """The (Gaussian ``noise``, uniform) RandomSources :func:`add_noisy_vision` wired to this
+        system; empty if it was not built by add_noisy_vision."""
+        return self._random_sources
+
+    @property
+    def fault_schedule(self):
+        """The VisionFaultSchedule between the uniform source and the ``uniform`` input (its
+        output ``uniform`` is what this system reads), or None without faults."""
+        return self._fault_schedule
+
+    def set_estimate(self, context, p_WO) -> None:
+        """Sets the held estimate ``p_WO_estimated`` (3, m) in this system's ``context``.
+
+        Use it before ``Simulator.Initialize`` to set what downstream systems read before the
+        acquisition frame (e.g. the query of a GPR evaluated during initialization); the
+        acquisition frame at t = 0 then replaces it with a measurement.
+        """
+        self.ValidateContext(context)
+        p = np.asarray(p_WO, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"NoisyVision.set_estimate: p_WO must be 3 finite numbers, got {p_WO!r}")
+        context.SetDiscreteState(int(self._estimate_index), p)
 
     @property
     def systematic_error(self) -> SystematicVisionError:
@@ -366,13 +417,21 @@ class BodyPositionExtractor(LeafSystem):
 
 
 def add_noisy_vision(builder: DiagramBuilder, *, config: VisionConfig, seed: int,
-                     p_WO_true_port: OutputPort, name: str = "noisy_vision") -> NoisyVision:
+                     p_WO_true_port: OutputPort, name: str = "noisy_vision",
+                     faults: VisionFaults | None = None) -> NoisyVision:
     """Adds a NoisyVision and its two RandomSources, and connects them.
 
-    The sources are a 3-output kGaussian (``noise``) and a 2-output kUniform (``uniform``)
-    RandomSource, both with ``sampling_interval_sec = config.period``, so each periodic frame
-    reads fresh samples (Drake applies the sources' unrestricted updates before the vision's
-    discrete update at the same time). ``p_WO_true_port`` is connected to ``p_WO_true``.
+    The sources are a 3-output kGaussian (``noise``, named ``<name>_noise_source``) and a
+    2-output kUniform (``uniform``, ``<name>_uniform_source``) RandomSource, both with
+    ``sampling_interval_sec = config.period``, so each periodic frame reads fresh samples
+    (Drake applies the sources' unrestricted updates before the vision's discrete update at
+    the same time). ``p_WO_true_port`` is connected to ``p_WO_true``.
+
+    ``faults``: a :class:`~drake_dmp.systems.supervision.VisionFaultSchedule` (named
+    ``<name>_faults``, :attr:`NoisyVision.fault_schedule`) sits between the uniform source and
+    the vision's ``uniform`` input and forces the scheduled dropped and outlier frames; the
+    random faults of ``config`` combine with them. The noise is the same as without faults
+    (same sources, same seeding).
 
     Drake's RandomSource takes its seed from the Context: a default Context uses a
     per-instance seed that depends on how many sources the process has created. To make
@@ -380,6 +439,8 @@ def add_noisy_vision(builder: DiagramBuilder, *, config: VisionConfig, seed: int
     ``Simulator.Initialize``); it seeds both sources from ``seed``. Alternatively
     ``diagram.SetRandomContext(context, RandomGenerator(s))`` seeds every random system.
     """
+    if faults is not None and not isinstance(faults, VisionFaults):
+        raise ValueError(f"add_noisy_vision: faults must be a VisionFaults or None, got {type(faults).__name__}")
     vision = builder.AddNamedSystem(name, NoisyVision(config))
     noise = builder.AddNamedSystem(
         f"{name}_noise_source",
@@ -388,11 +449,19 @@ def add_noisy_vision(builder: DiagramBuilder, *, config: VisionConfig, seed: int
         f"{name}_uniform_source",
         RandomSource(RandomDistribution.kUniform, 2, sampling_interval_sec=config.period))
     builder.Connect(noise.get_output_port(0), vision.GetInputPort("noise"))
-    builder.Connect(uniform.get_output_port(0), vision.GetInputPort("uniform"))
     builder.Connect(p_WO_true_port, vision.GetInputPort("p_WO_true"))
-    # Structure fixed at construction (not state): which sources feed this system, and seed.
+    uniform_port = uniform.get_output_port(0)
+    if faults is not None:
+        from drake_dmp.systems.supervision import VisionFaultSchedule
+
+        schedule = builder.AddNamedSystem(f"{name}_faults", VisionFaultSchedule(
+            period=config.period, dropped_frames=faults.dropped_frames, outlier_frames=faults.outlier_frames))
+        builder.Connect(uniform_port, schedule.GetInputPort("uniform_in"))
+        uniform_port = schedule.GetOutputPort("uniform")
+        vision._fault_schedule = schedule
+    builder.Connect(uniform_port, vision.GetInputPort("uniform"))
     vision._random_sources = (noise, uniform)
-    vision._seed = int(seed)
+    vision._default_seed = int(seed)
     return vision
 
 
@@ -403,10 +472,10 @@ def seed_vision_noise(vision: NoisyVision, root_context, *, seed: int | None = N
     add_noisy_vision. The Gaussian and uniform sources get their seeds from one
     ``RandomGenerator(seed)``, in that order, so the result depends only on ``seed``.
     """
-    sources = getattr(vision, "_random_sources", None)
-    if sources is None:
+    sources = vision.random_sources
+    if not sources:
         raise ValueError("this NoisyVision was not built by add_noisy_vision; "
                          "seed its noise sources yourself")
-    generator = RandomGenerator(int(vision._seed if seed is None else seed))
+    generator = RandomGenerator(int(vision._default_seed if seed is None else seed))
     for source in sources:
         source.SetRandomContext(source.GetMyMutableContextFromRoot(root_context), generator)

@@ -1,0 +1,370 @@
+"""Logs as named signals, and the analysis of simulated runs (tracking, switching, settling).
+
+A Drake ``VectorLogSink`` (``LogVectorOutput``) logs a vector port as a (k, n) array of numbers
+without names. :func:`named_signals` turns it into a :class:`NamedSignals`: sample times
+``t`` (n,) and one array (n,) per named signal, sliced by time with :meth:`NamedSignals.between`,
+saved to (and loaded from) a versioned npz file::
+
+    from drake_dmp.analysis import NamedSignals, named_signals, settling_time, switch_times, tracking_error
+
+    q_log = LogVectorOutput(plant.get_state_output_port(), builder, publish_period=0.001)
+    ...
+    simulator.AdvanceTo(3.0)
+    joints = [f"iiwa_joint_{i}" for i in range(1, 8)]
+    q = named_signals(q_log, simulator.get_context(), joints + [f"{j}_velocity" for j in joints])
+    q.t, q["iiwa_joint_1"], q.signals["iiwa_joint_1"], q.names
+    reach = q.between(0.5, 2.0)            # the samples with 0.5 <= t <= 2.0
+    q.save("run.npz"); NamedSignals.load("run.npz")
+
+The analysis functions take plain arrays (samples along the first axis) or NamedSignals:
+
+* :func:`tracking_error` (actual, desired) -> the largest |error| and its RMS per signal;
+* :func:`switch_times` (t, mode) -> [(t, from, to), ...], one per change of a mode log;
+* :func:`settling_time` (t, x, target, tolerance=...) -> the time from which x stays within
+  ``tolerance`` of the target.
+
+They are pure numpy (no Drake needed) and reject NaN or inf samples with an error naming the
+index: a NaN would otherwise give a NaN error, or a spurious switch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
+from drake_dmp._validate import check_array, check_non_negative, check_real
+
+__all__ = ["NamedSignals", "TrackingError", "named_signals", "settling_time", "switch_times",
+           "tracking_error"]
+
+FORMAT_NAME = "drake_dmp.named_signals"
+FORMAT_VERSION = 1
+
+
+def _check_names(names, k: int | None, where: str) -> tuple[str, ...]:
+    """``names`` as a tuple of distinct non-empty strings (k of them if ``k`` is given)."""
+    if isinstance(names, str) or not isinstance(names, Sequence):
+        raise TypeError(f"{where}: names must be a sequence of strings (one per signal), got "
+                        f"{type(names).__name__}" + (f" {names!r}" if isinstance(names, str) else ""))
+    names = tuple(names)
+    for i, name in enumerate(names):
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"{where}: names[{i}] must be a non-empty string, got {name!r}")
+    if k is not None and len(names) != k:
+        raise ValueError(f"{where}: {len(names)} names for {k} signals; give one name per signal")
+    seen = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise ValueError(f"{where}: duplicate name {name!r} (names[{seen[name]}] and names[{i}])")
+        seen[name] = i
+    return names
+
+
+class _Signals(Mapping):
+    """Read-only mapping name -> (n,) array whose KeyError names the signals there are."""
+
+    def __init__(self, data: np.ndarray, names: tuple[str, ...]):
+        self._data = data
+        self._index = {name: i for i, name in enumerate(names)}
+
+    def __getitem__(self, name):
+        try:
+            i = self._index[name]
+        except (KeyError, TypeError):
+            known = ", ".join(self._index)
+            raise KeyError(f"no signal named {name!r}; the signals are: {known}") from None
+        return self._data[:, i]
+
+    def __iter__(self):
+        return iter(self._index)
+
+    def __len__(self):
+        return len(self._index)
+
+
+class NamedSignals:
+    """Sample times ``t`` (n,) and k named signals sampled at them (``data`` (n, k)).
+
+    ``signals[name]`` or ``self[name]`` is the signal (n,); ``names`` their order in ``data``;
+    :meth:`between` slices by time, :meth:`select` by name, :meth:`join` puts signals sampled
+    at the same times side by side; :meth:`save` / :meth:`load` use a versioned npz file. The
+    arrays are read-only copies (a NamedSignals never changes). Times must be finite and
+    non-decreasing; the signals may hold NaN (e.g. a sampled plan before its first sample).
+    """
+
+    def __init__(self, t, data, names):
+        t = check_array(t, "NamedSignals: t", ndim=1)
+        data = check_array(data, "NamedSignals: data", ndim=2, finite=False,
+                           hint=" (samples along the first axis: (n, k))")
+        if data.shape[0] != t.size:
+            raise ValueError(f"NamedSignals: data has {data.shape[0]} samples (rows) but t has {t.size}")
+        decreasing = np.flatnonzero(np.diff(t) < 0)
+        if decreasing.size:
+            i = int(decreasing[0])
+            raise ValueError(f"NamedSignals: times must be non-decreasing: t[{i + 1}] = {t[i + 1]:g} < "
+                             f"t[{i}] = {t[i]:g}")
+        self._names = _check_names(names, data.shape[1], "NamedSignals")
+        t.flags.writeable = False
+        data.flags.writeable = False
+        self._t, self._data = t, data
+        self._signals = _Signals(data, self._names)
+
+    # ------------------------------------------------------------------ access
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times (n,), s."""
+        return self._t
+
+    @property
+    def data(self) -> np.ndarray:
+        """All signals (n, k), one column per name."""
+        return self._data
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self._names
+
+    @property
+    def signals(self) -> Mapping:
+        """Read-only mapping name -> signal (n,)."""
+        return self._signals
+
+    @property
+    def num_samples(self) -> int:
+        return int(self._t.size)
+
+    def __getitem__(self, name) -> np.ndarray:
+        return self._signals[name]
+
+    def __contains__(self, name) -> bool:
+        return name in self._signals
+
+    def __repr__(self) -> str:
+        span = f"t in [{self._t[0]:g}, {self._t[-1]:g}] s" if self._t.size else "no samples"
+        names = ", ".join(self._names[:6]) + (", ..." if len(self._names) > 6 else "")
+        return f"NamedSignals({self.num_samples} samples, {span}; {len(self._names)} signals: {names})"
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, NamedSignals):
+            return NotImplemented
+        return (self._names == other._names and np.array_equal(self._t, other._t)
+                and np.array_equal(self._data, other._data, equal_nan=True))
+
+    __hash__ = None
+
+    # ------------------------------------------------------------------ slicing and combining
+
+    def between(self, t0: float, t1: float) -> NamedSignals:
+        """The samples with ``t0 <= t <= t1``; ValueError if there are none (naming the span)."""
+        t0 = check_real(t0, "NamedSignals.between: t0")
+        t1 = check_real(t1, "NamedSignals.between: t1")
+        if t1 < t0:
+            raise ValueError(f"NamedSignals.between: t1 = {t1:g} is before t0 = {t0:g}")
+        keep = (self._t >= t0) & (self._t <= t1)
+        if not keep.any():
+            span = f"[{self._t[0]:g}, {self._t[-1]:g}] s" if self._t.size else "empty"
+            raise ValueError(f"NamedSignals.between: no sample in [{t0:g}, {t1:g}] s; the log spans {span}")
+        return NamedSignals(self._t[keep], self._data[keep], self._names)
+
+    def select(self, names) -> NamedSignals:
+        """The signals ``names`` (in that order), at the same times."""
+        names = _check_names(names, None, "NamedSignals.select")
+        columns = [self._column(name) for name in names]
+        return NamedSignals(self._t, self._data[:, columns], names)
+
+    def _column(self, name) -> int:
+        self._signals[name]  # KeyError naming the signals there are
+        return self._names.index(name)
+
+    @staticmethod
+    def join(*parts: NamedSignals) -> NamedSignals:
+        """The signals of ``parts`` side by side; they must be sampled at the same times and
+        have distinct names (e.g. two loggers with the same ``publish_period``)."""
+        if not parts or not all(isinstance(p, NamedSignals) for p in parts):
+            raise TypeError("NamedSignals.join: give one or more NamedSignals")
+        first = parts[0]
+        for i, part in enumerate(parts[1:], start=1):
+            if part._t.shape != first._t.shape or not np.array_equal(part._t, first._t):
+                raise ValueError(f"NamedSignals.join: parts[{i}] is sampled at other times than parts[0] "
+                                 f"({part.num_samples} vs {first.num_samples} samples); log them with the "
+                                 "same publish_period")
+        names = [name for part in parts for name in part._names]
+        _check_names(names, None, "NamedSignals.join")
+        return NamedSignals(first._t, np.hstack([p._data for p in parts]), names)
+
+    # ------------------------------------------------------------------ files
+
+    def save(self, path) -> Path:
+        """Writes ``path`` (npz: t, data, names; format 'drake_dmp.named_signals' version 1)
+        atomically; returns the path."""
+        return atomic_save_npz(path, {"t": self._t, "data": self._data, "names": np.array(self._names, dtype=str)},
+                               format_name=FORMAT_NAME, version=FORMAT_VERSION)
+
+    @classmethod
+    def load(cls, path) -> NamedSignals:
+        """Reads a file written by :meth:`save`; FormatError naming the file if it is not one."""
+        arrays, _ = load_npz(path, format_name=FORMAT_NAME, supported_versions={FORMAT_VERSION})
+        t = checked_array(arrays, "t", kind="real", ndim=1, where=str(path))
+        data = checked_array(arrays, "data", kind="real", ndim=2, where=str(path))
+        names = checked_array(arrays, "names", kind="str", ndim=1, where=str(path))
+        try:
+            return cls(t, data, [str(n) for n in names])
+        except (ValueError, TypeError) as err:
+            raise FormatError(f"{path}: {err}") from None
+
+
+def named_signals(logger, context, names) -> NamedSignals:
+    """The log of ``logger`` in ``context`` with a name for each of its signals.
+
+    Args:
+        logger: a ``VectorLogSink`` (what ``LogVectorOutput`` returns), or a ``VectorLog``
+            (then ``context`` must be None).
+        context: the context to find the log in (``simulator.get_context()``, the root
+            context, or the logger's own).
+        names: one distinct string per logged signal, in the order of the logged port.
+
+    Raises ValueError for a wrong number of names or a duplicate name, TypeError for a
+    non-string name or an object that is no logger.
+    """
+    if hasattr(logger, "FindLog"):
+        if context is None:
+            raise TypeError("named_signals: a VectorLogSink needs the context to find its log in "
+                            "(e.g. simulator.get_context())")
+        log = logger.FindLog(context)
+        who = f"logger '{logger.get_name()}'"
+    elif hasattr(logger, "sample_times") and hasattr(logger, "data"):
+        if context is not None:
+            raise TypeError("named_signals: a VectorLog is already a log; pass context=None")
+        log, who = logger, "the log"
+    else:
+        raise TypeError(f"named_signals: logger must be a VectorLogSink (LogVectorOutput) or a VectorLog, "
+                        f"got {type(logger).__name__}")
+    data = np.array(log.data(), dtype=float)  # (k, n)
+    names = _check_names(names, data.shape[0], f"named_signals ({who}, {data.shape[0]} signals)")
+    return NamedSignals(np.array(log.sample_times(), dtype=float), data.T, names)
+
+
+# ---------------------------------------------------------------------- analysis
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingError:
+    """Per signal: ``max`` = max |actual - desired| and ``rms`` = sqrt(mean((actual - desired)^2))
+    over the samples (arrays (k,), in the signals' units); ``names`` if the input was named."""
+
+    max: np.ndarray
+    rms: np.ndarray
+    names: tuple[str, ...] | None = None
+
+    def as_dict(self) -> dict:
+        """{name: {"max": float, "rms": float}} (names "0", "1", ... for unnamed signals)."""
+        names = self.names or tuple(str(i) for i in range(self.max.size))
+        return {name: {"max": float(m), "rms": float(r)} for name, m, r in zip(names, self.max, self.rms)}
+
+
+def _samples(value, where: str) -> tuple[np.ndarray, NamedSignals | None]:
+    """A (n, k) float array of finite samples from an array (n,) / (n, k) or a NamedSignals."""
+    if isinstance(value, NamedSignals):
+        array = value.data
+        check_array(array, where)
+        return array, value
+    array = check_array(value, where, hint=" (samples along the first axis)")
+    if array.ndim == 1:
+        array = array[:, None]
+    elif array.ndim != 2:
+        raise ValueError(f"{where} must be (n,) or (n, k) with the samples along the first axis, "
+                         f"got shape {array.shape}")
+    return array, None
+
+
+def tracking_error(actual, desired) -> TrackingError:
+    """The largest |actual - desired| and its RMS, per signal, over the samples.
+
+    ``actual`` and ``desired``: arrays (n,) or (n, k), samples along the first axis (a Drake
+    ``VectorLog.data()`` is (k, n): pass its ``.T``), or NamedSignals (sampled at the same
+    times; the names come from ``actual``). The same as the experiments' joint tracking
+    numbers, e.g. ``joint_max_abs_error_rad`` / ``joint_rms_error_rad`` of the Drake run.
+    """
+    a, named_a = _samples(actual, "tracking_error: actual")
+    d, named_d = _samples(desired, "tracking_error: desired")
+    if a.shape != d.shape:
+        raise ValueError(f"tracking_error: actual has shape {a.shape} and desired {d.shape}; they must "
+                         "match (samples along the first axis)")
+    if a.shape[0] == 0:
+        raise ValueError("tracking_error: no samples")
+    if named_a is not None and named_d is not None and not np.array_equal(named_a.t, named_d.t):
+        raise ValueError("tracking_error: actual and desired are sampled at different times")
+    e = a - d
+    names = named_a.names if named_a is not None else (named_d.names if named_d is not None else None)
+    return TrackingError(max=np.abs(e).max(axis=0), rms=np.sqrt(np.mean(e ** 2, axis=0)), names=names)
+
+
+def _times(t, n: int | None, where: str) -> np.ndarray:
+    t = check_array(t, f"{where}: t", ndim=1)
+    if n is not None and t.size != n:
+        raise ValueError(f"{where}: t has {t.size} samples but the signal has {n}")
+    decreasing = np.flatnonzero(np.diff(t) < 0)
+    if decreasing.size:
+        i = int(decreasing[0])
+        raise ValueError(f"{where}: times must be non-decreasing: t[{i + 1}] = {t[i + 1]:g} < t[{i}] = {t[i]:g}")
+    return t
+
+
+def switch_times(t, mode) -> list[tuple[float, float, float]]:
+    """The changes of a mode log: [(t_i, mode[i - 1], mode[i]), ...] for every sample i whose
+    value differs from the previous one (t_i is the first sample with the new value).
+
+    ``mode`` (n,) is e.g. ``StiffnessSwitcher``'s mode log (``log.data()[0]``); its values are
+    returned as floats (an IntEnum compares equal to them). A NaN or inf sample is an error
+    (it would count as two switches).
+    """
+    mode = check_array(mode, "switch_times: mode", ndim=1,
+                       hint=" (one mode sample per time; for a VectorLog pass log.data()[0])")
+    t = _times(t, mode.size, "switch_times")
+    changes = np.flatnonzero(np.diff(mode) != 0.0) + 1
+    return [(float(t[i]), float(mode[i - 1]), float(mode[i])) for i in changes]
+
+
+def settling_time(t, x, target, *, tolerance: float) -> float | None:
+    """The first sample time from which |x - target| <= ``tolerance`` at every later sample.
+
+    Args:
+        t: sample times (n,), non-decreasing.
+        x: the signal (n,), or (n, k) for a vector (then |.| is the Euclidean norm per sample).
+        target: a number (x (n,)), a vector (k,) (x (n, k)), or a moving target sampled like
+            x ((n,) or (n, k)).
+        tolerance: >= 0, in x's units.
+
+    Returns t[0] if x is within the tolerance throughout, None if the last sample is outside
+    (x does not settle within the log). The experiments' ``time_within_1cm_s`` is this time of
+    the hand's distance to the object's path with a 1 cm tolerance (they report t[-1], not
+    None, when the last sample is outside).
+    """
+    x = check_array(x, "settling_time: x", hint=" (samples along the first axis)")
+    if x.ndim not in (1, 2):
+        raise ValueError(f"settling_time: x must be (n,) or (n, k), got shape {x.shape}")
+    t = _times(t, x.shape[0], "settling_time")
+    if t.size == 0:
+        raise ValueError("settling_time: no samples")
+    tolerance = check_non_negative(tolerance, "settling_time: tolerance")
+    target = check_array(target, "settling_time: target")
+    fits = (target.ndim == 0 or target.shape == x.shape
+            or (x.ndim == 2 and target.shape == (x.shape[1],)))
+    if not fits:
+        expected = "a number or (n,)" if x.ndim == 1 else f"({x.shape[1]},) or {x.shape}"
+        raise ValueError(f"settling_time: target must be {expected} for x of shape {x.shape}, "
+                         f"got shape {target.shape}")
+    error = x - target
+    distance = np.abs(error) if x.ndim == 1 else np.linalg.norm(error, axis=1)
+    outside = np.flatnonzero(distance > tolerance)
+    if not outside.size:
+        return float(t[0])
+    last = int(outside[-1])
+    if last == t.size - 1:
+        return None
+    return float(t[last + 1])

@@ -1,0 +1,216 @@
+"""The configuration of the Sec. 3.2 experiment (:class:`Hoap3VisionConfig`, loaded with
+``yaml_load_typed``; ``scenarios/configs/hoap3_vision.yaml`` holds ``quick`` and ``full``)."""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp._validate import check_fields
+from drake_dmp.systems.sources import ObjectMotionConfig
+from drake_dmp.systems.vision import VisionConfig
+
+__all__ = ["BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig", "FaultConfig",
+           "load_config", "config_from_dict"]
+
+BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
+HYPERPARAMS_FROM = ("goal_only", "goal", "all")
+#: The default config file (quick and full entries) in a source checkout.
+DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "hoap3_vision.yaml"
+
+
+def _l(*values):
+    return field(default_factory=lambda: list(values))
+
+
+@dataclass
+class WalkingConfig:
+    """The walking behaviour (world frame, m; :mod:`drake_dmp.systems.supervision`)."""
+
+    object_W: list[float] = _l(0.44, -0.30, 0.44)
+    """The object (the robot stands at the origin, its chest at (0.035, 0, 0.425))."""
+    step_duration: float = 0.5
+    pause_duration: float = 0.15
+    step_length: float = 0.05
+    max_turn_deg: float = 10.0
+    inside_margin: float = 0.01
+    """Walking stops when the estimate is this far inside the training box (m) ..."""
+    variance_threshold: float = 0.05
+    """... and the GPR's normalized variance is at most this."""
+    done_phase: float = 0.05
+    base_stiffness: list[float] = _l(4000.0, 4000.0, 300.0)
+    """Of the position-controlled base joints x, y (N/m), yaw (N m/rad)."""
+    max_time: float = 12.0
+    settle_time: float = 0.5
+    """Simulated after DONE (s)."""
+
+
+@dataclass
+class FaultConfig:
+    """Vision faults during the moving-object reach (frame k is at t = k / 30 s)."""
+
+    dropped_frames: list[int] = _l(*range(12, 21))
+    """A burst of dropped frames (0.40 .. 0.67 s, while the object moves)."""
+    outlier_frames: list[int] = _l(27)
+    outlier_magnitude: float = 0.2
+    dropout_probability: float = 0.1
+    """Random dropouts on top of the burst (the same for outliers below)."""
+    outlier_probability: float = 0.02
+    compare_without_gate: bool = True
+    """Also run with the outlier gate off."""
+
+
+@dataclass
+class Hoap3VisionConfig:
+    """Sizes and settings of the Sec. 3.2 experiment. Metres, degrees, points in the CHEST
+    frame C unless said otherwise (package docstring)."""
+
+    # --- workspace and demonstrations (package docstring)
+    box_lo: list[float] = _l(0.175, -0.22, -0.09)
+    box_hi: list[float] = _l(0.235, -0.04, 0.09)
+    """The training box (the paper's 30 x 30 x 10 cm scaled by 0.6), spanned by the lattice."""
+    lattice_shape: list[int] = _l(3, 7, 7)
+    n_demos: int = 140
+    end_point_jitter: float = 0.005
+    start_point: list[float] = _l(0.15, -0.15, -0.16)
+    rest_posture_deg: list[float] = _l(50.0, -45.0, -60.0, -90.0)
+    duration_offset: float = 0.8
+    duration_per_metre: float = 3.0
+    duration_jitter: float = 0.1
+    arc_fraction: float = 0.10
+    deviation_fraction: float = 0.05
+    along_fraction: float = 0.03
+    deviation_modes: int = 3
+    joint_noise_std: float = 0.001
+    """White noise on the measured joints (rad)."""
+    sample_rate: float = 500.0
+    derivative_window: float = 0.05
+    derivative_polyorder: int = 3
+    demo_seed: int = 0
+    ik_posture_gain: float = 0.8
+    ik_coarse_step: float = 0.01
+    # --- vision
+    vision: VisionConfig = field(default_factory=lambda: VisionConfig(bias_mean_magnitude=0.018, noise_std=0.002,
+                                                                      bias_seed=0))
+    """The vision model (its calibration box is replaced by the training box)."""
+    query_seed: int = 1
+    """Seed of the vision noise on the training and accuracy-map queries."""
+    # --- GPR and N
+    n_basis: int = 0
+    """0: the N chosen by leave-one-out."""
+    loo_n_basis: list[int] = _l(6, 10, 14, 18, 22, 27, 33, 40)
+    loo_tolerance: float = 0.05
+    loo_select_on: str = "cartesian"
+    loo_approximation: bool = True
+    """Also report each demonstration's own DMP approximation error for every N."""
+    hyperparams_from: str = "goal_only"
+    """Outputs of the shared kernel's marginal likelihood: "goal_only" g, "goal" (tau, g) as
+    Sec. 3.1, "all" every parameter (:meth:`Setup.estimate_hyperparams`)."""
+    compare_hyperparams_from: str = "goal"
+    """The accuracy map is also reported with these ("" = not)."""
+    gpr_restarts: int = 4
+    gpr_seed: int = 0
+    # --- accuracy map
+    accuracy_spacing: float = 0.01
+    # --- closed loops
+    time_step: float = 0.001
+    goal_filter_time_constant: float = 0.1
+    query_filter_time_constant: float = 0.0
+    """> 0: a first-order low-pass on the vision estimate before the GPR (s)."""
+    compare_query_filter_time_constant: float = 0.05
+    compare_filters: bool = True
+    """The static and moving behaviours also run without the goal filter and with the query low-pass."""
+    gpr_sampled: bool = False
+    """False: GprQuerySystem (recomputed at every camera frame); True: SampledGprQuerySystem."""
+    settle_time: float = 1.0
+    """Simulated beyond the generalized duration (s)."""
+    vision_seed: int = 7
+    """Seed of the vision noise in the closed loops."""
+    behaviours: list[str] = _l(*BEHAVIOURS)
+    static_object: list[float] = _l(0.19, -0.115, 0.015)
+    nearest_demos: int = 5
+    moving: ObjectMotionConfig = field(default_factory=lambda: ObjectMotionConfig(
+        waypoints=[[0.19, -0.17, -0.04], [0.22, -0.08, 0.04]], times=[0.3, 1.1]))
+    walking: WalkingConfig = field(default_factory=WalkingConfig)
+    left_target_right: list[float] = _l(0.20, -0.10, -0.02)
+    """The left arm's target is the mirror image of this right-side point."""
+    faults: FaultConfig = field(default_factory=FaultConfig)
+
+    @classmethod
+    def full(cls) -> "Hoap3VisionConfig":
+        return cls(loo_n_basis=list(range(6, 42, 3)))
+
+    def validate(self) -> None:
+        name = "Hoap3VisionConfig"
+        check_fields(self, vectors={"box_lo": 3, "box_hi": 3, "start_point": 3, "static_object": 3,
+                                    "left_target_right": 3, "rest_posture_deg": 4},
+                     positive=("duration_per_metre", "sample_rate", "derivative_window", "accuracy_spacing",
+                               "time_step", "ik_coarse_step", "settle_time"),
+                     non_negative=("duration_offset", "end_point_jitter", "arc_fraction", "deviation_fraction",
+                                   "along_fraction", "joint_noise_std", "goal_filter_time_constant",
+                                   "query_filter_time_constant", "compare_query_filter_time_constant"),
+                     at_least={"deviation_modes": 1})
+        if np.any(np.asarray(self.box_hi) <= np.asarray(self.box_lo)):
+            raise ValueError(f"{name}: box_hi {self.box_hi} must exceed box_lo {self.box_lo}")
+        shape = np.asarray(self.lattice_shape)
+        if shape.shape != (3,) or np.any(shape < 2) or np.any(shape != np.round(shape)):
+            raise ValueError(f"{name}.lattice_shape must be 3 integers >= 2, got {self.lattice_shape}")
+        if not 3 <= self.n_demos <= int(np.prod(shape)):
+            raise ValueError(f"{name}.n_demos must be in [3, {int(np.prod(shape))}] (the lattice nodes), "
+                             f"got {self.n_demos}")
+        if self.compare_filters and not self.compare_query_filter_time_constant > 0:
+            raise ValueError(f"{name}.compare_filters needs compare_query_filter_time_constant > 0")
+        if not 0 <= self.duration_jitter < 1:
+            raise ValueError(f"{name}.duration_jitter must be in [0, 1)")
+        if self.along_fraction * math.pi * self.deviation_modes >= 1:
+            raise ValueError(f"{name}.along_fraction is too large: the hand would move backwards")
+        if self.n_basis != 0 and self.n_basis < 2:
+            raise ValueError(f"{name}.n_basis must be 0 (choose by LOO) or >= 2")
+        if not self.loo_n_basis or any(int(n) != n or n < 2 for n in self.loo_n_basis):
+            raise ValueError(f"{name}.loo_n_basis must be integers >= 2, got {self.loo_n_basis}")
+        for key, extra in (("hyperparams_from", ()), ("compare_hyperparams_from", ("",))):
+            if getattr(self, key) not in HYPERPARAMS_FROM + extra:
+                raise ValueError(f"{name}.{key} must be one of {HYPERPARAMS_FROM + extra}, got {getattr(self, key)!r}")
+        if self.loo_select_on not in ("dof", "cartesian"):
+            raise ValueError(f"{name}.loo_select_on must be 'dof' or 'cartesian'")
+        bad = [b for b in self.behaviours if b not in BEHAVIOURS]
+        if bad:
+            raise ValueError(f"{name}.behaviours: unknown {bad}; choose from {BEHAVIOURS}")
+        if not isinstance(self.vision, VisionConfig):
+            raise ValueError(f"{name}.vision must be a VisionConfig")
+        check_fields(self.walking, vectors={"object_W": 3, "base_stiffness": 3},
+                     positive=("step_duration", "pause_duration", "step_length", "max_turn_deg", "max_time",
+                               "settle_time"))
+        if np.any(np.asarray(self.walking.base_stiffness) <= 0):
+            raise ValueError(f"WalkingConfig.base_stiffness must be 3 positive numbers, got "
+                             f"{self.walking.base_stiffness!r}")
+        f = self.faults
+        for key in ("dropout_probability", "outlier_probability"):
+            if not 0 <= getattr(f, key) <= 1:
+                raise ValueError(f"FaultConfig.{key} must be in [0, 1], got {getattr(f, key)!r}")
+        for key in ("dropped_frames", "outlier_frames"):
+            if any(int(k) != k or k < 1 for k in getattr(f, key)):
+                raise ValueError(f"FaultConfig.{key} must be frame indices >= 1, got {getattr(f, key)!r}")
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.sample_rate
+
+
+def load_config(path=None, *, full: bool = False) -> Hoap3VisionConfig:
+    """The config from the YAML file ``path`` (its ``quick`` / ``full`` entry if it has them;
+    unknown keys are errors); ``path`` None: :data:`DEFAULT_CONFIG`, else the built-in defaults."""
+    from drake_dmp.experiments import load_sized_config
+
+    if path is None:
+        return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=False)
+    return load_sized_config(Hoap3VisionConfig, path, full=full)
+
+
+def config_from_dict(data: dict) -> Hoap3VisionConfig:
+    """The config from ``dataclasses.asdict(config)`` (e.g. ``ExperimentResult.config``),
+    through the same typed YAML loader as the config files."""
+    from pydrake.common.yaml import yaml_load_typed, yaml_dump
+
+    return yaml_load_typed(schema=Hoap3VisionConfig, data=yaml_dump(dict(data)))

@@ -1,0 +1,256 @@
+"""The Sec. 3.2 training data: synthetic kinesthetic demonstrations of the HOAP-3 right arm, their
+vision-estimated queries, the two databases and the MPGs (:class:`Setup`). Pure numpy and the
+numerical core; no Drake diagram.
+"""
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from drake_dmp.database import Example, TrajectoryDatabase
+from drake_dmp.dmp import estimate_derivatives
+from drake_dmp.experiments.hoap3_vision.config import Hoap3VisionConfig
+from drake_dmp.gpr import GprHyperparams
+from drake_dmp.grids import lattice
+from drake_dmp.kinematics import IKError, hoap3_ik, hoap3_track_path
+from drake_dmp.loo import leave_one_out
+from drake_dmp.minjerk import minimum_jerk, minimum_jerk_profile
+from drake_dmp.mpg import MPG, hyperparams_from_outputs
+from drake_dmp.robots import HOAP3_ARM_LINK1, HOAP3_MIRROR, hoap3_arm_fk, hoap3_arm_limits, mirror_database
+from drake_dmp.systems.vision import SystematicVisionError, VisionConfig
+
+__all__ = ["Demo", "Setup", "prepare", "make_demonstrations", "fk_right", "fk_left", "vision_for_box",
+           "SHOULDER_RIGHT", "HYPERPARAM_OUTPUTS"]
+
+#: The right shoulder in the CHEST frame.
+SHOULDER_RIGHT = np.array([0.0, -HOAP3_ARM_LINK1, 0.0])
+#: ``Hoap3VisionConfig.hyperparams_from`` -> the outputs of :func:`drake_dmp.mpg.hyperparams_from_outputs`
+#: (None: every DMP parameter, by MPG.fit itself).
+HYPERPARAM_OUTPUTS = {"goal_only": ("goal",), "goal": ("tau", "goal"), "all": None}
+
+
+@dataclass
+class Demo:
+    """One synthetic kinesthetic demonstration: the true end point (C), times, the hand path
+    (n, 3), the IK joints (n, 4), the measured (noisy) joints and their filtered derivatives."""
+
+    target: np.ndarray
+    t: np.ndarray
+    p: np.ndarray
+    theta: np.ndarray
+    theta_measured: np.ndarray
+    yd: np.ndarray
+    ydd: np.ndarray
+    redraws: int = 0
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def _perpendicular_basis(start, target):
+    """Unit vectors: e along the reach, n1 away from the right shoulder (perpendicular to e),
+    n2 = e x n1."""
+    d = target - start
+    e = d / np.linalg.norm(d)
+    mid = 0.5 * (start + target) - SHOULDER_RIGHT
+    n1 = mid - e * (mid @ e)
+    norm = np.linalg.norm(n1)
+    if norm < 1e-9:  # reach straight through the shoulder direction (not in our box)
+        n1 = np.cross(e, [0.0, 0.0, 1.0])
+        norm = np.linalg.norm(n1)
+    n1 /= norm
+    return e, n1, np.cross(e, n1)
+
+
+def _hand_path(config: Hoap3VisionConfig, start, target, rng):
+    """Times and the hand path of one human-like reach (package docstring)."""
+    c = config
+    dist = float(np.linalg.norm(target - start))
+    duration = (c.duration_offset + c.duration_per_metre * dist) * (1 + c.duration_jitter * rng.uniform(-1, 1))
+    n = int(round(duration * c.sample_rate)) + 1
+    t = np.arange(n) * c.dt
+    straight, _, _ = minimum_jerk(start, target, duration=t[-1], t=t)
+    s, _, _ = minimum_jerk_profile(t / t[-1])  # minimum-jerk progress
+    e, n1, n2 = _perpendicular_basis(start, target)
+    k = np.arange(1, c.deviation_modes + 1)
+    modes = np.sin(np.pi * np.outer(s, k)) / k  # (n, K), zero at s = 0 and 1
+    a = rng.uniform(-1, 1, size=(c.deviation_modes, 2))
+    perp = modes @ a  # (n, 2)
+    peak = np.max(np.linalg.norm(perp, axis=1))
+    if peak > 0:
+        perp *= c.deviation_fraction * dist * rng.uniform(0.3, 1.0) / peak
+    b = rng.uniform(-1, 1, size=c.deviation_modes)
+    along = c.along_fraction * dist * (modes @ b)
+    arc = c.arc_fraction * dist * np.sin(np.pi * s)
+    p = (straight + (arc + perp[:, 0])[:, None] * n1 + perp[:, 1][:, None] * n2
+         + along[:, None] * e)
+    return t, p
+
+
+def _filtered_derivatives(config: Hoap3VisionConfig, t, y):
+    """Savitzky-Golay velocity and acceleration: a window of ``derivative_window`` s (odd, at
+    least polyorder + 2 samples), polynomial order ``derivative_polyorder``."""
+    window = int(round(config.derivative_window * config.sample_rate)) | 1  # odd
+    window = max(window, (config.derivative_polyorder + 2) | 1)
+    return estimate_derivatives(t, y, method="savgol", window=window, polyorder=config.derivative_polyorder)
+
+
+def make_demonstrations(config: Hoap3VisionConfig, *, theta_start, theta_rest, max_redraws: int = 20):
+    """The end points and the demonstrations (package docstring); deterministic in
+    ``config.demo_seed``. Returns (targets (n_demos, 3), list of :class:`Demo`)."""
+    c = config
+    rng = np.random.default_rng(c.demo_seed)
+    nodes = lattice(np.asarray(c.box_lo), np.asarray(c.box_hi), c.lattice_shape)
+    keep = np.sort(rng.permutation(len(nodes))[:c.n_demos])
+    targets = nodes[keep] + rng.uniform(-c.end_point_jitter, c.end_point_jitter, size=(c.n_demos, 3))
+    start = np.asarray(c.start_point, dtype=float)
+    limits = hoap3_arm_limits("right")
+    demos = []
+    for target in targets:
+        for redraw in range(max_redraws + 1):
+            t, p = _hand_path(c, start, target, rng)
+            try:
+                theta = hoap3_track_path(p, theta_start=theta_start, theta_rest=theta_rest, limits=limits,
+                                         posture_gain=c.ik_posture_gain, coarse_step=c.ik_coarse_step)
+                break
+            except IKError:
+                if redraw == max_redraws:
+                    raise
+        measured = theta + c.joint_noise_std * rng.standard_normal(theta.shape)
+        yd, ydd = _filtered_derivatives(c, t, measured)
+        demos.append(Demo(target=target, t=t, p=p, theta=theta, theta_measured=measured, yd=yd, ydd=ydd,
+                          redraws=redraw))
+    return targets, demos
+
+
+def vision_for_box(config: Hoap3VisionConfig) -> VisionConfig:
+    """``config.vision`` with its calibration box replaced by the training box."""
+    lo, hi = np.asarray(config.box_lo, dtype=float), np.asarray(config.box_hi, dtype=float)
+    return dataclasses.replace(config.vision, workspace_center=(0.5 * (lo + hi)).tolist(),
+                               workspace_half_extent=(0.5 * (hi - lo)).tolist())
+
+
+def fk_right(theta) -> np.ndarray:
+    return hoap3_arm_fk(theta, side="right")
+
+
+def fk_left(theta) -> np.ndarray:
+    return hoap3_arm_fk(theta, side="left")
+
+
+class Setup:
+    """What the behaviours share: the vision model, the demonstrations, the two databases
+    (vision-estimated and true queries), leave-one-out and the MPGs (built lazily), and the
+    closed-loop runs shared by behaviours (``runs``: the moving reach is the faults' reference)."""
+
+    def __init__(self, config: Hoap3VisionConfig, progress: Callable[[str], None] | None = None):
+        config.validate()
+        self.config = config
+        self.progress = progress or (lambda line: None)
+        c = config
+        self.box_lo = np.asarray(c.box_lo, dtype=float)
+        self.box_hi = np.asarray(c.box_hi, dtype=float)
+        self.box_center = 0.5 * (self.box_lo + self.box_hi)
+        self.vision_config = vision_for_box(c)
+        self.vision_error = SystematicVisionError.from_config(self.vision_config)
+        self.theta_rest = np.deg2rad(np.asarray(c.rest_posture_deg, dtype=float))
+        self.start = np.asarray(c.start_point, dtype=float)
+        self.theta_start = hoap3_ik(self.start, theta_init=self.theta_rest, theta_rest=self.theta_rest,
+                                    posture_gain=c.ik_posture_gain)
+        t0 = time.perf_counter()
+        self.targets, self.demos = make_demonstrations(c, theta_start=self.theta_start,
+                                                       theta_rest=self.theta_rest)
+        self.demo_seconds = time.perf_counter() - t0
+        rng = np.random.default_rng(c.query_seed)
+        self.queries_vision = (self.vision_error.estimate(self.targets)
+                               + self.vision_config.noise_std * rng.standard_normal(self.targets.shape))
+        self.db_vision = self._database(self.queries_vision)
+        self.db_true = self._database(self.targets)
+        self.hyperparams = self.estimate_hyperparams(self.db_vision)
+        self.hyperparams_true = self.estimate_hyperparams(self.db_true)
+        self.loo = None
+        self.n_basis = int(c.n_basis) if c.n_basis else None
+        self._mpg: dict = {}
+        self.runs: dict = {}
+
+    def estimate_hyperparams(self, db: TrajectoryDatabase, which: str | None = None) -> GprHyperparams | None:
+        """Kernel hyperparameters shared by every DMP parameter, by marginal likelihood on
+        ``which`` (default ``config.hyperparams_from``; :data:`HYPERPARAM_OUTPUTS`) of ``db``;
+        None for "all" (MPG.fit then maximizes the likelihood over all parameters itself).
+
+        "goal_only" is the default here, unlike Sec. 3.1: the demonstrated durations scatter at
+        random (``duration_jitter``) and the likelihood over (tau, g) explains that scatter
+        with a large noise level, which the shared kernel then also applies to the goals and
+        over-smooths them (the accuracy map reports both).
+        """
+        which = self.config.hyperparams_from if which is None else which
+        outputs = HYPERPARAM_OUTPUTS[which]
+        if outputs is None:
+            return None
+        return hyperparams_from_outputs(db, outputs=outputs, n_restarts=self.config.gpr_restarts,
+                                        seed=self.config.gpr_seed)
+
+    def _database(self, queries) -> TrajectoryDatabase:
+        return TrajectoryDatabase([Example(query=q, t=d.t, y=d.theta_measured, yd=d.yd, ydd=d.ydd)
+                                   for q, d in zip(queries, self.demos)])
+
+    # ---------------------------------------------------------------- N and the models
+
+    def run_loo(self):
+        """Leave-one-out over ``loo_n_basis`` on the vision database; sets the chosen N."""
+        c = self.config
+        self.loo = leave_one_out(self.db_vision, method="mpg", n_basis=c.loo_n_basis, fk=fk_right,
+                                 dt=c.dt, tolerance=c.loo_tolerance, select_on=c.loo_select_on,
+                                 hyperparams=self.hyperparams, n_restarts=c.gpr_restarts, seed=c.gpr_seed,
+                                 progress=lambda line: self.progress(f"[3.2a] {line.strip()}"))
+        if not c.n_basis:
+            self.n_basis = self.loo.chosen_n_basis
+        return self.loo
+
+    def chosen_n_basis(self) -> int:
+        if self.n_basis is None:
+            self.run_loo()
+        return self.n_basis
+
+    def mpg(self, which: str = "vision") -> MPG:
+        """"vision": trained on the vision-estimated queries; "true": on the true end points;
+        "vision_compare" / "true_compare": the same with ``compare_hyperparams_from``; "left":
+        the vision database mirrored for the left arm (:func:`drake_dmp.robots.mirror_database`:
+        all joint signs changed, the queries mirrored y -> -y)."""
+        if which not in self._mpg:
+            n = self.chosen_n_basis()
+            fit = dict(n_restarts=self.config.gpr_restarts, seed=self.config.gpr_seed)
+            if which == "vision":
+                self._mpg[which] = MPG.fit(self.db_vision, n_basis=n, hyperparams=self.hyperparams, **fit)
+            elif which == "true":
+                self._mpg[which] = MPG.fit(self.db_true, n_basis=n, hyperparams=self.hyperparams_true, **fit)
+            elif which in ("vision_compare", "true_compare"):
+                db = self.db_vision if which == "vision_compare" else self.db_true
+                hp = self.estimate_hyperparams(db, self.config.compare_hyperparams_from)
+                self._mpg[which] = MPG.fit(db, n_basis=n, hyperparams=hp, **fit)
+            elif which == "left":
+                db_left = mirror_database(self.db_vision, query_reflection=HOAP3_MIRROR, joint_signs=-1.0)
+                self._mpg[which] = MPG.fit(db_left, n_basis=n, hyperparams=self.hyperparams, **fit)
+            else:
+                raise ValueError(f"Setup.mpg: unknown MPG {which!r}; choose from vision, true, vision_compare, "
+                                 "true_compare, left")
+        return self._mpg[which]
+
+    # ---------------------------------------------------------------- helpers
+
+    def inside(self, p, margin: float = 0.0) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        return np.all((p >= self.box_lo + margin) & (p <= self.box_hi - margin), axis=-1)
+
+    def nearest_demos(self, p, k: int) -> np.ndarray:
+        d = np.linalg.norm(self.targets - np.asarray(p), axis=1)
+        return np.argsort(d)[:k]
+
+
+def prepare(config: Hoap3VisionConfig | None = None, *, progress=None) -> Setup:
+    """Builds the :class:`Setup` (demonstrations, databases, hyperparameters)."""
+    return Setup(config or Hoap3VisionConfig(), progress)

@@ -1,0 +1,138 @@
+"""Numbers from the Sec. 3.2 logs: pure numpy functions of the arrays a closed loop logged
+(:class:`~drake_dmp.experiments.hoap3_vision.loop.ArmRun` / ``WalkRun`` or their saved log
+groups), testable without Drake."""
+
+import numpy as np
+
+from drake_dmp.analysis import settling_time, switch_times, tracking_error
+from drake_dmp.dmp import rollout
+
+__all__ = ["reach_metrics", "reach_index", "walking_metrics", "fault_metrics", "resample_by_arc_length", "path_distance",
+           "frame_indices", "round_floats"]
+
+
+def resample_by_arc_length(path, n: int = 100) -> np.ndarray:
+    """``n`` points of ``path`` (m, d) evenly spaced in arc length."""
+    path = np.asarray(path, dtype=float)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate(([0.0], np.cumsum(seg)))
+    if s[-1] <= 0:
+        return np.repeat(path[:1], n, axis=0)
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s, path[:, j]) for j in range(path.shape[1])])
+
+
+def path_distance(a, b) -> float:
+    """Mean distance between two paths resampled at the same arc-length fractions (m)."""
+    return float(np.mean(np.linalg.norm(resample_by_arc_length(a) - resample_by_arc_length(b), axis=1)))
+
+
+def frame_indices(t, period: float) -> np.ndarray:
+    """For each camera frame k * period (k >= 0) inside the times ``t``, the index of the first
+    logged sample after it. (A logger publishes at the end of a step, before the discrete
+    updates at the same time: the sample at t = k * period still shows the state before frame k.)"""
+    t = np.asarray(t)
+    k = np.arange(int(np.floor(t[-1] / period - 1e-6)) + 1)
+    return np.clip(np.searchsorted(t, k * period + 1e-7), 0, len(t) - 1)
+
+
+def round_floats(d: dict, digits: int = 4) -> dict:
+    """``d`` with its float values rounded to ``digits`` (the reported precision)."""
+    return {k: (round(v, digits) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+def reach_metrics(run, dt: float) -> dict:
+    """Final errors, peak velocities, commanded jerk and the largest step of q_desired of an arm
+    run (``run.fk``, ``initial_params``, ``q0`` and the logged arrays; ``dt`` the log period)."""
+    final_hand = run.hand[-1]
+    p_end = run.p_true[-1]
+    dq = np.abs(np.diff(run.q_desired, axis=0))
+    jerk = np.diff(run.a_desired, axis=0) / dt
+    hand_speed = np.linalg.norm(np.diff(run.hand, axis=0), axis=1) / dt
+    settled = settling_time(run.t, run.hand, run.p_true, tolerance=0.01)
+    n_start = min(int(round(0.3 / dt)) + 1, len(run.t))
+    _, y_plan, _, _ = rollout(run.initial_params, dt=dt, duration=(n_start - 1) * dt, y0=run.q0)
+    start_dev = np.linalg.norm(run.hand[:n_start] - run.fk(y_plan[:n_start]), axis=1)
+    return {
+        "final_error_mm": 1e3 * float(np.linalg.norm(final_hand - p_end)),
+        "final_goal_error_mm": 1e3 * float(np.linalg.norm(run.fk(run.filtered_goal[-1]) - p_end)),
+        "final_vision_error_mm": 1e3 * float(np.linalg.norm(run.query[-1] - p_end)),
+        "final_tracking_error_rad": float(np.max(np.abs(run.q[-1] - run.q_desired[-1]))),
+        "duration_s": float(run.t[-1]),
+        "tau_initial_s": float(run.initial_params.tau),
+        "tau_final_s": float(run.tau[-1]),
+        "time_within_1cm_s": float(run.t[-1]) if settled is None else settled,
+        "start_deviation_from_plan_mm": 1e3 * float(start_dev.max()),
+        "peak_joint_velocity_rad_s": float(np.max(np.abs(run.v))),
+        "peak_commanded_velocity_rad_s": float(np.max(np.abs(run.v_desired))),
+        "peak_hand_speed_m_s": float(np.max(hand_speed)),
+        "max_q_desired_step_mrad": 1e3 * float(dq.max()),
+        "max_q_desired_step_over_peak_velocity": float(dq.max() / max(np.max(np.abs(run.v_desired)) * dt, 1e-12)),
+        "peak_commanded_jerk_rad_s3": float(np.max(np.abs(jerk))),
+        "rms_commanded_jerk_rad_s3": float(np.sqrt(np.mean(np.sum(jerk ** 2, axis=1)))),
+        "max_goal_step_mm": 1e3 * float(np.max(np.linalg.norm(np.diff(run.fk(run.goal), axis=0), axis=1))),
+        "peak_actuation_Nm": float(np.max(np.abs(run.actuation))),
+        "wall_s": run.wall_seconds,
+        "realtime_factor": float(run.t[-1] / run.wall_seconds) if run.wall_seconds > 0 else float("nan"),
+    }
+
+
+def reach_index(t, t_reach: float) -> int:
+    """The first sample at or after ``t_reach`` (the last one if it never happened)."""
+    k = int(np.searchsorted(t, t_reach)) if np.isfinite(t_reach) else len(t) - 1
+    return min(k, len(t) - 1)
+
+
+def walking_metrics(run, *, box_lo, box_hi, theta_start) -> dict:
+    """The walking behaviour's numbers from its run (times, the supervisor's mode, where the
+    object was in the CHEST frame, the base and arm motions, the final errors)."""
+    box_lo, box_hi = np.asarray(box_lo, dtype=float), np.asarray(box_hi, dtype=float)
+    k = reach_index(run.t, run.t_reach)
+    p0 = run.p_CO_true[0]
+    p_reach = run.p_CO_true[k]
+    inside_margin = float(np.min(np.minimum(p_reach - box_lo, box_hi - p_reach)))
+    return {"object_W": run.object_W.tolist(),
+            "object_C_start": p0.tolist(),
+            "start_outside_by_mm": 1e3 * float(np.linalg.norm(np.maximum(0, np.maximum(box_lo - p0, p0 - box_hi)))),
+            "start_variance": float(run.variance[0]),
+            "t_reach_s": run.t_reach, "t_done_s": run.t_done,
+            "steps": int(run.step_count[-1]),
+            "base_final": run.q[-1, :3].tolist(),
+            "object_C_at_reach": p_reach.tolist(),
+            "inside_at_reach": bool(np.all((p_reach >= box_lo) & (p_reach <= box_hi))),
+            "inside_margin_at_reach_mm": 1e3 * inside_margin,
+            "variance_at_reach": float(run.variance[k]),
+            "base_moved_during_reach_mm": 1e3 * float(np.max(np.linalg.norm(run.q[k:, :2] - run.q[k, :2], axis=1))),
+            "arm_deviation_while_walking_mrad": 1e3 * float(np.max(np.abs(run.q[:k, 3:7] - theta_start))),
+            "left_arm_deviation_mrad": 1e3 * float(np.max(np.abs(run.q[:, 7:11] + theta_start))),
+            "final_error_mm": 1e3 * float(np.linalg.norm(run.hand_C[-1] - run.p_CO_true[-1])),
+            "final_error_world_mm": 1e3 * float(np.linalg.norm(run.hand_W[-1] - run.object_W)),
+            "peak_base_speed_m_s": float(np.max(np.linalg.norm(run.v[:, :2], axis=1))),
+            "duration_s": float(run.t[-1]), "wall_s": run.wall_seconds,
+            "realtime_factor": float(run.t[-1] / run.wall_seconds),
+            "step_end_times_s": [t for t, before, after in switch_times(run.t, run.stepping) if after < before]}
+
+
+def fault_metrics(run, ref, *, period: float, dropout_probability: float, outlier_probability: float,
+                  dt: float) -> dict:
+    """A run with vision faults against the fault-free reference ``ref``: frames dropped,
+    outliers, rejections (from the logged uniform draws and ``valid``), and how far the hand,
+    the command and the query moved from the reference."""
+    fr = frame_indices(run.t, period)[1:]  # periodic frames k >= 1 (frame 0 follows the acquisition)
+    u = run.uniform[fr]
+    dropped = u[:, 0] < dropout_probability
+    outlier = u[:, 1] < outlier_probability
+    invalid = run.valid[fr] < 0.5
+    first_fault = int(np.argmax(run.valid < 0.5)) if np.any(run.valid < 0.5) else len(run.t)
+    return {**round_floats(reach_metrics(run, dt)),
+            "same_noise_as_reference_until_first_fault": bool(
+                np.array_equal(run.query[:first_fault], ref.query[:first_fault])),
+            "first_fault_s": float(run.t[min(first_fault, len(run.t) - 1)]),
+            "frames": int(len(fr)), "frames_dropped": int(dropped.sum()),
+            "frames_outlier": int(outlier.sum()),
+            "frames_outlier_not_dropped": int((outlier & ~dropped).sum()),
+            "frames_rejected": int((invalid & ~dropped).sum()),
+            "final_hand_vs_reference_mm": 1e3 * float(np.linalg.norm(run.hand[-1] - ref.hand[-1])),
+            "max_hand_vs_reference_mm": 1e3 * float(np.max(np.linalg.norm(run.hand - ref.hand, axis=1))),
+            "max_q_desired_vs_reference_mrad": 1e3 * float(tracking_error(run.q_desired, ref.q_desired).max.max()),
+            "max_query_jump_mm": 1e3 * float(np.max(np.linalg.norm(np.diff(run.query, axis=0), axis=1)))}

@@ -1,0 +1,396 @@
+"""The Sec. 3.2 report sections (3.2a .. 3.2g and the notes), written from an ExperimentResult
+only (numbers, log groups, config). Each sentence stating a finding is printed only when the
+numbers support it (the condition is next to it); the numbers are in tables."""
+
+import numpy as np
+
+from drake_dmp.experiments.hoap3_vision import figures
+from drake_dmp.experiments.hoap3_vision.config import config_from_dict
+from drake_dmp.experiments.hoap3_vision.demos import SHOULDER_RIGHT
+from drake_dmp.grids import lattice
+
+__all__ = ["write_sections"]
+
+#: The 1 cm the paper's grasps need: "ends on the object" is said below it.
+_ON_OBJECT_MM = 10.0
+#: The largest q_desired step is "no jump" when it is the peak commanded velocity x 1 step.
+_NO_JUMP_RATIO = 1.0 + 1e-6
+
+
+def _v(values, digits: int = 3) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in np.ravel(values)) + ")"
+
+
+def _table(header, rows) -> str:
+    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                     + ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]) + "\n\n"
+
+
+def _loo_flat(loo: dict) -> bool:
+    """The LOO curve is flat when all N lie within the selection tolerance of each other."""
+    return loo["relative_spread"] <= loo["tolerance"]
+
+
+def _training_section(report, c, out, logs):
+    loo, v, dev = out["loo"], out["vision_systematic_error_mm"], out["path_deviation_from_straight_mm"]
+    lo, hi = np.asarray(out["box_lo"]), np.asarray(out["box_hi"])
+    r = np.linalg.norm(lattice(lo, hi, (9, 9, 9)) - SHOULDER_RIGHT, axis=1)
+    hp = out["hyperparams"]
+    facts = [
+        ("training box (CHEST frame, m)", f"x [{lo[0]:.3f}, {hi[0]:.3f}], y [{lo[1]:.3f}, {hi[1]:.3f}], z [{lo[2]:.3f}, "
+         f"{hi[2]:.3f}] = {_v(100 * (hi - lo), 0)} cm, {r.min():.3f} to {r.max():.3f} m from the shoulder"),
+        ("lattice", f"{'x'.join(map(str, c.lattice_shape))}, {_v(100 * np.asarray(out['spacing_m']), 1)} cm apart, "
+         f"{c.n_demos} of {int(np.prod(c.lattice_shape))} nodes, end points jittered by up to "
+         f"{100 * c.end_point_jitter:.1f} cm"),
+        ("start point (m) / configuration (deg)", f"{_v(c.start_point)} / {_v(out['theta_start_deg'], 1)}"),
+        ("durations", f"{out['duration_s'][0]:.2f} to {out['duration_s'][1]:.2f} s for "
+         f"{100 * out['reach_distance_m'][0]:.0f} to {100 * out['reach_distance_m'][1]:.0f} cm"),
+        ("largest distance from the straight line", f"{dev['mean']:.1f} mm mean, {dev['max']:.1f} mm max"),
+        ("IK residual, redraws, margin to the joint limits", f"{out['ik_max_residual_m']:.1e} m, {out['ik_redraws']}, "
+         f"{_v(out['joint_limit_margin_deg'], 1)} deg"),
+        ("vision systematic error at the end points", f"{v['mean_training']:.1f} mm mean, {v['max_training']:.1f} mm "
+         f"max (queries {out['training_query_error_mm']['mean']:.1f} mm from the end points)"),
+        (f"kernel from `{c.hyperparams_from}`: length scales, sigma_n",
+         f"{_v(1e2 * np.asarray(hp['length_scales_m']), 1)} cm, {hp['sigma_n']:.3f} (standardized)")]
+    approx = loo["dmp_approximation_cartesian_mm"]
+    rows = [[f"{n}{' **(chosen)**' if n == loo['chosen_n_basis'] else ''}", f"{loo['score_cartesian_mm'][i]:.4f}",
+             f"{loo['score_joint_rad'][i]:.5f}", f"{loo['duration_error_ms'][i]:.1f}"]
+            + ([f"{approx[i]:.3f}"] if approx else []) for i, n in enumerate(loo["n_basis"])]
+    best = min(loo["score_cartesian_mm"])
+    text = (f"Chosen N = {loo['chosen_n_basis']} (smallest N within {100 * loo['tolerance']:.0f}% of the best "
+            f"{loo['selected_on']} score, which is at N = {loo['argmin_n_basis']}). ")
+    if _loo_flat(loo):
+        text += (f"The curve is flat ({100 * loo['relative_spread']:.2f}% spread): the left-out demonstration's own "
+                 "random deviations, which no N can predict from its neighbours, dominate the score")
+        if approx and approx[-1] < best:  # the floor of the score is below it
+            below = "an order of magnitude below" if 5 * approx[-1] <= best else "below"
+            text += (f", while the DMP approximation of the demonstrations falls from {approx[0]:.2f} to "
+                     f"{approx[-1]:.2f} mm, {below} the LOO score")
+        text += "."
+    else:
+        text += (f"The score changes by {100 * loo['relative_spread']:.2f}% over N (more than the "
+                 f"{100 * loo['tolerance']:.0f}% tolerance).")
+    if loo["chosen_n_basis"] < 27:
+        text += " The paper's 27 came from real demonstrations, with more repeatable structure."
+    report.add_section("3.2a HOAP-3 with vision: training set and the choice of N (Drake)", key="3.2a", markdown=(
+        f"{out['n_demos']} synthetic kinesthetic demonstrations of the right arm (seed {c.demo_seed}): minimum-jerk "
+        f"reaches from a common start, a systematic arc ({100 * c.arc_fraction:g}% of the distance) and "
+        f"{c.deviation_modes} smooth random sine modes (up to {100 * c.deviation_fraction:g}% across, "
+        f"{100 * c.along_fraction:g}% along), durations ({c.duration_offset:g} s + {c.duration_per_metre:g} s/m x "
+        f"distance) x (1 +- {c.duration_jitter:g}), one IK rule (damped least squares towards "
+        f"{_v(c.rest_posture_deg, 0)} deg), {c.sample_rate:g} Hz, {1e3 * c.joint_noise_std:g} mrad encoder noise, "
+        f"Savitzky-Golay derivatives ({1e3 * c.derivative_window:g} ms, order {c.derivative_polyorder}). The "
+        f"workspace is the paper's scaled by 0.6: our hand lies in a 0.160 to 0.282 m shell around the shoulder "
+        f"that no 30 x 30 x 10 cm box fits in. Queries are the end points as the vision sees them: a systematic "
+        f"error field (length scale {1e2 * c.vision.bias_length_scale:g} cm, mean |e| "
+        f"{1e3 * c.vision.bias_mean_magnitude:g} mm over the box) plus one frame of "
+        f"{out['vision_noise_std_mm']:g} mm noise.\n\n" + _table(("training set", ""), facts)
+        + "Leave-one-out (Eqs. 17-18, closed-form GPR LOO):\n\n"
+        + _table(("N", "LOO Cartesian (mm)", "LOO joint (rad)", "duration error (ms)")
+                 + (("DMP approximation of the demonstrations (mm)",) if approx else ()), rows) + text))
+    report.add_figure("fig32a_training_set", figures.training_figure(out, logs), caption=(
+        "Sec. 3.2 training set: synthetic kinesthetic demonstrations of the right arm (a, b), the systematic "
+        "vision error of their queries (c) and leave-one-out over N (d)."))
+    report.add_comparison_row("demonstrations", "140, end points ~5 cm apart in 30 x 30 x 10 cm",
+                              f"{out['n_demos']}, {100 * out['spacing_m'][1]:.0f} cm apart in "
+                              f"{' x '.join(f'{100 * (h - l):.0f}' for l, h in zip(lo, hi))} cm",
+                              "workspace scaled by 0.6 (arm reach)")
+    report.add_comparison_row("vision error (systematic, mean)", "1.8 cm",
+                              f"{v['mean_training'] / 10:.2f} cm (+ {out['vision_noise_std_mm']:g} mm noise per axis)",
+                              "model calibrated to the paper's mean")
+    report.add_comparison_row("N chosen by leave-one-out", "27", f"{loo['chosen_n_basis']}",
+                              f"LOO {'flat' if _loo_flat(loo) else 'varies'} within {100 * loo['relative_spread']:.1f}% "
+                              f"over N = {loo['n_basis'][0]}..{loo['n_basis'][-1]}")
+    report.add_results("3.2a", out)
+
+
+def _arm_rows(m: dict) -> list:
+    return [("final hand-object distance", f"**{m['final_error_mm']:.2f} mm**"),
+            ("vision estimate's final error", f"{m['final_vision_error_mm']:.1f} mm"),
+            ("duration / final tau", f"{m['duration_s']:.2f} s / {m['tau_final_s']:.2f} s"),
+            ("peak joint velocity, hand speed, torque (limit 3 N m)", f"{m['peak_joint_velocity_rad_s']:.2f} rad/s, "
+             f"{m['peak_hand_speed_m_s']:.2f} m/s, {m['peak_actuation_Nm']:.2f} N m"),
+            ("wall time", f"{m['wall_s']:.2f} s ({m['realtime_factor']:.1f}x real time)")]
+
+
+def _static_section(report, c, out, logs, n_basis, box):
+    learned = out["final_error_mm"] < 0.5 * out["final_vision_error_mm"]  # well inside the vision's error
+    rows = _arm_rows(out) + [
+        (f"mean path distance to the {len(out['nearest_demos'])} nearest demonstrations (end points "
+         f"{min(out['nearest_end_point_distance_mm']):.0f} to {max(out['nearest_end_point_distance_mm']):.0f} mm away)",
+         f"{out['path_distance_to_nearest_mm']:.1f} mm (between them {out['path_distance_between_nearest_mm']:.1f} mm; "
+         f"to the farthest {out['path_distance_to_farthest_mm']:.0f} mm)")]
+    text = (f"ObjectMotionSource (static, {_v(out['object'])} m, "
+            f"{'between the demonstrations' if out['inside_box'] else 'outside the training box'}) -> NoisyVision "
+            f"(30 Hz) -> {'SampledGprQuerySystem' if c.gpr_sampled else 'GprQuerySystem'} (N = {n_basis}) -> "
+            f"DmpSystem (T_g = {c.goal_filter_time_constant:g} s) -> joint impedance controller -> HOAP-3 right arm "
+            f"({1e3 * c.time_step:g} ms), logged at 1 ms"
+            + (". The hand ends well inside the vision's error: the GPR has learned its systematic part.\n\n"
+               if learned else ".\n\n") + _table(("static object", ""), rows))
+    v = out["variants"]
+    if v:
+        nf, q = v["no_filter"], v["goal_and_query_filter"]
+        if out["start_deviation_from_plan_mm"] > nf["start_deviation_from_plan_mm"]:  # the filter bends the start
+            text += ("The goal filter bends the start: each frame changes the GPR's goal and the weights, which in "
+                     "this DMP encode -alpha_z beta_z (g - y0) at x = 1, so filtering g alone makes the spring lag "
+                     "(an initial acceleration of about -alpha_z beta_z dg / tau^2); a query low-pass changes every "
+                     "parameter consistently.\n\n")
+        else:
+            text += "The goal filter does not bend the start of the reach here.\n\n"
+        text += _table(("", "goal filter", "no filter", "query low-pass"), [
+            (f"largest deviation from the original plan in the first 0.3 s (mm)",
+             *(f"{m['start_deviation_from_plan_mm']:.1f}" for m in (out, nf, q))),
+            ("final error (mm)", *(f"{m['final_error_mm']:.2f}" for m in (out, nf, q)))])
+    report.add_section("3.2b Static object: closed-loop reach with vision", key="3.2b", markdown=text)
+    report.add_figure("fig32b_static_object", figures.static_figure(out, logs, **box), caption=(
+        "Static object: the closed-loop hand path (green) with the nearest demonstrations (blue), the object "
+        "(x) and the vision estimates (red, every frame)."))
+    report.add_results("3.2b", out)
+
+
+def _accuracy_section(report, c, out, logs, n_basis):
+    cases = out["cases"]
+    learned, not_learned = cases["learned"], cases["not_learned"]
+    rows = [("vision estimate itself (systematic + noise)", f"{out['vision_error_mm']['mean']:.2f}", "",
+             f"{out['vision_error_mm']['max']:.2f}"),
+            ("vision estimate, systematic part only", f"{out['vision_systematic_error_mm']['mean']:.2f}", "",
+             f"{out['vision_systematic_error_mm']['max']:.2f}")]
+    rows += [(f"{name}: {e['description']}", f"{e['mean_mm']:.2f}", f"{e['median_mm']:.2f}", f"{e['max_mm']:.2f}")
+             for name, e in cases.items()]
+    text = (f"Goal error ||FK(g(q)) - p|| at {out['n_points']} points of a {100 * c.accuracy_spacing:g} cm grid "
+            f"({' x '.join(map(str, out['grid_shape']))}) of the training box, q the vision's view of p (systematic "
+            f"error + one frame of seeded noise), N = {n_basis}.\n\n"
+            + _table(("case", "mean (mm)", "median (mm)", "max (mm)"), rows))
+    if out["learned_fraction"] > 0:
+        text += (f"Training on vision-estimated queries removes {100 * out['learned_fraction']:.0f}% of the error "
+                 "(the same vision makes the queries online, so the GPR maps 'what vision says' to 'where the hand "
+                 "went'; the paper's 7.3 mm is with real data).")
+    else:
+        text += "Learning from vision-estimated queries does not lower the error here."
+    if cases["no_vision"]["mean_mm"] < cases["learned_noise_free"]["mean_mm"] < learned["mean_mm"]:
+        text += (" What remains is the frame-to-frame noise (noise-free rows) and the interpolation between "
+                 "demonstrations ('no vision').")
+    if "learned_hp_compare" in cases and cases["learned_hp_compare"]["mean_mm"] > learned["mean_mm"]:
+        text += (" With the hyperparameters from (tau, g), as in 3.1, the duration scatter is taken for noise and "
+                 "the shared kernel over-smooths the goals (the hp_compare rows).")
+    report.add_section("3.2c Accuracy map: learning the systematic vision error", key="3.2c", markdown=text)
+    fig, fig_z = figures.accuracy_figures(logs)
+    report.add_figure("fig32c_accuracy_map", fig, caption=(
+        f"Accuracy map per plane of the box's thin axis (x, the reach direction; the paper's 'z planes'): top, "
+        f"MPG trained on vision-estimated queries (learned, mean {learned['mean_mm']:.1f} mm); bottom, on true end "
+        f"points (not learned, {not_learned['mean_mm']:.1f} mm); both queried with vision estimates."))
+    report.add_figure("fig32c_accuracy_map_z", fig_z, caption=(
+        "The same maps per z plane (x-y maps; every 3rd 1 cm plane), as the paper presents them."))
+    report.add_comparison_row("GPR goal accuracy on a 1 cm grid", "7.3 mm (real data)",
+                              f"{learned['mean_mm']:.1f} mm (not learned: {not_learned['mean_mm']:.1f} mm)",
+                              f"vision error itself {out['vision_error_mm']['mean']:.1f} mm")
+    report.add_results("3.2c", out)
+
+
+_MOVING_ROWS = (("final_error_mm", "final hand-object distance (mm)", 2),
+                ("time_within_1cm_s", "time until within 1 cm for good (s)", 2),
+                ("start_deviation_from_plan_mm", "largest deviation from the original plan in the first 0.3 s (mm)", 1),
+                ("peak_joint_velocity_rad_s", "peak joint velocity (rad/s)", 2),
+                ("peak_hand_speed_m_s", "peak hand speed (m/s)", 2),
+                ("max_q_desired_step_mrad", "largest step of q_desired per ms (mrad)", 2),
+                ("max_q_desired_step_over_peak_velocity", "... / (peak commanded velocity x 1 ms)", 3),
+                ("peak_commanded_jerk_rad_s3", "peak commanded joint jerk (rad/s^3)", 0),
+                ("rms_commanded_jerk_rad_s3", "RMS commanded joint jerk (rad/s^3)", 0),
+                ("max_goal_step_mm", "largest step of FK(g) between frames (mm)", 1),
+                ("peak_actuation_Nm", "peak torque (N m)", 2))
+
+
+def _moving_section(report, c, out, logs, box):
+    m, names = out["variants"], figures.moving_names(c)
+    g = m["goal_filter"]
+    text = (f"The object moves {out['object_travel_mm']:.0f} mm (minimum jerk, {out['times'][0]:g} to "
+            f"{out['times'][-1]:g} s) during the reach; at every 30 Hz frame the GPR recomputes the goal, duration "
+            f"and weights of the running DMP. The plan made at the start would end "
+            f"{out['original_plan_final_error_mm']:.0f} mm from the object; the adapted reach ends "
+            f"**{g['final_error_mm']:.2f} mm** from it.\n\n"
+            + _table(("",) + tuple(names[k] for k in m),
+                     [(label, *(f"{m[k][key]:.{digits}f}" for k in m)) for key, label, digits in _MOVING_ROWS]))
+    if g["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO:
+        text += (f"No jumps in the commanded position: its largest step is the peak commanded velocity x 1 ms, "
+                 f"while the GPR goal moves by up to {g['max_goal_step_mm']:.0f} mm between frames.")
+    else:
+        text += (f"The commanded position jumps: {g['max_q_desired_step_over_peak_velocity']:.2f} x the peak "
+                 f"commanded velocity x 1 ms.")
+    text += (" The commanded acceleration still steps at the frames (the filter acts on g only, not on the "
+             "duration and the weights): the peak jerk.")
+    if "goal_and_query_filter" in m:
+        nf, qf = m["no_filter"], m["goal_and_query_filter"]
+        lowers = g["rms_commanded_jerk_rad_s3"] < nf["rms_commanded_jerk_rad_s3"]
+        text += (f" The goal filter {'lowers' if lowers else 'does not lower'} the RMS jerk"
+                 + (" but bends the start of the reach (3.2b)" if lowers else "")
+                 + f"; the query low-pass makes every DMP parameter continuous (RMS jerk "
+                 f"{qf['rms_commanded_jerk_rad_s3']:.0f} rad/s^3) at the price of "
+                 f"{1e3 * c.compare_query_filter_time_constant:.0f} ms more lag.")
+    report.add_section("3.2d Moving object: on-line adaptation (Fig. 10)", key="3.2d", markdown=text)
+    report.add_figure("fig32d_moving_object", figures.moving_figure(out, logs, c, **box), caption=(
+        "Fig. 10 analog: the object moves during the reach; object path, vision estimates, the original plan "
+        "and the adapted motion (a, b); commanded joint and hand-object distance with and without filters (c, d)."))
+    ends_on = g["final_error_mm"] < _ON_OBJECT_MM
+    report.add_comparison_row("moving object: hand ends on it", "yes (Fig. 10)",
+                              f"{'' if ends_on else 'no: '}{g['final_error_mm']:.1f} mm after "
+                              f"{out['object_travel_mm']:.0f} mm of motion",
+                              f"largest q_desired step {g['max_q_desired_step_mrad']:.2f} mrad/ms")
+    report.add_results("3.2d", out)
+
+
+def _walking_section(report, c, out, logs, box):
+    w = c.walking
+    done = np.isfinite(out["t_done_s"])
+    rows = [("object in world / in C at the start (m)", f"{_v(out['object_W'], 2)} / {_v(out['object_C_start'])}"),
+            ("outside the box by / GPR variance at the start", f"{out['start_outside_by_mm']:.0f} mm / "
+             f"{out['start_variance']:.2f} (threshold {w.variance_threshold:g})"),
+            ("steps; REACH at", f"{out['steps']}; t = {out['t_reach_s']:.2f} s"),
+            ("object at REACH", f"{'inside' if out['inside_at_reach'] else 'OUTSIDE'} the box, "
+             f"{out['inside_margin_at_reach_mm']:.0f} mm from its nearest face, variance {out['variance_at_reach']:.1e}"),
+            ("base at the end (x, y, yaw)", f"{out['base_final'][0]:.3f} m, {out['base_final'][1]:.3f} m, "
+             f"{np.rad2deg(out['base_final'][2]):.1f} deg"),
+            ("peak base speed; arm postures held to (right, left)", f"{out['peak_base_speed_m_s']:.2f} m/s; "
+             f"{out['arm_deviation_while_walking_mrad']:.1f}, {out['left_arm_deviation_mrad']:.1f} mrad"),
+            ("DONE (grasp)", f"t = {out['t_done_s']:.2f} s" if done else "never, within the time limit"),
+            ("final hand-object distance", f"**{out['final_error_mm']:.2f} mm**"),
+            ("wall time", f"{out['wall_s']:.2f} s for {out['duration_s']:.2f} s ({out['realtime_factor']:.1f}x)")]
+    report.add_section("3.2e Object outside the workspace: walk, then reach", key="3.2e", markdown=(
+        f"The full HOAP-3 (planar base x, y, yaw position-controlled with stiffness {_v(w.base_stiffness, 0)}, both "
+        f"arms; one impedance controller on 11 joints); the vision reports the object in the CHEST frame as the "
+        f"robot moves. ReachSupervisor (WALK -> REACH -> DONE, every 10 ms) walks while the estimate is outside "
+        f"the box shrunk by {1e3 * w.inside_margin:g} mm or the variance is above the threshold, holding the DMP at "
+        f"the start; the SteppingPattern makes {w.step_duration:g} s steps ({w.pause_duration:g} s pauses, at most "
+        f"{100 * w.step_length:g} cm and {w.max_turn_deg:g} deg), each aimed from the latest estimate at the box "
+        f"centre, never cut short.\n\n" + _table(("walk, then reach", ""), rows)))
+    report.add_figure("fig32e_walking", figures.walking_figure(out, logs, **box), caption=(
+        "Walking: the base steps towards the object (a, top view; the workspace box drawn in the chest frame "
+        "at the start and at REACH) until the object is inside the box (b), then the arm reaches (c)."))
+    report.add_comparison_row("object outside the workspace", "walk with a predefined pattern, then reach",
+                              f"{out['steps']} steps, then reach: {out['final_error_mm']:.1f} mm",
+                              "supervisor WALK/REACH/DONE")
+    report.add_results("3.2e", out)
+
+
+def _left_section(report, c, out, logs, box):
+    acc = out["accuracy_left_box_mm"]
+    rows = [("target (left) / its mirror (right), m", f"{_v(out['target_left'])} / {_v(out['target_right'])}"),
+            ("mirrored MPG's goals vs the negated right goals", f"{out['database_mirror_identity_rad']:.1e} rad"),
+            ("final error: left / right arm (same vision seed)",
+             f"**{out['left_final_error_mm']:.2f} mm** / {out['right']['final_error_mm']:.2f} mm"),
+            ("left hand path vs mirrored right; joints vs negated right",
+             f"{out['mirror_of_right_hand_deviation_mm']:.1e} mm; {out['joint_mirror_deviation_rad']:.1e} rad"),
+            ("goal error over the mirrored box: symmetric / our asymmetric vision",
+             f"{acc['symmetric_vision']:.1f} / {acc['asymmetric_vision']:.1f} mm"),
+            ("vision error there; its asymmetry", f"{out['vision_error_left_box_mm']:.0f} mm; "
+             f"{out['vision_error_asymmetry_mm']:.1f} mm")]
+    text = ("The left arm is the mirror image of the right across the CHEST x-z plane; its MPG is fitted on the "
+            "right arm's database with all joint signs changed and the queries mirrored (y -> -y). The vision is "
+            "modelled symmetric about the sagittal plane (the object's mirror image goes through the NoisyVision, "
+            "the estimate is mirrored back).\n\n" + _table(("left arm", ""), rows))
+    if acc["asymmetric_vision"] > acc["symmetric_vision"]:  # the symmetry is what makes the left arm accurate
+        text += ("Without that symmetry the learned correction is the right side's (our error field is calibrated "
+                 "over the right box only): the left arm would need its own vision-estimated demonstrations.")
+    report.add_section("3.2f Left arm: the right arm's database with the joint signs changed", key="3.2f",
+                       markdown=text)
+    report.add_figure("fig32f_left_arm", figures.left_arm_figure(out, logs, **box), caption=(
+        "Left arm driven by the right arm's database with all joint signs changed, reaching the mirrored target."))
+    report.add_comparison_row("left arm from the right database", "signs of all joints changed",
+                              f"mirrored reach ends {out['left_final_error_mm']:.1f} mm from the target",
+                              "symmetric vision assumed")
+    report.add_results("3.2f", out)
+
+
+def _faults_section(report, c, out, logs):
+    fa, ref, period = out["faults"], out["reference"], c.vision.period
+    dropped = out["dropped_frames_scheduled"]
+    no_jump = fa["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO
+    burst = (f"a burst of {len(dropped)} dropped frames ({dropped[0]}..{dropped[-1]}: {dropped[0] * period:.2f} to "
+             f"{(dropped[-1] + 1) * period:.2f} s)" if dropped else "no scheduled dropped frames")
+    runs = [("reference (no faults)", ref), ("faults, gate on", fa)] + (
+        [("faults, gate off", out["faults_no_gate"])] if "faults_no_gate" in out else [])
+    rows = [(label, *(cell(m) if key in m else "" for _, m in runs)) for label, key, cell in (
+        ("frames: dropped / outliers (not dropped) / rejected", "frames", lambda m: f"{m['frames']}: "
+         f"{m['frames_dropped']} / {m['frames_outlier']} ({m['frames_outlier_not_dropped']}) / {m['frames_rejected']}"),
+        ("largest query jump between samples (mm)", "max_query_jump_mm", lambda m: f"{m['max_query_jump_mm']:.0f}"),
+        ("largest q_desired step (mrad/ms)", "max_q_desired_step_mrad", lambda m: f"{m['max_q_desired_step_mrad']:.2f}"),
+        ("... / (peak commanded velocity x 1 ms)", "max_q_desired_step_over_peak_velocity",
+         lambda m: f"{m['max_q_desired_step_over_peak_velocity']:.3f}"),
+        ("final error (mm)", "final_error_mm", lambda m: f"{m['final_error_mm']:.2f}"),
+        ("final / largest hand distance to the reference (mm)", "final_hand_vs_reference_mm",
+         lambda m: f"{m['final_hand_vs_reference_mm']:.2f} / {m['max_hand_vs_reference_mm']:.1f}"),
+        ("largest goal (mm) / q_desired (mrad) / hand (mm) distance to the gated run", "max_hand_vs_gated_mm",
+         lambda m: f"{m['max_goal_vs_gated_mm']:.0f} / {m['max_q_desired_vs_gated_mrad']:.0f} / "
+                   f"{m['max_hand_vs_gated_mm']:.1f}"))]
+    text = (f"The moving reach of 3.2d with {burst}, outlier frames {out['outlier_frames_scheduled']} of "
+            f"{100 * out['outlier_magnitude_m']:.0f} cm, random dropouts (p = {out['dropout_probability']:g}) and "
+            f"outliers (p = {out['outlier_probability']:g}), same noise seed. NoisyVision holds the last valid "
+            f"estimate and rejects frames more than {100 * out['outlier_gate_m']:.0f} cm from it.\n\n"
+            + _table(("",) + tuple(label for label, _ in runs), rows)
+            + ("The query jumps when a burst ends (the object's motion accumulated meanwhile), yet the command "
+               "does not: its largest step is the peak commanded velocity x 1 ms, a faster catch-up" if no_jump
+               else "The command jumps")
+            + ("; the reach still ends on the object." if fa["final_error_mm"] < _ON_OBJECT_MM
+               else "; the reach ends off the object.")
+            + " The hand lags the object while the camera is blind.")
+    if "faults_no_gate" in out and out["faults_no_gate"]["final_error_mm"] < _ON_OBJECT_MM:
+        text += (" Without the gate the outliers reach the GPR and move the goal, but, being single frames, the "
+                 "next valid frame restores it and the reach still ends on the object.")
+    report.add_section("3.2g Vision faults: dropped frames and outliers", key="3.2g", markdown=text)
+    report.add_figure("fig32g_vision_faults", figures.faults_figure(logs, period=period), caption=(
+        "Vision faults during the moving reach: the held estimate through dropped and rejected frames (a), the "
+        "commanded joint (b), the hand paths (c) and the distance to the object (d), with and without the "
+        "outlier gate."))
+    report.add_comparison_row("vision dropouts / outliers", "(not reported)",
+                              f"{'no jump' if no_jump else 'a jump'}; ends {fa['final_error_mm']:.1f} mm from the object",
+                              f"{fa['frames_dropped']} dropped, {fa['frames_rejected']} rejected frames")
+    report.add_results("3.2g", out)
+
+
+def _notes_section(report, numbers: dict) -> None:
+    tr = numbers["training"]
+    loo = tr["loo"]
+    items = [
+        "**Workspace.** Our arm's hand lies in a 0.160 to 0.282 m shell around the shoulder, which no 30 x 30 x 10 cm "
+        f"box fits in: the geometry is scaled by 0.6 (lattice {tr['lattice_shape']} at 3 cm, the thin side along the "
+        "reach x, where the heat maps are cut), the vision error keeps the paper's 1.8 cm, so it is larger relative "
+        "to the demonstrations' spacing.",
+        "**Demonstrations.** Synthetic and human-like (3.2a), converted by one IK rule, not recorded on a robot.",
+        f"**Choice of N.** N = {loo['chosen_n_basis']} where the paper found 27"
+        + (": leave-one-out is flat in N, the unpredictable random part of each demonstration dominates it and our "
+           "reaches have little repeatable fine structure." if _loo_flat(loo) else "."),
+        "**Hyperparameters.** From the joint goals only, not (tau, g) as in 3.1: the duration scatter would be "
+        "taken for noise and over-smooth the goals (3.2c gives both)."]
+    if numbers.get("accuracy"):
+        items.append(f"**Accuracy.** {numbers['accuracy']['cases']['learned']['mean_mm']:.1f} mm against 7.3 mm: our "
+                     "vision error is a smooth stationary field plus white noise; real stereo vision depends on "
+                     "lighting, appearance and posture, and the paper's data were measured, not exact.")
+    items += [
+        "**Moving object.** The paper shows Fig. 10 without numbers; ours are the final error, commanded velocity, "
+        "jerk and q_desired steps. The goal filter smooths only g; the duration and weights still step at the "
+        "frames (the query low-pass removes that).",
+        "**Walking.** The paper's pattern is not described; ours is a scripted stepping of the planar base joints "
+        "(no legs, no balance), aimed by vision at each step.",
+        "**Left arm.** An exact mirror in our model, with a mirror-symmetric vision assumed; otherwise the right "
+        "side's learned correction does not apply (3.2f)."]
+    report.add_section("3.2 Differences from the paper and their reasons", key="3.2-notes",
+                       markdown="\n".join(f"* {item}" for item in items))
+
+
+def write_sections(report, result) -> None:
+    """Adds sections 3.2a .. 3.2g (those whose behaviour ran), their figures, comparison rows and
+    results, and the notes, from ``result`` (numbers, logs, config) only."""
+    numbers, logs = result.numbers, result.logs
+    c = config_from_dict(result.config) if isinstance(result.config, dict) else result.config
+    tr = numbers["training"]
+    box = {"box_lo": np.asarray(tr["box_lo"]), "box_hi": np.asarray(tr["box_hi"])}
+    _training_section(report, c, tr, logs)
+    sections = {"static": lambda out: _static_section(report, c, out, logs, tr["n_basis_used"], box),
+                "accuracy": lambda out: _accuracy_section(report, c, out, logs, tr["n_basis_used"]),
+                "moving": lambda out: _moving_section(report, c, out, logs, box),
+                "walking": lambda out: _walking_section(report, c, out, logs, box),
+                "left_arm": lambda out: _left_section(report, c, out, logs, box),
+                "faults": lambda out: _faults_section(report, c, out, logs)}
+    for name, section in sections.items():
+        if name in numbers:
+            section(numbers[name])
+    _notes_section(report, numbers)

@@ -1,0 +1,109 @@
+"""Training of Sec. 3.3: the demonstrations, N by leave-one-out, one MPG per side.
+
+GPR hyperparameters: estimated by marginal likelihood on (tau, y0) of each side
+(:func:`drake_dmp.mpg.hyperparams_from_outputs` with ``outputs=("tau", "start")``, as Sec. 3.1
+does with (tau, g)) and shared by every DMP parameter; the likelihood over all parameters is
+reported beside it in leave-one-out.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, IiwaSwitchingConfig
+from drake_dmp.experiments.iiwa_switching.scene import Scene, database
+
+__all__ = ["Model", "Training", "train", "hot_query_us"]
+
+
+@dataclass
+class Model:
+    """What the closed loop needs from training: one MPG per side (same N), the boxes the
+    queries are clamped to, and the demonstrations' Cartesian paths (for the metrics)."""
+
+    mpgs: list
+    query_bounds: list
+    demo_paths: list
+
+    @property
+    def n_basis(self) -> int:
+        return self.mpgs[0].n_basis
+
+
+@dataclass
+class Training:
+    """Everything learned from the demonstrations."""
+
+    scene: Scene
+    demos: list
+    databases: list
+    hyperparams: list
+    loo: list
+    n_basis: int
+    model: Model
+    loo_all_parameter_ml: list
+    seconds: dict
+
+
+def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None = None) -> Training:
+    """Synthesizes the demonstrations, chooses N by leave-one-out and fits one MPG per side."""
+    from drake_dmp.loo import choose_n_basis, leave_one_out
+    from drake_dmp.mpg import MPG, hyperparams_from_outputs
+
+    config.validate()
+    progress = progress or (lambda line: None)
+    seconds = {}
+    t0 = time.perf_counter()
+    scene = Scene(config)
+    demos = [scene.demonstrations(side) for side in (RIGHT, LEFT)]
+    databases = [database(d) for d in demos]
+    seconds["demonstrations"] = time.perf_counter() - t0
+    progress(f"[3.3] demonstrations: {sum(len(d) for d in demos)} ({len(demos[0])} per side) "
+             f"... {seconds['demonstrations']:.1f} s")
+    t0 = time.perf_counter()
+    # (tau, y0): the parts of the DMP that are smooth functions of the query; the goal (the
+    # grasp posture) is the same in every example of a side.
+    hyperparams = [hyperparams_from_outputs(db, outputs=("tau", "start"), n_restarts=config.gpr_restarts,
+                                            seed=config.seed) for db in databases]
+    loo = [leave_one_out(db, method="mpg", n_basis=config.n_basis, fk=scene.kin.fk,
+                         select_on="cartesian", tolerance=config.loo_tolerance, hyperparams=hp)
+           for db, hp in zip(databases, hyperparams)]
+    mean_scores = np.mean([r.scores_cartesian for r in loo], axis=0)
+    n_basis = choose_n_basis(config.n_basis, mean_scores, tolerance=config.loo_tolerance)
+    # The same N with the hyperparameters of the likelihood over all DMP parameters.
+    loo_all = [leave_one_out(db, method="mpg", n_basis=[n_basis], fk=scene.kin.fk,
+                             select_on="cartesian", n_restarts=config.gpr_restarts, seed=config.seed)
+               for db in databases]
+    seconds["leave_one_out"] = time.perf_counter() - t0
+    progress(f"[3.3] leave-one-out over N = {list(config.n_basis)}: chosen N = {n_basis} "
+             f"(Cartesian scores {', '.join(f'{1e3 * s:.2f}' for s in mean_scores)} mm) ... "
+             f"{seconds['leave_one_out']:.1f} s")
+    t0 = time.perf_counter()
+    mpgs = [MPG.fit(db, n_basis=n_basis, hyperparams=hp) for db, hp in zip(databases, hyperparams)]
+    bounds = [(lo - config.query_margin, hi + config.query_margin) for lo, hi in scene.regions]
+    paths = [np.vstack([scene.kin.fk(d.q[::10]) for d in side]) for side in demos]
+    seconds["fit"] = time.perf_counter() - t0
+    model = Model(mpgs=mpgs, query_bounds=bounds, demo_paths=paths)
+    return Training(scene=scene, demos=demos, databases=databases, hyperparams=hyperparams,
+                    loo=loo, n_basis=n_basis, model=model, loo_all_parameter_ml=loo_all,
+                    seconds=seconds)
+
+
+def hot_query_us(mpg, queries, *, repeats: int = 2000) -> dict:
+    """``mpg.query_vector_with_variance`` (the call of the closed loop's samples) timed in a
+    tight loop (warm caches), us: the floor of the in-loop cost."""
+    queries = np.asarray(queries, dtype=float)
+    rng = np.random.default_rng(0)
+    Q = queries[rng.integers(0, len(queries), repeats)] + rng.normal(0.0, 0.02, (repeats, 3))
+    for q in Q[:50]:
+        mpg.query_vector_with_variance(q)
+    ns = np.empty(repeats)
+    for i, q in enumerate(Q):
+        t0 = time.perf_counter_ns()
+        mpg.query_vector_with_variance(q)
+        ns[i] = time.perf_counter_ns() - t0
+    return {"median": float(np.median(ns) / 1e3), "p99": float(np.percentile(ns, 99) / 1e3)}

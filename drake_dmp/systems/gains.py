@@ -1,0 +1,101 @@
+"""Joint impedance gains of the arms the builders know, and the documented rule for an arm
+loaded from the user's own URDF/SDF file."""
+
+import dataclasses
+import os
+import pathlib
+
+import numpy as np
+
+from drake_dmp import robots
+from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_DAMPING_HIGH, IIWA_STIFFNESS_HIGH
+from drake_dmp.systems.control import impedance_damping
+
+__all__ = ["JointGains", "ROBOTS", "USER_ARM_NATURAL_FREQUENCY", "USER_ARM_SATURATION_ERROR", "default_joint_gains",
+           "user_arm_gains"]
+
+#: Robots the builders know by name (besides a model file of your own).
+ROBOTS = ("iiwa", "hoap3_right_arm", "hoap3_left_arm")
+
+
+def _is_model_file(robot) -> bool:
+    return isinstance(robot, os.PathLike) or (
+        isinstance(robot, str) and robot not in ROBOTS
+        and pathlib.Path(robot).suffix.lower() in robots.ARM_FILE_SUFFIXES)
+
+
+def _check_robot(robot) -> None:
+    if _is_model_file(robot):
+        return
+    if not isinstance(robot, str) or robot not in ROBOTS:
+        raise ValueError(f"robot must be one of {ROBOTS} or the path of a URDF/SDF file of your own arm, "
+                         f"got {robot!r}")
+
+
+def _hoap3_side(robot: str) -> str:
+    return "right" if robot == "hoap3_right_arm" else "left"
+
+
+@dataclasses.dataclass
+class JointGains:
+    """Constant joint impedance gains: stiffness (N m/rad) and damping (N m s/rad), one per
+    joint. Empty lists mean the robot's defaults (:func:`default_joint_gains`)."""
+
+    stiffness: list[float] = dataclasses.field(default_factory=list)
+    damping: list[float] = dataclasses.field(default_factory=list)
+
+
+#: The default-gain rule of a user's arm (:func:`user_arm_gains`): natural frequency, Hz ...
+USER_ARM_NATURAL_FREQUENCY = 4.0
+#: ... and the joint error, rad, at which the stiffness alone asks for the effort limit.
+USER_ARM_SATURATION_ERROR = 0.2
+
+
+def user_arm_gains(plant, *, q_nominal=None) -> JointGains:
+    """The default reaching gains of an arm loaded from a file (the documented rule).
+
+    Stiffness: each joint, with the others held, gets the natural frequency
+    f = :data:`USER_ARM_NATURAL_FREQUENCY` (4 Hz) at ``q_nominal`` (default: zeros):
+    K_i = M_ii(q_nominal) (2 pi f)^2, capped at effort_limit_i / :data:`USER_ARM_SATURATION_ERROR`
+    so that a 0.2 rad error alone never asks for more than the joint's effort limit (joints
+    without a finite limit are not capped). Damping: the critical damping of
+    :func:`~drake_dmp.systems.control.impedance_damping` at ``q_nominal``, capped for the
+    plant's time step. On our iiwa the rule gives 4 Hz in the stiffness the paper's HIGH mode
+    approaches (tests/test_builders.py compares).
+    """
+    from drake_dmp.systems.control import _effort_limits
+
+    robots.check_fully_actuated_arm(plant, where="user_arm_gains")
+    context = plant.CreateDefaultContext()
+    q_nominal = np.zeros(plant.num_positions()) if q_nominal is None else np.asarray(q_nominal, dtype=float)
+    plant.SetPositions(context, q_nominal)
+    inertia = np.diag(plant.CalcMassMatrix(context))
+    stiffness = inertia * (2.0 * np.pi * USER_ARM_NATURAL_FREQUENCY) ** 2
+    limits = _effort_limits(plant)
+    stiffness = np.where(np.isfinite(limits), np.minimum(stiffness, limits / USER_ARM_SATURATION_ERROR), stiffness)
+    damping = impedance_damping(plant, stiffness=stiffness, q_nominal=q_nominal, q_stability=[q_nominal],
+                                time_step=plant.time_step() or None)
+    return JointGains(stiffness=stiffness.tolist(), damping=np.asarray(damping).tolist())
+
+
+def default_joint_gains(plant, *, robot) -> JointGains:
+    """The reaching (HIGH) gains of ``robot`` on ``plant`` (the finalized arm plant).
+
+    iiwa: :data:`~drake_dmp.robots.IIWA_STIFFNESS_HIGH` / ``IIWA_DAMPING_HIGH``.
+    HOAP-3 arm: :data:`HOAP3_STIFFNESS` and the critical damping of
+    :func:`~drake_dmp.systems.control.impedance_damping` at :data:`HOAP3_NOMINAL_POSITIONS`,
+    capped for the plant's time step over the nominal and the zero configuration (the light
+    upper-arm torsion, 1e-4 kg m², gets about 0.05 N m s/rad on a 1 ms plant).
+    A user's arm (a model file): :func:`user_arm_gains`.
+    """
+    _check_robot(robot)
+    if _is_model_file(robot):
+        return user_arm_gains(plant)
+    if robot == "iiwa":
+        return JointGains(stiffness=list(IIWA_STIFFNESS_HIGH), damping=list(IIWA_DAMPING_HIGH))
+    sign = 1.0 if _hoap3_side(robot) == "right" else -1.0
+    q_nominal = sign * np.asarray(HOAP3_NOMINAL_POSITIONS)
+    damping = impedance_damping(
+        plant, stiffness=HOAP3_STIFFNESS, q_nominal=q_nominal, q_stability=[np.zeros(4)],
+        time_step=plant.time_step() or None)
+    return JointGains(stiffness=list(HOAP3_STIFFNESS), damping=damping.tolist())
