@@ -21,11 +21,13 @@ import math
 
 import numpy as np
 
-__all__ = ["NonFiniteInputError", "eval_finite", "first_non_finite", "non_finite_message"]
+__all__ = ["NonFiniteInputError", "check_inputs_finite", "eval_finite", "first_non_finite", "non_finite_message"]
 
 
-class NonFiniteInputError(RuntimeError):
-    """A non-finite value on an input port whose system has no safe behaviour for it."""
+class NonFiniteInputError(RuntimeError, ValueError):
+    """A non-finite value on an input port whose system has no safe behaviour for it (a
+    RuntimeError, as Drake's own errors in a simulation; also a ValueError, since it is bad
+    input)."""
 
 
 def first_non_finite(value) -> int | None:
@@ -51,3 +53,17 @@ def eval_finite(system, port, context) -> np.ndarray:
     if index is not None:
         raise NonFiniteInputError(non_finite_message(system, port, context, index, value))
     return value
+
+
+def check_inputs_finite(system, context, ports, *, what: str = "output") -> None:
+    """Called after a Calc produced a non-finite ``what`` (one cheap check of the result on the
+    hot path instead of one per port): raises :class:`NonFiniteInputError` for the first of
+    ``ports`` (connected vector input ports) holding a non-finite value; if every input is
+    finite, a RuntimeError saying that finite inputs gave a non-finite ``what`` (an overflow)."""
+    for port in ports:
+        if port.HasValue(context):
+            eval_finite(system, port, context)
+    name = system.get_name() or type(system).__name__
+    raise RuntimeError(f"{type(system).__name__} '{name}': finite inputs gave a non-finite {what} at "
+                       f"t = {context.get_time():.6g} s (an overflow: are the inputs' magnitudes sane?)")
+

@@ -48,6 +48,8 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem, ValueProducer
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
+from drake_dmp.systems._ports import check_inputs_finite, eval_finite
+
 __all__ = [
     "ExternalTorqueObserver",
     "InverseDynamicsTorqueEstimator",
@@ -279,7 +281,7 @@ class ExternalTorqueObserver(LeafSystem):
 
     def _calc_terms(self, context, abstract_value):
         terms = abstract_value.get_mutable_value()
-        x = self._state_port.Eval(context)
+        x = eval_finite(self, self._state_port, context)
         q, v = x[:self._nq], x[self._nq:]
         plant, plant_context = self._plant, terms.plant_context
         plant.SetPositionsAndVelocities(plant_context, x)
@@ -312,7 +314,7 @@ class ExternalTorqueObserver(LeafSystem):
         """ṡ = B u + τ_g - C v - D v + Ṁ v + r, for the observer state s."""
         terms = self._terms.Eval(context)
         r = self._K * (terms.p - s)
-        u = self._actuation_port.Eval(context)
+        u = eval_finite(self, self._actuation_port, context)
         return (u if self._B_is_identity else self._B @ u) + terms.f + r
 
     def _calc_tau_external(self, context, output):
@@ -654,6 +656,8 @@ class StiffnessSwitcher(LeafSystem):
         tau = self._tau_port.Eval(context)
         weighted = tau if self._unit_weights else self._weights * tau
         e_squared = float(weighted @ weighted)
+        if not math.isfinite(e_squared):  # a NaN is neither a push nor its absence
+            check_inputs_finite(self, context, [self._tau_port], what="torque norm")
         ended = 0.0
         if mode == self.MODE_HIGH:
             time_below = 0.0
@@ -755,6 +759,7 @@ class VariableImpedanceController(LeafSystem):
         if self._feedforward:
             self._a_desired_port = self.DeclareVectorInputPort("a_desired", nv)
             ports.append(self._a_desired_port)
+        self._vector_inputs = list(ports)
         # Scratch space, not state: a plant context that every Calc first sets from the
         # ``state`` input. One per context (no prerequisites: allocated once, never
         # recomputed), so the control law costs one Python call per evaluation.
@@ -792,6 +797,8 @@ class VariableImpedanceController(LeafSystem):
             tau += plant.CalcMassMatrix(plant_context) @ self._a_desired_port.Eval(context)
         if self._bias:
             tau += plant.CalcBiasTerm(plant_context)
+        if not math.isfinite(float(tau.sum())):  # one check on the result, not one per port
+            check_inputs_finite(self, context, self._vector_inputs, what="actuation")
         return tau if self._B_is_identity else self._B.T @ tau
 
     def _calc_actuation_unclamped(self, context, output):

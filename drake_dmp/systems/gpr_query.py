@@ -16,6 +16,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, Valu
 
 from drake_dmp._validate import is_zero as _is_zero, positive_finite as _positive_finite
 from drake_dmp.mpg import MPG
+from drake_dmp.systems._ports import eval_finite
 
 __all__ = ["GprQuerySystem", "SampledGprQuerySystem"]
 
@@ -79,7 +80,7 @@ class GprQuerySystem(LeafSystem):
         return self._mpg
 
     def _calc_prediction(self, context, value):
-        value.set_value(_predict(self._mpg, self._query_port.Eval(context), "GprQuerySystem", context))
+        value.set_value(_predict(self._mpg, eval_finite(self, self._query_port, context), "GprQuerySystem", context))
 
     def _calc_dmp_params(self, context, output):
         output.SetFromVector(self._prediction.Eval(context)[0])
@@ -206,8 +207,8 @@ class SampledGprQuerySystem(LeafSystem):
     def _selected(self, context) -> int:
         if not self._switching:
             return 0
-        value = float(self._primitive_port.Eval(context)[0])
-        index = round(value) if np.isfinite(value) else -1
+        value = float(eval_finite(self, self._primitive_port, context)[0])
+        index = round(value)
         if not 0 <= index < len(self._mpgs):
             raise ValueError(f"SampledGprQuerySystem: input 'primitive' at t = {context.get_time():g} s is "
                              f"{value!r}; it selects one of {len(self._mpgs)} MPGs (0 .. {len(self._mpgs) - 1})")
@@ -219,7 +220,7 @@ class SampledGprQuerySystem(LeafSystem):
 
     def _sample(self, context, discrete_state):
         index = self._selected(context)
-        q = self._query_port.Eval(context)
+        q = eval_finite(self, self._query_port, context)
         if self._bounds is not None:
             lo, hi = self._bounds[index]
             q = np.minimum(np.maximum(q, lo), hi)
@@ -241,7 +242,7 @@ class SampledGprQuerySystem(LeafSystem):
 
     def _on_period(self, context, discrete_state):
         port = self._enable_port
-        if port.HasValue(context) and not port.Eval(context)[0] > 0.5:
+        if port.HasValue(context) and not eval_finite(self, port, context)[0] > 0.5:
             return EventStatus.DidNothing()
         return self._sample(context, discrete_state)
 

@@ -11,6 +11,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from drake_dmp.systems._ports import eval_finite
+
 __all__ = ["EndEffectorPoint", "add_end_effector_point"]
 
 
@@ -56,7 +58,7 @@ class EndEffectorPoint(LeafSystem):
         self.DeclareVectorOutputPort("v_WE", 3, self._calc_v, prerequisites_of_calc=tickets)
 
     def _calc_context(self, context, value):
-        self._plant.SetPositionsAndVelocities(value.get_mutable_value(), self._state.Eval(context))
+        self._plant.SetPositionsAndVelocities(value.get_mutable_value(), eval_finite(self, self._state, context))
 
     def _calc_p(self, context, output):
         plant = self._plant

@@ -34,6 +34,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_dmp.systems._ports import eval_finite
+
 __all__ = [
     "WALK",
     "REACH",
@@ -200,14 +202,14 @@ class ReachSupervisor(LeafSystem):
         state = context.get_discrete_state(self._state_index).CopyToVector()
         mode, t = int(state[0]), context.get_time()
         if mode == WALK:
-            variance = float(self._variance_port.Eval(context)[0])
-            if (self.inside(self._p_port.Eval(context)) and variance <= self._config.variance_threshold
-                    and not self._stepping_port.Eval(context)[0] > 0.5):
+            variance = float(eval_finite(self, self._variance_port, context)[0])
+            if (self.inside(eval_finite(self, self._p_port, context)) and variance <= self._config.variance_threshold
+                    and not eval_finite(self, self._stepping_port, context)[0] > 0.5):
                 state[0], state[1] = REACH, t
             else:
                 return EventStatus.DidNothing()
         elif mode == REACH:
-            if self._phase_port.Eval(context)[0] < self._config.done_phase:
+            if eval_finite(self, self._phase_port, context)[0] < self._config.done_phase:
                 state[0], state[2] = DONE, t
             else:
                 return EventStatus.DidNothing()
@@ -370,10 +372,10 @@ class SteppingPattern(LeafSystem):
         output.SetFromVector([self._state(context)[3]])
 
     def _cycle(self, context, discrete_state):
-        if not self._walk_port.Eval(context)[0] > 0.5:
+        if not eval_finite(self, self._walk_port, context)[0] > 0.5:
             return EventStatus.DidNothing()
         _, _, goal, count = self._state(context)
-        new_goal = plan_step(self._config, goal, self._p_port.Eval(context))
+        new_goal = plan_step(self._config, goal, eval_finite(self, self._p_port, context))
         if np.array_equal(new_goal, goal):
             return EventStatus.DidNothing()
         state = np.concatenate(([context.get_time()], goal, new_goal, [count + 1]))
@@ -415,7 +417,7 @@ class PointInBodyFrame(LeafSystem):
 
     def _calc(self, context, output):
         X_WB = self._poses_port.Eval(context)[self._body_index]
-        output.SetFromVector(X_WB.inverse().multiply(self._p_port.Eval(context)))
+        output.SetFromVector(X_WB.inverse().multiply(eval_finite(self, self._p_port, context)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -463,7 +465,7 @@ class VisionFaultSchedule(LeafSystem):
         return tuple(sorted(self._outliers))
 
     def _calc(self, context, output):
-        u = (self._in_port.Eval(context).copy() if self._in_port.HasValue(context)
+        u = (eval_finite(self, self._in_port, context).copy() if self._in_port.HasValue(context)
              else np.ones(2))
         k = int(round(context.get_time() / self._period))
         if k in self._dropped:
@@ -555,15 +557,15 @@ class PrimitiveSelector(LeafSystem):
 
     def _initialize(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
-            [float(self.side(self._p.Eval(context))), 0.0])
+            [float(self.side(eval_finite(self, self._p, context))), 0.0])
         return EventStatus.Succeeded()
 
     def _update(self, context, discrete_state):
         enable = self._enable
-        if enable.HasValue(context) and not enable.Eval(context)[0] > 0.5:
+        if enable.HasValue(context) and not eval_finite(self, enable, context)[0] > 0.5:
             return EventStatus.DidNothing()
         index, count = context.get_discrete_state(self._xd).get_value()
-        d = self.distance(self._p.Eval(context))
+        d = self.distance(eval_finite(self, self._p, context))
         if index == 0 and d > self._h:
             index = 1
         elif index == 1 and d < -self._h:
@@ -612,10 +614,10 @@ class GraspMonitor(LeafSystem):
                                                 offset_sec=0.0, update=self._update)
 
     def _update(self, context, discrete_state):
-        if context.get_discrete_state(self._xd)[0] > 0.5 or self._mode.Eval(context)[0] > 0.5:
+        if context.get_discrete_state(self._xd)[0] > 0.5 or eval_finite(self, self._mode, context)[0] > 0.5:
             return EventStatus.DidNothing()
-        error = float(np.linalg.norm(self._p.Eval(context) - self._p_grasp))
-        if error > self._tol or np.linalg.norm(self._v.Eval(context)) > self._speed:
+        error = float(np.linalg.norm(eval_finite(self, self._p, context) - self._p_grasp))
+        if error > self._tol or np.linalg.norm(eval_finite(self, self._v, context)) > self._speed:
             return EventStatus.DidNothing()
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
             [1.0, context.get_time(), error])

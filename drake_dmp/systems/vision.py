@@ -28,6 +28,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import RandomSource
 
+from drake_dmp.systems._ports import eval_finite
+
 __all__ = [
     "VisionConfig",
     "VisionFaults",
@@ -251,7 +253,10 @@ class NoisyVision(LeafSystem):
 
     Inputs: ``p_WO_true`` (3, m), ``noise`` (3, standard normal samples), ``uniform``
     (2, U(0, 1) samples: [0] draws the dropout, [1] the outlier). Feed the random ones with
-    RandomSource at the same period (see :func:`add_noisy_vision`).
+    RandomSource at the same period (see :func:`add_noisy_vision`). Non-finite values: a
+    non-finite ``p_WO_true`` (the object not seen) is a dropped frame, also at t = 0 (the
+    held estimate is then the default); a non-finite ``noise`` or ``uniform`` (a broken
+    random source) is a ``NonFiniteInputError`` naming the port, the entry and the time.
 
     Discrete state, three groups, each copied to the output of the same name (no direct
     feedthrough):
@@ -343,12 +348,18 @@ class NoisyVision(LeafSystem):
 
     def _measure(self, context) -> tuple[np.ndarray, np.ndarray]:
         p_true = self._p_WO_true_port.Eval(context)
-        noise = self._noise_port.Eval(context)
+        noise = eval_finite(self, self._noise_port, context)
         measured = p_true + self._error(p_true) + self._config.noise_std * noise
         return measured, noise
 
     def _acquire(self, context, discrete_state):
         measured, _ = self._measure(context)
+        if not np.all(np.isfinite(measured)):
+            # No object seen at t = 0 (a non-finite p_WO_true): a dropped frame; the held
+            # estimate stays the default (or the one set_estimate gave).
+            discrete_state.get_mutable_vector(self._valid_index).SetFromVector([0.0])
+            discrete_state.get_mutable_vector(self._counters_index).SetFromVector([0.0, 0.0])
+            return
         discrete_state.get_mutable_vector(self._estimate_index).SetFromVector(measured)
         discrete_state.get_mutable_vector(self._valid_index).SetFromVector([1.0])
         discrete_state.get_mutable_vector(self._counters_index).SetFromVector([0.0, 0.0])
@@ -356,7 +367,7 @@ class NoisyVision(LeafSystem):
     def _take_frame(self, context, discrete_state):
         cfg = self._config
         measured, noise = self._measure(context)
-        uniform = self._uniform_port.Eval(context)
+        uniform = eval_finite(self, self._uniform_port, context)
         if uniform[1] < cfg.outlier_probability:
             norm = np.linalg.norm(noise)
             direction = noise / norm if norm > 1e-12 else np.array([1.0, 0.0, 0.0])
