@@ -211,3 +211,18 @@ def test_vision_first_frame_not_finite_holds_the_default_estimate():
     vision.GetInputPort("p_WO_true").FixValue(context, [0.15, -0.13, 0.14])
     simulator.AdvanceTo(0.2)
     assert vision.GetOutputPort("valid").Eval(context)[0] == 1.0
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_port_accessors_as_drake_systems_have(case):
+    """get_<name>_input_port() / get_<name>_output_port() for every port (issue 14)."""
+    system = case.make()
+    for kind, count, get in (("input", system.num_input_ports(), system.get_input_port),
+                             ("output", system.num_output_ports(), system.get_output_port)):
+        for i in range(count):
+            port = get(i)
+            accessor = getattr(system, f"get_{port.get_name()}_{kind}_port")
+            assert accessor().get_index() == port.get_index()
+            assert f"get_{port.get_name()}_{kind}_port" in dir(system)
+    with pytest.raises(AttributeError, match="has no input port 'no_such'; its input ports are"):
+        system.get_no_such_input_port()

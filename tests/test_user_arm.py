@@ -167,3 +167,19 @@ def test_start_plant_at_rejects_a_start_outside_the_limits():
         start_plant_at(arm, q=[0.0, 2.5, 0.0])
     with pytest.raises(ValueError, match="3 finite numbers"):
         start_plant_at(arm, q=[0.0, np.nan, 0.0])
+
+
+def test_loggers_without_handles_are_named_after_their_signals(mpg):
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM)
+    chain = add_dmp_chain(builder, arm=arm, mpg=mpg, query=START)
+    sinks = add_loggers(builder, arm=arm, chain=chain, publish_period=0.01)
+    again = add_loggers(builder, arm=arm, publish_period=0.01)  # a second set keeps Drake's names
+    diagram = builder.Build()
+    assert set(sinks) == {"state", "actuation", "stiffness", "query", "dmp_params", "variance", "q_desired",
+                          "v_desired"}
+    for name, sink in sinks.items():
+        assert diagram.GetSubsystemByName(f"log_{name}") is sink
+    assert again["state"].get_name() != "log_state"
+    with pytest.raises(ValueError, match="give handles or arm="):
+        add_loggers(DiagramBuilder())

@@ -18,10 +18,11 @@ entries whose sum overflows, which then pass).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
-__all__ = ["NonFiniteInputError", "check_inputs_finite", "eval_finite", "first_non_finite", "non_finite_message"]
+__all__ = ["NonFiniteInputError", "PortAccessors", "check_inputs_finite", "eval_finite", "first_non_finite", "non_finite_message"]
 
 
 class NonFiniteInputError(RuntimeError, ValueError):
@@ -67,3 +68,41 @@ def check_inputs_finite(system, context, ports, *, what: str = "output") -> None
     raise RuntimeError(f"{type(system).__name__} '{name}': finite inputs gave a non-finite {what} at "
                        f"t = {context.get_time():.6g} s (an overflow: are the inputs' magnitudes sane?)")
 
+
+
+_ACCESSOR = re.compile(r"^get_([A-Za-z0-9_]+)_(input|output)_port$")
+
+
+class PortAccessors:
+    """Port accessors as Drake's own systems have them, for every port a system declares:
+    ``get_<name>_input_port()`` / ``get_<name>_output_port()`` return the port named
+    ``<name>`` (e.g. ``switcher.get_tau_external_input_port()``,
+    ``vision.get_p_WO_estimated_output_port()``). Mixed into each drake_dmp system before
+    ``LeafSystem``; an accessor of a port the system does not have is an AttributeError naming
+    the ports it has."""
+
+    def __getattr__(self, name):
+        match = _ACCESSOR.match(name) if name.startswith("get_") else None
+        if match is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        port_name, kind = match.groups()
+        ports = _port_names(self, kind)
+        exact = {**{p.lower(): p for p in ports}, **{p: p for p in ports}}  # p_WO or p_wo
+        if port_name not in exact:
+            raise AttributeError(f"{type(self).__name__} has no {kind} port {port_name!r}; its {kind} ports are "
+                                 f"{sorted(ports)}")
+        getter = self.GetInputPort if kind == "input" else self.GetOutputPort
+        real = exact[port_name]
+        return lambda: getter(real)
+
+    def __dir__(self):
+        names = set(super().__dir__())
+        for kind in ("input", "output"):
+            names.update(f"get_{p}_{kind}_port" for p in _port_names(self, kind))
+        return sorted(names)
+
+
+def _port_names(system, kind: str) -> list[str]:
+    if kind == "input":
+        return [system.get_input_port(i).get_name() for i in range(system.num_input_ports())]
+    return [system.get_output_port(i).get_name() for i in range(system.num_output_ports())]

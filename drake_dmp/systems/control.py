@@ -48,7 +48,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem, ValueProducer
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
-from drake_dmp.systems._ports import check_inputs_finite, eval_finite
+from drake_dmp.systems._ports import PortAccessors, check_inputs_finite, eval_finite
 
 __all__ = [
     "ExternalTorqueObserver",
@@ -146,7 +146,7 @@ class _ObserverTerms:
 # External torque observer.
 
 
-class ExternalTorqueObserver(LeafSystem):
+class ExternalTorqueObserver(PortAccessors, LeafSystem):
     r"""Generalized-momentum observer of the external generalized force (De Luca).
 
     .. pydrake_system::
@@ -345,7 +345,7 @@ class ExternalTorqueObserver(LeafSystem):
 # External torque from the plant's last step, in C++ systems only.
 
 
-class InverseDynamicsTorqueEstimator(Diagram):
+class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
     r"""External generalized force on a MultibodyPlant from the dynamics of its last step.
 
     .. pydrake_system::
@@ -515,7 +515,7 @@ N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point measured on th
     torque_weights: list[float] = dataclasses.field(default_factory=list)
 
 
-class StiffnessSwitcher(LeafSystem):
+class StiffnessSwitcher(PortAccessors, LeafSystem):
     """Switches the joint impedance between HIGH and LOW from the external torque estimate.
 
     .. pydrake_system::
@@ -695,7 +695,7 @@ class StiffnessSwitcher(LeafSystem):
 # Variable impedance controller.
 
 
-class VariableImpedanceController(LeafSystem):
+class VariableImpedanceController(PortAccessors, LeafSystem):
     r"""Joint impedance with gravity compensation; the gains are input ports.
 
     .. pydrake_system::

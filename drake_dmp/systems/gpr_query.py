@@ -16,7 +16,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, Valu
 
 from drake_dmp._validate import is_zero as _is_zero, positive_finite as _positive_finite
 from drake_dmp.mpg import MPG
-from drake_dmp.systems._ports import eval_finite
+from drake_dmp.systems._ports import PortAccessors, eval_finite
 
 __all__ = ["GprQuerySystem", "SampledGprQuerySystem"]
 
@@ -36,7 +36,7 @@ def _predict(mpg: MPG, q, who: str, context):
     return mean, var, np.array([float(normalized)])
 
 
-class GprQuerySystem(LeafSystem):
+class GprQuerySystem(PortAccessors, LeafSystem):
     """Generalizes DMP parameters to the query on its input, with no delay.
 
     .. pydrake_system::
@@ -92,7 +92,7 @@ class GprQuerySystem(LeafSystem):
         output.SetFromVector(self._prediction.Eval(context)[2])
 
 
-class SampledGprQuerySystem(LeafSystem):
+class SampledGprQuerySystem(PortAccessors, LeafSystem):
     """Generalizes DMP parameters to its query at a fixed period and holds the result; with
     several MPGs, from the one a ``primitive`` input selects.
 

@@ -11,12 +11,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dmp.systems._ports import eval_finite
+from drake_dmp.systems._ports import PortAccessors, eval_finite
 
 __all__ = ["EndEffectorPoint", "add_end_effector_point"]
 
 
-class EndEffectorPoint(LeafSystem):
+class EndEffectorPoint(PortAccessors, LeafSystem):
     """Position and velocity of a point of a robot (the origin of a frame) from the plant state.
 
     .. pydrake_system::

@@ -14,17 +14,21 @@ __all__ = ["AdvanceResult", "advance_until", "default_simulator_config", "make_s
 
 
 def default_simulator_config() -> SimulatorConfig:
-    # The only continuous state is the DMP's; the paper integrates it with Euler's method at
-    # the control rate. With a 1 ms discrete plant every simulator step is 1 ms long (the
-    # periodic events), so explicit Euler costs one DMP derivative evaluation per step. The
-    # DMP's fastest eigenvalue is -alpha_z / (2 tau) (-24/s for tau = 1 s): h |lambda| = 0.024.
+    """Explicit Euler with fixed 1 ms steps (no error control).
+
+    The only continuous state is the DMP's; the paper integrates it with Euler's method at
+    the control rate. With a 1 ms discrete plant every simulator step is 1 ms long (the
+    periodic events), so explicit Euler costs one DMP derivative evaluation per step. The
+    DMP's fastest eigenvalue is -alpha_z / (2 tau) (-24/s for tau = 1 s): h |lambda| = 0.024.
+    A continuous plant needs an error-controlled integrator instead (pass ``config``)."""
     return SimulatorConfig(integration_scheme="explicit_euler", max_step_size=0.001,
                            use_error_control=False)
 
 
 def make_simulator(diagram, *, config: SimulatorConfig | None = None) -> Simulator:
-    """A Simulator of ``diagram`` with ``config`` applied (default: fixed-step RK2, 1 ms, the
-    setting of :class:`ClosedLoopConfig`)."""
+    """A Simulator of ``diagram`` with ``config`` applied (default
+    :func:`default_simulator_config`: explicit Euler, fixed 1 ms steps, the setting of
+    ``ClosedLoopConfig``)."""
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config if config is not None else default_simulator_config(), simulator)
     return simulator

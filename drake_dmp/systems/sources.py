@@ -20,6 +20,8 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from drake_dmp.systems._ports import PortAccessors
+
 from drake_dmp.minjerk import minimum_jerk
 
 __all__ = [
@@ -116,7 +118,7 @@ def _find_body(plant, push: PushConfig, i: int):
                      f"{', '.join(scoped(b) for b in matches)}; set model_instance")
 
 
-class PerturbationSource(LeafSystem):
+class PerturbationSource(PortAccessors, LeafSystem):
     """External pushes on the bodies of a MultibodyPlant, as a function of time.
 
     .. pydrake_system::
@@ -241,7 +243,7 @@ def _validate_motion(config: ObjectMotionConfig):
     return waypoints, times
 
 
-class ObjectMotionSource(LeafSystem):
+class ObjectMotionSource(PortAccessors, LeafSystem):
     """The position and velocity of an object moving through waypoints, a function of time.
 
     .. pydrake_system::

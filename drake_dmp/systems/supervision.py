@@ -34,7 +34,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_dmp.systems._ports import eval_finite
+from drake_dmp.systems._ports import PortAccessors, eval_finite
 
 __all__ = [
     "WALK",
@@ -129,7 +129,7 @@ def _validate_supervisor(config: ReachSupervisorConfig):
     return lo + m, hi - m
 
 
-class ReachSupervisor(LeafSystem):
+class ReachSupervisor(PortAccessors, LeafSystem):
     """WALK until the object is inside what was learned, then REACH, then DONE.
 
     .. pydrake_system::
@@ -294,7 +294,7 @@ def plan_step(config: SteppingPatternConfig, base, p_CO) -> np.ndarray:
     return np.array([xy[0], xy[1], base[2] + turn])
 
 
-class SteppingPattern(LeafSystem):
+class SteppingPattern(PortAccessors, LeafSystem):
     """A scripted, smooth stepping pattern for the planar base joints (x, y, yaw).
 
     .. pydrake_system::
@@ -387,7 +387,7 @@ class SteppingPattern(LeafSystem):
 # Object in a body frame.
 
 
-class PointInBodyFrame(LeafSystem):
+class PointInBodyFrame(PortAccessors, LeafSystem):
     """The position of a point O in the frame of body B: p_BO = X_WB^-1 p_WO.
 
     .. pydrake_system::
@@ -424,7 +424,7 @@ class PointInBodyFrame(LeafSystem):
 # Scripted vision faults.
 
 
-class VisionFaultSchedule(LeafSystem):
+class VisionFaultSchedule(PortAccessors, LeafSystem):
     """Forces dropouts and outliers on chosen frames of a NoisyVision.
 
     .. pydrake_system::
@@ -479,7 +479,7 @@ class VisionFaultSchedule(LeafSystem):
 # Switching between two movement primitives (Sec. 3.3): which side of an object, and the grasp.
 
 
-class PrimitiveSelector(LeafSystem):
+class PrimitiveSelector(PortAccessors, LeafSystem):
     """Which of two movement primitives is active: the side of a plane the end effector is on.
 
     .. pydrake_system::
@@ -576,7 +576,7 @@ class PrimitiveSelector(LeafSystem):
         return EventStatus.Succeeded()
 
 
-class GraspMonitor(LeafSystem):
+class GraspMonitor(PortAccessors, LeafSystem):
     """Closes the gripper at the end of a reach.
 
     .. pydrake_system::

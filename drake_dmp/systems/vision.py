@@ -28,7 +28,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import RandomSource
 
-from drake_dmp.systems._ports import eval_finite
+from drake_dmp.systems._ports import PortAccessors, eval_finite
 
 __all__ = [
     "VisionConfig",
@@ -236,7 +236,7 @@ class SystematicVisionError:
         return self._workspace_half_extent.copy()
 
 
-class NoisyVision(LeafSystem):
+class NoisyVision(PortAccessors, LeafSystem):
     """Samples a noisy, biased, gated estimate of an object position at the camera period.
 
     .. pydrake_system::
@@ -396,7 +396,7 @@ class NoisyVision(LeafSystem):
         output.SetFromVector(context.get_discrete_state(self._counters_index).value()[:1])
 
 
-class BodyPositionExtractor(LeafSystem):
+class BodyPositionExtractor(PortAccessors, LeafSystem):
     """Extracts the position p_WB of one body's origin from the plant's body poses.
 
     .. pydrake_system::
