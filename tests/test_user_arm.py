@@ -183,3 +183,31 @@ def test_loggers_without_handles_are_named_after_their_signals(mpg):
     assert again["state"].get_name() != "log_state"
     with pytest.raises(ValueError, match="give handles or arm="):
         add_loggers(DiagramBuilder())
+
+
+def test_named_signals_of_the_closed_loop(mpg, tmp_path):
+    """The builders name every logged entry; the logs round-trip through npz (issue 14)."""
+    from drake_dmp.analysis import NamedSignals, tracking_error
+
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM)
+    chain = add_dmp_chain(builder, arm=arm, mpg=mpg, query=START + 0.1)
+    handles = ClosedLoopHandles(arm=arm, chain=chain)
+    handles.loggers.update(add_loggers(builder, handles))
+    diagram = builder.Build()
+    simulator = make_simulator(diagram)
+    advance_until(simulator, t_final=0.5)
+    names = handles.signal_names()
+    assert names["state"] == ["joint1", "joint2", "joint3", "joint1_dot", "joint2_dot", "joint3_dot"]
+    assert names["dmp_params"][:4] == ["tau", "g[0]", "g[1]", "g[2]"] and names["dmp_params"][-1] == "w[9, 2]"
+    signals = handles.named_signals(simulator.get_context())
+    raw = handles.logs(simulator.get_context())["state"]
+    np.testing.assert_array_equal(signals["state"]["joint2"], raw.data()[1])
+    np.testing.assert_array_equal(signals["q_desired"].t, handles.logs(simulator.get_context())["q_desired"].sample_times())
+    path = signals["state"].save(tmp_path / "state.npz")
+    assert NamedSignals.load(path) == signals["state"]
+    # The tracking error from the named logs equals the one computed from the raw arrays.
+    error = tracking_error(signals["state"].select(["joint1", "joint2", "joint3"]), signals["q_desired"])
+    raw_q, raw_qd = raw.data()[:3], handles.logs(simulator.get_context())["q_desired"].data()
+    np.testing.assert_allclose(error.max, np.max(np.abs(raw_q - raw_qd), axis=1), rtol=1e-12)
+    assert error.names == ("joint1", "joint2", "joint3")

@@ -28,7 +28,7 @@ from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
                                        MeshcatReplay, SwitchingHandles, set_arm_state)
 from drake_dmp.systems.points import EndEffectorPoint, add_end_effector_point
-from drake_dmp.systems.simulation import AdvanceResult, advance_until, make_simulator
+from drake_dmp.systems.simulation import AdvanceResult, advance_until, make_simulator, save_diagram_graph
 from drake_dmp.systems.sources import (ObjectMotionConfig, ObjectMotionSource, PerturbationSource, PushConfig,
                                        add_perturbation_source)
 from drake_dmp.systems.supervision import (GraspMonitor, PointInBodyFrame, PrimitiveSelector, ReachMode,
@@ -57,5 +57,5 @@ __all__ = [
     "build_closed_loop", "SwitchingHandles",
     "start_plant_at", "set_arm_state", "ArmHandles", "ClosedLoopHandles", "DmpChain", "Hoap3BodyHandles",
     "InteractionHandles", "MeshcatReplay", "ROBOTS", "JointGains", "default_joint_gains", "user_arm_gains",
-    "AdvanceResult", "advance_until", "make_simulator",
+    "AdvanceResult", "advance_until", "make_simulator", "save_diagram_graph",
 ]

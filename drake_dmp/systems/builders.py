@@ -637,10 +637,16 @@ def _logged_ports(handles: ClosedLoopHandles) -> dict:
     return ports
 
 
-def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
+def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles | None = None, *,
+                arm: ArmHandles | None = None, chain: DmpChain | None = None,
+                interaction: InteractionHandles | None = None,
                 publish_period: float | None = None, exclude=(), extra=None) -> dict:
     """Adds a VectorLogSink (``LogVectorOutput``) on every important signal; returns
-    name -> sink.
+    name -> sink. Each sink is named ``log_<signal>`` (e.g. ``log_q_desired``), so it can be
+    found in the diagram by the signal it logs.
+
+    Give the parts either as ``handles`` or as ``arm=`` (and ``chain=``, ``interaction=``):
+    ``add_loggers(builder, arm=arm, chain=chain)`` needs no :class:`ClosedLoopHandles`.
 
     Always: ``state`` [q; v], ``actuation`` (clamped, what the plant gets; the controller's
     ``actuation_unclamped`` is not logged: it would compute the control law twice per step);
@@ -658,6 +664,12 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
         extra: more signals to log, name -> vector output port (a name must not be one of
             the signals above).
     """
+    if handles is None:
+        if arm is None:
+            raise ValueError("add_loggers: give handles or arm=")
+        handles = ClosedLoopHandles(arm=arm, chain=chain, interaction=interaction)
+    elif arm is not None or chain is not None or interaction is not None:
+        raise ValueError("add_loggers: give handles or arm= / chain= / interaction=, not both")
     if publish_period is None:
         publish_period = handles.arm.time_step
     if not (np.isfinite(publish_period) and publish_period >= 0):
@@ -672,7 +684,12 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles, *,
     if clash:
         raise ValueError(f"add_loggers: extra names {clash} are already logged signals")
     ports.update(extra or {})
-    return {name: LogVectorOutput(port, builder, publish_period) for name, port in ports.items()}
+    sinks = {}
+    for name, port in ports.items():
+        sinks[name] = LogVectorOutput(port, builder, publish_period)
+        if not builder.HasSubsystemNamed(f"log_{name}"):  # a second call keeps Drake's names
+            sinks[name].set_name(f"log_{name}")
+    return sinks
 
 
 # ---------------------------------------------------------------------------------------------
@@ -738,6 +755,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
         raise ValueError(f"{where}: mpgs must be two MPGs with 3-D queries (one per side), got {mpgs!r}")
     p_WO = check_vector(p_WO, 3, f"{where}: p_WO")
     initial_query = check_vector(initial_query, 3, f"{where}: initial_query")
+    q_start = check_vector(q_start, arm.num_joints, f"{where}: q_start")
     interaction = add_interaction_control(builder, arm=arm, switcher_config=switcher_config)
     mode = interaction.mode_port
     point = add_end_effector_point(builder, plant=arm.plant, frame_name=frame_name)
@@ -750,7 +768,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
     gpr = SampledGprQuerySystem(mpgs=mpgs, period=query_period, query_bounds=query_bounds)
     if query_bounds is not None:
         initial_query = np.clip(initial_query, *gpr.query_bounds[side])
-    initial = mpgs[side].query(initial_query).replace(y0=check_vector(q_start, arm.num_joints, f"{where}: q_start"))
+    initial = mpgs[side].query(initial_query).replace(y0=q_start)
     chain = add_dmp_chain(builder, arm=arm, query_system=gpr, query_port=p_WE,
                           primitive_port=selector.GetOutputPort("primitive"), initial_params=initial,
                           enable_port=enable, restart_port=mode if restart_on_release else None)

@@ -152,6 +152,48 @@ class ClosedLoopHandles:
         """name -> VectorLog of every logger, read from the root context."""
         return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
+    def signal_names(self) -> dict:
+        """logged signal -> the names of its entries: joints by the plant's joint names
+        (``iiwa_joint_1``; the state's velocities ``iiwa_joint_1_dot``), ``query[i]``, the DMP
+        parameters as ``tau``, ``g[i]``, ``y0[i]``, ``w[k, i]``, ``variance``, ``mode``; any
+        other logged signal ``<name>[i]``."""
+        plant = self.arm.plant
+        joints = [""] * plant.num_velocities()
+        for index in plant.GetJointIndices():
+            joint = plant.get_joint(index)
+            for k in range(joint.num_velocities()):
+                single = joint.num_velocities() == 1
+                joints[joint.velocity_start() + k] = joint.name() if single else f"{joint.name()}[{k}]"
+        per_joint = {"actuation", "stiffness", "damping", "q_desired", "v_desired", "tau_external"}
+        names = {}
+        for name, sink in self.loggers.items():
+            size = sink.get_input_port().size()
+            if name == "state" and size == 2 * len(joints):
+                names[name] = joints + [f"{j}_dot" for j in joints]
+            elif name in per_joint and size == len(joints):
+                names[name] = list(joints)
+            elif name == "dmp_params" and joints and (size - 1) % len(joints) == 0:
+                from drake_dmp.dmp import _vector_entry_name  # the DMP drives every joint
+
+                names[name] = [_vector_entry_name(i, len(joints)) for i in range(size)]
+            elif size == 1 and name in ("variance", "mode"):
+                names[name] = [name]
+            else:
+                names[name] = [f"{name}[{i}]" for i in range(size)]
+        return names
+
+    def named_signals(self, root_context) -> dict:
+        """logged signal -> :class:`~drake_dmp.analysis.NamedSignals` (entries named by
+        :meth:`signal_names`), read from the root context after a simulation::
+
+            signals = handles.named_signals(simulator.get_context())
+            signals["state"]["iiwa_joint_1"], signals["mode"].t
+        """
+        from drake_dmp.analysis import named_signals
+
+        names = self.signal_names()
+        return {name: named_signals(sink, root_context, names[name]) for name, sink in self.loggers.items()}
+
 
 @dataclasses.dataclass
 class SwitchingHandles(ClosedLoopHandles):

@@ -1,5 +1,6 @@
-"""Simulators of the closed loops: the default integrator settings, :func:`make_simulator` and
-the one ``AdvanceTo`` loop of the experiments, :func:`advance_until`."""
+"""Simulators of the closed loops: the default integrator settings, :func:`make_simulator`,
+the one ``AdvanceTo`` loop of the experiments (:func:`advance_until`), and a picture of a
+diagram (:func:`save_diagram_graph`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
-__all__ = ["AdvanceResult", "advance_until", "default_simulator_config", "make_simulator"]
+__all__ = ["AdvanceResult", "advance_until", "default_simulator_config", "make_simulator", "save_diagram_graph"]
 
 
 def default_simulator_config() -> SimulatorConfig:
@@ -92,3 +93,30 @@ def advance_until(simulator: Simulator, *, t_final: float, done=None, check_peri
         break
     return AdvanceResult(t=float(context.get_time()), stopped=stopped, t_done=t_done,
                          wall_seconds=time.perf_counter() - wall0, cpu_seconds=time.process_time() - cpu0)
+
+
+def save_diagram_graph(diagram, path, *, max_depth: int = 1) -> tuple:
+    """Writes a picture of ``diagram``: ``diagram.GetGraphvizString(max_depth)`` as
+    ``<path>.dot`` and, when Graphviz's ``dot`` program is installed, ``<path>.svg``.
+
+    Returns (dot_path, svg_path or None, message): the message says why there is no SVG
+    (``dot`` not found: install Graphviz, e.g. ``apt-get install graphviz``; or what ``dot``
+    printed on failure). Both files are written atomically.
+    """
+    import pathlib
+    import shutil
+    import subprocess
+
+    from drake_dmp.report import atomic_write_text
+
+    path = pathlib.Path(path)
+    dot_path = atomic_write_text(path.with_suffix(".dot"), diagram.GetGraphvizString(max_depth=max_depth))
+    program = shutil.which("dot")
+    if program is None:
+        return dot_path, None, ("no SVG: Graphviz's `dot` is not installed (e.g. `apt-get install graphviz`); "
+                                f"render {dot_path} with it later")
+    result = subprocess.run([program, "-Tsvg", str(dot_path)], capture_output=True, text=True, timeout=60)
+    if result.returncode != 0:
+        return dot_path, None, f"no SVG: `dot -Tsvg` failed: {result.stderr.strip()[:300]}"
+    svg_path = atomic_write_text(path.with_suffix(".svg"), result.stdout)
+    return dot_path, svg_path, f"diagram: {svg_path}"
