@@ -17,6 +17,8 @@ from drake_dmp._io import FormatError
 from drake_dmp.database import DatabaseError, Example, TrajectoryDatabase
 from drake_dmp.dmp import (DmpConfig, DmpParams, basis_centers_widths, dmp_time_derivatives,
                            estimate_derivatives, fit_dmp, rollout)
+from drake_dmp.evaluation import (error_statistics, goal_errors, goal_only_baseline, median_query_time,
+                                  trajectory_errors_vs_n)
 from drake_dmp.gpr import GPR, GprHyperparams
 from drake_dmp.loo import LooResult, choose_n_basis, leave_one_out, trajectory_error
 from drake_dmp.minjerk import minimum_jerk
@@ -30,5 +32,6 @@ __all__ = [
     "LooResult", "MPG", "ParamsVariance", "RTG", "TrajectoryDatabase", "basis_centers_widths",
     "choose_n_basis", "dmp_time_derivatives", "encode_database", "estimate_derivatives", "fit_dmp",
     "goal_hyperparams", "hyperparams_from_outputs", "leave_one_out", "minimum_jerk", "rollout",
-    "trajectory_error",
+    "trajectory_error", "error_statistics", "goal_errors", "goal_only_baseline", "median_query_time",
+    "trajectory_errors_vs_n",
 ]

@@ -22,6 +22,7 @@ __all__ = [
     "check_bool",
     "check_callable",
     "check_choice",
+    "check_data_scale",
     "check_fields",
     "check_finite",
     "check_integer",
@@ -29,12 +30,14 @@ __all__ = [
     "check_non_negative",
     "check_positive",
     "check_real",
+    "check_restarts",
     "check_samples",
     "check_vector",
     "is_integer",
     "is_real",
     "is_zero",
     "positive_finite",
+    "query_array",
 ]
 
 
@@ -187,6 +190,60 @@ def check_finite(array: np.ndarray, where: str) -> None:
     if not ok.all():
         index = tuple(int(i) for i in np.argwhere(~ok)[0])
         raise ValueError(f"{where}{list(index) if index else ''} is not finite ({array[index]})")
+
+
+TINY = np.finfo(np.float64).tiny
+"""The smallest normal float64."""
+
+
+MAX_RESTARTS = 1000
+"""The most optimizer restarts a fit accepts (each is a full L-BFGS-B run)."""
+
+
+def check_restarts(n_restarts, where: str) -> int:
+    """The number of optimizer restarts: an integer in [0, MAX_RESTARTS], else ValueError."""
+    n_restarts = check_integer(n_restarts, where, minimum=0)
+    if n_restarts > MAX_RESTARTS:
+        raise ValueError(f"{where} = {n_restarts} is too many (at most {MAX_RESTARTS} restarts)")
+    return n_restarts
+
+
+def check_data_scale(A: np.ndarray, name: str, column_names=None) -> None:
+    """ValueError naming the column if a column of the finite data ``A`` (n, k) has a scale the
+    GPR cannot represent: its mean, or the square of its range (which bounds the variance and
+    the squared distances), overflows, or the square of a non-zero range underflows (below the
+    smallest normal number, where the variances and distances lose their precision). So a
+    column's range must be 0 or within about 1.5e-154 .. 1.3e154."""
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        mean = A.mean(axis=0)
+        spread = np.max(A, axis=0) - np.min(A, axis=0)
+        squared = spread * spread
+        too_large = ~(np.isfinite(mean) & np.isfinite(squared))
+        too_small = (spread > 0.0) & (squared < TINY)
+    for bad, what in ((too_large, "too large to standardize: its mean or squared range overflows"),
+                      (too_small, "too small to standardize: its squared range underflows")):
+        if bad.any():
+            j = int(np.argmax(bad))
+            label = f"{name}[:, {j}]" + (f" ({column_names[j]})" if column_names is not None else "")
+            raise ValueError(
+                f"{label} is {what.split(':')[0]}: it spans {np.min(A[:, j]):.3g} .. {np.max(A[:, j]):.3g} "
+                f"and {what.split(': ')[1]} (a range must be 0 or within about 1.5e-154 .. 1.3e154); rescale "
+                "the data (e.g. change its units)")
+
+
+def query_array(q) -> np.ndarray:
+    """A query as a float64 array; ValueError for entries that are not real numbers (complex
+    values are rejected, never truncated to their real part; bool and str are not numbers)."""
+    if type(q) is not np.ndarray:
+        try:
+            q = np.asarray(q)
+        except Exception:  # noqa: BLE001 - ragged sequences and odd objects
+            raise ValueError(f"query must be an array of real numbers, got {q!r}") from None
+    if q.dtype != np.float64:
+        if q.dtype.kind not in "iuf":
+            raise ValueError(f"query must hold real numbers, got dtype {q.dtype}")
+        q = q.astype(np.float64)
+    return q
 
 
 MAX_BASIS = 100_000

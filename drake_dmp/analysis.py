@@ -25,6 +25,18 @@ The analysis functions take plain arrays (samples along the first axis) or Named
 
 They are pure numpy (no Drake needed) and reject NaN or inf samples with an error naming the
 index: a NaN would otherwise give a NaN error, or a spurious switch.
+
+Numbers of logged runs and paths (pure numpy too; the units are the inputs'):
+
+* :func:`summary_statistics` (values) -> n, mean, median, 90th percentile, min, max of the finite ones;
+* :func:`point_force_from_torques` (J, tau) -> the least-squares force at a point that explains
+  joint torques (J^T f = tau);
+* :func:`limit_ratio` (values, limits) -> |value| / limit per signal (joint speed or effort);
+* :func:`largest_excursion` (p, flag) -> how far a point moves from where each span of ``flag`` began;
+* :func:`cylinder_signed_distance` (p, center, radius, height) -> distance of points to a vertical cylinder;
+* :func:`mean_nearest_distance` (points, reference) -> mean distance to the nearest reference point;
+* :func:`resample_by_arc_length`, :func:`path_distance`: paths compared at equal arc-length fractions;
+* :func:`frame_indices` (t, period) -> the first logged sample after each periodic event (camera frame).
 """
 
 from __future__ import annotations
@@ -36,10 +48,12 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
-from drake_dmp._validate import check_array, check_non_negative, check_real
+from drake_dmp._validate import check_array, check_non_negative, check_positive, check_real
 
 __all__ = ["NamedSignals", "TrackingError", "named_signals", "settling_time", "switch_times",
-           "tracking_error"]
+           "tracking_error", "summary_statistics", "point_force_from_torques", "limit_ratio", "largest_excursion",
+           "cylinder_signed_distance", "mean_nearest_distance", "resample_by_arc_length", "path_distance",
+           "frame_indices"]
 
 FORMAT_NAME = "drake_dmp.named_signals"
 FORMAT_VERSION = 1
@@ -368,3 +382,119 @@ def settling_time(t, x, target, *, tolerance: float) -> float | None:
     if last == t.size - 1:
         return None
     return float(t[last + 1])
+
+
+# ---------------------------------------------------------------------- numbers of runs and paths
+
+
+def summary_statistics(values, *, scale: float = 1.0) -> dict:
+    """{"n", "mean", "median", "p90", "min", "max"} of ``scale`` x the finite ``values`` (None,
+    NaN and inf are left out; ``n`` counts the rest; all NaN when none is left), in the units of
+    the values times ``scale`` (e.g. ``scale=1e3`` for m -> mm)."""
+    scale = check_real(scale, "summary_statistics: scale")
+    v = scale * np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return {"n": 0, **dict.fromkeys(("mean", "median", "p90", "min", "max"), float("nan"))}
+    return {"n": int(v.size), "mean": float(v.mean()), "median": float(np.median(v)),
+            "p90": float(np.percentile(v, 90)), "min": float(v.min()), "max": float(v.max())}
+
+
+def point_force_from_torques(jacobians, tau) -> np.ndarray:
+    """The force f_W (n, 3) at a point of the robot that explains joint torques: per sample the
+    least-squares (minimum-norm) solution of J^T f = tau (``numpy.linalg.lstsq``).
+
+    Args:
+        jacobians: the point's translational Jacobians dp_W/dq (n, 3, nv), m/rad (or m/m).
+        tau: joint torques (n, nv), N m (e.g. an observer's estimated external torques).
+
+    Returns f_W in N. A push at that point is recovered exactly when J has full row rank; torques
+    from elsewhere give the force at the point that would cause them best.
+    """
+    J = check_array(jacobians, "point_force_from_torques: jacobians", ndim=3)
+    tau = check_array(tau, "point_force_from_torques: tau", ndim=2)
+    if J.shape[1] != 3 or tau.shape != (J.shape[0], J.shape[2]):
+        raise ValueError(f"point_force_from_torques: jacobians must be (n, 3, nv) and tau (n, nv), got "
+                         f"{J.shape} and {tau.shape}")
+    return np.array([np.linalg.lstsq(Ji.T, ti, rcond=None)[0] for Ji, ti in zip(J, tau)]).reshape(-1, 3)
+
+
+def limit_ratio(values, limits) -> np.ndarray:
+    """|values| / limits (n, k): each signal's magnitude as a fraction of its limit (e.g. joint
+    speeds over the velocity limits, torques over the effort limits); ``values`` (n, k) with the
+    samples along the first axis, ``limits`` (k,) positive, in the values' units."""
+    v = check_array(values, "limit_ratio: values", ndim=2, hint=" (samples along the first axis)")
+    limits = check_array(limits, "limit_ratio: limits", ndim=1)
+    if limits.size != v.shape[1] or np.any(limits <= 0):
+        raise ValueError(f"limit_ratio: limits must be {v.shape[1]} positive numbers (one per signal), got {limits}")
+    return np.abs(v) / limits
+
+
+def largest_excursion(p, flag) -> float:
+    """The largest distance (in p's units) a point gets from where it was at the first sample
+    of a span where ``flag`` is true, over all such spans (0 if there is none): e.g. how far a
+    push moves an arm while its controller is compliant. ``p`` (n, d), ``flag`` (n,) bool."""
+    p = check_array(p, "largest_excursion: p", ndim=2, hint=" (samples along the first axis)")
+    flag = np.asarray(flag, dtype=bool)
+    if flag.shape != (p.shape[0],):
+        raise ValueError(f"largest_excursion: flag must have one entry per sample ({p.shape[0]}), got {flag.shape}")
+    starts = np.flatnonzero(flag & ~np.concatenate(([False], flag[:-1])))
+    out = 0.0
+    for k0 in starts:
+        k1 = k0 + int(np.argmin(flag[k0:])) if not flag[k0:].all() else len(flag)
+        out = max(out, float(np.max(np.linalg.norm(p[k0:k1] - p[k0], axis=1))))
+    return out
+
+
+def cylinder_signed_distance(p, *, center, radius: float, height: float) -> np.ndarray:
+    """Signed distance (m, negative inside) of points ``p`` (n, 3) to a solid cylinder with a
+    vertical (world z) axis through ``center`` (3,), of ``radius`` and ``height`` (m), centred
+    at ``center``: exact outside (to the side, the rims or the caps), minus the depth inside."""
+    d = check_array(p, "cylinder_signed_distance: p", ndim=2) - check_array(
+        center, "cylinder_signed_distance: center", shape=(3,))
+    radius = check_positive(radius, "cylinder_signed_distance: radius")
+    height = check_positive(height, "cylinder_signed_distance: height")
+    radial = np.hypot(d[:, 0], d[:, 1]) - radius
+    axial = np.abs(d[:, 2]) - 0.5 * height
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
+    return outside + np.minimum(np.maximum(radial, axial), 0.0)
+
+
+def mean_nearest_distance(points, reference) -> float:
+    """The mean over ``points`` (n, d) of the distance to the nearest of the ``reference`` points
+    (m, d) (a k-d tree), in their units; NaN if there are no points (e.g. how far a run's path
+    stays from the demonstrated paths)."""
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=float)
+    return float(cKDTree(reference).query(points)[0].mean()) if len(points) else float("nan")
+
+
+def resample_by_arc_length(path, *, n: int = 100) -> np.ndarray:
+    """``n`` points (n, d) of the polyline ``path`` (m, d), evenly spaced in arc length (linear
+    interpolation; the first and last are the path's ends; a path of zero length gives its first
+    point n times)."""
+    path = check_array(path, "resample_by_arc_length: path", ndim=2)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate(([0.0], np.cumsum(seg)))
+    if s[-1] <= 0:
+        return np.repeat(path[:1], n, axis=0)
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s, path[:, j]) for j in range(path.shape[1])])
+
+
+def path_distance(a, b, *, n: int = 100) -> float:
+    """The mean distance between two paths (m, d) and (k, d) at ``n`` equal fractions of their arc
+    lengths (:func:`resample_by_arc_length`), in their units: 0 for the same curve sampled
+    differently, whatever the speed along it."""
+    return float(np.mean(np.linalg.norm(resample_by_arc_length(a, n=n) - resample_by_arc_length(b, n=n), axis=1)))
+
+
+def frame_indices(t, period: float) -> np.ndarray:
+    """For each periodic event k * ``period`` (k >= 0, s) within the sample times ``t`` (n,), the
+    index of the first sample after it (clipped to the last). A Drake logger publishes at the end
+    of a step, before the discrete updates at the same time: the sample at t = k * period still
+    shows the state before event k (e.g. the camera frame k of NoisyVision), the next one after."""
+    t = _times(t, None, "frame_indices")
+    period = check_positive(period, "frame_indices: period")
+    k = np.arange(int(np.floor(t[-1] / period - 1e-6)) + 1)
+    return np.clip(np.searchsorted(t, k * period + 1e-7), 0, len(t) - 1)

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from drake_dmp._validate import (check_array, check_choice, check_finite, check_integer, check_n_basis,
+from drake_dmp._validate import (check_array, check_finite, check_integer, check_n_basis,
                                  check_samples, is_real, is_zero, positive_finite)
 
 __all__ = [
@@ -143,7 +143,8 @@ def basis_centers_widths(n_basis: int, *, alpha_x: float = 2.0) -> tuple[np.ndar
     k = np.arange(n_basis, dtype=float)
     c = np.exp(-alpha_x * k / (n_basis - 1))
     h = np.empty(n_basis)
-    h[:-1] = 1.0 / np.diff(c) ** 2
+    with np.errstate(divide="ignore", over="ignore"):
+        h[:-1] = 1.0 / np.diff(c) ** 2
     h[-1] = h[-2]
     if not np.all(np.isfinite(h)):
         raise ValueError(f"basis_centers_widths: alpha_x = {alpha_x!r} is too small for {n_basis} basis "
@@ -382,13 +383,15 @@ def rollout(params: DmpParams, *, dt: float = 0.002, duration: float | None = No
             x = x + dt * xd
     ok = np.isfinite(ys).all(axis=1) & np.isfinite(yds).all(axis=1) & np.isfinite(ydds).all(axis=1)
     if not ok.all():
+        with np.errstate(over="ignore", invalid="ignore"):
+            gap = np.max(np.abs(np.subtract(g, ys[0], dtype=float)))
         j = int(np.argmin(ok))
         raise ValueError(
             f"rollout: the trajectory is not finite from t = {t[j]:g} s on (the integration overflowed): "
             f"dt = {dt:g} s may be too large for Euler's method at tau = {params.tau:g} s "
             f"(alpha_z = {params.config.alpha_z:g}; dt < tau / alpha_z is safe), or the DMP's "
             f"values are too large (max |w| = {np.max(np.abs(params.w)):.3g}, max |g - y0| = "
-            f"{np.max(np.abs(np.subtract(g, ys[0], dtype=float))):.3g})")
+            f"{gap:.3g})")
     return t, ys, yds, ydds
 
 
@@ -535,7 +538,8 @@ def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.nda
         n_basis = X.shape[1]
         X = np.vstack([X, np.sqrt(ridge) * np.eye(n_basis)])
         F = np.vstack([F, np.zeros((n_basis, F.shape[1]))])
-    w, *_ = scipy.linalg.lstsq(X, F, lapack_driver="gelsd", check_finite=False)
+    with np.errstate(over="ignore", invalid="ignore"):  # reported below
+        w, *_ = scipy.linalg.lstsq(X, F, lapack_driver="gelsd", check_finite=False)
     if not np.all(np.isfinite(w)):
         raise ValueError(f"solve_weights: the least-squares weights are not finite (the data overflow: max |F| = "
                          f"{np.max(np.abs(F)):.3g}); rescale the data")

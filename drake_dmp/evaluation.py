@@ -1,6 +1,7 @@
 """Evaluation of a generalizer (MPG or RTG) over a set of queries: goal errors on a grid,
-trajectory errors against the number of basis functions N, query time, and the goal-only
-baseline of Forte et al. (2012, Sec. 3.1, Figs. 2-5). Pure numpy::
+trajectory errors against the number of basis functions N, query time, the goal-only baseline
+of Forte et al. (2012, Sec. 3.1, Figs. 2-5), and the errors of an executed (simulated) movement
+(:func:`execution_errors`). Pure numpy::
 
     from drake_dmp import evaluation as ev
 
@@ -25,13 +26,15 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from drake_dmp._validate import check_array, check_callable, check_integer, check_non_negative, check_positive
+from drake_dmp.analysis import tracking_error
 from drake_dmp.dmp import DmpParams
 from drake_dmp.loo import trajectory_error
 from drake_dmp.mpg import MPG
 
 __all__ = ["GoalErrors", "TrajectoryErrors", "distance_outside_box", "error_statistics", "errors_by_distance",
-           "farthest_point_subset", "goal_errors", "goal_only_baseline", "lattice_class", "mean_by_lattice_class",
-           "median_query_time", "stable_from", "trajectory_errors_vs_n"]
+           "execution_errors", "farthest_point_subset", "goal_errors", "goal_only_baseline", "is_flat", "is_increasing",
+           "lattice_class", "mean_by_lattice_class", "median_call_time", "median_query_time", "query_times_vs_n",
+           "stable_from", "trajectory_errors_vs_n"]
 
 
 def _points(points, where: str) -> np.ndarray:
@@ -216,9 +219,38 @@ def stable_from(n_basis: Sequence[int], errors: Sequence[float], *, tolerance: f
     return int(n_basis[i])
 
 
+def is_flat(values, *, tolerance: float = 0.05) -> bool:
+    """Every value (e.g. an error curve vs N) within ``tolerance`` (relative) of the smallest."""
+    v = check_array(values, "is_flat: values", ndim=1)
+    if v.size == 0:
+        raise ValueError("is_flat: no values")
+    return bool(v.max() <= (1.0 + check_non_negative(tolerance, "is_flat: tolerance")) * v.min())
+
+
+def is_increasing(values) -> bool:
+    """Strictly increasing (False for fewer than two values)."""
+    v = check_array(values, "is_increasing: values", ndim=1)
+    return v.size >= 2 and bool(np.all(np.diff(v) > 0))
+
+
+def median_call_time(*, call: Callable[[], object], repeats: int, warmup: int = 0) -> float:
+    """Median wall time (s, ``time.perf_counter``) of ``call()`` over ``repeats`` calls, after
+    ``warmup`` untimed calls."""
+    check_callable(call, "median_call_time: call", optional=False)
+    repeats = check_integer(repeats, "median_call_time: repeats", minimum=1)
+    for _ in range(check_integer(warmup, "median_call_time: warmup", minimum=0)):
+        call()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def median_query_time(*, query: Callable, queries, repeats: int, warmup: int = 3) -> float:
     """Median wall time (s, ``time.perf_counter``) of one call ``query(q)``, over ``repeats``
-    calls cycling through ``queries``, after ``warmup`` untimed calls."""
+    calls cycling through ``queries``, after ``warmup`` untimed calls on the first queries."""
     check_callable(query, "median_query_time: query", optional=False)
     Q = list(queries)
     if not Q:
@@ -233,6 +265,62 @@ def median_query_time(*, query: Callable, queries, repeats: int, warmup: int = 3
         query(q)
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
+
+
+def execution_errors(*, query, q, q_desired, p, p_desired, p_goal, p_true) -> dict:
+    """How an executed movement (e.g. a simulated arm tracking a generalized DMP) meets its plan,
+    its goal, the query and the true movement. Joints in rad, points in m, results in the units
+    the keys end in (``_mm``, ``_rad``).
+
+    Args:
+        query: the query point (k,).
+        q, q_desired: measured and planned joints (n, dof) at the same times.
+        p, p_desired: the points (e.g. the hand) at q and at q_desired (n, k).
+        p_goal: the point at the planned goal configuration (k,).
+        p_true: the true movement's points at the same times (n, k).
+
+    Returns ``joint_max_abs_error_rad`` / ``joint_rms_error_rad`` (per joint, ``analysis.tracking_error``),
+    ``hand_tracking_max_mm`` / ``_rms_mm`` (|p - p_desired|), ``final_error_vs_query_mm``,
+    ``final_error_vs_dmp_final_mm``, ``final_error_vs_goal_mm``, ``dmp_final_vs_goal_mm``,
+    ``goal_error_mm`` (|p_goal - query|), ``final_joint_error_vs_dmp_rad`` (max over joints),
+    ``path_error_vs_true_max_mm`` / ``_rms_mm`` (|p - p_true|) and ``desired_path_error_vs_true_max_mm``.
+    """
+    q, q_desired = (check_array(v, f"execution_errors: {n}", ndim=2) for n, v in (("q", q), ("q_desired", q_desired)))
+    p, p_desired, p_true = (check_array(v, f"execution_errors: {n}", ndim=2)
+                            for n, v in (("p", p), ("p_desired", p_desired), ("p_true", p_true)))
+    query, p_goal = (check_array(v, f"execution_errors: {n}", shape=(p.shape[1],))
+                     for n, v in (("query", query), ("p_goal", p_goal)))
+    if q.shape != q_desired.shape or not p.shape == p_desired.shape == p_true.shape or len(p) != len(q):
+        raise ValueError(f"execution_errors: q {q.shape} and q_desired {q_desired.shape} must match, and p {p.shape}, "
+                         f"p_desired {p_desired.shape}, p_true {p_true.shape} too, with as many samples")
+    joint = tracking_error(q, q_desired)
+    hand, path = (np.linalg.norm(p - other, axis=1) for other in (p_desired, p_true))
+    final = {"final_error_vs_query_mm": p[-1] - query, "final_error_vs_dmp_final_mm": p[-1] - p_desired[-1],
+             "final_error_vs_goal_mm": p[-1] - p_goal, "dmp_final_vs_goal_mm": p_desired[-1] - p_goal,
+             "goal_error_mm": p_goal - query}
+    return {"joint_max_abs_error_rad": joint.max.tolist(), "joint_rms_error_rad": joint.rms.tolist(),
+            "hand_tracking_max_mm": 1e3 * float(hand.max()),
+            "hand_tracking_rms_mm": 1e3 * float(np.sqrt(np.mean(hand ** 2))),
+            **{key: 1e3 * float(np.linalg.norm(d)) for key, d in final.items()},
+            "final_joint_error_vs_dmp_rad": float(np.abs(q[-1] - q_desired[-1]).max()),
+            "path_error_vs_true_max_mm": 1e3 * float(path.max()),
+            "path_error_vs_true_rms_mm": 1e3 * float(np.sqrt(np.mean(path ** 2))),
+            "desired_path_error_vs_true_max_mm": 1e3 * float(np.linalg.norm(p_desired - p_true, axis=1).max())}
+
+
+def query_times_vs_n(*, n_basis: Sequence[int], queriers: Mapping[str, Callable], queries,
+                     repeats: Mapping[str, int]) -> dict[str, list[float]]:
+    """:func:`median_query_time` (s) of several query functions for each N: ``queriers`` maps a
+    name to ``f(n) -> query function`` (e.g. ``lambda n: mpg_with(n).query``), ``repeats`` a name
+    to its number of timed calls. Returns name -> the times per N."""
+    missing = sorted(set(queriers) - set(repeats))
+    if missing:
+        raise ValueError(f"query_times_vs_n: no repeats for {missing}")
+    out = {name: [] for name in queriers}
+    for n in n_basis:
+        for name, querier in queriers.items():
+            out[name].append(median_query_time(query=querier(n), queries=queries, repeats=repeats[name]))
+    return out
 
 
 def goal_only_baseline(*, train_queries, train_params: Sequence[DmpParams], query, goal) -> DmpParams:

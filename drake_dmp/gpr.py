@@ -57,7 +57,8 @@ from scipy.spatial.distance import cdist
 
 from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import checked_array
-from drake_dmp._validate import check_bool, check_integer, is_real
+from drake_dmp._validate import (TINY as _TINY, check_array, check_bool, check_data_scale, check_integer,
+                                 check_restarts, is_real, query_array)
 
 __all__ = ["GprHyperparams", "GPR", "GprWarning"]
 
@@ -65,7 +66,6 @@ _FORMAT_VERSION = 1
 _LOG_2PI = math.log(2.0 * math.pi)
 _JITTER_START = 1e-10  # relative to sigma_f^2
 _JITTER_MAX = 1.0  # relative to sigma_f^2; beyond this the factorization is hopeless
-_TINY = np.finfo(np.float64).tiny
 
 
 class GprWarning(UserWarning):
@@ -104,8 +104,8 @@ class GprHyperparams:
         for i, v in enumerate(ls):
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"GprHyperparams.length_scales[{i}] = {v} must be finite and > 0")
-            if not math.isfinite(1.0 / v):
-                raise ValueError(f"GprHyperparams.length_scales[{i}] = {v} is too small (1 / l overflows)")
+            if v < 1e-300:  # 1 / l overflows (or loses precision) below this
+                raise ValueError(f"GprHyperparams.length_scales[{i}] = {v} is too small (below 1e-300, 1 / l overflows)")
         if not (math.isfinite(self.sigma_f) and self.sigma_f > 0.0):
             raise ValueError(f"GprHyperparams.sigma_f = {self.sigma_f} must be finite and > 0")
         if not (math.isfinite(self.sigma_f * self.sigma_f) and self.sigma_f * self.sigma_f >= _TINY):
@@ -137,7 +137,7 @@ class GprHyperparams:
     @classmethod
     def from_theta(cls, theta) -> "GprHyperparams":
         """From theta = (log l_1..l_m, log sigma_f, log sigma_n), a vector of m + 2 reals."""
-        theta = _real_array(theta, "theta")
+        theta = check_array(theta, "theta", finite=False)
         if theta.ndim != 1:
             raise ValueError(f"theta must be a vector (m + 2,), got shape {theta.shape}")
         _check_finite(theta, "theta")
@@ -161,53 +161,6 @@ def _scalar(value, name: str) -> float:
     return float(value)
 
 
-MAX_RESTARTS = 1000
-"""The most optimizer restarts a fit accepts (each is a full L-BFGS-B run)."""
-
-
-def check_restarts(n_restarts, where: str) -> int:
-    """The number of optimizer restarts: an integer in [0, MAX_RESTARTS], else ValueError."""
-    n_restarts = check_integer(n_restarts, where, minimum=0)
-    if n_restarts > MAX_RESTARTS:
-        raise ValueError(f"{where} = {n_restarts} is too many (at most {MAX_RESTARTS} restarts)")
-    return n_restarts
-
-
-def _real_array(value, name: str) -> np.ndarray:
-    """``value`` as a float64 array if its entries are real numbers (not bool, str, complex or
-    objects), else ValueError naming it. Nothing is reshaped."""
-    try:
-        array = np.asarray(value)
-    except Exception:  # noqa: BLE001 - ragged sequences and odd objects
-        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from None
-    if array.dtype.kind not in "fiu":
-        raise ValueError(f"{name} must hold real numbers, got dtype {array.dtype}")
-    return np.array(array, dtype=np.float64)
-
-
-def _check_data_scale(A: np.ndarray, name: str, column_names=None) -> None:
-    """ValueError naming the column if a column of the finite data ``A`` (n, k) has a scale the
-    GPR cannot represent: its mean, or the square of its range (which bounds the variance and
-    the squared distances), overflows, or the square of a non-zero range underflows (below the
-    smallest normal number, where the variances and distances lose their precision). So a
-    column's range must be 0 or within about 1.5e-154 .. 1.3e154."""
-    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        mean = A.mean(axis=0)
-        spread = np.max(A, axis=0) - np.min(A, axis=0)
-        squared = spread * spread
-        too_large = ~(np.isfinite(mean) & np.isfinite(squared))
-        too_small = (spread > 0.0) & (squared < _TINY)
-    for bad, what in ((too_large, "too large to standardize: its mean or squared range overflows"),
-                      (too_small, "too small to standardize: its squared range underflows")):
-        if bad.any():
-            j = int(np.argmax(bad))
-            label = f"{name}[:, {j}]" + (f" ({column_names[j]})" if column_names is not None else "")
-            raise ValueError(
-                f"{label} is {what.split(':')[0]}: it spans {np.min(A[:, j]):.3g} .. {np.max(A[:, j]):.3g} "
-                f"and {what.split(': ')[1]} (a range must be 0 or within about 1.5e-154 .. 1.3e154); rescale "
-                "the data (e.g. change its units)")
-
-
 def _check_finite(a: np.ndarray, name: str) -> None:
     ok = np.isfinite(a)
     if not ok.all():
@@ -219,8 +172,8 @@ def _check_finite(a: np.ndarray, name: str) -> None:
 
 
 def _validate_xy(X, Y) -> tuple[np.ndarray, np.ndarray]:
-    X = _real_array(X, "X")  # a copy: we keep it
-    Y = _real_array(Y, "Y")
+    X = check_array(X, "X", finite=False)  # a copy: we keep it
+    Y = check_array(Y, "Y", finite=False)
     if X.ndim == 1:
         X = X.reshape(-1, 1)
     if X.ndim != 2:
@@ -240,8 +193,8 @@ def _validate_xy(X, Y) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("Y has no columns: need at least one output (p >= 1)")
     _check_finite(X, "X")
     _check_finite(Y, "Y")
-    _check_data_scale(X, "X")
-    _check_data_scale(Y, "Y")
+    check_data_scale(X, "X")
+    check_data_scale(Y, "Y")
     return np.ascontiguousarray(X), Y
 
 
@@ -364,21 +317,6 @@ def _newton_polish(f, theta, lo, hi, *, max_iter: int = 6, h: float = 1e-5):
             break
         theta, lml, g = cand, lml_c, g_c
     return theta
-
-
-def _query_array(q) -> np.ndarray:
-    """A query as a float64 array; ValueError for entries that are not real numbers (complex
-    values are rejected, never truncated to their real part; bool and str are not numbers)."""
-    if type(q) is not np.ndarray:
-        try:
-            q = np.asarray(q)
-        except Exception:  # noqa: BLE001 - ragged sequences and odd objects
-            raise ValueError(f"query must be an array of real numbers, got {q!r}") from None
-    if q.dtype != np.float64:
-        if q.dtype.kind not in "iuf":
-            raise ValueError(f"query must hold real numbers, got dtype {q.dtype}")
-        q = q.astype(np.float64)
-    return q
 
 
 # ----------------------------------------------------------------------------------------------
@@ -693,7 +631,7 @@ class GPR:
         return R
 
     def _as_query(self, q):
-        q = _query_array(q)
+        q = query_array(q)
         if q.ndim == 1 and q.shape[0] == self._m:
             for v in q.tolist():
                 if not math.isfinite(v):
@@ -720,7 +658,7 @@ class GPR:
 
         return_var: also the latent (noise-free) predictive variance in original units, same shape.
         """
-        q = _query_array(q)
+        q = query_array(q)
         if return_var is not False and return_var is not True:
             check_bool(return_var, "GPR.predict: return_var")
         u = self._single_query_row(q)
@@ -734,7 +672,7 @@ class GPR:
     def predict_with_variance(self, q):
         """(mean, var, normalized) in one pass: mean and latent variance as in :meth:`predict`,
         plus the shared normalized variance s / sigma_f^2 in [0, 1] (float, or (k,) for a batch)."""
-        q = _query_array(q)
+        q = query_array(q)
         u = self._single_query_row(q)
         if u is not None:
             mean = self._zt_sf2 @ u
@@ -795,7 +733,7 @@ class GPR:
             log_sn = math.log(hp.sigma_n) if hp.sigma_n > 0.0 else -math.inf  # sigma_n = 0 allowed here
             theta = np.concatenate([np.log(hp.length_scales), [math.log(hp.sigma_f), log_sn]])
         else:
-            theta = _real_array(theta, "theta")
+            theta = check_array(theta, "theta", finite=False)
             if theta.shape != (m + 2,):
                 raise ValueError(f"theta has {theta.size} entries, expected m + 2 = {m + 2}")
             _check_finite(theta, "theta")

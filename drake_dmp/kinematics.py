@@ -2,7 +2,8 @@
 
 :class:`SerialChainKinematics` gives such an ``fk`` / ``jacobian`` pair for a point of any
 serial chain of revolute and prismatic joints of a MultibodyPlant (read once from the plant's
-joint frames, then numpy only).
+joint frames, then numpy only). :func:`point_jacobians` and :func:`grasp_posture_ik` use the
+plant itself (its Jacobians; Drake's InverseKinematics).
 
 Generic: the robot enters only through a forward kinematics ``fk(theta) -> p`` and its
 translational Jacobian ``jacobian(theta) -> J = dp/dtheta``, both vectorized over leading batch
@@ -44,8 +45,8 @@ import numpy as np
 
 from drake_dmp.robots import hoap3_arm_fk, hoap3_arm_jacobian, hoap3_arm_limits
 
-__all__ = ["IKError", "solve_position_ik", "track_path_ik", "SerialChainKinematics", "hoap3_fk",
-           "hoap3_jacobian", "hoap3_ik", "hoap3_track_path"]
+__all__ = ["IKError", "solve_position_ik", "track_path_ik", "SerialChainKinematics", "point_jacobians",
+           "grasp_posture_ik", "hoap3_fk", "hoap3_jacobian", "hoap3_ik", "hoap3_track_path"]
 
 
 class IKError(ValueError):
@@ -488,6 +489,68 @@ class SerialChainKinematics:
         if self._any_prismatic:
             J[..., self._prismatic, :] = axes[..., self._prismatic, :]
         return np.swapaxes(J, -1, -2)
+
+
+# --------------------------------------------------------------------------------------------
+# With the plant
+# --------------------------------------------------------------------------------------------
+
+
+def point_jacobians(plant, q, *, frame_name: str, p_FQ=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Translational Jacobians dp_WQ/dv (n, 3, nv) of the point Q (``p_FQ``, m, in frame
+    ``frame_name``) of a finalized ``plant`` at its configurations ``q`` (n, nq), from the plant's
+    ``CalcJacobianTranslationalVelocity`` (expressed in world; m/rad for revolute joints). E.g.
+    the map J^T from a force at Q to joint torques (:func:`drake_dmp.analysis.point_force_from_torques`)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if q.ndim != 2 or q.shape[1] != plant.num_positions():
+        raise ValueError(f"point_jacobians: q must be (n, {plant.num_positions()}) (the plant's positions), "
+                         f"got {q.shape}")
+    if not plant.HasFrameNamed(frame_name):
+        raise ValueError(f"point_jacobians: the plant has no frame named {frame_name!r}")
+    world, frame, context = plant.world_frame(), plant.GetFrameByName(frame_name), plant.CreateDefaultContext()
+    out = np.empty((len(q), 3, plant.num_velocities()))
+    for i, qi in enumerate(q):
+        plant.SetPositions(context, qi)
+        out[i] = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame,
+                                                         np.asarray(p_FQ, dtype=float), world, world)
+    return out
+
+
+def grasp_posture_ik(plant, *, frame_name: str, p_WQ, axis_F, direction_W, max_angle: float, q_nominal,
+                     kin: SerialChainKinematics | None = None) -> np.ndarray:
+    """The configuration (nq,) of ``plant`` closest to ``q_nominal`` that puts the origin of frame
+    ``frame_name`` at ``p_WQ`` (m) with its axis ``axis_F`` (in F) within ``max_angle`` (rad) of
+    ``direction_W`` (in world): a grasp posture with an approach direction. Drake's
+    InverseKinematics (quadratic cost ||q - q_nominal||^2, started at ``q_nominal``); with
+    ``kin`` (the :class:`SerialChainKinematics` of the same point, all the plant's positions) the
+    solution is polished by :func:`solve_position_ik` with itself as the rest posture (so that
+    posture is a fixed point of that IK's redundancy rule). ValueError naming the frame, the point
+    and the solver's result if no such posture is found.
+    """
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.solvers import Solve
+
+    p = np.asarray(p_WQ, dtype=float)
+    nominal = np.asarray(q_nominal, dtype=float)
+    ik, world = InverseKinematics(plant), plant.world_frame()
+    frame = plant.GetFrameByName(frame_name)
+    ik.AddPositionConstraint(frame, np.zeros(3), world, p, p)
+    ik.AddAngleBetweenVectorsConstraint(frame, np.asarray(axis_F, dtype=float), world,
+                                        np.asarray(direction_W, dtype=float), 0.0, float(max_angle))
+    prog = ik.get_mutable_prog()
+    prog.AddQuadraticErrorCost(np.eye(plant.num_positions()), nominal, ik.q())
+    prog.SetInitialGuess(ik.q(), nominal)
+    result = Solve(prog)
+    if not result.is_success():
+        raise ValueError(f"grasp_posture_ik: no posture with frame {frame_name!r} at {p} and its axis {axis_F} "
+                         f"within {max_angle:g} rad of {direction_W} (InverseKinematics: "
+                         f"{result.get_solution_result()})")
+    q = result.GetSolution(ik.q())
+    if kin is None:
+        return q
+    return solve_position_ik(p, fk=kin.fk, jacobian=kin.jacobian, theta_init=q, theta_rest=q, limits=kin.limits)
 
 
 # --------------------------------------------------------------------------------------------

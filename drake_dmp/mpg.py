@@ -18,10 +18,11 @@ import numpy as np
 from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
-from drake_dmp._validate import check_bool, check_choice, check_integer, is_integer as _is_integer
+from drake_dmp._validate import (check_bool, check_choice, check_data_scale as _check_data_scale, check_integer,
+                                 check_restarts, is_integer as _is_integer, query_array as _query_array)
 from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpParams, _check_n_basis,
                            _check_ridge, _vector_entry_name, fit_dmp, param_vector_size)
-from drake_dmp.gpr import GPR, GprHyperparams, _check_data_scale, _query_array, check_restarts
+from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["HYPERPARAM_OUTPUTS", "MPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
 

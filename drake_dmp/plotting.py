@@ -5,7 +5,7 @@ Paths and boxes are (n, 3) arrays and (lo, hi) corner pairs in one frame; time s
 time vector t (n,) and samples along the first axis (n,) / (n, k), as the Drake loggers give
 them transposed (``log.data().T``)::
 
-    from drake_dmp.plotting import error_maps, figure, plot_joints, plot_paths_3d, plot_xyz
+    from drake_dmp.plotting import error_maps, figure, plot_joints, plot_paths_2d, plot_paths_3d, plot_xyz
 
     fig = figure(figsize=(10, 4))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
@@ -19,7 +19,7 @@ them transposed (``log.data().T``)::
 import numpy as np
 
 __all__ = ["XYZ_COLORS", "figure", "box_edges", "draw_box", "draw_rect", "set_equal_3d", "plot_paths_3d",
-           "intervals", "shade_intervals", "plot_joints", "plot_xyz", "error_maps"]
+           "plot_paths_2d", "intervals", "shade_intervals", "plot_joints", "plot_xyz", "error_maps"]
 
 #: The colours of the x, y and z components in :func:`plot_xyz`.
 XYZ_COLORS = ("tab:blue", "tab:orange", "tab:purple")
@@ -78,6 +78,22 @@ def plot_paths_3d(ax, paths, *, boxes=(), around=None, label=None, box_style=Non
     if around is None:
         around = np.vstack(paths + [np.asarray(b, dtype=float).reshape(-1, 3) for b in boxes])
     set_equal_3d(ax, around)
+    return lines
+
+
+def plot_paths_2d(ax, paths, *, axes=(1, 2), boxes=(), label=None, box_style=None, **kwargs) -> list:
+    """Draws the coordinates ``axes`` (e.g. (1, 2): y-z) of the ``paths`` (each (n, 3)) and the
+    outlines of the ``boxes`` ((lo, hi) pairs) on a 2-D axis, equal scales, axes labelled in m.
+    ``label`` names the first path only; ``kwargs`` style the paths, ``box_style`` the boxes
+    (default thin grey). Returns the paths' lines."""
+    i, j = axes
+    lines = [ax.plot(p[:, i], p[:, j], label=label if k == 0 else None, **kwargs)[0]
+             for k, p in enumerate(np.asarray(p, dtype=float).reshape(-1, 3) for p in paths)]
+    for lo, hi in boxes:
+        draw_rect(ax, lo, hi, axes=axes, **(box_style or {"color": "0.6", "lw": 0.6}))
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[i]} (m)")
+    ax.set_ylabel(f"{'xyz'[j]} (m)")
     return lines
 
 

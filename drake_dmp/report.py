@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._io import as_path, atomic_write
+from drake_dmp._validate import is_integer
 
 __all__ = ["Report", "Section", "ComparisonRow", "atomic_write_text", "to_jsonable"]
 
@@ -111,6 +112,12 @@ class Section:
         return "\n\n".join(b.strip("\n") for b in self.blocks if b.strip())
 
 
+def _check_str(value, where: str) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{where} must be a str, got {type(value).__name__}: {value!r}"[:200])
+    return value
+
+
 def _json_field(data: dict, key: str, kind: type, default):
     value = data.get(key, default)
     return _json_item(value, kind, key)
@@ -153,6 +160,7 @@ class Report:
         return slug or "section"
 
     def section(self, key: str) -> Section:
+        _check_str(key, "Report.section: key")
         for s in self.sections:
             if s.key == key:
                 return s
@@ -164,6 +172,10 @@ class Report:
         Replacing keeps the section's position and drops its old blocks, comparison rows and
         results.
         """
+        _check_str(title, "Report.add_section: title")
+        _check_str(markdown, "Report.add_section: markdown")
+        if key is not None:
+            _check_str(key, "Report.add_section: key")
         key = self._slug(title) if key is None else str(key)
         new = Section(key=key, title=title, blocks=[markdown] if markdown else [])
         for i, s in enumerate(self.sections):
@@ -179,6 +191,7 @@ class Report:
 
     def _target(self, section: str | None) -> Section:
         if section is not None:
+            _check_str(section, "section")
             return self.section(section)
         if self._current is None:
             raise ValueError("add a section first (add_section) or name one with section=")
@@ -186,6 +199,7 @@ class Report:
 
     def add_text(self, markdown: str, *, section: str | None = None) -> None:
         """Append a Markdown block to ``section`` (default: the current section)."""
+        _check_str(markdown, "Report.add_text: markdown")
         self._target(section).blocks.append(markdown)
 
     def add_figure(self, name: str, fig, *, caption: str = "", section: str | None = None,
@@ -194,6 +208,14 @@ class Report:
 
         Returns the PNG path. ``close`` closes the figure afterwards.
         """
+        _check_str(name, "Report.add_figure: name")
+        _check_str(caption, "Report.add_figure: caption")
+        if not callable(getattr(fig, "savefig", None)):
+            raise TypeError(f"Report.add_figure: fig must be a matplotlib figure, got {type(fig).__name__}")
+        if not (is_integer(dpi) and isinstance(dpi, (int, np.integer)) and 1 <= dpi <= 10_000):
+            raise ValueError(f"Report.add_figure: dpi must be an integer in [1, 10000], got {dpi!r}")
+        if not isinstance(close, (bool, np.bool_)):
+            raise TypeError(f"Report.add_figure: close must be True or False, got {close!r}")
         if name.endswith(".png"):
             name = name[:-4]
         if not _NAME_RE.match(name):
@@ -215,13 +237,18 @@ class Report:
 
     def add_comparison_row(self, quantity: str, paper, ours, note: str = "", *,
                            section: str | None = None) -> None:
-        """A row of the paper-vs-ours table (belongs to ``section``, default the current one)."""
+        """A row of the paper-vs-ours table (belongs to ``section``, default the current one).
+        ``paper``, ``ours`` and ``note`` are printed with ``str()``."""
+        _check_str(quantity, "Report.add_comparison_row: quantity")
         key = self._target(section).key if (section is not None or self._current) else "general"
         self.rows.append(ComparisonRow(section=key, quantity=str(quantity), paper=str(paper),
                                        ours=str(ours), note=str(note)))
 
     def add_results(self, key: str, numbers: dict) -> None:
-        """Store numbers under ``summary.json["results"][key]`` (replacing earlier ones)."""
+        """Store numbers (a dict) under ``summary.json["results"][key]`` (replacing earlier ones)."""
+        _check_str(key, "Report.add_results: key")
+        if not isinstance(numbers, dict):
+            raise TypeError(f"Report.add_results: numbers must be a dict, got {type(numbers).__name__}")
         self.results[str(key)] = to_jsonable(numbers)
 
     # ---------------------------------------------------------------- output
@@ -277,7 +304,7 @@ class Report:
         Raises:
             ValueError: ``summary.json`` exists but is not a report summary of a known version.
         """
-        out_dir = Path(out_dir)
+        out_dir = as_path(out_dir, "Report.load: out_dir")
         path = out_dir / "summary.json"
         if not path.is_file():
             return cls(out_dir, **kwargs)

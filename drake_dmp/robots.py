@@ -114,6 +114,7 @@ __all__ = [
     "hoap3_arm_limits",
     "hoap3_arm_fk",
     "hoap3_arm_jacobian",
+    "hoap3_chest_and_point_in_world",
     "HOAP3_MIRROR",
     "mirror_database",
     "ARM_FILE_SUFFIXES",
@@ -585,6 +586,24 @@ def hoap3_arm_jacobian(theta, *, side: str = "right") -> np.ndarray:
         return _right_arm_jacobian(theta)
     # p_L(theta) = M p_R(-theta)  =>  J_L(theta) = -M J_R(-theta).
     return -_MIRROR[:, None] * _right_arm_jacobian(-theta)
+
+
+def hoap3_chest_and_point_in_world(q_base, p_C) -> tuple[np.ndarray, np.ndarray]:
+    """The chest origin p_WC (n, 3) and the points p_C (n, 3) of the CHEST frame in world (m),
+    from the planar base joints (x m, y m, yaw rad) = ``q_base[:, :3]`` (:data:`HOAP3_BASE_JOINTS`;
+    extra columns, e.g. the arms', are ignored): the waist at (x, y, :data:`HOAP3_WAIST_HEIGHT`)
+    turned by yaw about z, the chest at :data:`HOAP3_P_WAIST_CHEST` in it (e.g. the hand's
+    :func:`hoap3_arm_fk` along a walk)."""
+    q_base, p_C = np.asarray(q_base, dtype=float), np.asarray(p_C, dtype=float)
+    if q_base.ndim != 2 or q_base.shape[1] < 3 or p_C.shape != (q_base.shape[0], 3):
+        raise ValueError(f"hoap3_chest_and_point_in_world: q_base must be (n, >= 3) and p_C (n, 3), got "
+                         f"{q_base.shape} and {p_C.shape}")
+    x, y, yaw = q_base[:, 0], q_base[:, 1], q_base[:, 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    w = np.asarray(HOAP3_P_WAIST_CHEST)
+    chest = np.column_stack([x + c * w[0] - s * w[1], y + s * w[0] + c * w[1],
+                             np.full_like(x, HOAP3_WAIST_HEIGHT + w[2])])
+    return chest, chest + np.column_stack([c * p_C[:, 0] - s * p_C[:, 1], s * p_C[:, 0] + c * p_C[:, 1], p_C[:, 2]])
 
 
 # ---------------------------------------------------------------------------------------------

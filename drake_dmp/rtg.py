@@ -26,12 +26,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from drake_dmp._validate import check_array, check_choice, check_integer, is_integer, positive_finite
+from drake_dmp._validate import (check_array, check_choice, check_data_scale as _check_data_scale, check_integer,
+                                 check_restarts, is_integer, positive_finite)
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
 from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpParams, _basis_matrix,
                            _check_n_basis, _forcing_target, basis_centers_widths, estimate_derivatives,
                            param_vector_size)
-from drake_dmp.gpr import GPR, GprHyperparams, _check_data_scale, check_restarts
+from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["RTG", "default_influence_radius"]
 

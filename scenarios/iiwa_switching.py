@@ -87,7 +87,7 @@ def _summary_line(numbers: dict) -> str:
 
 def main(argv=None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp.experiments._cli import (check_config_file, check_out_dir, load_config_or_exit,
+    from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit,
                                             load_report_or_exit, save_and_report)
 
     parser = _parser()
@@ -97,7 +97,7 @@ def main(argv=None) -> dict:
     matplotlib.use("Agg")
 
     from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.experiments._results import load_result
+    from drake_dmp.results import load_result
 
     if args.report_only is not None:
         if not args.report_only.is_dir():

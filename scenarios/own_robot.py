@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> dict:
-    from drake_dmp.experiments._cli import check_out_dir
+    from drake_dmp._cli import check_out_dir
 
     parser = _parser()
     args = parser.parse_args(argv)

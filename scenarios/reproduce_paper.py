@@ -116,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp.experiments._cli import (check_config_dir, check_config_file, check_out_dir,
+    from drake_dmp._cli import (check_config_dir, check_config_file, check_out_dir,
                                             load_config_or_exit, load_report_or_exit, report_only,
                                             save_and_report)
 

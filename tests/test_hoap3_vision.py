@@ -213,6 +213,37 @@ def test_vision_faults_do_not_make_the_arm_jump(setup):
     assert f["final_error_mm"] < 10.0  # measured 6.2 mm
 
 
+def test_vision_dmp_chain_builder_mirrors_and_low_passes_the_estimate(setup):
+    """add_vision_dmp_chain: reflection gains around the NoisyVision and the query low-pass
+    before the GPR (the query port of the chain), as simulate_arm wires them for the left arm."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_dmp.systems.builders import add_arm_with_impedance_control, add_vision_dmp_chain
+
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="hoap3_left_arm", time_step=0.001)
+    p_left = np.array([0.2, 0.1, -0.02])
+    source = builder.AddSystem(ConstantVectorSource(p_left))
+    seen = hv.MIRROR * setup.vision_error.estimate(hv.MIRROR * p_left)
+    vision, query_filter, chain = add_vision_dmp_chain(
+        builder, arm=arm, mpg=setup.mpg("left"), p_WO_true_port=source.get_output_port(),
+        vision_config=setup.vision_config, seed=3, reflection=hv.MIRROR, query_filter_time_constant=0.05,
+        initial_query=seen, sampled=False)
+    diagram = builder.Build()
+    names = {system.get_name() for system in diagram.GetSystems()}
+    assert {"mirror_in", "mirror_out", "query_filter", "noisy_vision", "gpr_query", "dmp"} <= names
+    assert chain.query_port.get_system() is query_filter
+    context = diagram.CreateDefaultContext()
+    vision.set_estimate(vision.GetMyMutableContextFromRoot(context), hv.MIRROR * seen)
+    mirror_out = diagram.GetSubsystemByName("mirror_out")
+    np.testing.assert_allclose(mirror_out.get_output_port().Eval(mirror_out.GetMyContextFromRoot(context)), seen)
+    np.testing.assert_allclose(  # the mirrored object enters the vision
+        vision.GetInputPort("p_WO_true").Eval(vision.GetMyContextFromRoot(context)), hv.MIRROR * p_left)
+    query_filter.set_initial_output_value(query_filter.GetMyMutableContextFromRoot(context), seen)
+    np.testing.assert_allclose(chain.query_port.Eval(query_filter.GetMyContextFromRoot(context)), seen)
+
+
 # ------------------------------------------------------------------------------ report and CLI
 
 

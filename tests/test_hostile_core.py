@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import drake_dmp as dd
-from drake_dmp import _io, dmp, gpr, loo, minjerk, mpg, report, rtg
+from drake_dmp import dmp, gpr, loo, minjerk, mpg, report, rtg
 from drake_dmp.gpr import GprWarning
 
 from conftest import reach
@@ -212,7 +212,40 @@ def _entries(tmp: Path):
                                    "hugelist"}}),
         "Report": (report.Report, dict(out_dir=lambda: tmp / "report", title="t", intro="", figures_dir="figures"),
                    {}, {"out_dir": {"str"}, "title": {"str"}, "intro": {"str"}, "figures_dir": {"str"}}),
+        "Report.section": (lambda **k: _report(tmp).section(**k), dict(key="a"), {}, {}),
+        "Report.add_section": (lambda **k: _report(tmp).add_section(**k), dict(title="T", markdown="", key=None), {},
+                               {"title": {"str"}, "markdown": {"str"}, "key": {"None", "str"}}),
+        "Report.add_text": (lambda **k: _report(tmp).add_text(**k), dict(markdown="x", section=None), {},
+                            {"markdown": {"str"}, "section": {"None"}}),
+        "Report.add_figure": (lambda **k: _report(tmp).add_figure(**k), dict(name="f", fig=lambda: _figure(),
+                                                                            caption="", section=None, dpi=20,
+                                                                            close=False), {},
+                              {"name": {"str"}, "caption": {"str"}, "section": {"None"}, "close": {"bool"}}),
+        # paper, ours and note are printed with str(): any value is valid
+        "Report.add_comparison_row": (lambda **k: _report(tmp).add_comparison_row(**k),
+                                      dict(quantity="q", paper="1", ours="2", note="", section=None), {},
+                                      {"quantity": {"str"}, "section": {"None"}, "paper": set(HOSTILE),
+                                       "ours": set(HOSTILE), "note": set(HOSTILE)}),
+        "Report.add_results": (lambda **k: _report(tmp).add_results(**k), dict(key="a", numbers={"x": 1.0}), {},
+                               {"key": {"str"}}),
+        "Report.load": (report.Report.load, dict(out_dir=lambda: tmp), {}, {"out_dir": {"str"}}),
     }
+
+
+def _report(tmp: Path) -> report.Report:
+    r = report.Report(tmp / "r")
+    r.add_section("A", "text", key="a")
+    return r
+
+
+@functools.lru_cache(maxsize=None)
+def _figure():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.plot([0, 1], [0, 1])
+    return fig
 
 
 def _evaluate(base: dict) -> dict:
@@ -222,7 +255,7 @@ def _evaluate(base: dict) -> dict:
 def _finite(value) -> bool:
     """A defined result: every number in it is finite."""
     if value is None or isinstance(value, (str, bool, Path, dd.DmpConfig, dd.TrajectoryDatabase, dd.Example,
-                                           report.Report, dd.GprHyperparams)):
+                                           report.Report, report.Section, dd.GprHyperparams)):
         return True
     if isinstance(value, dd.DmpParams):
         return _finite(value.to_vector())
@@ -254,9 +287,11 @@ def _run_case(call, kwargs, arg: str, alias: str | None, ok: set, hostile: str):
         warnings.simplefilter("error", np.exceptions.ComplexWarning)
         try:
             result = call(**kwargs)
-        except (ValueError, TypeError, FileNotFoundError) as err:
-            # FileNotFoundError: a file name that does not exist ("no such file: 1")
-            words = {arg, alias} - {None} | ({"no such file"} if isinstance(err, FileNotFoundError) else set())
+        except (ValueError, TypeError, FileNotFoundError, KeyError) as err:
+            # FileNotFoundError: a file name that does not exist ("no such file: 1"); KeyError: a
+            # report section that does not exist ("report has no section '1'")
+            words = {arg, alias} - {None} | ({"no such file"} if isinstance(err, FileNotFoundError) else set()) \
+                | ({"no section"} if isinstance(err, KeyError) else set())
             assert hostile not in ok, f"{arg}={hostile}: listed as valid input but raised {err!r}"
             assert any(w in str(err) for w in words), f"{arg}={hostile}: the message does not name {words}: {err}"
             return "error"
@@ -305,7 +340,14 @@ def test_the_matrix_covers_every_public_function_and_method():
             if inspect.isfunction(obj) or dataclasses.is_dataclass(obj) or public in ("TrajectoryDatabase",):
                 if public not in covered:
                     missing.append(public)
-    # Covered elsewhere: dmp_time_derivatives is the unchecked inner-loop kernel (documented);
+            if inspect.isclass(obj):  # methods that take arguments
+                for method, member in vars(obj).items():
+                    func = member.__func__ if isinstance(member, (classmethod, staticmethod)) else member
+                    if (not method.startswith("_") and inspect.isfunction(func)
+                            and set(inspect.signature(func).parameters) - {"self", "cls", "kwargs"}
+                            and f"{public}.{method}" not in covered):
+                        missing.append(f"{public}.{method}")
+    # Not in the matrix: dmp_time_derivatives is the unchecked inner-loop kernel (documented);
     # LooResult, ParamsVariance, Section, ComparisonRow are result records built by the code.
     assert set(missing) <= {"dmp_time_derivatives", "LooResult", "ParamsVariance", "Section", "ComparisonRow"}, missing
 
@@ -317,7 +359,7 @@ VALID_CASES = sum(len(ok.get(arg, set())) for name, arg in ARGUMENTS
 
 def test_hostile_case_count():
     """The numbers docs/ROBUSTNESS.md reports (update both together)."""
-    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (59, 176, 2112, 1975)
+    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (66, 196, 2352, 2165)
 
 
 # ---------------------------------------------------------------------------------------------

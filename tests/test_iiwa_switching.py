@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_dmp.experiments import iiwa_switching as isw
-from drake_dmp.experiments._results import ExperimentResult, load_result, save_result
+from drake_dmp.results import ExperimentResult, load_result, save_result
 from drake_dmp.report import Report
 from drake_dmp.robots import default_iiwa_switcher_config
 from drake_dmp.systems.gpr_query import SampledGprQuerySystem
@@ -137,11 +137,12 @@ def test_sample_timer_times_every_sample_outside_the_system(trained):
 def test_the_loop_is_built_from_the_library_systems(trained):
     scene, model = trained.scene, trained.model
     p_start = isw.scenario_start(scene)
-    loop = isw.build_closed_loop(scene, model, p_start=p_start, q_start=isw.start_configuration(scene, p_start))
-    names = {loop.diagram.GetSubsystemByName(n).__class__.__module__ for n in (
+    diagram, loop = isw.build_closed_loop(scene, model, p_start=p_start,
+                                          q_start=isw.start_configuration(scene, p_start))
+    names = {diagram.GetSubsystemByName(n).__class__.__module__ for n in (
         "end_effector", "primitive_selector", "gpr_query", "dmp", "grasp_monitor", "switcher", "controller")}
     assert all(m.startswith("drake_dmp.systems.") or m.startswith("pydrake") for m in names)
-    assert loop.gpr.mpgs == model.mpgs and loop.gpr.HasInputPort("primitive")
+    assert loop.gpr_query.mpgs == model.mpgs and loop.gpr_query.HasInputPort("primitive")
     assert set(loop.loggers) >= {"state", "mode", "primitive", "active", "query_used", "gripper_closed",
                                  "force_W", "q_desired", "tau_external"}
     assert "query" not in loop.loggers  # recomputed from the state by simulate()

@@ -1063,7 +1063,8 @@ def test_non_finite_query_in_the_loop_names_the_system(sampled):
     system = cls(small_mpg())
     context = system.CreateDefaultContext()
     system.GetInputPort("query").FixValue(context, [0.3, np.nan, 0.2])
-    with pytest.raises(ValueError, match=rf"{cls.__name__}: input 'query' at t = 0 s: query q\[1\] is not finite"):
+    # The one non-finite input rule (drake_dmp.systems._ports): system, port, entry and time.
+    with pytest.raises(ValueError, match=rf"{cls.__name__} '.*': input port 'query' entry 1 is nan at t = 0 s"):
         if sampled:
             system.CalcForcedDiscreteVariableUpdate(context, system.AllocateDiscreteVariables())
         else:

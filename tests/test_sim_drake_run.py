@@ -18,7 +18,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_dmp.experiments import sim_drake_run as sdr
 from drake_dmp.experiments import sim_generalization as sg
-from drake_dmp.experiments._results import load_result, save_result
+from drake_dmp.results import load_result, save_result
 from drake_dmp.experiments.sim_drake_run import loop as sdr_loop
 from drake_dmp.experiments.sim_drake_run import metrics as sdr_metrics
 from drake_dmp.systems.builders import ClosedLoopConfig

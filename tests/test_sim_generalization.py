@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_load_typed
 
+from drake_dmp import evaluation as ev
 from drake_dmp.experiments import sim_generalization as sg
-from drake_dmp.experiments._results import load_result, save_result
+from drake_dmp.results import load_result, save_result
 from drake_dmp.experiments.sim_generalization import metrics
 from drake_dmp.grids import grid_points
 from drake_dmp.report import Report
@@ -196,21 +197,22 @@ def test_report_findings_follow_the_numbers(tiny):
 
 def test_finding_helpers():
     ns = [6, 10, 14, 18, 27]
-    assert metrics.within_tolerance_from(ns, [3.0, 1.2, 1.05, 1.0, 1.02], 0.1) == 14
+    assert ev.stable_from(ns, [3.0, 1.2, 1.05, 1.0, 1.02], tolerance=0.1) == 14
     # A later N that leaves the tolerance again moves the point beyond it.
-    assert metrics.within_tolerance_from(ns, [3.0, 1.0, 1.2, 1.05, 1.02], 0.1) == 18
-    assert metrics.within_tolerance_from(ns, [1.0, 1.0, 1.0, 1.0, 2.0], 0.1) is None
-    assert metrics.is_flat([2.24, 2.25, 2.246]) and not metrics.is_flat([1.0, 1.2])
-    assert metrics.is_increasing([1, 2, 3]) and not metrics.is_increasing([1, 3, 2]) and not metrics.is_increasing([1])
+    assert ev.stable_from(ns, [3.0, 1.0, 1.2, 1.05, 1.02], tolerance=0.1) == 18
+    assert ev.stable_from(ns, [1.0, 1.0, 1.0, 1.0, 2.0], tolerance=0.1) is None
+    assert ev.is_flat([2.24, 2.25, 2.246]) and not ev.is_flat([1.0, 1.2])
+    assert ev.is_increasing([1, 2, 3]) and not ev.is_increasing([1, 3, 2]) and not ev.is_increasing([1])
     # The paper's box in CHEST coordinates: nearest point 0.128 m from the shoulder, inside the
     # 0.160 m the elbow range allows.
     cfg = sg.SimGeneralizationConfig()
-    near = metrics.nearest_box_distance(metrics.shoulder_position(), cfg.box_lo, cfg.box_hi)
+    near = ev.distance_outside_box(metrics.shoulder_position(), lo=cfg.box_lo, hi=cfg.box_hi)
     assert near == pytest.approx(np.hypot(0.10, 0.08))
     r_min, r_max = metrics.reach_shell()
     assert near < r_min and r_min == pytest.approx(0.1597, abs=1e-3) and r_max == pytest.approx(0.282, abs=1e-3)
-    assert metrics.spread(np.array([[0.0, 0, 0], [1, 1, 1], [0.1, 0, 0], [0.9, 1, 1]]), 2) == [0, 1]
-    assert metrics.lattice_class(np.array([[0.1, 0.1, 0.1], [0.1, 0.115, 0.1]]), np.zeros(3), 0.05).tolist() == [3, 2]
+    assert ev.farthest_point_subset(np.array([[0.0, 0, 0], [1, 1, 1], [0.1, 0, 0], [0.9, 1, 1]]), k=2) == [0, 1]
+    assert ev.lattice_class(np.array([[0.1, 0.1, 0.1], [0.1, 0.115, 0.1]]), origin=np.zeros(3),
+                            spacing=0.05).tolist() == [3, 2]
 
 
 def test_load_config_default_file():

@@ -211,3 +211,22 @@ def test_named_signals_of_the_closed_loop(mpg, tmp_path):
     raw_q, raw_qd = raw.data()[:3], handles.logs(simulator.get_context())["q_desired"].data()
     np.testing.assert_allclose(error.max, np.max(np.abs(raw_q - raw_qd), axis=1), rtol=1e-12)
     assert error.names == ("joint1", "joint2", "joint3")
+
+
+@pytest.mark.parametrize("text, full, message", [
+    ("quick:\n  query_perod: 0.05\n", False, r"c\.yaml: ClosedLoopConfig\.query_perod: .*unknown"),
+    ("quick:\n  robot: iiwa\n  query_period: abc\n", False, r"c\.yaml: ClosedLoopConfig\.query_period: .*'abc'"),
+    ("robot: [1]\n", False, r"c\.yaml: ClosedLoopConfig\.robot: "),
+    ("quick: {}\n", True, r"c\.yaml has no 'full' entry \(it has \['quick'\]\)"),
+    ("a: [\n", False, r"c\.yaml: not readable YAML"),
+])
+def test_yaml_config_errors_name_the_file_and_the_key(tmp_path, text, full, message):
+    """Issue 15: a YAML error names the file and the key (the scenario CLIs turn it into a
+    one-line usage error)."""
+    from drake_dmp.config import load_sized_config
+    from drake_dmp.systems import ClosedLoopConfig
+
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_sized_config(ClosedLoopConfig, path, full=full)

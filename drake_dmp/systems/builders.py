@@ -702,10 +702,11 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
                              grasp_point=None, grasp_tolerance: float = 0.01, grasp_speed: float = 0.02,
                              switcher_config: StiffnessSwitcherConfig | None = None, regenerate: bool = True,
                              restart_on_release: bool = True, log_period: float | None = None,
-                             log_query: bool = False):
+                             log_query: bool = False) -> "SwitchingHandles":
     """Adds the loop of the paper's Sec. 3.3 to an arm added with ``constant_gains=False``:
     interaction control, two MPGs (one per side of a plane through ``p_WO``), a movement
-    generalized anew while the arm is pushed and restarted from where the arm is on release.
+    generalized anew while the arm is pushed and restarted from where the arm is on release;
+    returns a :class:`SwitchingHandles` (``handles.logs(context)`` reads the logs).
 
     Wiring (the systems' names in quotes)::
 
@@ -727,15 +728,14 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
 
     Args:
         mpgs: two MPGs of the arm's joints with 3-D (Cartesian) queries, indexed by side.
-        regenerate: False: a single DMP, generalized at the start only (selector and query
-            never enabled).
+        regenerate: False: a single DMP generalized at the start only (selector, query never enabled).
         restart_on_release: False: the DMP is never held or restarted (it runs on while pushed).
         grasp_point, grasp_tolerance, grasp_speed: of the :class:`GraspMonitor` (none if None).
         log_period: of :func:`add_loggers` (None: the plant step). Logged: its signals (``query``,
             p_WE computed in Python, only with ``log_query``) and ``primitive``, ``active``,
             ``query_used``, ``force_W`` and ``gripper_closed`` (with a grasp point).
 
-    Returns a :class:`SwitchingHandles` (``handles.logs(context)`` reads the logs). Example::
+    Example::
 
         arm = add_arm_with_impedance_control(builder, robot="iiwa", constant_gains=False)
         loop = add_switching_primitives(builder, arm=arm, mpgs=[right, left], p_WO=p_object,
@@ -757,8 +757,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
     initial_query = check_vector(initial_query, 3, f"{where}: initial_query")
     q_start = check_vector(q_start, arm.num_joints, f"{where}: q_start")
     interaction = add_interaction_control(builder, arm=arm, switcher_config=switcher_config)
-    mode = interaction.mode_port
-    point = add_end_effector_point(builder, plant=arm.plant, frame_name=frame_name)
+    mode, point = interaction.mode_port, add_end_effector_point(builder, plant=arm.plant, frame_name=frame_name)
     p_WE = point.GetOutputPort("p_WE")
     enable = mode if regenerate else builder.AddNamedSystem("never", ConstantVectorSource([0.0])).get_output_port()
     side = int(np.dot(initial_query - p_WO, check_vector(normal_W, 3, f"{where}: normal_W")) >= 0.0)

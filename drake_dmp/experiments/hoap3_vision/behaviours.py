@@ -1,16 +1,18 @@
-"""The Sec. 3.2 behaviours: each runs its closed loops (or GPR queries) and returns
-``(numbers, logs)``: the JSON-able numbers of its report section and the log groups
-(name -> arrays) its figures are drawn from. The report code reads only those."""
+"""The Sec. 3.2 behaviours: each runs its closed loops (or GPR queries) and returns ``(numbers,
+logs)``: the JSON-able numbers of its report section and its log groups (name -> arrays):
+``training``, ``static``, ``accuracy``, ``moving`` (+ ``moving_no_filter``,
+``moving_goal_and_query_filter``), ``walking``, ``left_arm`` (+ ``left_arm_right``), ``faults``
+(+ ``faults_no_gate``, ``faults_reference``: the ``moving`` run, saved once)."""
 
 import dataclasses
 
 import numpy as np
 
+from drake_dmp.analysis import path_distance, resample_by_arc_length
 from drake_dmp.dmp import rollout
 from drake_dmp.experiments.hoap3_vision.demos import Setup, fk_left, fk_right
 from drake_dmp.experiments.hoap3_vision.loop import simulate_arm, simulate_walking
-from drake_dmp.experiments.hoap3_vision.metrics import (fault_metrics, path_distance, reach_metrics,
-                                                        resample_by_arc_length, round_floats, walking_metrics)
+from drake_dmp.experiments.hoap3_vision.metrics import fault_metrics, reach_metrics, round_floats, walking_metrics
 from drake_dmp.grids import grid_points
 from drake_dmp.loo import trajectory_error
 from drake_dmp.mpg import encode_database
@@ -28,10 +30,8 @@ def log_path(group: str) -> str:
 
 
 def _hp_dict(hp) -> dict | None:
-    if hp is None:
-        return None
-    return {"length_scales_m": np.asarray(hp.length_scales).tolist(), "sigma_f": float(hp.sigma_f),
-            "sigma_n": float(hp.sigma_n)}
+    return None if hp is None else {"length_scales_m": np.asarray(hp.length_scales).tolist(),
+                                    "sigma_f": float(hp.sigma_f), "sigma_n": float(hp.sigma_n)}
 
 
 def _cached_run(setup: Setup, key: str, make):
@@ -44,24 +44,15 @@ def _static_motion(p) -> ObjectMotionConfig:
     return ObjectMotionConfig(waypoints=[list(map(float, p))], times=[0.0])
 
 
-# ------------------------------------------------------------------------- 3.2a
-
-
 def training_and_loo(setup: Setup):
     """The demonstrations, the vision-estimated queries and leave-one-out over N."""
-    c = setup.config
-    if setup.loo is None:
-        setup.run_loo()
-    loo = setup.loo
-    demos = setup.demos
+    c, demos = setup.config, setup.demos
+    loo = setup.loo if setup.loo is not None else setup.run_loo()
     lim = hoap3_arm_limits("right")
     theta_all = np.concatenate([d.theta_measured for d in demos])
     margin = np.rad2deg(np.minimum(theta_all - lim[:, 0], lim[:, 1] - theta_all).min(axis=0))
-    deviations = []
-    for d in demos:
-        straight = setup.start + np.outer(np.linspace(0, 1, 200), d.target - setup.start)
-        r = resample_by_arc_length(d.p, 200)
-        deviations.append(np.max(np.linalg.norm(r - straight, axis=1)))
+    deviations = [np.max(np.linalg.norm(resample_by_arc_length(d.p, n=200) - (
+        setup.start + np.outer(np.linspace(0, 1, 200), d.target - setup.start)), axis=1)) for d in demos]
     durations = np.array([d.duration for d in demos])
     dist = np.linalg.norm(setup.targets - setup.start, axis=1)
     e_sys = np.linalg.norm(setup.vision_error(setup.targets), axis=1)
@@ -76,47 +67,33 @@ def training_and_loo(setup: Setup):
             approximation.append(1e3 * float(np.mean([
                 trajectory_error(p, ex.t, ex.y, dt=c.dt, fk=fk_right)[1] for p, ex in zip(params, setup.db_vision)])))
     out = {
-        "n_demos": len(demos),
-        "lattice_shape": [int(n) for n in c.lattice_shape],
+        "n_demos": len(demos), "lattice_shape": [int(n) for n in c.lattice_shape],
         "spacing_m": ((setup.box_hi - setup.box_lo) / (np.asarray(c.lattice_shape) - 1)).tolist(),
         "box_lo": setup.box_lo.tolist(), "box_hi": setup.box_hi.tolist(),
         "reach_distance_m": [float(dist.min()), float(dist.max())],
         "duration_s": [float(durations.min()), float(durations.max())],
-        "samples_total": int(sum(len(d.t) for d in demos)),
-        "ik_redraws": int(sum(d.redraws for d in demos)),
+        "samples_total": int(sum(len(d.t) for d in demos)), "ik_redraws": int(sum(d.redraws for d in demos)),
         "ik_max_residual_m": ik_residual,
         "path_deviation_from_straight_mm": {"mean": 1e3 * float(np.mean(deviations)),
                                             "max": 1e3 * float(np.max(deviations))},
-        "joint_limit_margin_deg": margin.tolist(),
-        "theta_start_deg": np.rad2deg(setup.theta_start).tolist(),
-        "vision_systematic_error_mm": {"mean_training": 1e3 * float(e_sys.mean()),
-                                       "max_training": 1e3 * float(e_sys.max()),
-                                       "mean_workspace_grid": 1e3 * float(grid_err.mean())},
+        "joint_limit_margin_deg": margin.tolist(), "theta_start_deg": np.rad2deg(setup.theta_start).tolist(),
+        "vision_systematic_error_mm": {"mean_training": 1e3 * float(e_sys.mean()), "max_training": 1e3 * float(
+            e_sys.max()), "mean_workspace_grid": 1e3 * float(grid_err.mean())},
         "training_query_error_mm": {"mean": 1e3 * float(e_q.mean()), "max": 1e3 * float(e_q.max())},
-        "vision_noise_std_mm": 1e3 * setup.vision_config.noise_std,
-        "hyperparams_from": c.hyperparams_from,
-        "hyperparams": _hp_dict(setup.hyperparams),
-        "hyperparams_true_queries": _hp_dict(setup.hyperparams_true),
+        "vision_noise_std_mm": 1e3 * setup.vision_config.noise_std, "hyperparams_from": c.hyperparams_from,
+        "hyperparams": _hp_dict(setup.hyperparams), "hyperparams_true_queries": _hp_dict(setup.hyperparams_true),
         "loo": {"n_basis": list(loo.n_basis), "score_cartesian_mm": (1e3 * loo.scores_cartesian).tolist(),
                 "score_joint_rad": loo.scores.tolist(), "dmp_approximation_cartesian_mm": approximation,
                 "duration_error_ms": (1e3 * loo.duration_errors.mean(axis=1)).tolist(),
                 "chosen_n_basis": int(loo.chosen_n_basis), "argmin_n_basis": int(loo.n_basis[int(np.argmin(sel))]),
                 "tolerance": loo.tolerance, "selected_on": loo.selected_on,
                 "relative_spread": float(sel.max() / sel.min() - 1.0), "seconds": loo.seconds.tolist()},
-        "n_basis_used": int(setup.chosen_n_basis()),
-        "demo_seconds": setup.demo_seconds,
-    }
-    logs = {"training": {
+        "n_basis_used": int(setup.chosen_n_basis()), "demo_seconds": setup.demo_seconds}
+    return out, {"training": {
         "targets": setup.targets, "queries_vision": setup.queries_vision, "start": setup.start,
-        "theta_start": setup.theta_start,
-        "demo_offsets": np.cumsum([0] + [len(d.t) for d in demos]),
-        "demo_t": np.concatenate([d.t for d in demos]),
-        "demo_p": np.concatenate([d.p for d in demos]),
+        "theta_start": setup.theta_start, "demo_offsets": np.cumsum([0] + [len(d.t) for d in demos]),
+        "demo_t": np.concatenate([d.t for d in demos]), "demo_p": np.concatenate([d.p for d in demos]),
         "demo_theta_measured": theta_all}}
-    return out, logs
-
-
-# ------------------------------------------------------------------------- 3.2b
 
 
 def static_object(setup: Setup):
@@ -125,13 +102,9 @@ def static_object(setup: Setup):
     p = np.asarray(c.static_object, dtype=float)
     run = simulate_arm(setup, motion=_static_motion(p))
     metrics = reach_metrics(run, c.time_step)
-    variants = {}
-    if c.compare_filters:
-        for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)),
-                         ("goal_and_query_filter",
-                          dict(query_filter_time_constant=c.compare_query_filter_time_constant))):
-            variants[name] = round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw),
-                                                        c.time_step))
+    variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step))
+                for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)), ("goal_and_query_filter", dict(
+                    query_filter_time_constant=c.compare_query_filter_time_constant))) if c.compare_filters}
     nearest = setup.nearest_demos(p, c.nearest_demos)
     d_gen = [path_distance(run.hand, setup.demos[i].p) for i in nearest]
     d_pairs = [path_distance(setup.demos[i].p, setup.demos[j].p) for a, i in enumerate(nearest)
@@ -143,13 +116,9 @@ def static_object(setup: Setup):
            "nearest_end_point_distance_mm": (1e3 * np.linalg.norm(setup.targets[nearest] - p, axis=1)).tolist(),
            "path_distance_to_nearest_mm": 1e3 * float(np.mean(d_gen)),
            "path_distance_between_nearest_mm": 1e3 * float(np.mean(d_pairs)) if d_pairs else float("nan"),
-           "path_distance_to_farthest_mm": 1e3 * float(np.mean(d_far)),
-           "variants": variants,
+           "path_distance_to_farthest_mm": 1e3 * float(np.mean(d_far)), "variants": variants,
            "log": log_path("static")}
     return out, {"static": run.arrays()}
-
-
-# ------------------------------------------------------------------------- 3.2c
 
 
 def accuracy_map(setup: Setup):
@@ -190,16 +159,9 @@ def accuracy_map(setup: Setup):
     return out, {"accuracy": {"grid": grid, **{f"error_{name}": e for name, e in errors.items()}}}
 
 
-# ------------------------------------------------------------------------- 3.2d
-
-
-MOVING_VARIANTS = ("goal_filter", "no_filter", "goal_and_query_filter")
-
-
 def moving_object(setup: Setup):
     """The object moves during the reach; the GPR goal follows the vision estimate."""
-    c = setup.config
-    motion = c.moving
+    c, motion = setup.config, setup.config.moving
     variants = {"goal_filter": dict()}
     if c.compare_filters:
         variants["no_filter"] = dict(goal_filter_time_constant=0.0)
@@ -210,32 +172,20 @@ def moving_object(setup: Setup):
     run = runs["goal_filter"]
     t_plan, y_plan, _, _ = rollout(run.initial_params, dt=c.time_step, duration=run.t[-1], y0=run.q0)
     plan_hand = fk_right(y_plan)
-    p_end = run.p_true[-1]
     out = {"waypoints": motion.waypoints, "times": motion.times,
            "object_travel_mm": 1e3 * float(np.linalg.norm(np.subtract(motion.waypoints[-1], motion.waypoints[0]))),
-           "original_plan_final_error_mm": 1e3 * float(np.linalg.norm(plan_hand[-1] - p_end)),
+           "original_plan_final_error_mm": 1e3 * float(np.linalg.norm(plan_hand[-1] - run.p_true[-1])),
            "variants": metrics, "goal_filter_time_constant": c.goal_filter_time_constant,
-           "query_filter_time_constant": c.compare_query_filter_time_constant,
-           "log": log_path("moving")}
-    logs = {"moving": {**run.arrays(), "plan_t": t_plan, "plan_hand": plan_hand}}
-    for name, r in runs.items():
-        if name != "goal_filter":
-            logs[f"moving_{name}"] = r.arrays()
-    return out, logs
-
-
-# ------------------------------------------------------------------------- 3.2e
+           "query_filter_time_constant": c.compare_query_filter_time_constant, "log": log_path("moving")}
+    return out, {"moving": {**run.arrays(), "plan_t": t_plan, "plan_hand": plan_hand},
+                 **{f"moving_{name}": r.arrays() for name, r in runs.items() if name != "goal_filter"}}
 
 
 def walk_and_reach(setup: Setup):
     """The full HOAP-3 walks towards an object outside the workspace, then reaches it."""
     run = simulate_walking(setup)
     out = walking_metrics(run, box_lo=setup.box_lo, box_hi=setup.box_hi, theta_start=setup.theta_start)
-    out["log"] = log_path("walking")
-    return out, {"walking": run.arrays()}
-
-
-# ------------------------------------------------------------------------- 3.2f
+    return {**out, "log": log_path("walking")}, {"walking": run.arrays()}
 
 
 def left_arm(setup: Setup):
@@ -257,10 +207,9 @@ def left_arm(setup: Setup):
     noise = setup.vision_config.noise_std * rng.standard_normal(grid.shape)
     q_sym = HOAP3_MIRROR * setup.vision_error.estimate(grid) + noise
     q_asym = setup.vision_error.estimate(grid_l) + noise
-    err = {}
-    for name, q in (("symmetric_vision", q_sym), ("asymmetric_vision", q_asym)):
-        g = setup.mpg("left").query_vector(q)[:, 1:5]
-        err[name] = 1e3 * float(np.mean(np.linalg.norm(fk_left(g) - grid_l, axis=1)))
+    err = {name: 1e3 * float(np.mean(np.linalg.norm(fk_left(setup.mpg("left").query_vector(q)[:, 1:5]) - grid_l,
+                                                    axis=1)))
+           for name, q in (("symmetric_vision", q_sym), ("asymmetric_vision", q_asym))}
     e_l = np.linalg.norm(setup.vision_error(grid_l), axis=1)
     e_mis = np.linalg.norm(setup.vision_error(grid_l) - HOAP3_MIRROR * setup.vision_error(grid), axis=1)
     out = {"target_left": p_left.tolist(), "target_right": p_right.tolist(),
@@ -277,15 +226,10 @@ def left_arm(setup: Setup):
     return out, {"left_arm": left.arrays(), "left_arm_right": right.arrays()}
 
 
-# ------------------------------------------------------------------------- 3.2g
-
-
 def vision_faults(setup: Setup):
     """Dropped frames and outliers during the moving reach (the moving reach without faults is
     the reference: log group ``faults_reference``, the same run as ``moving``)."""
-    c = setup.config
-    f = c.faults
-    motion = c.moving
+    c, f, motion = setup.config, setup.config.faults, setup.config.moving
     ref = _cached_run(setup, "moving_goal_filter", lambda: simulate_arm(setup, motion=motion))
     runs = {"faults": simulate_arm(setup, motion=motion, faults=f)}
     if f.compare_without_gate:
@@ -307,6 +251,4 @@ def vision_faults(setup: Setup):
                 "max_goal_vs_gated_mm": 1e3 * float(np.max(np.linalg.norm(
                     fk_right(run.filtered_goal) - fk_right(gated.filtered_goal), axis=1)))})
     out["log"] = log_path("faults")
-    logs = {name: run.arrays() for name, run in runs.items()}
-    logs["faults_reference"] = ref.arrays()
-    return out, logs
+    return out, {**{name: run.arrays() for name, run in runs.items()}, "faults_reference": ref.arrays()}

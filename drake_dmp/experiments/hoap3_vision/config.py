@@ -3,6 +3,7 @@
 
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 
 import numpy as np
@@ -142,7 +143,6 @@ class Hoap3VisionConfig:
         return cls(loo_n_basis=list(range(6, 42, 3)))
 
     def validate(self) -> None:
-        name = "Hoap3VisionConfig"
         check_fields(self, vectors={"box_lo": 3, "box_hi": 3, "start_point": 3, "static_object": 3,
                                     "left_target_right": 3, "rest_posture_deg": 4},
                      positive=("duration_per_metre", "sample_rate", "derivative_window", "accuracy_spacing",
@@ -151,47 +151,38 @@ class Hoap3VisionConfig:
                                    "along_fraction", "joint_noise_std", "goal_filter_time_constant",
                                    "query_filter_time_constant", "compare_query_filter_time_constant"),
                      at_least={"deviation_modes": 1})
-        if np.any(np.asarray(self.box_hi) <= np.asarray(self.box_lo)):
-            raise ValueError(f"{name}: box_hi {self.box_hi} must exceed box_lo {self.box_lo}")
-        shape = np.asarray(self.lattice_shape)
-        if shape.shape != (3,) or np.any(shape < 2) or np.any(shape != np.round(shape)):
-            raise ValueError(f"{name}.lattice_shape must be 3 integers >= 2, got {self.lattice_shape}")
-        if not 3 <= self.n_demos <= int(np.prod(shape)):
-            raise ValueError(f"{name}.n_demos must be in [3, {int(np.prod(shape))}] (the lattice nodes), "
-                             f"got {self.n_demos}")
-        if self.compare_filters and not self.compare_query_filter_time_constant > 0:
-            raise ValueError(f"{name}.compare_filters needs compare_query_filter_time_constant > 0")
-        if not 0 <= self.duration_jitter < 1:
-            raise ValueError(f"{name}.duration_jitter must be in [0, 1)")
-        if self.along_fraction * math.pi * self.deviation_modes >= 1:
-            raise ValueError(f"{name}.along_fraction is too large: the hand would move backwards")
-        if self.n_basis != 0 and self.n_basis < 2:
-            raise ValueError(f"{name}.n_basis must be 0 (choose by LOO) or >= 2")
-        if not self.loo_n_basis or any(int(n) != n or n < 2 for n in self.loo_n_basis):
-            raise ValueError(f"{name}.loo_n_basis must be integers >= 2, got {self.loo_n_basis}")
-        for key, extra in (("hyperparams_from", ()), ("compare_hyperparams_from", ("",))):
-            if getattr(self, key) not in HYPERPARAMS_FROM + extra:
-                raise ValueError(f"{name}.{key} must be one of {HYPERPARAMS_FROM + extra}, got {getattr(self, key)!r}")
-        if self.loo_select_on not in ("dof", "cartesian"):
-            raise ValueError(f"{name}.loo_select_on must be 'dof' or 'cartesian'")
-        bad = [b for b in self.behaviours if b not in BEHAVIOURS]
-        if bad:
-            raise ValueError(f"{name}.behaviours: unknown {bad}; choose from {BEHAVIOURS}")
-        if not isinstance(self.vision, VisionConfig):
-            raise ValueError(f"{name}.vision must be a VisionConfig")
         check_fields(self.walking, vectors={"object_W": 3, "base_stiffness": 3},
                      positive=("step_duration", "pause_duration", "step_length", "max_turn_deg", "max_time",
                                "settle_time"))
-        if np.any(np.asarray(self.walking.base_stiffness) <= 0):
-            raise ValueError(f"WalkingConfig.base_stiffness must be 3 positive numbers, got "
-                             f"{self.walking.base_stiffness!r}")
-        f = self.faults
-        for key in ("dropout_probability", "outlier_probability"):
-            if not 0 <= getattr(f, key) <= 1:
-                raise ValueError(f"FaultConfig.{key} must be in [0, 1], got {getattr(f, key)!r}")
-        for key in ("dropped_frames", "outlier_frames"):
-            if any(int(k) != k or k < 1 for k in getattr(f, key)):
-                raise ValueError(f"FaultConfig.{key} must be frame indices >= 1, got {getattr(f, key)!r}")
+        shape, w, f = np.asarray(self.lattice_shape), self.walking, self.faults
+        lattice_ok = shape.shape == (3,) and np.all(shape >= 2) and np.all(shape == np.round(shape))
+        nodes = int(np.prod(shape)) if lattice_ok else 0
+        frames = lambda ks: any(int(k) != k or k < 1 for k in ks)  # noqa: E731
+        for bad, name, rule in (
+                (not lattice_ok, "lattice_shape", "3 integers >= 2"),
+                (lattice_ok and not 3 <= self.n_demos <= nodes, "n_demos", f"in [3, {nodes}] (the lattice nodes)"),
+                (np.any(np.asarray(self.box_hi) <= np.asarray(self.box_lo)), "box_hi", f"above box_lo {self.box_lo}"),
+                (self.compare_filters and not self.compare_query_filter_time_constant > 0,
+                 "compare_query_filter_time_constant", "> 0 with compare_filters"),
+                (not 0 <= self.duration_jitter < 1, "duration_jitter", "in [0, 1)"),
+                (self.along_fraction * math.pi * self.deviation_modes >= 1, "along_fraction",
+                 "below 1 / (pi deviation_modes) (else the hand moves backwards)"),
+                (self.n_basis != 0 and self.n_basis < 2, "n_basis", "0 (choose by LOO) or >= 2"),
+                (not self.loo_n_basis or any(int(n) != n or n < 2 for n in self.loo_n_basis), "loo_n_basis",
+                 "integers >= 2"),
+                (self.hyperparams_from not in HYPERPARAMS_FROM, "hyperparams_from", f"one of {HYPERPARAMS_FROM}"),
+                (self.compare_hyperparams_from not in HYPERPARAMS_FROM + ("",), "compare_hyperparams_from",
+                 f"one of {HYPERPARAMS_FROM} or ''"),
+                (self.loo_select_on not in ("dof", "cartesian"), "loo_select_on", "'dof' or 'cartesian'"),
+                (any(b not in BEHAVIOURS for b in self.behaviours), "behaviours", f"a subset of {BEHAVIOURS}"),
+                (not isinstance(self.vision, VisionConfig), "vision", "a VisionConfig"),
+                (np.any(np.asarray(w.base_stiffness) <= 0), "walking.base_stiffness", "3 positive numbers"),
+                (not 0 <= f.dropout_probability <= 1, "faults.dropout_probability", "in [0, 1]"),
+                (not 0 <= f.outlier_probability <= 1, "faults.outlier_probability", "in [0, 1]"),
+                (frames(f.dropped_frames), "faults.dropped_frames", "frame indices >= 1"),
+                (frames(f.outlier_frames), "faults.outlier_frames", "frame indices >= 1")):
+            if bad:
+                raise ValueError(f"Hoap3VisionConfig.{name} must be {rule}, got {attrgetter(name)(self)!r}")
 
     @property
     def dt(self) -> float:

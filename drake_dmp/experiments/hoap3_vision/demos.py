@@ -1,6 +1,16 @@
-"""The Sec. 3.2 training data: synthetic kinesthetic demonstrations of the HOAP-3 right arm, their
-vision-estimated queries, the two databases and the MPGs (:class:`Setup`). Pure numpy and the
-numerical core; no Drake diagram.
+"""The Sec. 3.2 training data (no Drake diagram): synthetic kinesthetic demonstrations of the
+HOAP-3 right arm, their vision-estimated queries, the two databases and the MPGs (:class:`Setup`).
+
+A demonstration (:func:`make_demonstrations`, seeded) reaches from a common start to a lattice
+node jittered by up to ``end_point_jitter`` per axis, in T = (duration_offset +
+duration_per_metre * distance)(1 + duration_jitter U(-1, 1)): the minimum-jerk line plus a
+systematic arc of ``arc_fraction`` * distance away from the shoulder (learnable) and smooth
+random deviations sum_k a_k sin(k pi s) / k, k = 1..``deviation_modes``, of the minimum-jerk
+progress s (vanishing with two derivatives at both ends; across the reach at most
+``deviation_fraction`` * distance, along it ``along_fraction`` * distance); then one IK rule
+(:func:`drake_dmp.kinematics.hoap3_track_path`, closest to ``rest_posture_deg``, as Sec. 3.1),
+``sample_rate``, encoder noise ``joint_noise_std`` and Savitzky-Golay derivatives. A reach whose
+IK leaves the joint ranges is drawn again (counted).
 """
 
 import dataclasses
@@ -17,7 +27,7 @@ from drake_dmp.gpr import GprHyperparams
 from drake_dmp.grids import lattice
 from drake_dmp.kinematics import IKError, hoap3_ik, hoap3_track_path
 from drake_dmp.loo import leave_one_out
-from drake_dmp.minjerk import minimum_jerk, minimum_jerk_profile
+from drake_dmp.minjerk import perturbed_minimum_jerk_path, reach_frame
 from drake_dmp.mpg import MPG, hyperparams_from_outputs
 from drake_dmp.robots import HOAP3_ARM_LINK1, HOAP3_MIRROR, hoap3_arm_fk, hoap3_arm_limits, mirror_database
 from drake_dmp.systems.vision import SystematicVisionError, VisionConfig
@@ -34,8 +44,8 @@ HYPERPARAM_OUTPUTS = {"goal_only": ("goal",), "goal": ("tau", "goal"), "all": No
 
 @dataclass
 class Demo:
-    """One synthetic kinesthetic demonstration: the true end point (C), times, the hand path
-    (n, 3), the IK joints (n, 4), the measured (noisy) joints and their filtered derivatives."""
+    """One demonstration: the true end point (C), times, hand path (n, 3), IK joints (n, 4), the
+    measured (noisy) joints and their filtered derivatives."""
 
     target: np.ndarray
     t: np.ndarray
@@ -51,57 +61,29 @@ class Demo:
         return float(self.t[-1])
 
 
-def _perpendicular_basis(start, target):
-    """Unit vectors: e along the reach, n1 away from the right shoulder (perpendicular to e),
-    n2 = e x n1."""
-    d = target - start
-    e = d / np.linalg.norm(d)
-    mid = 0.5 * (start + target) - SHOULDER_RIGHT
-    n1 = mid - e * (mid @ e)
-    norm = np.linalg.norm(n1)
-    if norm < 1e-9:  # reach straight through the shoulder direction (not in our box)
-        n1 = np.cross(e, [0.0, 0.0, 1.0])
-        norm = np.linalg.norm(n1)
-    n1 /= norm
-    return e, n1, np.cross(e, n1)
-
-
 def _hand_path(config: Hoap3VisionConfig, start, target, rng):
-    """Times and the hand path of one human-like reach (package docstring)."""
+    """Times and the hand path of one human-like reach (module docstring)."""
     c = config
     dist = float(np.linalg.norm(target - start))
     duration = (c.duration_offset + c.duration_per_metre * dist) * (1 + c.duration_jitter * rng.uniform(-1, 1))
-    n = int(round(duration * c.sample_rate)) + 1
-    t = np.arange(n) * c.dt
-    straight, _, _ = minimum_jerk(start, target, duration=t[-1], t=t)
-    s, _, _ = minimum_jerk_profile(t / t[-1])  # minimum-jerk progress
-    e, n1, n2 = _perpendicular_basis(start, target)
-    k = np.arange(1, c.deviation_modes + 1)
-    modes = np.sin(np.pi * np.outer(s, k)) / k  # (n, K), zero at s = 0 and 1
+    t = np.arange(int(round(duration * c.sample_rate)) + 1) * c.dt
     a = rng.uniform(-1, 1, size=(c.deviation_modes, 2))
-    perp = modes @ a  # (n, 2)
-    peak = np.max(np.linalg.norm(perp, axis=1))
-    if peak > 0:
-        perp *= c.deviation_fraction * dist * rng.uniform(0.3, 1.0) / peak
-    b = rng.uniform(-1, 1, size=c.deviation_modes)
-    along = c.along_fraction * dist * (modes @ b)
-    arc = c.arc_fraction * dist * np.sin(np.pi * s)
-    p = (straight + (arc + perp[:, 0])[:, None] * n1 + perp[:, 1][:, None] * n2
-         + along[:, None] * e)
-    return t, p
+    peak = c.deviation_fraction * dist * rng.uniform(0.3, 1.0)
+    return t, perturbed_minimum_jerk_path(
+        start, target, t=t, duration=t[-1], frame=reach_frame(start, target, away_from=SHOULDER_RIGHT),
+        arc_amplitude=c.arc_fraction * dist, perpendicular_coefficients=a, perpendicular_peak=peak,
+        along_coefficients=rng.uniform(-1, 1, size=c.deviation_modes), along_amplitude=c.along_fraction * dist)
 
 
 def _filtered_derivatives(config: Hoap3VisionConfig, t, y):
-    """Savitzky-Golay velocity and acceleration: a window of ``derivative_window`` s (odd, at
-    least polyorder + 2 samples), polynomial order ``derivative_polyorder``."""
+    """Savitzky-Golay velocity and acceleration (window odd, at least polyorder + 2 samples)."""
     window = int(round(config.derivative_window * config.sample_rate)) | 1  # odd
     window = max(window, (config.derivative_polyorder + 2) | 1)
     return estimate_derivatives(t, y, method="savgol", window=window, polyorder=config.derivative_polyorder)
 
 
 def make_demonstrations(config: Hoap3VisionConfig, *, theta_start, theta_rest, max_redraws: int = 20):
-    """The end points and the demonstrations (package docstring); deterministic in
-    ``config.demo_seed``. Returns (targets (n_demos, 3), list of :class:`Demo`)."""
+    """(targets (n_demos, 3), [:class:`Demo`]) from ``config.demo_seed`` (module docstring)."""
     c = config
     rng = np.random.default_rng(c.demo_seed)
     nodes = lattice(np.asarray(c.box_lo), np.asarray(c.box_hi), c.lattice_shape)
@@ -143,17 +125,14 @@ def fk_left(theta) -> np.ndarray:
 
 
 class Setup:
-    """What the behaviours share: the vision model, the demonstrations, the two databases
-    (vision-estimated and true queries), leave-one-out and the MPGs (built lazily), and the
-    closed-loop runs shared by behaviours (``runs``: the moving reach is the faults' reference)."""
+    """What the behaviours share: the vision model, the demonstrations, the databases with
+    vision-estimated and true queries, leave-one-out and the MPGs (lazily), and ``runs``: the
+    closed loops two behaviours use (the moving reach is the faults' reference)."""
 
     def __init__(self, config: Hoap3VisionConfig, progress: Callable[[str], None] | None = None):
         config.validate()
-        self.config = config
-        self.progress = progress or (lambda line: None)
-        c = config
-        self.box_lo = np.asarray(c.box_lo, dtype=float)
-        self.box_hi = np.asarray(c.box_hi, dtype=float)
+        self.config, self.progress, c = config, progress or (lambda line: None), config
+        self.box_lo, self.box_hi = np.asarray(c.box_lo, dtype=float), np.asarray(c.box_hi, dtype=float)
         self.box_center = 0.5 * (self.box_lo + self.box_hi)
         self.vision_config = vision_for_box(c)
         self.vision_error = SystematicVisionError.from_config(self.vision_config)
@@ -162,43 +141,30 @@ class Setup:
         self.theta_start = hoap3_ik(self.start, theta_init=self.theta_rest, theta_rest=self.theta_rest,
                                     posture_gain=c.ik_posture_gain)
         t0 = time.perf_counter()
-        self.targets, self.demos = make_demonstrations(c, theta_start=self.theta_start,
-                                                       theta_rest=self.theta_rest)
+        self.targets, self.demos = make_demonstrations(c, theta_start=self.theta_start, theta_rest=self.theta_rest)
         self.demo_seconds = time.perf_counter() - t0
         rng = np.random.default_rng(c.query_seed)
         self.queries_vision = (self.vision_error.estimate(self.targets)
                                + self.vision_config.noise_std * rng.standard_normal(self.targets.shape))
-        self.db_vision = self._database(self.queries_vision)
-        self.db_true = self._database(self.targets)
+        self.db_vision, self.db_true = self._database(self.queries_vision), self._database(self.targets)
         self.hyperparams = self.estimate_hyperparams(self.db_vision)
         self.hyperparams_true = self.estimate_hyperparams(self.db_true)
-        self.loo = None
-        self.n_basis = int(c.n_basis) if c.n_basis else None
-        self._mpg: dict = {}
-        self.runs: dict = {}
+        self.loo, self.n_basis = None, int(c.n_basis) if c.n_basis else None
+        self._mpg, self.runs = {}, {}
 
     def estimate_hyperparams(self, db: TrajectoryDatabase, which: str | None = None) -> GprHyperparams | None:
-        """Kernel hyperparameters shared by every DMP parameter, by marginal likelihood on
-        ``which`` (default ``config.hyperparams_from``; :data:`HYPERPARAM_OUTPUTS`) of ``db``;
-        None for "all" (MPG.fit then maximizes the likelihood over all parameters itself).
-
-        "goal_only" is the default here, unlike Sec. 3.1: the demonstrated durations scatter at
-        random (``duration_jitter``) and the likelihood over (tau, g) explains that scatter
-        with a large noise level, which the shared kernel then also applies to the goals and
-        over-smooths them (the accuracy map reports both).
-        """
+        """The shared kernel's hyperparameters by marginal likelihood on the outputs ``which``
+        (default ``config.hyperparams_from``; :data:`HYPERPARAM_OUTPUTS`) of ``db``; None for
+        "all" (MPG.fit fits them). "goal_only", unlike Sec. 3.1: over (tau, g) the random
+        duration scatter is explained by a large noise level that over-smooths the goals."""
         which = self.config.hyperparams_from if which is None else which
         outputs = HYPERPARAM_OUTPUTS[which]
-        if outputs is None:
-            return None
-        return hyperparams_from_outputs(db, outputs=outputs, n_restarts=self.config.gpr_restarts,
-                                        seed=self.config.gpr_seed)
+        return None if outputs is None else hyperparams_from_outputs(
+            db, outputs=outputs, n_restarts=self.config.gpr_restarts, seed=self.config.gpr_seed)
 
     def _database(self, queries) -> TrajectoryDatabase:
         return TrajectoryDatabase([Example(query=q, t=d.t, y=d.theta_measured, yd=d.yd, ydd=d.ydd)
                                    for q, d in zip(queries, self.demos)])
-
-    # ---------------------------------------------------------------- N and the models
 
     def run_loo(self):
         """Leave-one-out over ``loo_n_basis`` on the vision database; sets the chosen N."""
@@ -222,33 +188,25 @@ class Setup:
         the vision database mirrored for the left arm (:func:`drake_dmp.robots.mirror_database`:
         all joint signs changed, the queries mirrored y -> -y)."""
         if which not in self._mpg:
-            n = self.chosen_n_basis()
-            fit = dict(n_restarts=self.config.gpr_restarts, seed=self.config.gpr_seed)
-            if which == "vision":
-                self._mpg[which] = MPG.fit(self.db_vision, n_basis=n, hyperparams=self.hyperparams, **fit)
-            elif which == "true":
-                self._mpg[which] = MPG.fit(self.db_true, n_basis=n, hyperparams=self.hyperparams_true, **fit)
-            elif which in ("vision_compare", "true_compare"):
-                db = self.db_vision if which == "vision_compare" else self.db_true
-                hp = self.estimate_hyperparams(db, self.config.compare_hyperparams_from)
-                self._mpg[which] = MPG.fit(db, n_basis=n, hyperparams=hp, **fit)
-            elif which == "left":
-                db_left = mirror_database(self.db_vision, query_reflection=HOAP3_MIRROR, joint_signs=-1.0)
-                self._mpg[which] = MPG.fit(db_left, n_basis=n, hyperparams=self.hyperparams, **fit)
-            else:
-                raise ValueError(f"Setup.mpg: unknown MPG {which!r}; choose from vision, true, vision_compare, "
-                                 "true_compare, left")
+            n, c = self.chosen_n_basis(), self.config
+            compare = lambda db: (db, self.estimate_hyperparams(db, c.compare_hyperparams_from))  # noqa: E731
+            make = {"vision": lambda: (self.db_vision, self.hyperparams),
+                    "true": lambda: (self.db_true, self.hyperparams_true),
+                    "vision_compare": lambda: compare(self.db_vision), "true_compare": lambda: compare(self.db_true),
+                    "left": lambda: (mirror_database(self.db_vision, query_reflection=HOAP3_MIRROR, joint_signs=-1.0),
+                                     self.hyperparams)}
+            if which not in make:
+                raise ValueError(f"Setup.mpg: unknown MPG {which!r}; choose from {', '.join(make)}")
+            db, hp = make[which]()
+            self._mpg[which] = MPG.fit(db, n_basis=n, hyperparams=hp, n_restarts=c.gpr_restarts, seed=c.gpr_seed)
         return self._mpg[which]
-
-    # ---------------------------------------------------------------- helpers
 
     def inside(self, p, margin: float = 0.0) -> np.ndarray:
         p = np.asarray(p, dtype=float)
         return np.all((p >= self.box_lo + margin) & (p <= self.box_hi - margin), axis=-1)
 
     def nearest_demos(self, p, k: int) -> np.ndarray:
-        d = np.linalg.norm(self.targets - np.asarray(p), axis=1)
-        return np.argsort(d)[:k]
+        return np.argsort(np.linalg.norm(self.targets - np.asarray(p), axis=1))[:k]
 
 
 def prepare(config: Hoap3VisionConfig | None = None, *, progress=None) -> Setup:

@@ -5,8 +5,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from drake_dmp.experiments.hoap3_vision.metrics import frame_indices, reach_index
-from drake_dmp.plotting import draw_rect, error_maps, figure, plot_joints, plot_paths_3d, plot_xyz, shade_intervals
+from drake_dmp.analysis import frame_indices
+from drake_dmp.experiments.hoap3_vision.metrics import reach_index
+from drake_dmp.plotting import (draw_rect, error_maps, figure, plot_joints, plot_paths_2d, plot_paths_3d, plot_xyz,
+                                shade_intervals)
 from drake_dmp.robots import HOAP3_MIRROR, hoap3_arm_fk
 
 __all__ = ["demos_from_log", "training_figure", "static_figure", "accuracy_figures", "moving_figure",
@@ -20,22 +22,23 @@ def demos_from_log(training: dict) -> list:
                             theta_measured=training["demo_theta_measured"][a:b]) for a, b in zip(off[:-1], off[1:])]
 
 
-def _labels(ax, x, y, title, legend=7, equal=False):
+def _labels(ax, x, y, title, legend=7):
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.set_title(title)
     if legend:
         ax.legend(fontsize=legend)
-    if equal:
-        ax.set_aspect("equal")
 
 
-def _distances(ax, cases, title):
-    """Hand-object distance against time, log scale: cases = [(label, run, color or None)]."""
+def _command_and_distance(ax_c, ax_d, cases, titles):
+    """The commanded shoulder roll and the hand-object distance (log scale) of several runs:
+    cases = [(label, run, color or None)]."""
     for label, r, color in cases:
-        ax.plot(r.t, 1e3 * np.linalg.norm(r.hand - r.p_true, axis=1), color=color, lw=1.2, label=label)
-    ax.set_yscale("log")
-    _labels(ax, "t (s)", "hand-object distance (mm)", title)
+        ax_c.plot(r.t, np.rad2deg(r.q_desired[:, 1]), color=color, lw=1.2, label=label)
+        ax_d.plot(r.t, 1e3 * np.linalg.norm(r.hand - r.p_true, axis=1), color=color, lw=1.2, label=label)
+    ax_d.set_yscale("log")
+    _labels(ax_c, "t (s)", "shoulder roll q_desired (deg)", titles[0])
+    _labels(ax_d, "t (s)", "hand-object distance (mm)", titles[1])
 
 
 def training_figure(numbers: dict, logs: dict):
@@ -65,7 +68,8 @@ def training_figure(numbers: dict, logs: dict):
               scale_units="xy", scale=1.0, color="tab:red", width=0.004)
     ax.scatter(targets[sel, 1], targets[sel, 2], s=6, color="tab:blue")
     draw_rect(ax, lo, hi, color="0.5", lw=0.6)
-    _labels(ax, "y (m)", "z (m)", "(c) vision error of the queries (y-z, middle x plane, true scale)", 0, True)
+    ax.set_aspect("equal")
+    _labels(ax, "y (m)", "z (m)", "(c) vision error of the queries (y-z, middle x plane, true scale)", 0)
     ax = fig.add_subplot(2, 2, 4)
     ax.plot(loo["n_basis"], loo["score_cartesian_mm"], "o-", color="tab:green")
     ax.axvline(loo["chosen_n_basis"], color="0.5", ls="--")
@@ -80,19 +84,18 @@ def static_figure(numbers: dict, logs: dict, *, box_lo, box_hi):
     demos = demos_from_log(logs["training"])
     nearest = [demos[i] for i in numbers["nearest_demos"]]
     fig = figure(figsize=(14, 5.5))
-    for k, (axes, names) in enumerate((((1, 2), ("y", "z")), ((0, 2), ("x", "z")))):
+    for k, axes in enumerate(((1, 2), (0, 2))):
         ax = fig.add_subplot(1, 3, k + 1)
-        for n, d in enumerate(nearest):
-            ax.plot(d.p[:, axes[0]], d.p[:, axes[1]], color="tab:blue", lw=0.8,
-                    label="nearest demonstrations" if n == 0 else None)
-        ax.plot(run.hand[:, axes[0]], run.hand[:, axes[1]], color="tab:green", lw=2.0, label="generated (closed loop)")
+        plot_paths_2d(ax, [d.p for d in nearest], axes=axes, boxes=[(box_lo, box_hi)], color="tab:blue", lw=0.8,
+                      label="nearest demonstrations")
+        plot_paths_2d(ax, [run.hand], axes=axes, color="tab:green", lw=2.0, label="generated (closed loop)")
         ax.scatter(*np.asarray(numbers["object"])[list(axes)], color="k", marker="x", s=50, label="object (true)",
                    zorder=5)
         ax.scatter(run.query[::33, axes[0]], run.query[::33, axes[1]], color="tab:red", s=6,
                    label="vision estimates")
-        draw_rect(ax, box_lo, box_hi, axes=axes, color="0.6", lw=0.6)
-        _labels(ax, f"{names[0]} (m)", f"{names[1]} (m)", f"({'ab'[k]}) hand paths, {names[0]}-{names[1]} plane",
-                7 if k == 0 else 0, True)
+        ax.set_title(f"({'ab'[k]}) hand paths, {'xyz'[axes[0]]}-{'xyz'[axes[1]]} plane")
+        if k == 0:
+            ax.legend(fontsize=7)
     ax = fig.add_subplot(1, 3, 3)
     for d in nearest:
         plot_joints(ax, d.t, d.theta_measured, color="tab:blue", lw=0.6)
@@ -133,27 +136,23 @@ def moving_figure(numbers: dict, logs: dict, config, *, box_lo, box_hi):
     run = runs["goal_filter"]
     fig = figure(figsize=(14, 9))
     ax = fig.add_subplot(2, 2, 1)
-    ax.plot(run.p_true[:, 1], run.p_true[:, 2], "k-", lw=2, label="object path (true)")
+    plot_paths_2d(ax, [run.p_true], boxes=[(box_lo, box_hi)], color="k", lw=2, label="object path (true)")
     fr = frame_indices(run.t, config.vision.period)
     ax.scatter(run.query[fr, 1], run.query[fr, 2], s=6, color="tab:red", label="vision estimates (frames)")
-    ax.plot(run.plan_hand[:, 1], run.plan_hand[:, 2], "--", color="tab:blue", lw=1.5, label="original plan")
-    ax.plot(run.hand[:, 1], run.hand[:, 2], color="tab:green", lw=2, label="adapted motion (hand)")
-    ax.plot(*hoap3_arm_fk(run.filtered_goal, side="right")[:, 1:].T, color="tab:orange", lw=1,
-            label="FK(filtered goal)")
-    draw_rect(ax, box_lo, box_hi, axes=(1, 2), color="0.6", lw=0.6)
-    _labels(ax, "y (m)", "z (m)", "(a) front view (y-z), CHEST frame", equal=True)
+    plot_paths_2d(ax, [run.plan_hand], ls="--", color="tab:blue", lw=1.5, label="original plan")
+    plot_paths_2d(ax, [run.hand], color="tab:green", lw=2, label="adapted motion (hand)")
+    plot_paths_2d(ax, [hoap3_arm_fk(run.filtered_goal, side="right")], color="tab:orange", lw=1,
+                  label="FK(filtered goal)")
+    _labels(ax, "y (m)", "z (m)", "(a) front view (y-z), CHEST frame")
     ax = fig.add_subplot(2, 2, 2)
     plot_xyz(ax, run.t, run.p_true, label="object", lw=2)
     plot_xyz(ax, run.t, run.hand, label="hand", lw=1, ls="-.")
     plot_xyz(ax, run.plan_t, run.plan_hand, lw=1, ls=":")
     _labels(ax, "t (s)", "m", "(b) object, hand (dash-dot), original plan (dotted)", 0)
     ax.legend(fontsize=7, ncol=2)
-    ax = fig.add_subplot(2, 2, 3)
-    for name, r in runs.items():
-        ax.plot(r.t, np.rad2deg(r.q_desired[:, 1]), lw=1.2, label=names[name])
-    _labels(ax, "t (s)", "shoulder roll q_desired (deg)", "(c) commanded shoulder abduction")
-    _distances(fig.add_subplot(2, 2, 4), [(names[n], r, None) for n, r in runs.items()],
-               "(d) distance to the moving object")
+    _command_and_distance(fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4),
+                          [(names[n], r, None) for n, r in runs.items()],
+                          ("(c) commanded shoulder abduction", "(d) distance to the moving object"))
     fig.tight_layout()
     return fig
 
@@ -178,7 +177,8 @@ def walking_figure(numbers: dict, logs: dict, *, box_lo, box_hi):
         c, s = np.cos(run.q[idx, 2]), np.sin(run.q[idx, 2])
         world = run.chest_W[idx, :2] + corners @ np.array([[c, -s], [s, c]]).T
         ax.plot(world[:, 0], world[:, 1], color="tab:red", ls=style, lw=1, label=label)
-    _labels(ax, "world x (m)", "world y (m)", "(a) top view", equal=True)
+    ax.set_aspect("equal")
+    _labels(ax, "world x (m)", "world y (m)", "(a) top view")
     ax = fig.add_subplot(1, 3, 2)
     for line, lo, hi in zip(plot_xyz(ax, run.t, run.p_CO_true, label="object", lw=1.5), box_lo, box_hi):
         line.set_label(line.get_label() + " (C)")
@@ -206,14 +206,14 @@ def left_arm_figure(numbers: dict, logs: dict, *, box_lo, box_hi):
     left, right = SimpleNamespace(**logs["left_arm"]), SimpleNamespace(**logs["left_arm_right"])
     fig = figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1)
-    ax.plot(right.hand[:, 1], right.hand[:, 2], color="tab:blue", lw=1.5, label="right arm")
-    ax.plot(left.hand[:, 1], left.hand[:, 2], color="tab:green", lw=1.5, label="left arm (signs changed)")
+    plot_paths_2d(ax, [right.hand], boxes=[(box_lo, box_hi)], color="tab:blue", lw=1.5, label="right arm")
+    plot_paths_2d(ax, [left.hand], boxes=[(HOAP3_MIRROR * box_hi, HOAP3_MIRROR * box_lo)],
+                  box_style=dict(color="0.6", lw=0.6, ls="--"), color="tab:green", lw=1.5,
+                  label="left arm (signs changed)")
     for p, lbl in ((numbers["target_right"], None), (numbers["target_left"], "targets")):
         ax.scatter(p[1], p[2], color="k", marker="x", s=50, label=lbl)
-    draw_rect(ax, box_lo, box_hi, axes=(1, 2), color="0.6", lw=0.6)
-    draw_rect(ax, HOAP3_MIRROR * box_hi, HOAP3_MIRROR * box_lo, axes=(1, 2), color="0.6", lw=0.6, ls="--")
     ax.axvline(0.0, color="0.8", lw=0.6)
-    _labels(ax, "y (m)", "z (m)", "(a) front view, CHEST frame", equal=True)
+    _labels(ax, "y (m)", "z (m)", "(a) front view, CHEST frame")
     ax = fig.add_subplot(1, 2, 2)
     plot_joints(ax, right.t, right.q, color="tab:blue", lw=1)
     plot_joints(ax, left.t, -left.q, color="tab:green", lw=1, ls="--")
@@ -237,15 +237,11 @@ def faults_figure(logs: dict, *, period: float):
     bad = fr[run.valid[fr] < 0.5]
     ax.scatter(run.t[bad], run.query[bad, 1], color="k", marker="|", s=40, label="invalid frame")
     _labels(ax, "t (s)", "m", "(a) object (solid) and held vision estimate (dashed)")
-    ax = fig.add_subplot(2, 2, 2)
-    for name, r, color in cases:
-        ax.plot(r.t, np.rad2deg(r.q_desired[:, 1]), color=color, lw=1.2, label=name)
-    _labels(ax, "t (s)", "shoulder roll q_desired (deg)", "(b) commanded shoulder abduction")
+    _command_and_distance(fig.add_subplot(2, 2, 2), fig.add_subplot(2, 2, 4), cases,
+                          ("(b) commanded shoulder abduction", "(d) distance to the object"))
     ax = fig.add_subplot(2, 2, 3)
-    for name, r, color in cases:
-        ax.plot(r.hand[:, 1], r.hand[:, 2], color=color, lw=1.2, label=name)
-    ax.plot(run.p_true[:, 1], run.p_true[:, 2], "k-", lw=2, label="object")
-    _labels(ax, "y (m)", "z (m)", "(c) hand paths, front view", equal=True)
-    _distances(fig.add_subplot(2, 2, 4), cases, "(d) distance to the object")
+    for name, r, color in cases + [("object", SimpleNamespace(hand=run.p_true), "k")]:
+        plot_paths_2d(ax, [r.hand], color=color, lw=2 if color == "k" else 1.2, label=name)
+    _labels(ax, "y (m)", "z (m)", "(c) hand paths, front view")
     fig.tight_layout()
     return fig

@@ -5,57 +5,36 @@
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
-from drake_dmp.dmp import DmpParams
 from drake_dmp.experiments.hoap3_vision.config import FaultConfig, WalkingConfig
 from drake_dmp.experiments.hoap3_vision.demos import Setup
-from drake_dmp.robots import HOAP3_MIRROR, HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk
+from drake_dmp.robots import (HOAP3_MIRROR, HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk,
+                             hoap3_chest_and_point_in_world)
 from drake_dmp.systems.sources import ObjectMotionConfig
 from drake_dmp.systems.vision import VisionConfig, VisionFaults
 
-__all__ = ["ArmRun", "WalkRun", "simulate_arm", "simulate_walking", "chest_and_hand_in_world"]
+__all__ = ["ArmRun", "WalkRun", "simulate_arm", "simulate_walking"]
 
 
-@dataclass
-class ArmRun:
-    """The logs of one arm closed loop (1 ms samples, CHEST frame): measured q, v (n, 4); the
-    DMP's q_desired, v_desired, a_desired (n, 4); the GPR's query (n, 3, the vision estimate)
-    and vision's ``valid`` (n,); the object p_true (n, 3); the generalized goal (n, 4), tau and
-    normalized variance (n,); actuation (n, 4); the hand FK(q) (n, 3); the start q0 and the
-    DMP generalized at the start; ``uniform`` (n, 2) the draws deciding faults (with faults);
-    ``filtered_goal`` (n, 4) the DMP's goal after its filter (= goal without filter)."""
-
-    side: str
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    q_desired: np.ndarray
-    v_desired: np.ndarray
-    a_desired: np.ndarray
-    query: np.ndarray
-    valid: np.ndarray
-    p_true: np.ndarray
-    goal: np.ndarray
-    tau: np.ndarray
-    variance: np.ndarray
-    actuation: np.ndarray
-    hand: np.ndarray
-    q0: np.ndarray
-    initial_params: DmpParams
-    wall_seconds: float
-    uniform: np.ndarray | None = None
-    filtered_goal: np.ndarray | None = None
+class ArmRun(SimpleNamespace):
+    """The logs of one arm closed loop as attributes (1 ms samples, CHEST frame): t (n,);
+    measured q, v (n, 4); the DMP's q_desired, v_desired, a_desired (n, 4); the GPR's query
+    (n, 3: the vision estimate) and vision's ``valid`` (n,); the object p_true (n, 3); the
+    generalized goal (n, 4), tau and normalized variance (n,); actuation (n, 4); the hand
+    FK(q) (n, 3); the DMP's ``filtered_goal`` (n, 4; = goal without filter); with faults
+    ``uniform`` (n, 2), the draws deciding them; the start q0, ``initial_params`` (DmpParams:
+    the DMP generalized at the start), ``side`` and ``wall_seconds``."""
 
     def fk(self, theta):
         return hoap3_arm_fk(theta, side=self.side)
 
     def arrays(self) -> dict:
         """The arrays of the run (the log group of the behaviour that made it)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-               if f.name not in ("side", "wall_seconds", "initial_params") and getattr(self, f.name) is not None}
+        out = {k: v for k, v in vars(self).items()
+               if k not in ("side", "wall_seconds", "initial_params") and v is not None}
         return {**out, "initial_params": self.initial_params.to_vector()}
 
 
@@ -149,49 +128,17 @@ def simulate_arm(setup: Setup, *, side: str = "right", motion: ObjectMotionConfi
                   filtered_goal=data.get("filtered_goal", params[:, 1:1 + nj]))
 
 
-@dataclass
-class WalkRun:
-    """The logs of the walking behaviour (1 ms samples): positions q (n, 11: base x, y, yaw,
-    right arm, left arm), v, q_desired; the supervisor's mode; the object in the CHEST frame
-    (true and estimated), vision's ``valid``, the GPR variance, the DMP phase, the stepping
-    pattern's step count and ``stepping``; the right hand in CHEST and world, the chest in
-    world, the object in world; the times of REACH and DONE."""
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    q_desired: np.ndarray
-    mode: np.ndarray
-    p_CO_true: np.ndarray
-    p_CO_estimated: np.ndarray
-    valid: np.ndarray
-    variance: np.ndarray
-    phase: np.ndarray
-    step_count: np.ndarray
-    stepping: np.ndarray
-    hand_C: np.ndarray
-    hand_W: np.ndarray
-    chest_W: np.ndarray
-    object_W: np.ndarray
-    t_reach: float
-    t_done: float
-    wall_seconds: float
+class WalkRun(SimpleNamespace):
+    """The logs of the walking behaviour as attributes (1 ms samples): t; q, v, q_desired (n, 11:
+    base x, y, yaw, right arm, left arm); the supervisor's ``mode``; the object in the CHEST frame
+    (``p_CO_true``, ``p_CO_estimated``); vision's ``valid``, the GPR ``variance``, the DMP
+    ``phase``, the stepping pattern's ``step_count`` and ``stepping``; the right hand in CHEST and
+    world (``hand_C``, ``hand_W``), ``chest_W``, ``object_W``; the times ``t_reach``, ``t_done``
+    (nan if never) and ``wall_seconds``."""
 
     def arrays(self) -> dict:
         """The arrays of the run (the ``walking`` log group)."""
-        return {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "wall_seconds"}
-
-
-def chest_and_hand_in_world(q, hand_C):
-    """Chest origin and a CHEST-frame point in world from the base joints (x, y, yaw) = q[:, :3]."""
-    x, y, yaw = q[:, 0], q[:, 1], q[:, 2]
-    c, s = np.cos(yaw), np.sin(yaw)
-    w = np.asarray(HOAP3_P_WAIST_CHEST)
-    chest = np.column_stack([x + c * w[0] - s * w[1], y + s * w[0] + c * w[1],
-                             np.full_like(x, HOAP3_WAIST_HEIGHT + w[2])])
-    hand = chest + np.column_stack([c * hand_C[:, 0] - s * hand_C[:, 1], s * hand_C[:, 0] + c * hand_C[:, 1],
-                                    hand_C[:, 2]])
-    return chest, hand
+        return {k: np.asarray(v) for k, v in vars(self).items() if k != "wall_seconds"}
 
 
 def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed: int | None = None) -> WalkRun:
@@ -263,7 +210,7 @@ def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed
     nq = plant.num_positions()
     q = robot.to_parts(data["state"][:, :nq])
     hand_C = hoap3_arm_fk(q[:, 3:7], side="right")
-    chest_W, hand_W = chest_and_hand_in_world(q, hand_C)
+    chest_W, hand_W = hoap3_chest_and_point_in_world(q, hand_C)
     return WalkRun(t=logs["state"].sample_times()[:n], q=q, v=robot.to_parts(data["state"][:, nq:]),
                    q_desired=robot.to_parts(data["q_desired_body"]), mode=data["mode"][:, 0],
                    p_CO_true=data["p_CO_true"], p_CO_estimated=data["query"], valid=data["valid"][:, 0],

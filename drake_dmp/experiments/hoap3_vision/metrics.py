@@ -4,36 +4,10 @@ groups), testable without Drake."""
 
 import numpy as np
 
-from drake_dmp.analysis import settling_time, switch_times, tracking_error
+from drake_dmp.analysis import frame_indices, settling_time, switch_times, tracking_error
 from drake_dmp.dmp import rollout
 
-__all__ = ["reach_metrics", "reach_index", "walking_metrics", "fault_metrics", "resample_by_arc_length", "path_distance",
-           "frame_indices", "round_floats"]
-
-
-def resample_by_arc_length(path, n: int = 100) -> np.ndarray:
-    """``n`` points of ``path`` (m, d) evenly spaced in arc length."""
-    path = np.asarray(path, dtype=float)
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate(([0.0], np.cumsum(seg)))
-    if s[-1] <= 0:
-        return np.repeat(path[:1], n, axis=0)
-    u = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(u, s, path[:, j]) for j in range(path.shape[1])])
-
-
-def path_distance(a, b) -> float:
-    """Mean distance between two paths resampled at the same arc-length fractions (m)."""
-    return float(np.mean(np.linalg.norm(resample_by_arc_length(a) - resample_by_arc_length(b), axis=1)))
-
-
-def frame_indices(t, period: float) -> np.ndarray:
-    """For each camera frame k * period (k >= 0) inside the times ``t``, the index of the first
-    logged sample after it. (A logger publishes at the end of a step, before the discrete
-    updates at the same time: the sample at t = k * period still shows the state before frame k.)"""
-    t = np.asarray(t)
-    k = np.arange(int(np.floor(t[-1] / period - 1e-6)) + 1)
-    return np.clip(np.searchsorted(t, k * period + 1e-7), 0, len(t) - 1)
+__all__ = ["reach_metrics", "reach_index", "walking_metrics", "fault_metrics", "round_floats"]
 
 
 def round_floats(d: dict, digits: int = 4) -> dict:

@@ -1,6 +1,6 @@
 """The Sec. 3.2 report sections (3.2a .. 3.2g and the notes), written from an ExperimentResult
-only (numbers, log groups, config). Each sentence stating a finding is printed only when the
-numbers support it (the condition is next to it); the numbers are in tables."""
+only (numbers, log groups, config). The numbers are in tables; each sentence stating a finding
+is printed only when the numbers support it (the condition is next to it)."""
 
 import numpy as np
 
@@ -15,6 +15,22 @@ __all__ = ["write_sections"]
 _ON_OBJECT_MM = 10.0
 #: The largest q_desired step is "no jump" when it is the peak commanded velocity x 1 step.
 _NO_JUMP_RATIO = 1.0 + 1e-6
+#: Rows of the closed-loop tables: (key of the numbers, label, format).
+_REACH_ROWS = (("final_error_mm", "final hand-object distance (mm)", ".2f"),
+               ("final_vision_error_mm", "final error of the vision estimate (mm)", ".1f"),
+               ("tau_final_s", "final generalized duration tau (s)", ".2f"),
+               ("time_within_1cm_s", "time until within 1 cm for good (s)", ".2f"),
+               ("start_deviation_from_plan_mm", "largest deviation from the original plan in the first 0.3 s (mm)",
+                ".1f"),
+               ("peak_joint_velocity_rad_s", "peak joint velocity (rad/s)", ".2f"),
+               ("peak_hand_speed_m_s", "peak hand speed (m/s)", ".2f"),
+               ("max_q_desired_step_mrad", "largest step of q_desired per ms (mrad)", ".2f"),
+               ("max_q_desired_step_over_peak_velocity", "... / (peak commanded velocity x 1 ms)", ".3f"),
+               ("peak_commanded_jerk_rad_s3", "peak commanded joint jerk (rad/s^3)", ".0f"),
+               ("rms_commanded_jerk_rad_s3", "RMS commanded joint jerk (rad/s^3)", ".0f"),
+               ("max_goal_step_mm", "largest step of FK(g) between frames (mm)", ".1f"),
+               ("peak_actuation_Nm", "peak torque (N m; limit 3)", ".2f"),
+               ("realtime_factor", "simulated / wall time", ".1f"))
 
 
 def _v(values, digits: int = 3) -> str:
@@ -26,23 +42,28 @@ def _table(header, rows) -> str:
                      + ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]) + "\n\n"
 
 
+def _runs_table(columns: dict, rows=_REACH_ROWS) -> str:
+    """One column per run (label -> its numbers), one row per (key, label, format); blank where
+    a run has no such number."""
+    return _table(("",) + tuple(columns), [(label, *(format(m[key], fmt) if key in m else "" for m in columns.values()))
+                                           for key, label, fmt in rows])
+
+
 def _loo_flat(loo: dict) -> bool:
     """The LOO curve is flat when all N lie within the selection tolerance of each other."""
     return loo["relative_spread"] <= loo["tolerance"]
 
 
 def _training_section(report, c, out, logs):
-    loo, v, dev = out["loo"], out["vision_systematic_error_mm"], out["path_deviation_from_straight_mm"]
+    loo, v, dev, hp = (out[k] for k in ("loo", "vision_systematic_error_mm", "path_deviation_from_straight_mm",
+                                        "hyperparams"))
     lo, hi = np.asarray(out["box_lo"]), np.asarray(out["box_hi"])
     r = np.linalg.norm(lattice(lo, hi, (9, 9, 9)) - SHOULDER_RIGHT, axis=1)
-    hp = out["hyperparams"]
     facts = [
         ("training box (CHEST frame, m)", f"x [{lo[0]:.3f}, {hi[0]:.3f}], y [{lo[1]:.3f}, {hi[1]:.3f}], z [{lo[2]:.3f}, "
          f"{hi[2]:.3f}] = {_v(100 * (hi - lo), 0)} cm, {r.min():.3f} to {r.max():.3f} m from the shoulder"),
         ("lattice", f"{'x'.join(map(str, c.lattice_shape))}, {_v(100 * np.asarray(out['spacing_m']), 1)} cm apart, "
-         f"{c.n_demos} of {int(np.prod(c.lattice_shape))} nodes, end points jittered by up to "
-         f"{100 * c.end_point_jitter:.1f} cm"),
-        ("start point (m) / configuration (deg)", f"{_v(c.start_point)} / {_v(out['theta_start_deg'], 1)}"),
+         f"{c.n_demos} of {int(np.prod(c.lattice_shape))} nodes demonstrated"),
         ("durations", f"{out['duration_s'][0]:.2f} to {out['duration_s'][1]:.2f} s for "
          f"{100 * out['reach_distance_m'][0]:.0f} to {100 * out['reach_distance_m'][1]:.0f} cm"),
         ("largest distance from the straight line", f"{dev['mean']:.1f} mm mean, {dev['max']:.1f} mm max"),
@@ -56,16 +77,14 @@ def _training_section(report, c, out, logs):
     rows = [[f"{n}{' **(chosen)**' if n == loo['chosen_n_basis'] else ''}", f"{loo['score_cartesian_mm'][i]:.4f}",
              f"{loo['score_joint_rad'][i]:.5f}", f"{loo['duration_error_ms'][i]:.1f}"]
             + ([f"{approx[i]:.3f}"] if approx else []) for i, n in enumerate(loo["n_basis"])]
-    best = min(loo["score_cartesian_mm"])
     text = (f"Chosen N = {loo['chosen_n_basis']} (smallest N within {100 * loo['tolerance']:.0f}% of the best "
-            f"{loo['selected_on']} score, which is at N = {loo['argmin_n_basis']}). ")
+            f"{loo['selected_on']} score, at N = {loo['argmin_n_basis']}). ")
     if _loo_flat(loo):
         text += (f"The curve is flat ({100 * loo['relative_spread']:.2f}% spread): the left-out demonstration's own "
-                 "random deviations, which no N can predict from its neighbours, dominate the score")
-        if approx and approx[-1] < best:  # the floor of the score is below it
-            below = "an order of magnitude below" if 5 * approx[-1] <= best else "below"
-            text += (f", while the DMP approximation of the demonstrations falls from {approx[0]:.2f} to "
-                     f"{approx[-1]:.2f} mm, {below} the LOO score")
+                 "random deviations, which no N predicts from its neighbours, dominate the score")
+        if approx and approx[-1] < min(loo["score_cartesian_mm"]):  # the floor of the score is below it
+            below = "an order of magnitude below" if 5 * approx[-1] <= min(loo["score_cartesian_mm"]) else "below"
+            text += f" ({below} it, the DMP approximation of the demonstrations goes on falling with N)"
         text += "."
     else:
         text += (f"The score changes by {100 * loo['relative_spread']:.2f}% over N (more than the "
@@ -73,19 +92,13 @@ def _training_section(report, c, out, logs):
     if loo["chosen_n_basis"] < 27:
         text += " The paper's 27 came from real demonstrations, with more repeatable structure."
     report.add_section("3.2a HOAP-3 with vision: training set and the choice of N (Drake)", key="3.2a", markdown=(
-        f"{out['n_demos']} synthetic kinesthetic demonstrations of the right arm (seed {c.demo_seed}): minimum-jerk "
-        f"reaches from a common start, a systematic arc ({100 * c.arc_fraction:g}% of the distance) and "
-        f"{c.deviation_modes} smooth random sine modes (up to {100 * c.deviation_fraction:g}% across, "
-        f"{100 * c.along_fraction:g}% along), durations ({c.duration_offset:g} s + {c.duration_per_metre:g} s/m x "
-        f"distance) x (1 +- {c.duration_jitter:g}), one IK rule (damped least squares towards "
-        f"{_v(c.rest_posture_deg, 0)} deg), {c.sample_rate:g} Hz, {1e3 * c.joint_noise_std:g} mrad encoder noise, "
-        f"Savitzky-Golay derivatives ({1e3 * c.derivative_window:g} ms, order {c.derivative_polyorder}). The "
-        f"workspace is the paper's scaled by 0.6: our hand lies in a 0.160 to 0.282 m shell around the shoulder "
-        f"that no 30 x 30 x 10 cm box fits in. Queries are the end points as the vision sees them: a systematic "
-        f"error field (length scale {1e2 * c.vision.bias_length_scale:g} cm, mean |e| "
-        f"{1e3 * c.vision.bias_mean_magnitude:g} mm over the box) plus one frame of "
-        f"{out['vision_noise_std_mm']:g} mm noise.\n\n" + _table(("training set", ""), facts)
-        + "Leave-one-out (Eqs. 17-18, closed-form GPR LOO):\n\n"
+        f"{out['n_demos']} synthetic kinesthetic demonstrations of the right arm (seeded minimum-jerk reaches from a "
+        f"common start with a systematic arc and smooth random deviations of path and duration, one IK rule, "
+        f"encoder noise, Savitzky-Golay derivatives), in the paper's workspace scaled by 0.6 (our hand lies in a "
+        f"0.160 to 0.282 m shell around the shoulder that no 30 x 30 x 10 cm box fits in). The queries are the end "
+        f"points as the vision sees them: a smooth systematic error field calibrated to a mean |e| of "
+        f"{1e3 * c.vision.bias_mean_magnitude:g} mm over the box, plus one frame of {out['vision_noise_std_mm']:g} mm "
+        f"noise.\n\n" + _table(("training set", ""), facts) + "Leave-one-out (Eqs. 17-18, closed-form GPR LOO):\n\n"
         + _table(("N", "LOO Cartesian (mm)", "LOO joint (rad)", "duration error (ms)")
                  + (("DMP approximation of the demonstrations (mm)",) if approx else ()), rows) + text))
     report.add_figure("fig32a_training_set", figures.training_figure(out, logs), caption=(
@@ -104,44 +117,28 @@ def _training_section(report, c, out, logs):
     report.add_results("3.2a", out)
 
 
-def _arm_rows(m: dict) -> list:
-    return [("final hand-object distance", f"**{m['final_error_mm']:.2f} mm**"),
-            ("vision estimate's final error", f"{m['final_vision_error_mm']:.1f} mm"),
-            ("duration / final tau", f"{m['duration_s']:.2f} s / {m['tau_final_s']:.2f} s"),
-            ("peak joint velocity, hand speed, torque (limit 3 N m)", f"{m['peak_joint_velocity_rad_s']:.2f} rad/s, "
-             f"{m['peak_hand_speed_m_s']:.2f} m/s, {m['peak_actuation_Nm']:.2f} N m"),
-            ("wall time", f"{m['wall_s']:.2f} s ({m['realtime_factor']:.1f}x real time)")]
-
-
 def _static_section(report, c, out, logs, n_basis, box):
-    learned = out["final_error_mm"] < 0.5 * out["final_vision_error_mm"]  # well inside the vision's error
-    rows = _arm_rows(out) + [
-        (f"mean path distance to the {len(out['nearest_demos'])} nearest demonstrations (end points "
-         f"{min(out['nearest_end_point_distance_mm']):.0f} to {max(out['nearest_end_point_distance_mm']):.0f} mm away)",
-         f"{out['path_distance_to_nearest_mm']:.1f} mm (between them {out['path_distance_between_nearest_mm']:.1f} mm; "
-         f"to the farthest {out['path_distance_to_farthest_mm']:.0f} mm)")]
     text = (f"ObjectMotionSource (static, {_v(out['object'])} m, "
             f"{'between the demonstrations' if out['inside_box'] else 'outside the training box'}) -> NoisyVision "
             f"(30 Hz) -> {'SampledGprQuerySystem' if c.gpr_sampled else 'GprQuerySystem'} (N = {n_basis}) -> "
             f"DmpSystem (T_g = {c.goal_filter_time_constant:g} s) -> joint impedance controller -> HOAP-3 right arm "
-            f"({1e3 * c.time_step:g} ms), logged at 1 ms"
-            + (". The hand ends well inside the vision's error: the GPR has learned its systematic part.\n\n"
-               if learned else ".\n\n") + _table(("static object", ""), rows))
+            f"({1e3 * c.time_step:g} ms), logged at 1 ms. The hand path is {out['path_distance_to_nearest_mm']:.1f} mm "
+            f"from the {len(out['nearest_demos'])} nearest demonstrations on average (they differ by "
+            f"{out['path_distance_between_nearest_mm']:.1f} mm from each other, the farthest ones by "
+            f"{out['path_distance_to_farthest_mm']:.0f} mm).")
+    if out["final_error_mm"] < 0.5 * out["final_vision_error_mm"]:  # well inside the vision's error
+        text += " The hand ends well inside the vision's error: the GPR has learned its systematic part."
     v = out["variants"]
-    if v:
-        nf, q = v["no_filter"], v["goal_and_query_filter"]
-        if out["start_deviation_from_plan_mm"] > nf["start_deviation_from_plan_mm"]:  # the filter bends the start
-            text += ("The goal filter bends the start: each frame changes the GPR's goal and the weights, which in "
-                     "this DMP encode -alpha_z beta_z (g - y0) at x = 1, so filtering g alone makes the spring lag "
-                     "(an initial acceleration of about -alpha_z beta_z dg / tau^2); a query low-pass changes every "
-                     "parameter consistently.\n\n")
-        else:
-            text += "The goal filter does not bend the start of the reach here.\n\n"
-        text += _table(("", "goal filter", "no filter", "query low-pass"), [
-            (f"largest deviation from the original plan in the first 0.3 s (mm)",
-             *(f"{m['start_deviation_from_plan_mm']:.1f}" for m in (out, nf, q))),
-            ("final error (mm)", *(f"{m['final_error_mm']:.2f}" for m in (out, nf, q)))])
-    report.add_section("3.2b Static object: closed-loop reach with vision", key="3.2b", markdown=text)
+    if v and out["start_deviation_from_plan_mm"] > v["no_filter"]["start_deviation_from_plan_mm"]:
+        text += (" The goal filter bends the start: each frame changes the GPR's goal and weights, which in this DMP "
+                 "encode -alpha_z beta_z (g - y0) at x = 1, so filtering g alone makes the spring lag (an initial "
+                 "acceleration of about -alpha_z beta_z dg / tau^2); a query low-pass keeps the parameters consistent.")
+    elif v:
+        text += " The goal filter does not bend the start of the reach here."
+    columns = {"goal filter": out, **{{"no_filter": "no filter", "goal_and_query_filter": "query low-pass"}[k]: m
+                                      for k, m in v.items()}}
+    report.add_section("3.2b Static object: closed-loop reach with vision", key="3.2b",
+                       markdown=text + "\n\n" + _runs_table(columns))
     report.add_figure("fig32b_static_object", figures.static_figure(out, logs, **box), caption=(
         "Static object: the closed-loop hand path (green) with the nearest demonstrations (blue), the object "
         "(x) and the vision estimates (red, every frame)."))
@@ -151,10 +148,8 @@ def _static_section(report, c, out, logs, n_basis, box):
 def _accuracy_section(report, c, out, logs, n_basis):
     cases = out["cases"]
     learned, not_learned = cases["learned"], cases["not_learned"]
-    rows = [("vision estimate itself (systematic + noise)", f"{out['vision_error_mm']['mean']:.2f}", "",
-             f"{out['vision_error_mm']['max']:.2f}"),
-            ("vision estimate, systematic part only", f"{out['vision_systematic_error_mm']['mean']:.2f}", "",
-             f"{out['vision_systematic_error_mm']['max']:.2f}")]
+    rows = [(f"vision estimate, {what}", f"{out[key]['mean']:.2f}", "", f"{out[key]['max']:.2f}")
+            for what, key in (("itself", "vision_error_mm"), ("systematic part", "vision_systematic_error_mm"))]
     rows += [(f"{name}: {e['description']}", f"{e['mean_mm']:.2f}", f"{e['median_mm']:.2f}", f"{e['max_mm']:.2f}")
              for name, e in cases.items()]
     text = (f"Goal error ||FK(g(q)) - p|| at {out['n_points']} points of a {100 * c.accuracy_spacing:g} cm grid "
@@ -162,9 +157,9 @@ def _accuracy_section(report, c, out, logs, n_basis):
             f"error + one frame of seeded noise), N = {n_basis}.\n\n"
             + _table(("case", "mean (mm)", "median (mm)", "max (mm)"), rows))
     if out["learned_fraction"] > 0:
-        text += (f"Training on vision-estimated queries removes {100 * out['learned_fraction']:.0f}% of the error "
-                 "(the same vision makes the queries online, so the GPR maps 'what vision says' to 'where the hand "
-                 "went'; the paper's 7.3 mm is with real data).")
+        text += (f"Training on vision-estimated queries removes {100 * out['learned_fraction']:.0f}% of the error: "
+                 "the same vision makes the queries online, so the GPR maps 'what vision says' to 'where the hand "
+                 "went' (the paper's 7.3 mm is with real data).")
     else:
         text += "Learning from vision-estimated queries does not lower the error here."
     if cases["no_vision"]["mean_mm"] < cases["learned_noise_free"]["mean_mm"] < learned["mean_mm"]:
@@ -172,7 +167,7 @@ def _accuracy_section(report, c, out, logs, n_basis):
                  "demonstrations ('no vision').")
     if "learned_hp_compare" in cases and cases["learned_hp_compare"]["mean_mm"] > learned["mean_mm"]:
         text += (" With the hyperparameters from (tau, g), as in 3.1, the duration scatter is taken for noise and "
-                 "the shared kernel over-smooths the goals (the hp_compare rows).")
+                 "the shared kernel over-smooths the goals (hp_compare rows).")
     report.add_section("3.2c Accuracy map: learning the systematic vision error", key="3.2c", markdown=text)
     fig, fig_z = figures.accuracy_figures(logs)
     report.add_figure("fig32c_accuracy_map", fig, caption=(
@@ -187,19 +182,6 @@ def _accuracy_section(report, c, out, logs, n_basis):
     report.add_results("3.2c", out)
 
 
-_MOVING_ROWS = (("final_error_mm", "final hand-object distance (mm)", 2),
-                ("time_within_1cm_s", "time until within 1 cm for good (s)", 2),
-                ("start_deviation_from_plan_mm", "largest deviation from the original plan in the first 0.3 s (mm)", 1),
-                ("peak_joint_velocity_rad_s", "peak joint velocity (rad/s)", 2),
-                ("peak_hand_speed_m_s", "peak hand speed (m/s)", 2),
-                ("max_q_desired_step_mrad", "largest step of q_desired per ms (mrad)", 2),
-                ("max_q_desired_step_over_peak_velocity", "... / (peak commanded velocity x 1 ms)", 3),
-                ("peak_commanded_jerk_rad_s3", "peak commanded joint jerk (rad/s^3)", 0),
-                ("rms_commanded_jerk_rad_s3", "RMS commanded joint jerk (rad/s^3)", 0),
-                ("max_goal_step_mm", "largest step of FK(g) between frames (mm)", 1),
-                ("peak_actuation_Nm", "peak torque (N m)", 2))
-
-
 def _moving_section(report, c, out, logs, box):
     m, names = out["variants"], figures.moving_names(c)
     g = m["goal_filter"]
@@ -207,24 +189,19 @@ def _moving_section(report, c, out, logs, box):
             f"{out['times'][-1]:g} s) during the reach; at every 30 Hz frame the GPR recomputes the goal, duration "
             f"and weights of the running DMP. The plan made at the start would end "
             f"{out['original_plan_final_error_mm']:.0f} mm from the object; the adapted reach ends "
-            f"**{g['final_error_mm']:.2f} mm** from it.\n\n"
-            + _table(("",) + tuple(names[k] for k in m),
-                     [(label, *(f"{m[k][key]:.{digits}f}" for k in m)) for key, label, digits in _MOVING_ROWS]))
+            f"**{g['final_error_mm']:.2f} mm** from it.\n\n" + _runs_table({names[k]: m[k] for k in m}))
     if g["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO:
         text += (f"No jumps in the commanded position: its largest step is the peak commanded velocity x 1 ms, "
                  f"while the GPR goal moves by up to {g['max_goal_step_mm']:.0f} mm between frames.")
     else:
-        text += (f"The commanded position jumps: {g['max_q_desired_step_over_peak_velocity']:.2f} x the peak "
-                 f"commanded velocity x 1 ms.")
+        text += "The commanded position jumps (ratio above 1)."
     text += (" The commanded acceleration still steps at the frames (the filter acts on g only, not on the "
              "duration and the weights): the peak jerk.")
     if "goal_and_query_filter" in m:
-        nf, qf = m["no_filter"], m["goal_and_query_filter"]
-        lowers = g["rms_commanded_jerk_rad_s3"] < nf["rms_commanded_jerk_rad_s3"]
+        lowers = g["rms_commanded_jerk_rad_s3"] < m["no_filter"]["rms_commanded_jerk_rad_s3"]
         text += (f" The goal filter {'lowers' if lowers else 'does not lower'} the RMS jerk"
                  + (" but bends the start of the reach (3.2b)" if lowers else "")
-                 + f"; the query low-pass makes every DMP parameter continuous (RMS jerk "
-                 f"{qf['rms_commanded_jerk_rad_s3']:.0f} rad/s^3) at the price of "
+                 + f"; the query low-pass makes every DMP parameter continuous, at the price of "
                  f"{1e3 * c.compare_query_filter_time_constant:.0f} ms more lag.")
     report.add_section("3.2d Moving object: on-line adaptation (Fig. 10)", key="3.2d", markdown=text)
     report.add_figure("fig32d_moving_object", figures.moving_figure(out, logs, c, **box), caption=(
@@ -240,7 +217,6 @@ def _moving_section(report, c, out, logs, box):
 
 def _walking_section(report, c, out, logs, box):
     w = c.walking
-    done = np.isfinite(out["t_done_s"])
     rows = [("object in world / in C at the start (m)", f"{_v(out['object_W'], 2)} / {_v(out['object_C_start'])}"),
             ("outside the box by / GPR variance at the start", f"{out['start_outside_by_mm']:.0f} mm / "
              f"{out['start_variance']:.2f} (threshold {w.variance_threshold:g})"),
@@ -251,17 +227,17 @@ def _walking_section(report, c, out, logs, box):
              f"{np.rad2deg(out['base_final'][2]):.1f} deg"),
             ("peak base speed; arm postures held to (right, left)", f"{out['peak_base_speed_m_s']:.2f} m/s; "
              f"{out['arm_deviation_while_walking_mrad']:.1f}, {out['left_arm_deviation_mrad']:.1f} mrad"),
-            ("DONE (grasp)", f"t = {out['t_done_s']:.2f} s" if done else "never, within the time limit"),
+            ("DONE (grasp)", f"t = {out['t_done_s']:.2f} s" if np.isfinite(out["t_done_s"]) else "never (time limit)"),
             ("final hand-object distance", f"**{out['final_error_mm']:.2f} mm**"),
-            ("wall time", f"{out['wall_s']:.2f} s for {out['duration_s']:.2f} s ({out['realtime_factor']:.1f}x)")]
+            ("simulated / wall time", f"{out['duration_s']:.2f} s / {out['wall_s']:.2f} s")]
     report.add_section("3.2e Object outside the workspace: walk, then reach", key="3.2e", markdown=(
         f"The full HOAP-3 (planar base x, y, yaw position-controlled with stiffness {_v(w.base_stiffness, 0)}, both "
         f"arms; one impedance controller on 11 joints); the vision reports the object in the CHEST frame as the "
-        f"robot moves. ReachSupervisor (WALK -> REACH -> DONE, every 10 ms) walks while the estimate is outside "
-        f"the box shrunk by {1e3 * w.inside_margin:g} mm or the variance is above the threshold, holding the DMP at "
-        f"the start; the SteppingPattern makes {w.step_duration:g} s steps ({w.pause_duration:g} s pauses, at most "
-        f"{100 * w.step_length:g} cm and {w.max_turn_deg:g} deg), each aimed from the latest estimate at the box "
-        f"centre, never cut short.\n\n" + _table(("walk, then reach", ""), rows)))
+        f"robot moves. A ReachSupervisor (WALK -> REACH -> DONE) walks while the estimate is outside the box shrunk "
+        f"by {1e3 * w.inside_margin:g} mm or the GPR variance is above the threshold, the DMP held at the start; "
+        f"the SteppingPattern's steps ({w.step_duration:g} s, at most {100 * w.step_length:g} cm and "
+        f"{w.max_turn_deg:g} deg) aim at the box centre from the latest estimate.\n\n"
+        + _table(("walk, then reach", ""), rows)))
     report.add_figure("fig32e_walking", figures.walking_figure(out, logs, **box), caption=(
         "Walking: the base steps towards the object (a, top view; the workspace box drawn in the chest frame "
         "at the start and at REACH) until the object is inside the box (b), then the arm reaches (c)."))
@@ -300,41 +276,39 @@ def _left_section(report, c, out, logs, box):
     report.add_results("3.2f", out)
 
 
+_FAULT_ROWS = (("frames", "camera frames", "d"), ("frames_dropped", "... dropped", "d"),
+               ("frames_outlier", "... outliers", "d"), ("frames_rejected", "... rejected by the gate", "d"),
+               ("max_query_jump_mm", "largest query jump between samples (mm)", ".0f"),
+               ("max_hand_vs_reference_mm", "largest hand distance to the fault-free run (mm)", ".1f"),
+               ("final_hand_vs_reference_mm", "final hand distance to the fault-free run (mm)", ".2f"),
+               ("max_goal_vs_gated_mm", "largest filtered-goal distance to the gated run (mm)", ".0f"),
+               ("max_q_desired_vs_gated_mrad", "largest q_desired distance to the gated run (mrad)", ".0f"),
+               ("max_hand_vs_gated_mm", "largest hand distance to the gated run (mm)", ".1f"))
+
+
 def _faults_section(report, c, out, logs):
-    fa, ref, period = out["faults"], out["reference"], c.vision.period
+    fa, period = out["faults"], c.vision.period
     dropped = out["dropped_frames_scheduled"]
     no_jump = fa["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO
     burst = (f"a burst of {len(dropped)} dropped frames ({dropped[0]}..{dropped[-1]}: {dropped[0] * period:.2f} to "
              f"{(dropped[-1] + 1) * period:.2f} s)" if dropped else "no scheduled dropped frames")
-    runs = [("reference (no faults)", ref), ("faults, gate on", fa)] + (
-        [("faults, gate off", out["faults_no_gate"])] if "faults_no_gate" in out else [])
-    rows = [(label, *(cell(m) if key in m else "" for _, m in runs)) for label, key, cell in (
-        ("frames: dropped / outliers (not dropped) / rejected", "frames", lambda m: f"{m['frames']}: "
-         f"{m['frames_dropped']} / {m['frames_outlier']} ({m['frames_outlier_not_dropped']}) / {m['frames_rejected']}"),
-        ("largest query jump between samples (mm)", "max_query_jump_mm", lambda m: f"{m['max_query_jump_mm']:.0f}"),
-        ("largest q_desired step (mrad/ms)", "max_q_desired_step_mrad", lambda m: f"{m['max_q_desired_step_mrad']:.2f}"),
-        ("... / (peak commanded velocity x 1 ms)", "max_q_desired_step_over_peak_velocity",
-         lambda m: f"{m['max_q_desired_step_over_peak_velocity']:.3f}"),
-        ("final error (mm)", "final_error_mm", lambda m: f"{m['final_error_mm']:.2f}"),
-        ("final / largest hand distance to the reference (mm)", "final_hand_vs_reference_mm",
-         lambda m: f"{m['final_hand_vs_reference_mm']:.2f} / {m['max_hand_vs_reference_mm']:.1f}"),
-        ("largest goal (mm) / q_desired (mrad) / hand (mm) distance to the gated run", "max_hand_vs_gated_mm",
-         lambda m: f"{m['max_goal_vs_gated_mm']:.0f} / {m['max_q_desired_vs_gated_mrad']:.0f} / "
-                   f"{m['max_hand_vs_gated_mm']:.1f}"))]
+    columns = {"no faults": out["reference"], "faults, gate on": fa, **(
+        {"faults, gate off": out["faults_no_gate"]} if "faults_no_gate" in out else {})}
     text = (f"The moving reach of 3.2d with {burst}, outlier frames {out['outlier_frames_scheduled']} of "
             f"{100 * out['outlier_magnitude_m']:.0f} cm, random dropouts (p = {out['dropout_probability']:g}) and "
             f"outliers (p = {out['outlier_probability']:g}), same noise seed. NoisyVision holds the last valid "
             f"estimate and rejects frames more than {100 * out['outlier_gate_m']:.0f} cm from it.\n\n"
-            + _table(("",) + tuple(label for label, _ in runs), rows)
-            + ("The query jumps when a burst ends (the object's motion accumulated meanwhile), yet the command "
-               "does not: its largest step is the peak commanded velocity x 1 ms, a faster catch-up" if no_jump
+            + _runs_table(columns, _FAULT_ROWS + _REACH_ROWS[:1] + _REACH_ROWS[7:9])
+            + ("The query jumps when the burst ends (the object moved meanwhile) but the command does not: its "
+               "largest step is the peak commanded velocity x 1 ms, a faster catch-up" if no_jump
                else "The command jumps")
             + ("; the reach still ends on the object." if fa["final_error_mm"] < _ON_OBJECT_MM
-               else "; the reach ends off the object.")
-            + " The hand lags the object while the camera is blind.")
+               else "; the reach ends off the object."))
+    if fa["max_hand_vs_reference_mm"] > fa["final_hand_vs_reference_mm"]:
+        text += " The hand lags the object while the camera is blind."
     if "faults_no_gate" in out and out["faults_no_gate"]["final_error_mm"] < _ON_OBJECT_MM:
-        text += (" Without the gate the outliers reach the GPR and move the goal, but, being single frames, the "
-                 "next valid frame restores it and the reach still ends on the object.")
+        text += (" Without the gate the outliers reach the GPR and move the goal, but, being single frames, the next "
+                 "valid frame restores it and the reach still ends on the object.")
     report.add_section("3.2g Vision faults: dropped frames and outliers", key="3.2g", markdown=text)
     report.add_figure("fig32g_vision_faults", figures.faults_figure(logs, period=period), caption=(
         "Vision faults during the moving reach: the held estimate through dropped and rejected frames (a), the "

@@ -1,10 +1,7 @@
-"""Training of Sec. 3.3: the demonstrations, N by leave-one-out, one MPG per side.
-
-GPR hyperparameters: estimated by marginal likelihood on (tau, y0) of each side
-(:func:`drake_dmp.mpg.hyperparams_from_outputs` with ``outputs=("tau", "start")``, as Sec. 3.1
-does with (tau, g)) and shared by every DMP parameter; the likelihood over all parameters is
-reported beside it in leave-one-out.
-"""
+"""Training of Sec. 3.3: the demonstrations, N by leave-one-out, one MPG per side. The GPR
+hyperparameters maximize the marginal likelihood of each side's (tau, y0)
+(:func:`drake_dmp.mpg.hyperparams_from_outputs`, as Sec. 3.1 does with (tau, g)); leave-one-out
+also reports the likelihood over all parameters."""
 
 from __future__ import annotations
 
@@ -22,16 +19,11 @@ __all__ = ["Model", "Training", "train", "hot_query_us"]
 
 @dataclass
 class Model:
-    """What the closed loop needs from training: one MPG per side (same N), the boxes the
-    queries are clamped to, and the demonstrations' Cartesian paths (for the metrics)."""
+    """One MPG per side (same N), the boxes the queries are clamped to, the demonstrated paths."""
 
     mpgs: list
     query_bounds: list
     demo_paths: list
-
-    @property
-    def n_basis(self) -> int:
-        return self.mpgs[0].n_basis
 
 
 @dataclass
@@ -56,48 +48,42 @@ def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None
 
     config.validate()
     progress = progress or (lambda line: None)
-    seconds = {}
-    t0 = time.perf_counter()
+    seconds, t0 = {}, time.perf_counter()
     scene = Scene(config)
     demos = [scene.demonstrations(side) for side in (RIGHT, LEFT)]
     databases = [database(d) for d in demos]
     seconds["demonstrations"] = time.perf_counter() - t0
-    progress(f"[3.3] demonstrations: {sum(len(d) for d in demos)} ({len(demos[0])} per side) "
-             f"... {seconds['demonstrations']:.1f} s")
+    progress(f"[3.3] demonstrations: {sum(len(d) for d in demos)} ({len(demos[0])} per side) ... "
+             f"{seconds['demonstrations']:.1f} s")
     t0 = time.perf_counter()
     # (tau, y0): the parts of the DMP that are smooth functions of the query; the goal (the
     # grasp posture) is the same in every example of a side.
     hyperparams = [hyperparams_from_outputs(db, outputs=("tau", "start"), n_restarts=config.gpr_restarts,
                                             seed=config.seed) for db in databases]
-    loo = [leave_one_out(db, method="mpg", n_basis=config.n_basis, fk=scene.kin.fk,
-                         select_on="cartesian", tolerance=config.loo_tolerance, hyperparams=hp)
-           for db, hp in zip(databases, hyperparams)]
+    loo = [leave_one_out(db, method="mpg", n_basis=config.n_basis, fk=scene.kin.fk, select_on="cartesian",
+                         tolerance=config.loo_tolerance, hyperparams=hp) for db, hp in zip(databases, hyperparams)]
     mean_scores = np.mean([r.scores_cartesian for r in loo], axis=0)
     n_basis = choose_n_basis(config.n_basis, mean_scores, tolerance=config.loo_tolerance)
     # The same N with the hyperparameters of the likelihood over all DMP parameters.
-    loo_all = [leave_one_out(db, method="mpg", n_basis=[n_basis], fk=scene.kin.fk,
-                             select_on="cartesian", n_restarts=config.gpr_restarts, seed=config.seed)
-               for db in databases]
+    loo_all = [leave_one_out(db, method="mpg", n_basis=[n_basis], fk=scene.kin.fk, select_on="cartesian",
+                             n_restarts=config.gpr_restarts, seed=config.seed) for db in databases]
     seconds["leave_one_out"] = time.perf_counter() - t0
     progress(f"[3.3] leave-one-out over N = {list(config.n_basis)}: chosen N = {n_basis} "
              f"(Cartesian scores {', '.join(f'{1e3 * s:.2f}' for s in mean_scores)} mm) ... "
              f"{seconds['leave_one_out']:.1f} s")
     t0 = time.perf_counter()
-    mpgs = [MPG.fit(db, n_basis=n_basis, hyperparams=hp) for db, hp in zip(databases, hyperparams)]
-    bounds = [(lo - config.query_margin, hi + config.query_margin) for lo, hi in scene.regions]
-    paths = [np.vstack([scene.kin.fk(d.q[::10]) for d in side]) for side in demos]
+    model = Model(mpgs=[MPG.fit(db, n_basis=n_basis, hyperparams=hp) for db, hp in zip(databases, hyperparams)],
+                  query_bounds=[(lo - config.query_margin, hi + config.query_margin) for lo, hi in scene.regions],
+                  demo_paths=[np.vstack([scene.kin.fk(d.q[::10]) for d in side]) for side in demos])
     seconds["fit"] = time.perf_counter() - t0
-    model = Model(mpgs=mpgs, query_bounds=bounds, demo_paths=paths)
-    return Training(scene=scene, demos=demos, databases=databases, hyperparams=hyperparams,
-                    loo=loo, n_basis=n_basis, model=model, loo_all_parameter_ml=loo_all,
-                    seconds=seconds)
+    return Training(scene=scene, demos=demos, databases=databases, hyperparams=hyperparams, loo=loo,
+                    n_basis=n_basis, model=model, loo_all_parameter_ml=loo_all, seconds=seconds)
 
 
 def hot_query_us(mpg, queries, *, repeats: int = 2000) -> dict:
-    """``mpg.query_vector_with_variance`` (the call of the closed loop's samples) timed in a
-    tight loop (warm caches), us: the floor of the in-loop cost."""
-    queries = np.asarray(queries, dtype=float)
-    rng = np.random.default_rng(0)
+    """``mpg.query_vector_with_variance`` (the call of the loop's samples) timed in a tight loop
+    (warm caches), us: the floor of the in-loop cost."""
+    queries, rng = np.asarray(queries, dtype=float), np.random.default_rng(0)
     Q = queries[rng.integers(0, len(queries), repeats)] + rng.normal(0.0, 0.02, (repeats, 3))
     for q in Q[:50]:
         mpg.query_vector_with_variance(q)

@@ -13,59 +13,37 @@ ROBOT = "hoap3_right_arm"
 _FILE_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*\.html$")
 
 
-def _default_loop() -> ClosedLoopConfig:
-    return ClosedLoopConfig(robot=ROBOT)
-
-
 @dataclass
 class SimDrakeRunConfig:
-    """Settings of the Drake run of Sec. 3.1 (loads with ``yaml_load_typed``).
-
-    Attributes:
-        n_basis: N of the MPG (the paper's 18).
-        n_queries: how many cell-centre test queries run (well spread: farthest-point
-            sampling from the lowest corner); ignored when ``queries`` is given.
-        queries: explicit queries in the task frame R (m); empty = chosen from the test queries.
-        loop: the closed loop (:class:`~drake_dmp.systems.builders.ClosedLoopConfig`, built by
-            ``build_closed_loop``): ``robot`` must be ``"hoap3_right_arm"``, without interaction
-            control; ``time_step`` the plant's discrete step; ``gains`` constant joint gains
-            (empty = the builders' HOAP-3 defaults); ``sampled_query`` / ``query_period`` the
-            GPR (the paper's 30 Hz); ``log_period`` must equal ``time_step`` (every plant step
-            logged once); ``simulator`` the integrator (default: fixed explicit-Euler steps of
-            1 ms, the scheme of ``dd.rollout``, so that the DmpSystem repeats the core's rollout
-            to round-off when the plant step is 1 ms).
-        settle_time: simulated time after tau, s.
-        meshcat: record a Meshcat replay of the reaches and write it as a static HTML page
-            (into the ``meshcat_dir`` given to ``run``).
-        meshcat_file: the page's file name.
-        meshcat_gap: pause between two reaches in the replay, s (at least; the next reach starts
-            on a 0.25 s grid).
-    """
+    """Settings of the Drake run of Sec. 3.1 (loads with ``yaml_load_typed``); seconds, metres."""
 
     n_basis: int = 18
     n_queries: int = 4
     queries: list[list[float]] = field(default_factory=list)
-    loop: ClosedLoopConfig = field(default_factory=_default_loop)
+    """N of the MPG (the paper's 18); the queries in R (empty: ``n_queries`` spread cell centres)."""
+    loop: ClosedLoopConfig = field(default_factory=lambda: ClosedLoopConfig(robot=ROBOT))
+    """``builders.build_closed_loop``'s config: the HOAP-3 right arm, no interaction control, logs at
+    every plant step; the default simulator takes explicit-Euler plant steps, as ``dd.rollout``."""
     settle_time: float = 0.5
+    """Simulated time after tau."""
     meshcat: bool = True
     meshcat_file: str = "meshcat_sim_reaches.html"
     meshcat_gap: float = 0.5
+    """Write a Meshcat replay page of this name into ``run``'s ``meshcat_dir``, the reaches at least
+    ``meshcat_gap`` apart (on a 0.25 s grid)."""
 
     def validate(self) -> None:
         """ValueError naming the first field that is wrong."""
-        where = "SimDrakeRunConfig"
-        check_fields(self, non_negative=("settle_time", "meshcat_gap"), at_least={"n_basis": 2})
-        if not self.queries:
-            check_fields(self, at_least={"n_queries": 1})
+        where, loop = "SimDrakeRunConfig", self.loop
+        check_fields(self, non_negative=("settle_time", "meshcat_gap"),
+                     at_least={"n_basis": 2, **({} if self.queries else {"n_queries": 1})})
         for i, q in enumerate(self.queries):
             check_vector(q, 3, f"{where}.queries[{i}]")
-        loop = self.loop
         if not isinstance(loop, ClosedLoopConfig):
             raise ValueError(f"{where}.loop must be a ClosedLoopConfig, got {type(loop).__name__}")
-        if loop.robot != ROBOT:
-            raise ValueError(f"{where}.loop.robot must be {ROBOT!r} (the arm of Sec. 3.1), got {loop.robot!r}")
-        if loop.interaction_control:
-            raise ValueError(f"{where}.loop.interaction_control must be false (the 3.1 reaches are unperturbed)")
+        if loop.robot != ROBOT or loop.interaction_control:
+            raise ValueError(f"{where}.loop must be robot {ROBOT!r} (the arm of Sec. 3.1) without interaction_control "
+                             f"(the 3.1 reaches are unperturbed), got {loop.robot!r}, {loop.interaction_control!r}")
         for name in ("time_step", "query_period"):
             check_positive(getattr(loop, name), f"{where}.loop.{name}")
         if loop.log_period != loop.time_step:

@@ -5,7 +5,7 @@ from typing import Optional
 
 import numpy as np
 
-from drake_dmp._validate import check_choice, check_fields
+from drake_dmp._validate import check_choice, check_fields, check_positive
 from drake_dmp.grids import lattice_counts
 
 __all__ = ["SimGeneralizationConfig", "EXPERIMENTS", "METHODS", "JOINT_NAMES"]
@@ -31,13 +31,11 @@ class SimGeneralizationConfig:
     p_CR: list[float] = _l(0.09, 0.0, -0.14)
     """Origin of R in the CHEST frame C (same axes): p_C = p_R + p_CR."""
     box_lo: list[float] = _l(0.10, -0.19, 0.08)
-    """Lower corner of the paper's training box in R."""
     box_hi: list[float] = _l(0.16, -0.07, 0.20)
-    """Upper corner of the training box in R."""
+    """Corners of the paper's training box in R."""
     train_spacing: float = 0.03
-    """Training grid spacing (3 cm: 3 x 5 x 5 = 75 reaches)."""
     test_spacing: float = 0.01
-    """Goal-error grid spacing (1 cm: 7 x 13 x 13 = 1183 queries)."""
+    """Spacing of the training grid (3 x 5 x 5 = 75 reaches) and the goal-error grid (1183 queries)."""
     extension_margin: float = 0.04
     """How far outside the box the goal-error sweep goes."""
     start_point: list[float] = _l(0.08, -0.13, 0.02)
@@ -45,9 +43,8 @@ class SimGeneralizationConfig:
     rest_posture_deg: list[float] = _l(50.0, -45.0, -60.0, -90.0)
     """Rest posture of the IK rule (its solution at start_point is the start configuration)."""
     duration_offset: float = 0.8
-    """T = duration_offset + duration_per_metre * distance."""
     duration_per_metre: float = 3.0
-    """s/m of the reach duration."""
+    """Reach duration T = duration_offset + duration_per_metre * distance."""
     sample_rate: float = 500.0
     """Samples per second of the reaches and Euler rate of the rollouts (Hz)."""
     n_basis: list[int] = _l(6, 10, 14, 18, 27, 40)
@@ -57,35 +54,30 @@ class SimGeneralizationConfig:
     methods: list[str] = _l("mpg", "rtg")
     """Methods compared ("mpg" always: b) needs it)."""
     rtg_influence_radius: Optional[float] = None
-    """RTG influence radius; None = RTG's default (half the training spacing)."""
     rtg_solver: str = "lstsq"
-    """RTG solver ("lstsq": all raw samples per query, the paper's comparator)."""
     rtg_radius_sweep: list[float] = _l(0.0075, 0.015, 0.03)
-    """Influence radii at which c) also evaluates RTG (N = compare_n_basis)."""
+    """RTG's influence radius (None: half the training spacing), solver ("lstsq": all raw samples
+    per query, the paper's comparator), and the radii at which c) also evaluates it."""
     gpr_restarts: int = 4
-    """GPR marginal-likelihood optimizer restarts."""
     seed: int = 0
-    """Seed of the optimizer restarts (the only randomness)."""
+    """GPR marginal-likelihood optimizer restarts and seed (the only randomness)."""
     gpr_hyperparams_from: str = "goal"
     """ML of the kernel on "goal" = (tau, g), shared by all parameters, or "all" (MPG.fit's default)."""
     compare_all_parameter_ml: bool = True
     """With "goal", also report MPG with the "all" hyperparameters ("mpg_all")."""
     loo_select_on: str = "cartesian"
-    """Score that picks N in e) ("cartesian" or "dof")."""
     loo_tolerance: float = 0.05
-    """e): smallest N within this relative tolerance of the best score."""
+    """e): the smallest N within loo_tolerance of the best "cartesian" (or "dof") score."""
     enough_tolerance: float = 0.10
     """c): "N is enough" = smallest N within this of the curve's best."""
     timing_repeats_mpg: int = 300
-    """Timed MPG queries per N in d)."""
     timing_repeats_rtg: int = 7
-    """Timed RTG queries per N in d)."""
+    """Timed queries per N in d)."""
     goal_only_plot_queries: int = 4
     """Test queries shown in Fig. 4 (the numbers use all)."""
     ik_posture_gain: float = 0.8
-    """Null-space posture gain of the IK rule."""
     ik_coarse_step: float = 0.01
-    """Path step of the IK warm start along a reach."""
+    """Null-space posture gain of the IK rule; path step of its warm start along a reach."""
     experiments: list[str] = _l(*EXPERIMENTS)
     """Which of a) .. f) run (a) always)."""
 
@@ -113,16 +105,14 @@ class SimGeneralizationConfig:
             raise ValueError(f"{where}.n_basis must be integers >= 2, got {self.n_basis}")
         if any(m not in METHODS for m in self.methods) or "mpg" not in self.methods:
             raise ValueError(f"{where}.methods must include 'mpg' and only {METHODS}, got {self.methods}")
-        bad = [e for e in self.experiments if e not in EXPERIMENTS]
-        if bad:
-            raise ValueError(f"{where}.experiments: unknown {bad}; choose from {EXPERIMENTS}")
+        for e in self.experiments:
+            check_choice(e, EXPERIMENTS, f"{where}.experiments")
         check_choice(self.gpr_hyperparams_from, ("goal", "all"), f"{where}.gpr_hyperparams_from")
         check_choice(self.loo_select_on, ("dof", "cartesian"), f"{where}.loo_select_on")
-        if any(not r > 0 for r in self.rtg_radius_sweep):
-            raise ValueError(f"{where}.rtg_radius_sweep must hold positive radii, got {self.rtg_radius_sweep}")
-        if self.rtg_influence_radius is not None and not self.rtg_influence_radius > 0:
-            raise ValueError(f"{where}.rtg_influence_radius must be positive or None, got "
-                             f"{self.rtg_influence_radius!r}")
+        for r in self.rtg_radius_sweep:
+            check_positive(r, f"{where}.rtg_radius_sweep (m)")
+        if self.rtg_influence_radius is not None:
+            check_positive(self.rtg_influence_radius, f"{where}.rtg_influence_radius (m, or None)")
 
     @property
     def dt(self) -> float:

@@ -1,7 +1,7 @@
 """The demonstrations of Sec. 3.1: minimum-jerk reaches through the IK rule, the training
 database, the test reaches and the fitted generalizers (cached per N)."""
 
-from dataclasses import dataclass
+from collections import namedtuple
 from typing import Callable
 
 import numpy as np
@@ -20,43 +20,31 @@ from drake_dmp.rtg import RTG
 __all__ = ["Reach", "Setup", "prepare"]
 
 
-@dataclass
-class Reach:
-    """A minimum-jerk reach: target (R), times, hand path in R (n, 3), joints (n, 4)."""
-
-    target: np.ndarray
-    t: np.ndarray
-    p: np.ndarray
-    theta: np.ndarray
+class Reach(namedtuple("Reach", "target t p theta")):
+    """A minimum-jerk reach: target (R), times (n,), hand path in R (n, 3), joints (n, 4)."""
 
     @property
     def duration(self) -> float:
+        """T (s)."""
         return float(self.t[-1])
 
 
 class Setup:
     """Everything the sub-experiments share: frame, IK rule, training database, test reaches,
-    and the fitted models (cached per N, built on first use)."""
+    and the fitted models (cached, built on first use)."""
 
     def __init__(self, config: SimGeneralizationConfig, *, progress: Callable[[str], None] | None = None):
         config.validate()
-        self.config = config
-        self.progress = progress or (lambda line: None)
-        self.p_CR = np.asarray(config.p_CR, dtype=float)
-        self.box_lo = np.asarray(config.box_lo, dtype=float)
-        self.box_hi = np.asarray(config.box_hi, dtype=float)
-        self.start = np.asarray(config.start_point, dtype=float)
+        self.config, self.progress, self._cache = config, progress or (lambda line: None), {}
+        self.p_CR, self.box_lo, self.box_hi, self.start = (np.asarray(v, dtype=float) for v in (
+            config.p_CR, config.box_lo, config.box_hi, config.start_point))
         self.theta_rest = np.deg2rad(np.asarray(config.rest_posture_deg, dtype=float))
         self.limits = hoap3_arm_limits("right")
         self.theta_start = hoap3_ik(self.start + self.p_CR, theta_init=self.theta_rest,
                                     theta_rest=self.theta_rest, posture_gain=config.ik_posture_gain)
-        self._mpg: dict[tuple, MPG] = {}
-        self._rtg: dict[tuple, RTG] = {}
-        self._train_dmps: dict[int, list[DmpParams]] = {}
         self.train_queries = grid_points(self.box_lo, self.box_hi, config.train_spacing)
         self.train_reaches = [self.reach(q) for q in self.train_queries]
-        self.db = TrajectoryDatabase([Example(query=r.target, t=r.t, y=r.theta)
-                                      for r in self.train_reaches])
+        self.db = TrajectoryDatabase([Example(query=r.target, t=r.t, y=r.theta) for r in self.train_reaches])
         # Queries between the training points: centres of the training grid cells.
         half = 0.5 * config.train_spacing
         self.test_queries = grid_points(self.box_lo + half, self.box_hi - half, config.train_spacing)
@@ -64,6 +52,11 @@ class Setup:
         # The kernel shared by every DMP parameter: ML on (tau, g) ("goal"), or each fit's own ("all").
         self.hyperparams: GprHyperparams | None = (None if config.gpr_hyperparams_from == "all"
                                                    else goal_hyperparams(self.db, **self.fit_kwargs()))
+
+    def _cached(self, key, build):
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
 
     def fk(self, theta) -> np.ndarray:
         """Hand position in R for joints (..., 4)."""
@@ -76,13 +69,11 @@ class Setup:
 
     def reach(self, target) -> Reach:
         """The minimum-jerk reach from the start to ``target`` (R) and its IK joint trajectory."""
-        target = np.asarray(target, dtype=float)
-        n = int(round(self.duration(target) * self.config.sample_rate)) + 1
-        t = np.arange(n) * self.config.dt
+        target, c = np.asarray(target, dtype=float), self.config
+        t = np.arange(int(round(self.duration(target) * c.sample_rate)) + 1) * c.dt
         p, _, _ = minimum_jerk(self.start, target, duration=t[-1], t=t)
         theta = hoap3_track_path(p + self.p_CR, theta_start=self.theta_start, theta_rest=self.theta_rest,
-                                 posture_gain=self.config.ik_posture_gain,
-                                 coarse_step=self.config.ik_coarse_step)
+                                 posture_gain=c.ik_posture_gain, coarse_step=c.ik_coarse_step)
         return Reach(target=target, t=t, p=p, theta=theta)
 
     def methods(self) -> list[str]:
@@ -90,36 +81,26 @@ class Setup:
         return [m for m in METHODS if m in self.config.methods]
 
     def variants(self) -> list[str]:
-        """The generalizers compared: the methods, plus "mpg_all" (MPG with the hyperparameters of
-        the marginal likelihood over all DMP parameters) when configured."""
-        extra = ["mpg_all"] if (self.config.gpr_hyperparams_from == "goal"
-                                and self.config.compare_all_parameter_ml) else []
-        return self.methods() + extra
+        """The methods, plus "mpg_all" (MPG with the ML over all DMP parameters) when configured."""
+        c = self.config
+        return self.methods() + (["mpg_all"] if c.gpr_hyperparams_from == "goal" and c.compare_all_parameter_ml else [])
 
     def fit_kwargs(self) -> dict:
         """The GPR optimizer settings every fit uses (restarts, seed)."""
         return dict(n_restarts=self.config.gpr_restarts, seed=self.config.seed)
 
     def mpg(self, n_basis: int, *, all_parameter_ml: bool = False) -> MPG:
-        """MPG with N basis functions (the configured hyperparameters, or the ML over all
-        parameters)."""
-        key = (int(n_basis), bool(all_parameter_ml) or self.hyperparams is None)
-        if key not in self._mpg:
-            hp = None if key[1] else self.hyperparams
-            self._mpg[key] = MPG.fit(self.db, n_basis=key[0], hyperparams=hp, **self.fit_kwargs())
-        return self._mpg[key]
+        """MPG with N basis functions (the configured hyperparameters, or the ML over all parameters)."""
+        own = bool(all_parameter_ml) or self.hyperparams is None
+        return self._cached(("mpg", int(n_basis), own), lambda: MPG.fit(
+            self.db, n_basis=int(n_basis), hyperparams=None if own else self.hyperparams, **self.fit_kwargs()))
 
     def rtg(self, n_basis: int, *, influence_radius: float | None = None) -> RTG:
-        """RTG with N basis functions (the configured influence radius unless one is given;
-        only the configured one is cached)."""
-        key = (int(n_basis), influence_radius)
-        model = self._rtg.get(key) or RTG.fit(
-            self.db, n_basis=key[0], solver=self.config.rtg_solver, hyperparams=self.hyperparams,
-            influence_radius=self.config.rtg_influence_radius if influence_radius is None else influence_radius,
-            **self.fit_kwargs())
-        if influence_radius is None:
-            self._rtg[key] = model
-        return model
+        """RTG with N basis functions (the configured influence radius unless one is given)."""
+        radius = self.config.rtg_influence_radius if influence_radius is None else influence_radius
+        return self._cached(("rtg", int(n_basis), radius), lambda: RTG.fit(
+            self.db, n_basis=int(n_basis), solver=self.config.rtg_solver, influence_radius=radius,
+            hyperparams=self.hyperparams, **self.fit_kwargs()))
 
     def model(self, method: str, n_basis: int):
         """The generalizer ``method`` ("mpg", "rtg" or "mpg_all") with N basis functions."""
@@ -129,19 +110,15 @@ class Setup:
 
     def train_dmps(self, n_basis: int) -> list[DmpParams]:
         """The training examples encoded with N basis functions (cached)."""
-        n_basis = int(n_basis)
-        if n_basis not in self._train_dmps:
-            self._train_dmps[n_basis] = encode_database(self.db, n_basis=n_basis)
-        return self._train_dmps[n_basis]
+        return self._cached(("dmps", int(n_basis)), lambda: encode_database(self.db, n_basis=int(n_basis)))
 
-    def cartesian_path(self, params: DmpParams, *, y0=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cartesian_path(self, params: DmpParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rollout (t, joints, hand path in R) of a DMP from the start configuration."""
-        t, y, _, _ = rollout(params, dt=self.config.dt, y0=self.theta_start if y0 is None else y0)
+        t, y, _, _ = rollout(params, dt=self.config.dt, y0=self.theta_start)
         return t, y, self.fk(y)
 
 
 def prepare(config: SimGeneralizationConfig | None = None, *,
             progress: Callable[[str], None] | None = None) -> Setup:
-    """Builds the :class:`Setup` (training database and test reaches) that the 3.1 run and the
-    3.1-drake run share."""
+    """The :class:`Setup` (database, test reaches) that the 3.1 and 3.1-drake runs share."""
     return Setup(config or SimGeneralizationConfig(), progress=progress)

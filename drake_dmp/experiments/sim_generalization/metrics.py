@@ -1,9 +1,7 @@
 """The numbers of Sec. 3.1 a) .. f): each step takes the :class:`Setup` and returns ``(numbers,
 logs)`` -- the ``summary.json`` entry and the arrays of its figure. The generic evaluation (goal
 errors, trajectory errors vs N, query time, goal-only baseline) is :mod:`drake_dmp.evaluation`;
-the pure helpers at the top are the arm geometry and the tests behind the report's findings."""
-
-import time
+the two helpers at the top are the arm's geometry."""
 
 import numpy as np
 
@@ -16,7 +14,7 @@ from drake_dmp.loo import choose_n_basis, leave_one_out, trajectory_error
 from drake_dmp.robots import HOAP3_ARM_LINK1, HOAP3_ARM_LINK2, HOAP3_ARM_LINK3, hoap3_arm_limits
 
 __all__ = ["training_set", "goal_error", "trajectory_error_vs_n", "query_time_vs_n", "loo_vs_n",
-           "goal_only_baseline", "shoulder_position", "reach_shell", "is_flat", "is_increasing"]
+           "goal_only_baseline", "shoulder_position", "reach_shell"]
 
 
 def shoulder_position() -> np.ndarray:
@@ -30,17 +28,6 @@ def reach_shell(limits=None) -> tuple[float, float]:
     l2, l3, elbow = HOAP3_ARM_LINK2, HOAP3_ARM_LINK3, np.linspace(lo, hi, 2001)
     r = np.sqrt(l2 ** 2 + l3 ** 2 + 2 * l2 * l3 * np.cos(elbow))
     return float(r.min()), float(r.max())
-
-
-def is_flat(values, tolerance: float = 0.05) -> bool:
-    """Every value within ``tolerance`` (relative) of the smallest."""
-    values = np.asarray(values, dtype=float)
-    return bool(values.max() <= (1.0 + tolerance) * values.min())
-
-
-def is_increasing(values) -> bool:
-    """Strictly increasing (at least two values)."""
-    return len(values) >= 2 and bool(np.all(np.diff(np.asarray(values, dtype=float)) > 0))
 
 
 def _hp_dict(hp) -> dict:
@@ -59,21 +46,15 @@ def training_set(setup) -> tuple[dict, dict]:
     durations = np.array([r.duration for r in reaches])
     goal_ik = hoap3_ik(setup.train_queries + setup.p_CR, theta_init=setup.theta_start, theta_rest=setup.theta_rest,
                        posture_gain=c.ik_posture_gain)
-    out = {
-        "n_reaches": len(reaches),
-        "grid_shape": lattice_counts(setup.box_lo, setup.box_hi, c.train_spacing).tolist(),
-        "n_test_reaches": len(setup.test_reaches),
-        "samples_total": int(sum(len(r.t) for r in reaches)),
-        "duration_min_s": float(durations.min()),
-        "duration_max_s": float(durations.max()),
-        "p_CR": setup.p_CR.tolist(),
-        "start_point_R": setup.start.tolist(),
-        "theta_start_deg": np.rad2deg(setup.theta_start).tolist(),
-        "joint_limit_margin_deg": _margin_deg(reaches, setup.limits),
-        "test_joint_limit_margin_deg": _margin_deg(setup.test_reaches, setup.limits),
-        "ik_max_residual_m": max(float(np.abs(setup.fk(r.theta) - r.p).max()) for r in reaches + setup.test_reaches),
-        "goal_path_independence_rad": float(np.max(np.abs(goal_ik - np.stack([r.theta[-1] for r in reaches])))),
-    }
+    out = {"n_reaches": len(reaches), "grid_shape": lattice_counts(setup.box_lo, setup.box_hi, c.train_spacing).tolist(),
+           "n_test_reaches": len(setup.test_reaches), "samples_total": int(sum(len(r.t) for r in reaches)),
+           "duration_min_s": float(durations.min()), "duration_max_s": float(durations.max()),
+           "p_CR": setup.p_CR.tolist(), "start_point_R": setup.start.tolist(),
+           "theta_start_deg": np.rad2deg(setup.theta_start).tolist(),
+           "joint_limit_margin_deg": _margin_deg(reaches, setup.limits),
+           "test_joint_limit_margin_deg": _margin_deg(setup.test_reaches, setup.limits),
+           "ik_max_residual_m": max(float(np.abs(setup.fk(r.theta) - r.p).max()) for r in reaches + setup.test_reaches),
+           "goal_path_independence_rad": float(np.max(np.abs(goal_ik - np.stack([r.theta[-1] for r in reaches]))))}
     log = {"t": np.concatenate([r.t for r in reaches]), "p": np.concatenate([r.p for r in reaches]),
            "theta": np.concatenate([r.theta for r in reaches]), "offsets": np.cumsum([0] + [len(r.t) for r in reaches]),
            "train_queries": setup.train_queries, "test_queries": setup.test_queries, "start": setup.start,
@@ -87,9 +68,7 @@ def goal_error(setup) -> tuple[dict, dict]:
     mpg = setup.mpg(c.compare_n_basis)
     Q_in = grid_points(lo, hi, c.test_spacing)
     inside = ev.goal_errors(model=mpg, queries=Q_in, fk=setup.fk)
-    err_in = inside.errors
     tau_err = np.abs(inside.tau - np.array([setup.duration(q) for q in Q_in]))
-    by_class = ev.mean_by_lattice_class(Q_in, err_in, origin=lo, spacing=c.train_spacing)
     m = c.extension_margin
     Q_ext = grid_points(lo - m, hi + m, c.test_spacing) if m > 0 else Q_in
     ext = ev.goal_errors(model=mpg, queries=Q_ext, fk=setup.fk, with_std=True)
@@ -101,12 +80,11 @@ def goal_error(setup) -> tuple[dict, dict]:
                                  width=0.01, max_distance=m + 0.03)
     out_sel = reachable & (outside > 0)
     log_e, log_s = np.log(ext.errors[out_sel] + 1e-12), np.log(ext.std[out_sel] + 1e-12)
-    stats = ev.error_statistics(err_in, scale=1e3, suffix="_mm", below=1e-3)
+    stats = ev.error_statistics(inside.errors, scale=1e3, suffix="_mm", below=1e-3)
+    by_class = ev.mean_by_lattice_class(Q_in, inside.errors, origin=lo, spacing=c.train_spacing)
     out = {
-        "n_basis": c.compare_n_basis, "n_queries": int(len(Q_in)),
-        "grid_shape": lattice_counts(lo, hi, c.test_spacing).tolist(),
-        "mean_mm": stats["mean_mm"], "median_mm": stats["median_mm"], "max_mm": stats["max_mm"],
-        "fraction_below_1mm": stats["fraction_below"],
+        "n_basis": c.compare_n_basis, "n_queries": int(len(Q_in)), "grid_shape": lattice_counts(
+            lo, hi, c.test_spacing).tolist(), "fraction_below_1mm": stats.pop("fraction_below"), **stats,
         "mean_mm_by_lattice_class": {str(k): 1e3 * v for k, v in by_class.items()},
         "tau_error_mean_ms": 1e3 * float(tau_err.mean()), "tau_error_max_ms": 1e3 * float(tau_err.max()),
         "outside": {
@@ -172,35 +150,20 @@ def trajectory_error_vs_n(setup) -> tuple[dict, dict]:
 def query_time_vs_n(setup) -> tuple[dict, dict]:
     """d) Median wall time of one generalization (query -> DmpParams) for MPG and RTG vs N, with
     numpy's BLAS on one thread (timings independent of the cores other processes leave free)."""
-    c, ns, Q = setup.config, [int(n) for n in setup.config.n_basis], setup.test_queries
-    out = {"n_basis": ns, "mpg_s": [], "mpg_vector_s": []}
+    c, ns, rtg = setup.config, [int(n) for n in setup.config.n_basis], "rtg" in setup.methods()
+    queriers = {"mpg": lambda n: setup.mpg(n).query, "mpg_vector": lambda n: setup.mpg(n).query_vector,
+                **({"rtg": lambda n: setup.rtg(n).query} if rtg else {})}
     with single_threaded_blas():
-        if "rtg" in setup.methods():
-            out.update({"rtg_s": [], "ratio_rtg_over_mpg": [], "rtg_rows": setup.rtg(ns[0]).n_rows})
-        for n in ns:
-            mpg = setup.mpg(n)
-            out["mpg_s"].append(ev.median_query_time(query=mpg.query, queries=Q, repeats=c.timing_repeats_mpg))
-            out["mpg_vector_s"].append(ev.median_query_time(query=mpg.query_vector, queries=Q,
-                                                            repeats=c.timing_repeats_mpg))
-            if "rtg_s" in out:
-                out["rtg_s"].append(ev.median_query_time(query=setup.rtg(n).query, queries=Q,
-                                                         repeats=c.timing_repeats_rtg))
-                out["ratio_rtg_over_mpg"].append(out["rtg_s"][-1] / out["mpg_s"][-1])
-    if "rtg_s" in out and c.compare_n_basis in ns:
-        out["ratio_at_compare_n"] = out["ratio_rtg_over_mpg"][ns.index(c.compare_n_basis)]
+        rows = setup.rtg(ns[0]).n_rows if rtg else None
+        times = ev.query_times_vs_n(n_basis=ns, queriers=queriers, queries=setup.test_queries, repeats={
+            "mpg": c.timing_repeats_mpg, "mpg_vector": c.timing_repeats_mpg, "rtg": c.timing_repeats_rtg})
+    out = {"n_basis": ns, "mpg_s": times["mpg"], "mpg_vector_s": times["mpg_vector"]}
+    if rtg:
+        out.update(rtg_s=times["rtg"], ratio_rtg_over_mpg=[r / m for r, m in zip(times["rtg"], times["mpg"])],
+                   rtg_rows=rows)
+        if c.compare_n_basis in ns:
+            out["ratio_at_compare_n"] = out["ratio_rtg_over_mpg"][ns.index(c.compare_n_basis)]
     return out, {}
-
-
-def _loo_seconds_per_example(setup, method: str, n: int) -> float:
-    """Median time of the left-out generalization alone (every example's parameters), per
-    example: 5 runs for MPG, one run of E regressions for RTG."""
-    model, runs = setup.model(method, n), []
-    with single_threaded_blas():
-        for _ in range(5 if method == "mpg" else 1):
-            t0 = time.perf_counter()
-            model.loo_vectors()
-            runs.append(time.perf_counter() - t0)
-    return float(np.median(runs)) / len(setup.db)
 
 
 def loo_vs_n(setup) -> tuple[dict, dict]:
@@ -212,25 +175,23 @@ def loo_vs_n(setup) -> tuple[dict, dict]:
     out["dmp"] = {"cartesian_mm": (1e3 * approx[:, :, 1].mean(axis=1)).tolist(),
                   "joint_rad": approx[:, :, 0].mean(axis=1).tolist()}
     for method in setup.variants():
-        kwargs = dict(setup.fit_kwargs(), hyperparams=None if method == "mpg_all" else setup.hyperparams)
-        if method == "rtg":
-            kwargs.update(influence_radius=c.rtg_influence_radius, solver=c.rtg_solver)
-        if method == "mpg_all":
-            setup.progress("  (MPG with the hyperparameters of the ML over all parameters)")
+        kwargs = dict(setup.fit_kwargs(), hyperparams=None if method == "mpg_all" else setup.hyperparams,
+                      **(dict(influence_radius=c.rtg_influence_radius, solver=c.rtg_solver) if method == "rtg" else {}))
+        setup.progress(f"  {method.upper()}:")
         res = leave_one_out(setup.db, method="mpg" if method == "mpg_all" else method, n_basis=ns, fk=setup.fk,
                             dt=c.dt, tolerance=c.loo_tolerance, select_on=c.loo_select_on, progress=setup.progress,
                             **kwargs)
-        out[method] = {
-            "generalization_s_per_example": [] if method == "mpg_all" else
-            [_loo_seconds_per_example(setup, method, n) for n in ns],
-            "cartesian_mm": (1e3 * res.scores_cartesian).tolist(),
-            "joint_rad": res.scores.tolist(),
-            "duration_error_ms": (1e3 * res.duration_errors.mean(axis=1)).tolist(),
-            "seconds": res.seconds.tolist(),
-            "chosen_n_basis": res.chosen_n_basis,
-            "chosen_n_basis_joint": choose_n_basis(ns, res.scores, tolerance=c.loo_tolerance),
-            "chosen_n_basis_cartesian": choose_n_basis(ns, res.scores_cartesian, tolerance=c.loo_tolerance),
-        }
+        # The left-out generalization alone, per example: median of 5 runs (MPG), one run of E regressions (RTG).
+        models = [] if method == "mpg_all" else [setup.model(method, n) for n in ns]
+        with single_threaded_blas():
+            seconds = [ev.median_call_time(call=m.loo_vectors, repeats=5 if method == "mpg" else 1) / len(setup.db)
+                       for m in models]
+        out[method] = {"generalization_s_per_example": seconds, "cartesian_mm": (1e3 * res.scores_cartesian).tolist(),
+                       "joint_rad": res.scores.tolist(),
+                       "duration_error_ms": (1e3 * res.duration_errors.mean(axis=1)).tolist(),
+                       "seconds": res.seconds.tolist(), "chosen_n_basis": res.chosen_n_basis,
+                       "chosen_n_basis_joint": choose_n_basis(ns, res.scores, tolerance=c.loo_tolerance),
+                       "chosen_n_basis_cartesian": choose_n_basis(ns, res.scores_cartesian, tolerance=c.loo_tolerance)}
     q = setup.train_queries
     logs = {"mpg_length_scales_m": np.asarray(setup.mpg(c.compare_n_basis).hyperparams.length_scales),
             "train_query_on_box_face": np.any(np.isclose(q, setup.box_lo) | np.isclose(q, setup.box_hi), axis=1)}
@@ -241,28 +202,28 @@ def goal_only_baseline(setup) -> tuple[dict, dict]:
     """f) The nearest training DMP with only its goal changed (the true IK goal, or MPG's) vs MPG,
     RTG and the true reach; the logs hold the paths of ``goal_only_plot_queries`` spread queries."""
     c, n = setup.config, setup.config.compare_n_basis
+    goal_of = {tuple(r.target): r.theta[-1] for r in setup.test_reaches}
+
+    def gen(kind, q):
+        if kind in setup.methods():
+            return setup.model(kind, n).query(q)
+        goal = goal_of[tuple(q)] if kind == "goal_only" else setup.mpg(n).query(q).g
+        return ev.goal_only_baseline(train_queries=setup.train_queries, train_params=setup.train_dmps(n), query=q,
+                                     goal=goal)
+
     kinds = setup.methods() + ["goal_only", "goal_only_mpg_goal"]
-    errors = {k: [] for k in kinds}  # (joint, Cartesian) per query
-    generalized = []
-    for r in setup.test_reaches:
-        gen = {m: setup.model(m, n).query(r.target) for m in setup.methods()}
-        for k, goal in (("goal_only", r.theta[-1]), ("goal_only_mpg_goal", gen["mpg"].g)):
-            gen[k] = ev.goal_only_baseline(train_queries=setup.train_queries, train_params=setup.train_dmps(n),
-                                           query=r.target, goal=goal)
-        for k in kinds:
-            errors[k].append(trajectory_error(gen[k], r.t, r.theta, dt=c.dt, fk=setup.fk))
-        generalized.append(gen)
+    errors = ev.trajectory_errors_vs_n(n_basis=[n], references=_references(setup), dt=c.dt, fk=setup.fk,
+                                       generalizers={k: (lambda _, q, k=k: gen(k, q)) for k in kinds})
     out = {"n_basis": n, "n_queries": len(setup.test_reaches)}
-    for k in kinds:
-        e = np.array(errors[k])
-        out[k] = {"cartesian_mm": 1e3 * float(np.mean(e[:, 1])), "cartesian_max_mm": 1e3 * float(np.max(e[:, 1])),
-                  "joint_rad": float(np.mean(e[:, 0]))}
+    for k, e in errors.items():
+        out[k] = {"cartesian_mm": 1e3 * float(np.mean(e.cartesian[0])), "cartesian_max_mm": 1e3 * float(
+            np.max(e.cartesian[0])), "joint_rad": float(np.mean(e.joint[0]))}
     log = {}
     for i, idx in enumerate(ev.farthest_point_subset(setup.test_queries, k=c.goal_only_plot_queries)):
-        r, gen = setup.test_reaches[idx], generalized[idx]
+        r = setup.test_reaches[idx]
         log[f"q{i}_target"] = r.target
-        curves = {"true": (r.t, r.theta, r.p), **{k: setup.cartesian_path(gen[k])
-                                                   for k in ("mpg", "rtg", "goal_only") if k in gen}}
+        curves = {"true": (r.t, r.theta, r.p), **{k: setup.cartesian_path(gen(k, r.target))
+                                                   for k in ("mpg", "rtg", "goal_only") if k in kinds}}
         for k, (t, y, p) in curves.items():
             log[f"q{i}_{k}_t"], log[f"q{i}_{k}_y"], log[f"q{i}_{k}_p"] = t, y, p
     return out, {"goal_only": log}

@@ -1,0 +1,161 @@
+"""drake_dmp.systems.builders.add_switching_primitives: the Sec. 3.3 loop in a user's own diagram,
+with a small two-MPG database made here (no experiment code).
+
+The database: per side 12 minimum-jerk joint reaches of the iiwa (1.5 s) from starts around the
+nominal posture (joint 1 at -+0.05 .. 0.25 rad, joints 2 and 4 +-0.1 rad) to that side's goal
+(joint 1 at -+0.4 rad); the query is the grasp point at the start. The plane is y = 0 (right:
+y < 0, MPG 0). The arm starts on the right (joint 1 at -0.1 rad, grasp point at y = -7 cm) and
+is pushed at the palm towards +y with 30 N for 0.5 s from 0.3 s. Values measured with Drake
+1.51, numpy 2.4: LOW at 0.33 s, released at 1.01 s, grasp point pushed to y = 0.48 m, primitive
+0 -> 1 at 0.51 s, the final configuration 1e-3 rad from the left goal, gripper closed at 2.38 s;
+a single DMP generalized at the start (regenerate=False) ends 2e-4 rad from the right goal.
+"""
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_dmp import robots
+from drake_dmp.analysis import switch_times
+from drake_dmp.database import Example, TrajectoryDatabase
+from drake_dmp.gpr import GprHyperparams
+from drake_dmp.kinematics import SerialChainKinematics
+from drake_dmp.minjerk import minimum_jerk
+from drake_dmp.mpg import MPG
+from drake_dmp.systems import (PushConfig, SwitchingHandles, add_arm_with_impedance_control, add_switching_primitives,
+                               make_simulator, set_arm_state)
+
+NOMINAL = np.array(robots.IIWA_NOMINAL_POSITIONS)
+GOALS = [NOMINAL + [-0.4, 0, 0, 0, 0, 0, 0], NOMINAL + [0.4, 0, 0, 0, 0, 0, 0]]  # right, left
+Q_START = NOMINAL + [-0.1, 0, 0, 0, 0, 0, 0]
+P_WO = np.array([0.74, 0.0, 0.42])
+PUSH = PushConfig(body_name="iiwa_link_7", t_start=0.3, duration=0.5, force_W=[0.0, 30.0, 0.0],
+                  p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
+STEP = 0.001
+
+
+@pytest.fixture(scope="module")
+def kin():
+    plant = MultibodyPlant(0.0)
+    robots.add_iiwa(plant)
+    plant.Finalize()
+    return SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+
+
+@pytest.fixture(scope="module")
+def mpgs(kin):
+    t = np.linspace(0.0, 1.5, 151)
+    out = []
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        examples = []
+        for j1 in (0.05, 0.15, 0.25):
+            for d2 in (-0.1, 0.1):
+                for d4 in (-0.1, 0.1):
+                    q0 = NOMINAL + [sign * j1, d2, 0, d4, 0, 0, 0]
+                    y, yd, ydd = minimum_jerk(q0, GOALS[side], duration=1.5, t=t)
+                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
+        out.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
+            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    return out
+
+
+def _build(kin, mpgs, **options):
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=STEP, constant_gains=False)
+    loop = add_switching_primitives(builder, arm=arm, mpgs=mpgs, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME,
+                                    initial_query=kin.fk(Q_START), q_start=Q_START, pushes=[PUSH],
+                                    grasp_point=kin.fk(GOALS[1]), log_period=STEP, **options)
+    return builder.Build(), loop
+
+
+def _run(kin, mpgs, t_final=2.6, **options):
+    diagram, loop = _build(kin, mpgs, **options)
+    simulator = make_simulator(diagram)
+    context = simulator.get_mutable_context()
+    set_arm_state(loop.arm, context, q=Q_START)
+    simulator.AdvanceTo(t_final)
+    logs = {name: log.data() for name, log in loop.logs(context).items()}
+    return loop, loop.logs(context)["mode"].sample_times(), logs
+
+
+@pytest.fixture(scope="module")
+def switching(kin, mpgs):
+    return _run(kin, mpgs)
+
+
+def test_the_builder_wires_the_documented_systems_and_logs(kin, mpgs):
+    diagram, loop = _build(kin, mpgs)
+    assert isinstance(loop, SwitchingHandles)
+    for name in ("observer", "switcher", "end_effector", "primitive_selector", "gpr_query", "dmp",
+                 "perturbation_source", "grasp_monitor"):
+        assert diagram.HasSubsystemNamed(name), name
+    assert loop.gpr_query.mpgs == mpgs and loop.dmp.HasInputPort("restart")
+    assert set(loop.loggers) >= {"state", "mode", "q_desired", "tau_external", "primitive", "active", "query_used",
+                                 "gripper_closed", "force_W"}
+    assert "query" not in loop.loggers  # p_WE is computed in Python: logged only on request
+    _, with_query = _build(kin, mpgs, log_query=True, restart_on_release=False)
+    assert "query" in with_query.loggers and not with_query.dmp.HasInputPort("restart")
+
+
+def test_a_push_across_switches_the_primitive_and_the_dmp_restarts_on_release(kin, switching):
+    loop, t, logs = switching
+    mode, x, q_desired = logs["mode"][0], logs["state"], logs["q_desired"]
+    (t_low, _, _), (t_release, _, _) = switch_times(t, mode)  # HIGH -> LOW -> HIGH, once
+    assert PUSH.t_start < t_low < PUSH.t_start + 0.06  # measured 0.33 s
+    assert PUSH.t_start + PUSH.duration < t_release < PUSH.t_start + PUSH.duration + 0.4  # measured 1.01 s
+    # Pushed across (y = 0.48 m), beyond the hysteresis: primitive 0 -> 1 once, while LOW; the
+    # query system holds the left MPG's movement from then on.
+    p = kin.fk(x[:7].T)
+    assert p[0, 1] < -0.05 and p[:, 1].max() > 0.3
+    switches = switch_times(t, logs["primitive"][0])
+    assert [(a, b) for _, a, b in switches] == [(0.0, 1.0)] and t_low < switches[0][0] < t_release
+    assert logs["active"][0][0] == 0.0 and logs["active"][0][-1] == 1.0
+    assert len(switch_times(t, logs["query_used"][1])) > 10  # re-generalized every 0.03 s while LOW
+    # While LOW the DMP is held at the previous step's measured q (q - h v, exactly) ...
+    low = np.flatnonzero(mode > 0.5)[5:]
+    assert np.abs(q_desired[:, low] - (x[:7, low] - STEP * x[7:, low])).max() < 1e-12
+    # ... and restarts from there on release: the reference leaves the measured state smoothly,
+    k = int(np.searchsorted(t, t_release))
+    assert np.abs(q_desired[:, k] - x[:7, k]).max() < 0.01
+    # to the left goal (measured 1e-3 rad; the right goal is 0.8 rad away); the gripper closes.
+    assert np.abs(x[:7, -1] - GOALS[1]).max() < 0.01 and np.abs(x[:7, -1] - GOALS[0]).max() > 0.5
+    assert logs["gripper_closed"][0][-1] == 1.0 and logs["gripper_closed"][0][0] == 0.0
+
+
+def test_a_single_dmp_generalized_once_returns_to_its_side(kin, mpgs):
+    loop, t, logs = _run(kin, mpgs, regenerate=False)
+    x = logs["state"]
+    assert len(switch_times(t, logs["mode"][0])) == 2  # pushed and released as before
+    assert kin.fk(x[:7].T)[:, 1].max() > 0.3  # pushed across as far ...
+    assert not switch_times(t, logs["primitive"][0]) and np.all(logs["active"][0] == 0.0)  # ... no switch
+    assert np.ptp(logs["query_used"], axis=1).max() == 0.0  # the start's plan only
+    assert np.abs(x[:7, -1] - GOALS[0]).max() < 0.01  # measured 2e-4 rad from the right goal
+    assert logs["gripper_closed"][0][-1] == 0.0  # the grasp point is the left goal's
+
+
+def test_a_dmp_that_is_not_held_keeps_running_while_pushed(kin, mpgs):
+    loop, t, logs = _run(kin, mpgs, regenerate=False, restart_on_release=False, t_final=1.5)
+    mode, x, q_desired = logs["mode"][0], logs["state"], logs["q_desired"]
+    low = np.flatnonzero(mode > 0.5)
+    assert low.size > 100
+    # The plan runs on (it moves while LOW) and pulls the arm: pushed by 30 N it gets to
+    # y = 0.12 m, not 0.48 m (measured).
+    assert np.abs(np.diff(q_desired[:, low], axis=1)).max() > 1e-4
+    assert np.abs(q_desired[:, low[-1]] - x[:7, low[-1]]).max() > 0.05
+    assert kin.fk(x[:7].T)[:, 1].max() < 0.25
+
+
+def test_errors_name_the_argument(kin, mpgs):
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="iiwa", constant_gains=False)
+    kwargs = dict(arm=arm, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME, initial_query=kin.fk(Q_START),
+                  q_start=Q_START)
+    with pytest.raises(ValueError, match="add_switching_primitives: mpgs must be two MPGs"):
+        add_switching_primitives(builder, mpgs=mpgs[:1], **kwargs)
+    with pytest.raises(ValueError, match="add_switching_primitives: q_start must be 7"):
+        add_switching_primitives(builder, mpgs=mpgs, **{**kwargs, "q_start": Q_START[:6]})
+    stiff = DiagramBuilder()
+    with pytest.raises(ValueError, match="constant_gains=False"):
+        add_switching_primitives(stiff, mpgs=mpgs, **{**kwargs, "arm": add_arm_with_impedance_control(
+            stiff, robot="iiwa")})
