@@ -36,12 +36,16 @@ Numbers of logged runs and paths (pure numpy too; the units are the inputs'):
 * :func:`cylinder_signed_distance` (p, center, radius, height) -> distance of points to a vertical cylinder;
 * :func:`mean_nearest_distance` (points, reference) -> mean distance to the nearest reference point;
 * :func:`resample_by_arc_length`, :func:`path_distance`: paths compared at equal arc-length fractions;
-* :func:`frame_indices` (t, period) -> the first logged sample after each periodic event (camera frame).
+* :func:`frame_indices` (t, period) -> the first logged sample after each periodic event (camera frame);
+* :class:`MethodTimer` times every call of one method of one object (instrumentation outside a
+  system's Context), :func:`call_times_ns` a function called on many inputs in a tight loop; :func:`pack_ragged` / :func:`unpack_ragged` store arrays of different lengths
+  in a log group.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -53,7 +57,7 @@ from drake_dmp._validate import check_array, check_non_negative, check_positive,
 __all__ = ["NamedSignals", "TrackingError", "named_signals", "settling_time", "switch_times",
            "tracking_error", "summary_statistics", "point_force_from_torques", "limit_ratio", "largest_excursion",
            "cylinder_signed_distance", "mean_nearest_distance", "resample_by_arc_length", "path_distance",
-           "frame_indices"]
+           "frame_indices", "MethodTimer", "call_times_ns", "pack_ragged", "unpack_ragged"]
 
 FORMAT_NAME = "drake_dmp.named_signals"
 FORMAT_VERSION = 1
@@ -498,3 +502,55 @@ def frame_indices(t, period: float) -> np.ndarray:
     period = check_positive(period, "frame_indices: period")
     k = np.arange(int(np.floor(t[-1] / period - 1e-6)) + 1)
     return np.clip(np.searchsorted(t, k * period + 1e-7), 0, len(t) - 1)
+
+
+class MethodTimer:
+    """Records the wall-clock time (``wall_ns``) and, with ``cpu``, the thread CPU time (``cpu_ns``)
+    of every call of ``obj.<method>`` (ns, one entry per call, also when it raises) by replacing
+    that attribute of this one instance with a timed wrapper; make it before the calls to time
+    (e.g. before a simulator initializes the system). Keeps measurements of a run out of the
+    system and its Context."""
+
+    def __init__(self, obj, method: str, *, cpu: bool = False):
+        inner = getattr(obj, method)
+        if not callable(inner):
+            raise TypeError(f"MethodTimer: {type(obj).__name__}.{method} is not callable")
+        self.wall_ns, self.cpu_ns = [], [] if cpu else None
+
+        def timed(*args, **kwargs):
+            start, start_cpu = time.perf_counter_ns(), time.thread_time_ns() if cpu else 0
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.wall_ns.append(time.perf_counter_ns() - start)
+                if cpu:
+                    self.cpu_ns.append(time.thread_time_ns() - start_cpu)
+
+        setattr(obj, method, timed)
+
+
+def call_times_ns(call, inputs, *, warmup: int = 0) -> np.ndarray:
+    """Wall-clock time (ns, ``time.perf_counter_ns``) of ``call(x)`` for each x of ``inputs`` in a
+    tight loop, after ``call`` on the first ``warmup`` inputs untimed (warm caches): the floor of
+    a call's cost, e.g. of an MPG query."""
+    for x in inputs[:warmup]:
+        call(x)
+    ns = np.empty(len(inputs))
+    for i, x in enumerate(inputs):
+        t0 = time.perf_counter_ns()
+        call(x)
+        ns[i] = time.perf_counter_ns() - t0
+    return ns
+
+
+def pack_ragged(arrays, *, width: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, offsets): the arrays (k_i, ...) concatenated along the first axis, and offsets
+    (n + 1,) int64 with array i at rows[offsets[i]:offsets[i + 1]] (no arrays: rows (0, ``width``))."""
+    offsets = np.concatenate(([0], np.cumsum([len(a) for a in arrays]))).astype(np.int64)
+    return (np.concatenate(arrays) if len(arrays) else np.zeros((0, width))), offsets
+
+
+def unpack_ragged(rows, offsets) -> list:
+    """The arrays :func:`pack_ragged` packed: [rows[offsets[i]:offsets[i + 1]], ...]."""
+    offsets = np.asarray(offsets, dtype=int)
+    return [rows[a:b] for a, b in zip(offsets[:-1], offsets[1:])]

@@ -257,3 +257,121 @@ def test_settling_time_errors():
         settling_time([0.0, 0.2, 0.1], [1.0, 0.0, 0.0], 0.0, tolerance=0.1)
     with pytest.raises(ValueError, match="no samples"):
         settling_time([], [], 0.0, tolerance=0.1)
+
+
+# ---------------------------------------------------------------------- numbers of runs and paths
+
+
+def test_summary_statistics_skips_missing_values_and_scales():
+    from drake_dmp.analysis import summary_statistics
+
+    s = summary_statistics([0.004, None, 0.001, float("nan"), 0.002, 0.003, float("inf")], scale=1e3)
+    assert s == pytest.approx({"n": 4, "mean": 2.5, "median": 2.5, "p90": 3.7, "min": 1.0, "max": 4.0}, abs=1e-12)
+    assert isinstance(s["n"], int)
+    empty = summary_statistics([None, float("nan")])
+    assert empty["n"] == 0 and all(math.isnan(empty[k]) for k in ("mean", "median", "p90", "min", "max"))
+    with pytest.raises(ValueError, match="scale"):
+        summary_statistics([1.0], scale=float("nan"))
+
+
+def test_point_force_from_torques_recovers_a_push_through_the_jacobian():
+    from drake_dmp.analysis import point_force_from_torques
+
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(4, 3, 7))  # full row rank: J^T f = tau has the unique solution f
+    f = rng.normal(size=(4, 3)) * 20.0
+    tau = np.einsum("nij,ni->nj", J, f)
+    np.testing.assert_allclose(point_force_from_torques(J, tau), f, rtol=0, atol=1e-12)
+    # Torques that no force at the point explains: the least-squares force, J J^T f = J tau.
+    tau_off = tau + rng.normal(size=tau.shape)
+    f_ls = point_force_from_torques(J, tau_off)
+    for Ji, fi, ti in zip(J, f_ls, tau_off):
+        np.testing.assert_allclose(Ji @ Ji.T @ fi, Ji @ ti, atol=1e-10)
+    assert point_force_from_torques(np.zeros((0, 3, 7)), np.zeros((0, 7))).shape == (0, 3)
+    with pytest.raises(ValueError, match=r"\(n, 3, nv\) and tau \(n, nv\)"):
+        point_force_from_torques(J, tau[:, :6])
+
+
+def test_limit_ratio_and_largest_excursion():
+    from drake_dmp.analysis import largest_excursion, limit_ratio
+
+    v = np.array([[1.0, -3.0], [-2.0, 0.5]])
+    np.testing.assert_array_equal(limit_ratio(v, [2.0, 4.0]), [[0.5, 0.75], [1.0, 0.125]])
+    with pytest.raises(ValueError, match="2 positive numbers"):
+        limit_ratio(v, [2.0, 0.0])
+    # Two spans of flag: [1, 3) moves 0.3 from p[1]; [4, 6) (to the end) moves 0.5 from p[4].
+    p = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.3, 0, 0], [9.0, 0, 0], [2.0, 0, 0], [2.0, 0.5, 0]])
+    flag = np.array([False, True, True, False, True, True])
+    assert largest_excursion(p, flag) == pytest.approx(0.5, abs=1e-15)
+    assert largest_excursion(p, flag & (np.arange(6) < 3)) == pytest.approx(0.3, abs=1e-15)
+    assert largest_excursion(p, np.zeros(6, bool)) == 0.0
+    assert largest_excursion(p, np.ones(6, bool)) == pytest.approx(9.0)  # a span from the first sample
+    with pytest.raises(ValueError, match="one entry per sample"):
+        largest_excursion(p, flag[:5])
+
+
+def test_cylinder_signed_distance_outside_inside_and_at_the_rim():
+    from drake_dmp.analysis import cylinder_signed_distance
+
+    c = np.array([0.5, 0.0, 0.2])
+    p = c + np.array([[0.1, 0.0, 0.0],     # to the side: 0.1 - r
+                      [0.0, 0.0, 0.2],     # above the cap: 0.2 - h/2
+                      [0.03, 0.04, 0.09],  # beyond the rim: hypot(0.05 - r, 0.09 - h/2)
+                      [0.0, 0.0, 0.0],     # at the centre: minus the smaller depth (r)
+                      [0.0, 0.03, 0.0]])   # inside, 0.005 from the side
+    d = cylinder_signed_distance(p, center=c, radius=0.035, height=0.14)
+    np.testing.assert_allclose(d, [0.065, 0.13, math.hypot(0.015, 0.02), -0.035, -0.005], atol=1e-15)
+    with pytest.raises(ValueError, match="radius"):
+        cylinder_signed_distance(p, center=c, radius=0.0, height=0.14)
+
+
+def test_mean_nearest_distance_and_paths_by_arc_length():
+    from drake_dmp.analysis import mean_nearest_distance, path_distance, resample_by_arc_length
+
+    reference = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    assert mean_nearest_distance([[0.0, 0.5, 0], [1.0, 0, 0.2]], reference) == pytest.approx(0.35, abs=1e-15)
+    assert math.isnan(mean_nearest_distance(np.zeros((0, 3)), reference))
+    # (from tests/test_hoap3_vision.py, where these were private to the experiment)
+    path = np.column_stack([np.linspace(0, 0.1, 50), np.zeros(50), np.zeros(50)])
+    assert path_distance(path, path + [0.0, 0.003, 0.004]) == pytest.approx(0.005, abs=1e-15)
+    r = resample_by_arc_length(path, n=11)
+    np.testing.assert_allclose(np.diff(r[:, 0]), 0.01, atol=1e-15)
+    # The same curve at another speed is at distance 0; a zero-length path repeats its point.
+    slow = np.column_stack([0.1 * np.linspace(0, 1, 300) ** 2, np.zeros(300), np.zeros(300)])
+    assert path_distance(path, slow) < 1e-6
+    np.testing.assert_array_equal(resample_by_arc_length(np.ones((4, 2)), n=3), np.ones((3, 2)))
+
+
+def test_frame_indices_first_sample_after_each_frame():
+    from drake_dmp.analysis import frame_indices
+
+    t = np.arange(0, 201) * 0.001
+    fr = frame_indices(t, 1.0 / 30.0)
+    # Frames at 0, 33.3, ..., 166.7 ms: the first sample strictly after each frame time (the frame
+    # at 200 ms, the last sample, has no sample after it).
+    np.testing.assert_array_equal(fr, [1, 34, 67, 101, 134, 167])
+    with pytest.raises(ValueError, match="period"):
+        frame_indices(t, 0.0)
+
+
+def test_method_timer_call_times_and_ragged_logs():
+    from drake_dmp.analysis import MethodTimer, call_times_ns, pack_ragged, unpack_ragged
+
+    class Thing:
+        def work(self, x):
+            return 2 * x
+
+    thing, other = Thing(), Thing()
+    timer = MethodTimer(thing, "work", cpu=True)
+    assert [thing.work(k) for k in range(3)] == [0, 2, 4] and other.work(1) == 2
+    assert len(timer.wall_ns) == len(timer.cpu_ns) == 3 and all(ns > 0 for ns in timer.wall_ns)
+    assert MethodTimer(other, "work").cpu_ns is None
+    calls = []
+    ns = call_times_ns(calls.append, [1, 2, 3], warmup=2)
+    assert calls == [1, 2, 1, 2, 3] and ns.shape == (3,) and np.all(ns > 0)
+    arrays = [np.ones((2, 3)), np.zeros((0, 3)), np.arange(3.0)[None]]
+    rows, offsets = pack_ragged(arrays)
+    assert rows.shape == (3, 3) and offsets.tolist() == [0, 2, 2, 3] and offsets.dtype == np.int64
+    for a, b in zip(unpack_ragged(rows, offsets), arrays):
+        np.testing.assert_array_equal(a, b)
+    assert pack_ragged([])[0].shape == (0, 3)

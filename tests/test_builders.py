@@ -1,7 +1,7 @@
 """Tests of drake_dmp.systems.builders: closed loops of robot + controller + GPR -> DMP chain.
 
-The bounds were measured with Drake 1.51.1 (the measured values are in the comments) and set
-a few times above them.
+The bounds were measured with Drake 1.51.1 (the measured values are in the comments; the runs are
+seeded) and set about 1.2x above them (round-off-level values: a measured absolute tolerance).
 """
 
 import dataclasses
@@ -149,13 +149,13 @@ def test_hoap3_closed_loop_reaches_the_generalized_goal(hoap3_mpg):
     _, y_rollout, _, _ = dd.rollout(params, dt=H, duration=t_final)
     n = min(q_desired.shape[1], y_rollout.shape[0])
     np.testing.assert_allclose(q_desired[:, :n], y_rollout[:n].T, rtol=0, atol=1e-12)
-    assert np.abs(q - q_desired).max() < 5e-3
-    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 1e-6
-    assert np.abs(q[:, -1] - params.g).max() < 2e-4
+    assert np.abs(q - q_desired).max() < 2.11e-3  # measured 1.75e-3 rad
+    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 6.2e-8  # measured 5.09e-8 rad
+    assert np.abs(q[:, -1] - params.g).max() < 8.2e-5  # measured 6.77e-5 rad
     # The hand went to the generalized goal's hand position (FK of the joints).
-    assert np.linalg.norm(robots.hoap3_arm_fk(q[:, -1]) - robots.hoap3_arm_fk(params.g)) < 1e-4
-    # The effort limit (3 N m) was never reached (measured 0.58 N m).
-    assert np.abs(logs["actuation"].data()).max() < 0.5 * robots.HOAP3_ARM_EFFORT_LIMIT
+    assert np.linalg.norm(robots.hoap3_arm_fk(q[:, -1]) - robots.hoap3_arm_fk(params.g)) < 3.2e-5  # measured 2.60e-5 m
+    # The effort limit (3 N m) was never reached (measured 0.577 N m = 0.192 x).
+    assert np.abs(logs["actuation"].data()).max() < 0.231 * robots.HOAP3_ARM_EFFORT_LIMIT
 
 
 @pytest.mark.parametrize("initial_query", [True, False])
@@ -239,7 +239,7 @@ def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration
     v_desired = logs["v_desired"].data()
     # The push moved the compliant arm far from where LOW began (measured 0.65 rad).
     during = (t > t_low + 0.01) & (t < t_release)
-    assert np.abs(q[:, during] - q[:, [np.searchsorted(t, t_low)]]).max() > 0.3
+    assert np.abs(q[:, during] - q[:, [np.searchsorted(t, t_low)]]).max() > 0.54
     # While LOW: held at the measured configuration of the previous step, at rest.
     held = np.flatnonzero(during)
     np.testing.assert_allclose(q_desired[:, held], q[:, held - 1], rtol=0, atol=1e-12)
@@ -247,19 +247,19 @@ def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration
     # At the release the DMP starts from the measured configuration ...
     k = np.searchsorted(t, t_release)
     np.testing.assert_allclose(q_desired[:, k], q[:, k - 1], rtol=0, atol=1e-12)
-    assert np.abs(q_desired[:, k] - q[:, k]).max() < 1e-3
+    assert np.abs(q_desired[:, k] - q[:, k]).max() < 2.0e-4  # measured 1.62e-4 rad
     # ... at rest, with the phase restarted: the rollout of the same parameters from there.
     # The log at t_r - h + i h (index k - 1 + i, i >= 1) is the rollout's sample i.
     _, y_rollout, _, _ = dd.rollout(params, dt=H, y0=q[:, k - 1], duration=t[-1] - t[k - 1])
     n = min(y_rollout.shape[0] - 1, q_desired.shape[1] - k)
-    np.testing.assert_allclose(q_desired[:, k:k + n], y_rollout[1:1 + n].T, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(q_desired[:, k:k + n], y_rollout[1:1 + n].T, rtol=0, atol=1e-13)  # round-off: 1.8e-15
     # The arm follows it to the generalized goal (measured 1.6e-3 rad at 3.4 s = release +
     # tau + 0.6 s, where the DMP itself is still 1.6e-3 rad from it; 1.2e-5 rad behind it).
     # A restart this far from the demonstrations' start y0 makes the DMP's first acceleration
     # jump (the forcing term at x = 1 is tuned to y0): the paper queries the GPR with the
     # current start point instead; the tracking error after the release is not checked here.
-    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 1e-4
-    assert np.abs(q[:, -1] - params.g).max() < 5e-3
+    assert np.abs(q[:, -1] - q_desired[:, -1]).max() < 5.6e-5  # measured 4.66e-5 rad
+    assert np.abs(q[:, -1] - params.g).max() < 2.0e-3  # measured 1.63e-3 rad
 
 
 def test_iiwa_observer_and_gains_follow_the_mode(pushed_iiwa):
@@ -272,9 +272,9 @@ def test_iiwa_observer_and_gains_follow_the_mode(pushed_iiwa):
     # after the release nothing re-triggers (measured 0.92 N m, while the restarted DMP
     # accelerates the arm: the estimator's O(h) model error; 0.42 N m with the momentum
     # observer).
-    assert norm[t < PUSH.t_start].max() < 0.05
+    assert norm[t < PUSH.t_start].max() < 0.005
     assert norm.max() > config.threshold_high
-    assert norm[t > t[np.flatnonzero(np.diff(mode))[-1] + 1]].max() < config.threshold_low
+    assert norm[t > t[np.flatnonzero(np.diff(mode))[-1] + 1]].max() < 1.11  # < threshold_low = 4 N m
     k1 = logs["stiffness"].data()[0]
     assert k1[mode == 0.0].max() == pytest.approx(config.stiffness_high[0])
     assert k1[np.searchsorted(t, 1.0)] == pytest.approx(config.stiffness_low[0])
@@ -296,7 +296,7 @@ def test_loggers_have_the_expected_signals_and_sizes(pushed_iiwa, iiwa_mpg):
     np.testing.assert_array_equal(logs["query"].data()[:, -1], IIWA_QUERY)
     np.testing.assert_allclose(logs["dmp_params"].data()[:, -1],
                                iiwa_mpg.query_vector(IIWA_QUERY), rtol=0, atol=1e-12)
-    assert 0.0 <= logs["variance"].data().min() <= logs["variance"].data().max() < 0.5
+    assert 0.0 <= logs["variance"].data().min() <= logs["variance"].data().max() < 1.1e-9  # measured 9.0e-10
 
 
 def test_loggers_exclude_names_and_rejects_unknown_ones(iiwa_mpg):
@@ -326,7 +326,7 @@ observer: {observer}
     params = iiwa_mpg.query(IIWA_QUERY)
     _, logs = _simulate(handles, diagram, params.y0, 0.2)
     # Unpushed reach: the estimate stays far below the switching threshold (4 N m).
-    assert np.abs(logs["tau_external"].data()).max() < 0.5
+    assert np.abs(logs["tau_external"].data()).max() < 7.0e-4  # measured 5.65e-4 / 5.80e-4 N m
     with pytest.raises(ValueError, match=r"observer must be one of \('inverse_dynamics', 'momentum'\)"):
         arm = add_arm_with_impedance_control(DiagramBuilder(), robot="iiwa", constant_gains=False)
         add_interaction_control(DiagramBuilder(), arm=arm, observer="kalman")
@@ -427,8 +427,8 @@ def test_full_body_hoap3_holds_its_references_and_splits_the_state_by_part():
     np.testing.assert_array_equal(robot.to_parts(refs.FindLog(context).data()[:, -1]),
                                   np.concatenate([target[p] for p in HOAP3_BODY_PARTS]))
     # At rest on its references after 1.5 s (gravity compensated): measured 2e-13 from them.
-    np.testing.assert_allclose(q[:3], target["base"], atol=1e-9)
-    np.testing.assert_allclose(q[3:], target["right_arm"] + target["left_arm"], atol=1e-9)
+    np.testing.assert_allclose(q[:3], target["base"], atol=1e-12)  # measured 9.6e-14
+    np.testing.assert_allclose(q[3:], target["right_arm"] + target["left_arm"], atol=1e-12)  # measured 2.4e-13
     offsets = {"base": 0, "right_arm": 3, "left_arm": 7}
     for part, log in measured.items():
         n = len(target[part])

@@ -276,7 +276,7 @@ def test_observer_acrobot_free_swing_estimates_zero():
     plant.SetPositionsAndVelocities(
         plant.GetMyMutableContextFromRoot(context), [0.5, -0.3, 1.0, 2.0])
     simulator.AdvanceTo(3.0)
-    assert np.abs(log.FindLog(context).data()).max() < 1e-5
+    assert np.abs(log.FindLog(context).data()).max() < 2.3e-7  # ~0 (integrator accuracy 1e-8): measured 1.9e-7
 
 
 def test_observer_acrobot_wrong_actuation_is_seen_as_external():
@@ -296,16 +296,16 @@ def test_observer_acrobot_wrong_actuation_is_seen_as_external():
     simulator.AdvanceTo(0.5)  # 25 time constants
     r = observer.GetOutputPort("tau_external").Eval(
         observer.GetMyContextFromRoot(simulator.get_context()))
-    np.testing.assert_allclose(r, [0.0, 0.3], atol=1e-5)
+    np.testing.assert_allclose(r, [0.0, 0.3], atol=1.6e-9)  # measured 1.33e-9
 
 
 @pytest.mark.parametrize("observer, time_step, bound", [
-    ("momentum", H, 2e-3), ("momentum", 0.0, 2e-4),
-    ("inverse_dynamics", H, 2e-4), ("inverse_dynamics", 0.0, 2e-4)])
+    ("momentum", H, 8.3e-4), ("momentum", 0.0, 8.1e-5),
+    ("inverse_dynamics", H, 8.4e-5), ("inverse_dynamics", 0.0, 8.1e-5)])
 def test_observer_iiwa_push_equals_jacobian_transpose_force(observer, time_step, bound):
     """20 N lateral push at the gripper of the iiwa held by the HIGH impedance: after 1 s
     (50 observer time constants) tau_external = J^T F (J at the final state, an independent
-    computation) within 5% (the issue's bound) and within ``bound`` (about 3x the measured
+    computation) within 5% (the issue's bound) and within ``bound`` (about 1.2x the measured
     relative error). Measured: momentum observer 6.9e-4 (1 ms plant; the arm still rings
     slightly, and the continuous observer lags a discrete plant by K h ṗ) and 6.7e-5
     (continuous plant); inverse-dynamics estimator 6.9e-5 and 6.7e-5. Within 5% 60 ms after
@@ -327,7 +327,7 @@ def test_observer_iiwa_push_equals_jacobian_transpose_force(observer, time_step,
     assert np.abs(before).max() < 1e-9
 
 
-@pytest.mark.parametrize("observer_time_step, bound", [(0.0, 1.0), (H, 0.02)])
+@pytest.mark.parametrize("observer_time_step, bound", [(0.0, 0.54), (H, 0.0077)])  # 1.2x the measured
 def test_observer_iiwa_tracking_sinusoid_without_push_stays_near_zero(observer_time_step, bound):
     """The iiwa (1 ms plant) tracks q_d = q_n + 0.3 sin(2 t) rad on every joint (0.6 rad/s)
     with feedforward, starting on the trajectory; no push. Measured max ||tau_external||:
@@ -358,7 +358,7 @@ def test_observer_discrete_push_and_no_feedthrough():
         observer.GetMyContextFromRoot(loop.simulator.get_context()))
     expected = jacobian_transpose_force(
         loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
-    assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < 1e-3
+    assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < 8.1e-5  # measured 6.7e-5
     with pytest.raises(ValueError, match="time_step"):
         ExternalTorqueObserver(loop.plant, gain=2000.0, time_step=H)
 
@@ -419,7 +419,7 @@ def test_estimator_follows_the_first_order_lag_of_the_push():
         t = t0 + k / IIWA_OBSERVER_GAIN
         i = np.searchsorted(tau.sample_times(), t - 1e-9)
         lag = (1.0 - np.exp(-IIWA_OBSERVER_GAIN * (tau.sample_times()[i] - t0))) * expected
-        assert np.linalg.norm(tau.data()[:, i] - lag) < 0.015 * np.linalg.norm(expected)
+        assert np.linalg.norm(tau.data()[:, i] - lag) < 0.0062 * np.linalg.norm(expected)
 
 
 def test_estimator_agrees_with_the_momentum_observer():
@@ -438,12 +438,12 @@ def test_estimator_agrees_with_the_momentum_observer():
     t = runs["momentum"].sample_times()
     r_momentum, r_estimator = runs["momentum"].data(), runs["inverse_dynamics"].data()
     before = t < 0.99
-    assert np.abs(r_estimator[:, before]).max() < 0.05
-    assert np.abs(r_momentum[:, before]).max() < 0.02
+    assert np.abs(r_estimator[:, before]).max() < 0.031  # measured 0.0251
+    assert np.abs(r_momentum[:, before]).max() < 0.0075  # measured 0.0062
     steady = ((t > 1.1) & (t < 2.0)) | (t > 2.1)
-    assert np.abs(r_estimator - r_momentum)[:, steady].max() < 0.05
-    assert np.abs(r_estimator - r_momentum).max() < 0.2
-    assert np.abs(r_momentum[0, (t > 1.5) & (t < 2.0)]).mean() > 10.0
+    assert np.abs(r_estimator - r_momentum)[:, steady].max() < 0.039  # measured 0.0321
+    assert np.abs(r_estimator - r_momentum).max() < 0.151  # measured 0.125
+    assert np.abs(r_momentum[0, (t > 1.5) & (t < 2.0)]).mean() > 11.4  # measured 13.7
 
 
 # ---------------------------------------------------------------------------------- switcher
@@ -664,18 +664,19 @@ def test_controller_clamps_to_effort_limits():
     np.testing.assert_array_equal(np.abs(actuation[:6]), limits[:6])
 
 
-@pytest.mark.parametrize("gains, bound", [("high", 1e-4), ("low", 5e-4)])
-def test_closed_loop_converges_from_offset_and_holds(gains, bound):
+@pytest.mark.parametrize("gains, bound, velocity_bound", [("high", 1.8e-5, 4.0e-4), ("low", 5.6e-5, 1.8e-4)])
+def test_closed_loop_converges_from_offset_and_holds(gains, bound, velocity_bound):
     """1 ms plant + controller with constant gains: from q_n + 0.1 rad on every joint the arm
     converges to q_n and stays there. Measured max |q - q_n| over the last 0.5 s of 3 s:
-    HIGH 1.4e-5 rad, LOW 4.6e-5 rad (at 1 s: 6.8e-4 and 7.3e-3 rad)."""
+    HIGH 1.4e-5 rad, LOW 4.6e-5 rad (at 1 s: 6.8e-4 and 7.3e-3 rad); max |v| 3.3e-4 and 1.4e-4
+    rad/s. The bounds are 1.2x those."""
     loop = build_loop(gains=gains)
     logs = loop.simulate(3.0, q0=QN + 0.1)
     t = logs["state"].sample_times()
     x = logs["state"].data()
     late = t > 2.5
     assert np.abs(x[:7, late].T - QN).max() < bound
-    assert np.abs(x[7:, late]).max() < 10 * bound
+    assert np.abs(x[7:, late]).max() < velocity_bound
     assert np.all(np.isfinite(x))
 
 
@@ -722,8 +723,8 @@ def test_default_gains_are_stable_on_the_discrete_plant(with_gripper):
             rho = np.abs(np.linalg.eigvals(linearized_step_matrix(M, kp, kd))).max()
             worst[name] = max(worst[name], rho)
     assert worst["high"] < 1.0 and worst["low"] < 1.0
-    assert worst["naive"] > 2.0
-    assert worst["uncapped"] > 1.5
+    assert worst["naive"] > 7.3  # measured 8.86 / 9.64
+    assert worst["uncapped"] > 1.64  # measured 2.03 / 1.97
 
 
 @pytest.mark.parametrize("name", ["default", "naive", "uncapped"])
@@ -742,10 +743,10 @@ def test_wrist_and_upright_stability_in_simulation(name):
     late = logs["state"].sample_times() > 0.5
     x = logs["state"].data()
     if name == "default":
-        assert np.abs(x[7:, late]).max() < 0.01
-        assert np.abs(x[:7, -1] - q_target).max() < 1e-4
+        assert np.abs(x[7:, late]).max() < 0.0016  # measured 1.30e-3 rad/s
+        assert np.abs(x[:7, -1] - q_target).max() < 1.62e-6  # measured 1.35e-6 rad
     else:
-        assert np.abs(x[7:, late]).max() > 2.0
+        assert np.abs(x[7:, late]).max() > 6.0  # measured 19.8 (naive) / 7.23 (uncapped) rad/s
 
 
 def test_default_damping_follows_impedance_damping():
@@ -804,7 +805,7 @@ def test_push_switches_high_low_high(observer_time_step, observer):
     assert [value for _, value in changes] == [1.0, 0.0]
     (t_low, _), (t_high, _) = changes
     period = config.period
-    tolerance = 1e-9 if observer_time_step > 0.0 else 0.005
+    tolerance = 1e-9 if observer_time_step > 0.0 else 0.0035  # measured 0 / 3 ms
     # The estimator's r(t) is logged at t and read by the switcher's update at t, whose mode
     # is logged at t + h; the sampled momentum observer's update at t runs before the
     # switcher's, and both results are logged at t + h.
@@ -825,17 +826,19 @@ def test_push_switches_high_low_high(observer_time_step, observer):
     assert k1[np.searchsorted(t, t_low + 0.025)] == pytest.approx(440.0, abs=15.0)
     assert k1[np.searchsorted(t, t_low + 0.06)] == pytest.approx(80.0)
     assert k1[np.searchsorted(t, t_high + 0.06)] == pytest.approx(800.0)
-    # No re-trigger after the release: the estimate stays well below threshold_low.
-    assert norm[t > t_high].max() < (0.1 if observer_time_step > 0.0 else 3.0)
+    # No re-trigger after the release: the estimate stays well below threshold_low (measured
+    # 0.029, 1.93 and 0.073 N m in the three cases; the bounds are 1.2x).
+    after_release = {(True, "momentum"): 0.035, (False, "momentum"): 2.4, (True, "inverse_dynamics"): 0.088}
+    assert norm[t > t_high].max() < after_release[observer_time_step > 0.0, observer]
     # Compliance: the deflection of joint 1 during the push, LOW vs the HIGH-only loop.
     q1 = logs["state"].data()[0]
     deflection_low = np.abs(q1[during] - QN[0]).max()
     stiff = build_loop(gains="high", push=dict(
         p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.3, t_end=1.3)).simulate(1.3)
     deflection_high = np.abs(stiff["state"].data()[0] - QN[0]).max()
-    assert deflection_low > 5 * deflection_high
-    # Back near the target 1 s after the release (measured 2.1e-3 rad, joint 1).
-    assert np.abs(logs["state"].data()[:7, -1] - QN).max() < 5e-3
+    assert deflection_low > 5.3 * deflection_high  # measured 6.41x
+    # Back near the target 1 s after the release (measured 2.08e-3 .. 2.23e-3 rad, joint 1).
+    assert np.abs(logs["state"].data()[:7, -1] - QN).max() < 2.7e-3
 
 
 @pytest.mark.parametrize("field, value", [("period", float("inf")), ("period", 0.0),

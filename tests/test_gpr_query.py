@@ -234,11 +234,11 @@ def test_dmp_system_starts_from_sampled_plan(mpg):
     first = mpg.query(_query_at(0.0))
     sim.AdvanceTo(1e-6)
     context = dmp.GetMyContextFromRoot(sim.get_context())
-    np.testing.assert_allclose(dmp.GetOutputPort("y_desired").Eval(context), first.y0, atol=1e-9)
+    np.testing.assert_allclose(dmp.GetOutputPort("y_desired").Eval(context), first.y0, atol=1e-11)  # ~0: 8.5e-13
     np.testing.assert_allclose(dmp.GetOutputPort("filtered_goal").Eval(context), first.g, atol=1e-12)
     sim.AdvanceTo(3.0)  # the goal moves with the query until t = 2 and the DMP follows it
     last = mpg.query(_query_at(2.0))
-    np.testing.assert_allclose(dmp.GetOutputPort("y_desired").Eval(context), last.g, atol=1e-3)
+    np.testing.assert_allclose(dmp.GetOutputPort("y_desired").Eval(context), last.g, atol=1.5e-4)  # measured 1.2e-4
 
 
 # ------------------------------------------------------------------ several MPGs (primitives)
@@ -313,7 +313,7 @@ def test_several_mpgs_sample_the_selected_one(mpg, mpg_shifted):
         np.testing.assert_allclose(logs["variance"].data()[0, k], normalized, rtol=1e-12, atol=1e-15)
     # The shifted primitive's goals are 0.2 higher: the held goal jumped at the switch.
     goal = logs["dmp_params"].data()[1:3]
-    assert goal[:, t > 0.6].mean() - goal[:, t < 0.4].mean() > 0.15
+    assert goal[:, t > 0.6].mean() - goal[:, t < 0.4].mean() > 0.27  # measured 0.324
 
 
 def test_several_mpgs_enable_and_bad_inputs(mpg, mpg_shifted):

@@ -70,18 +70,13 @@ def test_config_round_trips_through_the_saved_result_dict():
 
 
 def test_metrics_are_pure_functions_of_the_logs():
-    from drake_dmp.experiments.hoap3_vision import metrics
+    # frame_indices, path_distance and resample_by_arc_length moved to drake_dmp.analysis
+    # (tests/test_analysis.py); the experiment uses those.
+    from drake_dmp import analysis
+    from drake_dmp.experiments.hoap3_vision import behaviours, figures, metrics
 
-    t = np.arange(0, 201) * 0.001
-    period = 1.0 / 30.0
-    fr = metrics.frame_indices(t, period)
-    # Frames at 0, 33.3, ..., 166.7 ms: the first sample strictly after each frame time (the frame
-    # at 200 ms, the last sample, has no sample after it).
-    np.testing.assert_array_equal(fr, [1, 34, 67, 101, 134, 167])
-    path = np.column_stack([np.linspace(0, 0.1, 50), np.zeros(50), np.zeros(50)])
-    assert metrics.path_distance(path, path + [0.0, 0.003, 0.004]) == pytest.approx(0.005, abs=1e-15)
-    r = metrics.resample_by_arc_length(path, 11)
-    np.testing.assert_allclose(np.diff(r[:, 0]), 0.01, atol=1e-15)
+    assert metrics.frame_indices is figures.frame_indices is analysis.frame_indices
+    assert behaviours.path_distance is analysis.path_distance
     assert metrics.round_floats({"a": 1.234567, "b": 3, "c": "x"}, 2) == {"a": 1.23, "b": 3, "c": "x"}
 
 

@@ -291,6 +291,8 @@ def test_run_returns_a_result_and_the_report_is_written_from_it_alone(trained, s
     assert "nan" not in text.replace("nanoseconds", "")
     # A finding is printed only when the data support it: all runs grasped here.
     assert "(all 2 random and scenario runs grasped)" in text
+    # The scenario table prints each scenario's pushes from the config.
+    assert "| no push | none | HIGH |" in text
     with pytest.raises(ValueError, match="another config"):
         isw.run(dataclasses.replace(SMALL, seed=1), training=trained)
 
@@ -321,12 +323,34 @@ def test_config_yaml_and_validation(tmp_path):
     assert full.grid_shape == [4, 6, 3]  # the paper's 144 demonstrations in both sizes
     bad = tmp_path / "bad.yaml"
     bad.write_text("batch_runz: 3\n")
-    with pytest.raises(RuntimeError, match="batch_runz"):
+    with pytest.raises(ValueError, match="batch_runz"):
         isw.load_config(bad)
     with pytest.raises(ValueError, match="scenarios"):
         dataclasses.replace(SMALL, scenarios=["sideways"]).validate()
     with pytest.raises(ValueError, match="grid_shape"):
         dataclasses.replace(SMALL, grid_shape=[2, 4]).validate()
+    # The scripted pushes are config data: t = t_start + t_start_tau * tau, the rest as given.
+    from drake_dmp.experiments.iiwa_switching.loop import scenario_pushes
+    (final,) = scenario_pushes(SMALL, "final_approach", tau=2.0)
+    assert final.t_start == 1.5 and final.duration == 0.5 and list(final.force_W) == [-15.0, -5.0, 15.0]
+    two = scenario_pushes(SMALL, "two_pushes", tau=2.0)
+    assert [(p.t_start, p.duration, p.force_W[1]) for p in two] == [(0.5, 0.4, -15.0), (2.0, 0.8, 30.0)]
+    assert scenario_pushes(SMALL, "no_push", tau=2.0) == []
+    other = tmp_path / "pushes.yaml"
+    other.write_text("scenario_pushes:\n  cross_side:\n    - {force_W: [0.0, 12.0, 0.0], t_start: 0.3}\n")
+    changed = isw.load_config(other)
+    (push,) = scenario_pushes(changed, "cross_side", tau=2.0)
+    assert (push.t_start, push.duration, push.force_W[1]) == (0.3, 0.5, 12.0)
+    assert scenario_pushes(changed, "same_side", tau=2.0)[0].force_W[2] == 8.0  # the other scenarios keep theirs
+    from drake_dmp.experiments.iiwa_switching.config import config_from_dict
+    assert config_from_dict(dataclasses.asdict(changed)) == changed
+    with pytest.raises(ValueError, match="scenario_pushes: no pushes for"):
+        dataclasses.replace(SMALL, scenario_pushes={"no_push": []}).validate()
+    with pytest.raises(ValueError, match="ScenarioPush.duration"):
+        dataclasses.replace(SMALL, scenario_pushes={**SMALL.scenario_pushes, "cross_side": [
+            isw.ScenarioPush(force_W=[0.0, 1.0, 0.0], duration=0.0)]}).validate()
+    with pytest.raises(ValueError, match="unknown scenario"):
+        scenario_pushes(SMALL, "sideways", tau=1.0)
 
 
 def test_cli_flags_select_scenarios():

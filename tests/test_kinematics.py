@@ -58,12 +58,12 @@ def test_track_path_is_continuous_and_consistent():
     np.testing.assert_allclose(hoap3_fk(theta), path, atol=1e-9, rtol=0)
     np.testing.assert_allclose(theta[0], REST, atol=1e-8)
     steps = np.abs(np.diff(theta, axis=0)).max(axis=1)
-    assert steps.max() < 0.01  # 2 ms steps of a smooth reach: small joint steps
+    assert steps.max() < 1.8e-3  # 2 ms steps of a smooth reach: small joint steps (measured 1.48e-3 rad)
     # One consistent solution: the end of the path equals the IK solved directly at the target.
     direct = hoap3_ik(target, theta_init=REST, theta_rest=REST)
-    np.testing.assert_allclose(theta[-1], direct, atol=1e-8)
+    np.testing.assert_allclose(theta[-1], direct, atol=3e-9)  # ~0 (IK convergence): measured 2.5e-10
     # The joint trajectory is smooth: its second differences are small everywhere.
-    assert np.abs(np.diff(theta, 2, axis=0)).max() < 1e-4
+    assert np.abs(np.diff(theta, 2, axis=0)).max() < 1.22e-5  # measured 1.01e-5 rad
 
 
 def test_limits_respected_or_reported():
@@ -254,3 +254,52 @@ def test_end_effector_point_matches_the_kinematics():
     arm = builder.AddSystem(plant)
     added = add_end_effector_point(builder, plant=arm, frame_name=robots.IIWA_GRASP_FRAME)
     assert added.get_name() == "end_effector"
+
+
+def test_point_jacobians_of_the_plant_match_the_serial_chain():
+    """kinematics.point_jacobians (the plant's CalcJacobianTranslationalVelocity per sample) agrees
+    with SerialChainKinematics of the same point, and with finite differences of its position."""
+    from drake_dmp import robots
+    from drake_dmp.kinematics import SerialChainKinematics, point_jacobians
+
+    plant = _iiwa_plant()
+    p_FQ = np.array([0.0, 0.0, 0.08])
+    kin = SerialChainKinematics(plant, frame_name="iiwa_link_7", p_FQ=p_FQ)
+    rng = np.random.default_rng(1)
+    q = np.asarray(robots.IIWA_NOMINAL_POSITIONS) + rng.uniform(-0.5, 0.5, size=(4, 7))
+    J = point_jacobians(plant, q, frame_name="iiwa_link_7", p_FQ=p_FQ)
+    assert J.shape == (4, 3, 7)
+    np.testing.assert_allclose(J, kin.jacobian(q), rtol=0, atol=1e-12)
+    h = 1e-6
+    fd = np.stack([(kin.fk(q + h * np.eye(7)[j]) - kin.fk(q - h * np.eye(7)[j])) / (2 * h) for j in range(7)], axis=-1)
+    np.testing.assert_allclose(J, fd, atol=1e-9)  # central differences, h = 1e-6: measured 1.1e-10
+    with pytest.raises(ValueError, match=r"q must be \(n, 7\)"):
+        point_jacobians(plant, q[:, :6], frame_name="iiwa_link_7")
+    with pytest.raises(ValueError, match="no frame named 'hand'"):
+        point_jacobians(plant, q, frame_name="hand")
+
+
+def test_grasp_posture_ik_puts_the_frame_at_the_point_with_the_approach_axis():
+    from drake_dmp import robots
+    from drake_dmp.kinematics import SerialChainKinematics, grasp_posture_ik, solve_position_ik
+
+    plant = _iiwa_plant()
+    kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+    p, angle = np.array([0.55, 0.0, 0.25]), np.radians(45.0)
+    nominal = np.asarray(robots.IIWA_NOMINAL_POSITIONS)
+    for direction in ([0.0, 1.0, 0.0], [0.0, -1.0, 0.0]):
+        raw = grasp_posture_ik(plant, frame_name=robots.IIWA_GRASP_FRAME, p_WQ=p, axis_F=[1.0, 0, 0],
+                               direction_W=direction, max_angle=angle, q_nominal=nominal)
+        q = grasp_posture_ik(plant, frame_name=robots.IIWA_GRASP_FRAME, p_WQ=p, axis_F=[1.0, 0, 0],
+                             direction_W=direction, max_angle=angle, q_nominal=nominal, kin=kin)
+        np.testing.assert_allclose(kin.fk(raw), p, atol=1e-6)  # the solver's tolerance
+        np.testing.assert_allclose(kin.fk(q), p, atol=1e-10)   # polished
+        np.testing.assert_allclose(q, raw, atol=1e-5)
+        assert np.degrees(np.arccos(kin.frame_axis(q) @ direction)) <= 45.0 + 1e-3
+        assert np.all(q >= kin.lower) and np.all(q <= kin.upper)
+        # The polished posture is a fixed point of the IK's posture rule with itself as the rest posture.
+        again = solve_position_ik(p, fk=kin.fk, jacobian=kin.jacobian, theta_init=q, theta_rest=q, limits=kin.limits)
+        np.testing.assert_allclose(again, q, atol=1e-12)
+    with pytest.raises(ValueError, match="no posture with frame"):
+        grasp_posture_ik(plant, frame_name=robots.IIWA_GRASP_FRAME, p_WQ=[3.0, 0.0, 0.25], axis_F=[1.0, 0, 0],
+                         direction_W=[0.0, 1.0, 0.0], max_angle=angle, q_nominal=nominal)

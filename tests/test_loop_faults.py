@@ -7,7 +7,7 @@ The iiwa runs use the small Sec. 3.3 configuration of ``test_iiwa_switching.py``
 demonstrations, N = 10), logged every 1 ms (the controller's step) so that a q_desired step
 is one control step. The vision run uses the small Sec. 3.2 configuration of
 ``test_hoap3_vision.py``. Values measured with Drake 1.51, numpy 2.4 are given beside each
-bound; bounds are about 2x the measured values (the runs are seeded and deterministic).
+bound; bounds are about 1.2x the measured values (the runs are seeded and deterministic).
 """
 
 import dataclasses
@@ -72,28 +72,28 @@ def test_push_far_above_the_threshold(trained, push_x10):
     assert m["mode_sequence"] == [0.0, 1.0, 0.0]
     assert 0.6 < m["t_low"][0] < 0.65 and 1.2 < m["t_release"][0] < 1.6
     # The estimated external torque is far above the 8 N m threshold (measured 136 N m).
-    assert m["peak_tau_ext_nm"] > 80.0
+    assert m["peak_tau_ext_nm"] > 110.0
     # The plant gets the clamped actuation: within the effort limits at every sample
     # (measured peak 0.42 of the limit, joint 6: the LOW stiffness does not fight the push, so
     # the clamp is not even reached).
     limits = scene.plant.GetEffortUpperLimits()
     u = push_x10.logs["actuation"][1]
     assert np.all(np.abs(u) <= limits[:, None] * (1 + 1e-12))
-    assert m["peak_effort_ratio"] < 0.8
+    assert m["peak_effort_ratio"] < 0.51  # measured 0.423
     # Continuous command: max |q_desired step| = 17.7 mrad per 1 ms (at 0.692 s, in LOW: the DMP
     # is held at the measured configuration, which the 200 N push moves fast). In HIGH (the
     # DMP restarted on release from the still-moving arm): measured 4.0 mrad per ms.
-    assert step < 0.035
+    assert step < 0.022  # measured 17.7 mrad
     high = (mode[1:] < 0.5) & (mode[:-1] < 0.5)
-    assert np.abs(np.diff(q_desired, axis=1))[:, high].max() < 0.008
+    assert np.abs(np.diff(q_desired, axis=1))[:, high].max() < 0.0049  # measured 4.01 mrad
     # The push moves the grasp point 0.85 m and the joints up to 7.5x their velocity limits
     # (Drake does not enforce velocity limits; logged as peak_speed_ratio).
-    assert 0.4 < m["push_displacement_m"] < 1.5
-    assert m["peak_speed_ratio"] > 1.0
+    assert 0.67 < m["push_displacement_m"] < 1.02  # measured 0.846 m
+    assert m["peak_speed_ratio"] > 6.2  # measured 7.53
     # After the release the arm still grasps, from the right (measured: grasp at 4.44 s,
     # 0.2 mm grasp-point error, no primitive switch).
     assert m["grasped"]
-    assert m["t_grasp"] < 6.5 and m["grasp_error_m"] < 0.002
+    assert m["t_grasp"] < 5.4 and m["grasp_error_m"] < 2.7e-4  # measured 4.44 s, 0.221 mm
     assert m["final_primitive"] == isw.RIGHT
 
 
@@ -112,18 +112,18 @@ def test_push_that_never_ends(trained):
     assert m["mode_sequence"] == [0.0, 1.0]
     assert m["t_release"] == [] and not m["grasped"]
     assert not push_never_grasped_closed(run)
-    assert m["final_error_m"] > 0.3
+    assert m["final_error_m"] > 0.92  # measured 1.11 m
     # The DMP is held at the measured configuration (restarted from q every step): in LOW
     # max |q_desired - q| = 8.1 mrad (one step of the pushed arm's motion); at rest under the
     # steady push at the end, where the arm still creeps: measured 0.11 mrad over the last 0.5 s.
     low = mode > 0.5
-    assert np.abs(q_desired - q)[:, low].max() < 0.015
+    assert np.abs(q_desired - q)[:, low].max() < 0.0097  # measured 8.06 mrad
     end = t > 2.5
     assert np.all(mode[end] > 0.5)
-    assert np.abs(q_desired - q)[:, end].max() < 3e-4
+    assert np.abs(q_desired - q)[:, end].max() < 1.3e-4  # measured 0.108 mrad
     # Continuous command: measured max |q_desired step| 8.1 mrad per 1 ms.
-    assert step < 0.015
-    assert m["peak_effort_ratio"] < 0.5  # measured 0.17
+    assert step < 0.0097  # measured 8.06 mrad
+    assert m["peak_effort_ratio"] < 0.21  # measured 0.175
 
 
 def push_never_grasped_closed(run):
@@ -153,10 +153,10 @@ def test_query_jumping_across_the_region(trained):
     # Continuous and bounded command: measured max |q_desired step| 6.3 mrad per 1 ms (in LOW,
     # following the pushed arm); the switch of primitive and the restart on release make no
     # jump (the DMP starts from the measured configuration).
-    assert step < 0.012
-    assert np.max(np.abs(run.logs["v_desired"][1])) < 10.0
+    assert step < 0.0076  # measured 6.26 mrad
+    assert np.max(np.abs(run.logs["v_desired"][1])) < 6.6  # measured 5.49 rad/s
     # Grasped from the left (measured at 3.71 s, 0.46 mm error).
-    assert m["grasped"] and m["grasp_error_m"] < 0.002 and m["t_grasp"] < 6.0
+    assert m["grasped"] and m["grasp_error_m"] < 5.6e-4 and m["t_grasp"] < 4.5  # measured 0.460 mm, 3.71 s
 
 
 # ------------------------------------------------------------------ 4. GPR variance spikes
@@ -171,15 +171,15 @@ def test_far_query_variance_on_the_iiwa(trained, push_x10):
     # The query is clamped to the side's region + margin before the GPR: the logged
     # 'variance' (normalized, at the clamped query) stays small (measured max 0.006) and the
     # plan stays that of the nearest demonstrated starts ...
-    assert np.nanmax(logs["variance"][1][0]) < 0.05
+    assert np.nanmax(logs["variance"][1][0]) < 0.0073  # measured 0.00603
     # ... so the far query is detectable from the logged raw query instead: its normalized
     # variance reaches 0.62 (> 0.5) while the clamp moves it by up to 0.46 m.
     k = np.arange(0, raw.shape[1], 10)
     raw_variance = np.array([model.mpgs[active[i]].normalized_variance(raw[:, i]) for i in k])
     assert np.all(np.isfinite(raw_variance))
     assert raw_variance.max() > 0.5
-    assert np.abs(raw - used).max() > 0.3
-    assert raw_variance[:np.searchsorted(logs["query"][0][k], 0.6)].max() < 0.05  # before the push
+    assert np.abs(raw - used).max() > 0.37  # measured 0.455 m
+    assert raw_variance[:np.searchsorted(logs["query"][0][k], 0.6)].max() < 0.0015  # before the push; measured 0.00122
 
 
 @pytest.fixture(scope="module")
@@ -206,14 +206,14 @@ def test_vision_outlier_burst_without_gate_spikes_the_variance(hoap3_setup):
     # The outliers reach the GPR (0.31 m from the object) and the logged normalized variance
     # spikes: measured 0.91 during the burst (> 0.5 for about 100 ms), at most
     # 0.0013 outside it. The first sample above 0.5 is at 0.901 s, the burst's first frame.
-    assert np.abs(run.query - run.p_true)[during].max() > 0.25
-    assert run.variance[during].max() > 0.5
-    assert run.variance[~during].max() < 0.01
+    assert np.abs(run.query - run.p_true)[during].max() > 0.26  # measured 0.312 m
+    assert run.variance[during].max() > 0.75  # measured 0.911
+    assert run.variance[~during].max() < 0.0016  # measured 0.00133
     assert np.all(run.variance[~during] < 0.5)
     # The generalized duration moves (measured 1.15 .. 1.58 s) but stays positive.
-    assert run.tau.min() > 0.5
+    assert run.tau.min() > 0.96  # measured 1.15 s
     # Continuous command: measured max |q_desired step| 2.4 mrad per 1 ms (1 ms logs).
     np.testing.assert_allclose(np.diff(run.t), setup.config.time_step, atol=1e-9)
-    assert np.abs(np.diff(run.q_desired, axis=0)).max() < 0.005
+    assert np.abs(np.diff(run.q_desired, axis=0)).max() < 0.0029  # measured 2.40 mrad
     # After the burst the arm still reaches its plan (measured |q - q_desired| 0.18 mrad at the end).
-    assert np.abs(run.q[-1] - run.q_desired[-1]).max() < 0.001
+    assert np.abs(run.q[-1] - run.q_desired[-1]).max() < 2.2e-4  # measured 0.178 mrad

@@ -491,6 +491,26 @@ def test_hoap3_base_joints_move_chest():
     np.testing.assert_allclose(p_WH, X_WC @ np.array([L2 + L3, -L1, 0]), atol=1e-12)
 
 
+def test_hoap3_chest_and_point_in_world_match_the_plant():
+    """robots.hoap3_chest_and_point_in_world (numpy, from the base joints) agrees with the plant's
+    chest pose and the right hand (hoap3_arm_fk in the CHEST frame) for several base poses."""
+    plant, instance, context = make_plant(robots.add_hoap3)
+    chest = plant.GetFrameByName(robots.HOAP3_CHEST_FRAME, instance)
+    rng = np.random.default_rng(4)
+    base = np.column_stack([rng.uniform(-0.5, 0.5, 5), rng.uniform(-0.5, 0.5, 5), rng.uniform(-np.pi, np.pi, 5)])
+    theta = random_arm_angles(rng, 5)
+    p_C = robots.hoap3_arm_fk(theta, side="right")
+    chest_W, hand_W = robots.hoap3_chest_and_point_in_world(np.column_stack([base, theta]), p_C)
+    for i in range(5):
+        set_joints(plant, context, instance, robots.HOAP3_BASE_JOINTS, base[i])
+        set_joints(plant, context, instance, robots.HOAP3_RIGHT_ARM_JOINTS, theta[i])
+        np.testing.assert_allclose(chest_W[i], chest.CalcPoseInWorld(context).translation(), atol=1e-12)
+        p_WH = point_in(plant, context, robots.HOAP3_RIGHT_HAND_FRAME, instance, plant.world_frame())
+        np.testing.assert_allclose(hand_W[i], np.ravel(p_WH), atol=1e-12)
+    with pytest.raises(ValueError, match="q_base must be"):
+        robots.hoap3_chest_and_point_in_world(base[:, :2], p_C)
+
+
 def test_hoap3_two_instances_and_bad_arguments():
     plant = MultibodyPlant(0.0)
     a = robots.add_hoap3(plant)

@@ -7,7 +7,8 @@ tracking error 1.12 mrad, hand tracking 0.33 mm; final hand 9.00 / 4.33 mm from 
 which is the MPG's goal error at this coarse spacing (9.03 / 4.41 mm: the hand stops 0.08 / 0.13
 mm short of p(g) at tau + 0.5 s, the DMP's own convergence) and 1.0e-4 / 1.4e-4 mm from the
 DMP's final point; DmpSystem vs dd.rollout 1.1e-15 rad; largest torque 0.47 N m; the Meshcat
-replay repeats the runs to 3e-15 rad. The bounds are 2-3x the measured values.
+replay repeats the runs to 3e-15 rad. The runs are seeded: the bounds are about 1.2x the measured
+values (round-off-level values: about 100x, a measured absolute tolerance).
 """
 
 import dataclasses
@@ -61,27 +62,27 @@ def test_queries_are_spread_cell_centres(setup, drake_run):
 def test_tracking_and_final_errors(drake_run):
     results = drake_run[0]
     s = results["summary"]
-    assert max(s["joint_max_abs_error_rad"]) < 3e-3      # measured 1.12e-3 rad
-    assert s["hand_tracking_max_mm"] < 1.0                # measured 0.33 mm
-    assert s["max_abs_actuation_Nm"] < 0.5 * HOAP3_ARM_EFFORT_LIMIT  # measured 0.47 N m
+    assert max(s["joint_max_abs_error_rad"]) < 1.35e-3  # measured 1.12e-3 rad
+    assert s["hand_tracking_max_mm"] < 0.40  # measured 0.333 mm
+    assert s["max_abs_actuation_Nm"] < 0.19 * HOAP3_ARM_EFFORT_LIMIT  # measured 0.469 N m = 0.156 x
     for p in results["queries"]:
-        # The arm ends where the DMP ends (measured 1e-4 mm) ...
-        assert p["final_error_vs_dmp_final_mm"] < 1e-2
-        assert p["final_joint_error_vs_dmp_rad"] < 1e-5
+        # The arm ends where the DMP ends (measured 1.04e-4 / 1.39e-4 mm, 0.88 / 1.34 urad) ...
+        assert p["final_error_vs_dmp_final_mm"] < 1.7e-4
+        assert p["final_joint_error_vs_dmp_rad"] < 1.61e-6
         # ... and the DMP near its generalized goal (measured 0.08 / 0.13 mm after tau + 0.5 s),
-        assert p["final_error_vs_goal_mm"] < 0.4
+        assert p["final_error_vs_goal_mm"] < 0.154  # measured 0.077 / 0.128 mm
         # so the final error vs the query is the MPG's goal error (measured 9.00 / 4.33 mm).
-        assert p["final_error_vs_query_mm"] < 20.0
-        assert abs(p["final_error_vs_query_mm"] - p["goal_error_mm"]) < 0.4
+        assert p["final_error_vs_query_mm"] < 10.8  # measured 9.00 / 4.33 mm
+        assert abs(p["final_error_vs_query_mm"] - p["goal_error_mm"]) < 0.096  # measured 0.029 / 0.079 mm
         assert p["simulated_s"] == pytest.approx(p["tau_s"] + 0.5, abs=1e-3)
         assert p["realtime_factor"] > 0  # speed is measured in bench/, never asserted
 
 
 def test_drake_desired_equals_core_rollout(drake_run):
     s = drake_run[0]["summary"]
-    assert s["desired_vs_rollout_max_rad"] < 1e-9         # measured 1.1e-15 rad
+    assert s["desired_vs_rollout_max_rad"] < 1e-13  # ~0 by construction (round-off): measured 8.9e-16 rad
     assert s["params_logged_vs_query_max"] < 1e-12
-    assert s["plant_vs_numpy_fk_max_m"] < 1e-12
+    assert s["plant_vs_numpy_fk_max_m"] < 1e-14  # ~0 by construction (round-off): measured 8.3e-17 m
     assert all(p["y0_vs_start_max_rad"] < 1e-9 for p in drake_run[0]["queries"])
 
 
@@ -107,7 +108,7 @@ def test_meshcat_replay(drake_run):
     assert path.stat().st_size > 100_000 and m["valid"]
     assert "meshcat" in path.read_text(encoding="utf-8").lower()
     # The replay's diagrams (with the visualizer, offset in time) repeat the runs.
-    assert m["replay_vs_run_max_joint_diff_rad"] < 1e-9
+    assert m["replay_vs_run_max_joint_diff_rad"] < 1e-12  # ~0 by construction (round-off): measured 2.7e-15 rad
     assert m["start_times_s"][0] == 0.0 and m["start_times_s"][1] > results["queries"][0]["simulated_s"]
     assert "(meshcat_sim_reaches.html)" in (out_dir / "report.md").read_text(encoding="utf-8")
     assert not list(out_dir.glob(".*.tmp"))
@@ -141,7 +142,7 @@ def test_run_with_explicit_queries(setup, tmp_path):
     results = result.numbers
     assert results["n_queries"] == 1 and results["queries"][0]["query_R"] == [0.13, -0.13, 0.14]
     assert results["meshcat"]["available"] is None  # no meshcat_dir: nothing written
-    assert results["summary"]["desired_vs_rollout_max_rad"] < 1e-9
+    assert results["summary"]["desired_vs_rollout_max_rad"] < 1e-13  # round-off: measured 4.4e-16 rad
     assert not results["sampled_query"]
     report = Report(tmp_path)
     sdr.write_report(report, result)

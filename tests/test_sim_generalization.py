@@ -5,8 +5,9 @@ N in {6, 18}. Values measured at this size (numpy 2.4, scipy 1.17), for the boun
 goal error mean 3.71 mm, max 11.3 mm inside; 6.7 / 9.3 / 15.9 mm at 0-1 / 1-2 / 3-4 cm outside;
 Cartesian trajectory error at N = 18: DMP approximation 0.10 mm, MPG 2.84 mm, RTG 5.99 mm,
 goal-only baseline 26.5 mm; leave-one-out MPG 1.44 mm, RTG 15.0 mm. (At the paper's 3 cm spacing
-the goal error is 0.81 mm.) The bounds are about 2x the measured values, so they catch a
-regression in the DMP/GPR math or in the IK without being sensitive to round-off.
+the goal error is 0.81 mm; tests/test_paper_sizes.py checks it.) The run is seeded: the bounds
+are about 1.2x the measured values, so they catch a regression in the DMP/GPR math or in the IK
+without being sensitive to round-off.
 """
 
 import dataclasses
@@ -52,11 +53,11 @@ def test_training_set(tiny):
     assert tr["n_reaches"] == 18 and tr["grid_shape"] == [2, 3, 3]
     assert tr["n_test_reaches"] == 4
     # Durations grow with the distance: tau really varies.
-    assert tr["duration_max_s"] - tr["duration_min_s"] > 0.3
+    assert tr["duration_max_s"] - tr["duration_min_s"] > 0.35  # measured 0.428 s
     # One consistent IK solution within the joint limits.
-    assert tr["ik_max_residual_m"] < 1e-9
-    assert tr["goal_path_independence_rad"] < 1e-7
-    assert min(tr["joint_limit_margin_deg"]) > 5.0
+    assert tr["ik_max_residual_m"] < 1e-10  # ~0 by construction (IK tolerance): measured 2.1e-12 m
+    assert tr["goal_path_independence_rad"] < 1e-8  # ~0 by construction: measured 3.4e-10 rad
+    assert min(tr["joint_limit_margin_deg"]) > 10.4  # measured 12.56 deg
     assert any(line.startswith("[3.1a]") for line in lines)
     assert any(line.startswith("[3.1f]") for line in lines)
 
@@ -64,18 +65,18 @@ def test_training_set(tiny):
 def test_goal_error_inside_and_outside(tiny):
     g = tiny[0]["goal_error"]
     assert g["n_queries"] == 4 * 7 * 7
-    assert g["mean_mm"] < 8.0  # measured 3.71 mm
-    assert g["max_mm"] < 25.0  # measured 11.3 mm
+    assert g["mean_mm"] < 4.5  # measured 3.71 mm
+    assert g["max_mm"] < 14.0  # measured 11.3 mm
     bins = g["outside"]["bins"]
     inside = bins[0]
     assert inside["to_m"] == 0.0 and inside["mean_error_mm"] == pytest.approx(g["mean_mm"])
     far = [b for b in bins if b["from_m"] >= 0.02]
-    assert far and all(b["mean_error_mm"] > 1.5 * inside["mean_error_mm"] for b in far)
+    assert far and all(b["mean_error_mm"] > 2.09 * inside["mean_error_mm"] for b in far)  # measured 2.51x
     # ... and the GPR predictive std grows with the distance outside.
-    assert far[-1]["mean_std"] > 3 * inside["mean_std"]
+    assert far[-1]["mean_std"] > 5.9 * inside["mean_std"]  # measured 7.10x
     # Smallest at the training queries, largest between them (measured 0.91 vs 6.13 mm).
     by_class = g["mean_mm_by_lattice_class"]
-    assert by_class["3"] < 0.5 * by_class["0"]
+    assert by_class["3"] < 0.18 * by_class["0"]  # measured 0.148x
 
 
 def test_error_ordering_dmp_mpg_goal_only(tiny):
@@ -85,10 +86,10 @@ def test_error_ordering_dmp_mpg_goal_only(tiny):
     dmp, mpg = tr["dmp"]["cartesian_mm"][i], tr["mpg"]["cartesian_mm"][i]
     go = results["goal_only"]
     assert dmp < mpg < go["goal_only"]["cartesian_mm"]
-    assert dmp < 0.25  # measured 0.10 mm (Euler at 500 Hz)
-    assert mpg < 6.0  # measured 2.84 mm
-    assert go["goal_only"]["cartesian_mm"] > 3 * go["mpg"]["cartesian_mm"]  # measured 26.5 vs 2.84
-    assert tr["rtg"]["cartesian_mm"][i] < 12.0  # measured 5.99 mm
+    assert dmp < 0.122  # measured 0.1015 mm (Euler at 500 Hz)
+    assert mpg < 3.5  # measured 2.84 mm
+    assert go["goal_only"]["cartesian_mm"] > 7.8 * go["mpg"]["cartesian_mm"]  # measured 26.5 vs 2.84
+    assert tr["rtg"]["cartesian_mm"][i] < 7.2  # measured 5.99 mm
     assert tr["dmp"]["joint_rad"][i] < tr["mpg"]["joint_rad"][i]
 
 
@@ -99,8 +100,8 @@ def test_query_time_and_loo(tiny):
     assert min(qt["ratio_rtg_over_mpg"]) > 1.0  # RTG regresses over all raw samples per query
     loo = results["loo"]
     assert loo["mpg"]["chosen_n_basis"] in (6, 18)
-    assert loo["mpg"]["cartesian_mm"][1] < 3.0  # measured 1.44 mm
-    assert loo["rtg"]["cartesian_mm"][1] < 30.0  # measured 15.0 mm
+    assert loo["mpg"]["cartesian_mm"][1] < 1.73  # measured 1.44 mm
+    assert loo["rtg"]["cartesian_mm"][1] < 18.0  # measured 15.0 mm
     assert loo["dmp"]["cartesian_mm"][1] < loo["mpg"]["cartesian_mm"][1]
 
 

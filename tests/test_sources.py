@@ -128,7 +128,7 @@ def test_ramp_is_half_cosine():
     h = 1e-6
     for t in [t0, t0 + ramp, t1 - ramp, t1 - h]:
         slope = (push_envelope(PUSH, t + h) - push_envelope(PUSH, t)) / h
-        assert abs(slope) < 1e-4
+        assert abs(slope) < 1.2e-5  # O(h): measured 9.9e-6
     # A rectangular pulse when ramp = 0.
     square = dataclasses.replace(PUSH, ramp=0.0)
     assert push_envelope(square, t0) == 1.0 and push_envelope(square, t1 - 1e-12) == 1.0
@@ -210,7 +210,7 @@ def test_add_perturbation_source_in_a_simulation():
     for t, f in zip(log.sample_times(), log.data().T):
         np.testing.assert_allclose(f, push_envelope(PUSH, t) * np.asarray(PUSH.force_W),
                                    atol=1e-12)
-    assert np.linalg.norm(q_pushed - q_free) > 1e-2
+    assert np.linalg.norm(q_pushed - q_free) > 0.033  # measured 0.0404 rad
 
 
 # ------------------------------------------------------------------ object motion
@@ -246,7 +246,7 @@ def test_minimum_jerk_velocity_zero_at_waypoints_and_continuous():
     for t in TIMES:
         np.testing.assert_array_equal(_eval(source, t)[1], np.zeros(3))
         # Just before the waypoint the velocity is already small (~ 30 (h/T)^2 |dp| / T).
-        assert np.linalg.norm(_eval(source, t - 1e-4)[1]) < 1e-5
+        assert np.linalg.norm(_eval(source, t - 1e-4)[1]) < 9e-8  # measured 7.4e-8 m/s
     t = np.linspace(0.0, 4.0, 4001)
     h = t[1] - t[0]
     p = np.array([_eval(source, ti)[0] for ti in t])
@@ -257,9 +257,9 @@ def test_minimum_jerk_velocity_zero_at_waypoints_and_continuous():
     assert np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) <= v_peak * h * (1 + 1e-9)
     assert np.max(np.linalg.norm(v, axis=1)) <= v_peak * (1 + 1e-9)
     # v_WO is the derivative of p_WO (central differences).
-    np.testing.assert_allclose((p[2:] - p[:-2]) / (2 * h), v[1:-1], atol=1e-4)
+    np.testing.assert_allclose((p[2:] - p[:-2]) / (2 * h), v[1:-1], atol=2.8e-6)  # measured 2.3e-6
     # The velocity itself is continuous (bounded acceleration).
-    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) < 1e-2
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) < 2.3e-3  # measured 1.86e-3 m/s
 
 
 def test_linear_profile_constant_velocity():

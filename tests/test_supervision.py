@@ -258,7 +258,7 @@ def test_primitive_selector_hysteresis_and_enable():
         out[enable] += (count[0],)
     t, v, count = out[1.0]
     # Right -> left once y > +0.03 (t = 0.65 s), left -> right once y < -0.03 (t = 1.65 s).
-    np.testing.assert_allclose(t, [0.651, 1.651], atol=2e-3)
+    np.testing.assert_allclose(t, [0.651, 1.651], atol=1.2e-3)  # measured 1.0e-3 s (the 1 ms grid)
     assert v.tolist() == [1, 0] and count == 2
     t, v, count = out[0.0]
     assert t.size == 0 and count == 0

@@ -93,11 +93,12 @@ def test_bad_config_raises_naming_the_field(field, value):
 def test_bias_mean_magnitude_over_workspace(seed, magnitude):
     cfg = VisionConfig(bias_seed=seed, bias_mean_magnitude=magnitude)
     error = SystematicVisionError.from_config(cfg)
-    # Exact on the calibration grid, and within 5% over uniform random points of the box.
+    # Exact on the calibration grid, and within 2.2% over uniform random points of the box
+    # (seeded; measured at most 1.83%).
     grid = error.calibration_grid()
     assert np.mean(np.linalg.norm(error(grid), axis=1)) == pytest.approx(magnitude, rel=1e-12)
     p = _box_samples(error, 20000, np.random.default_rng(100 + seed))
-    assert np.mean(np.linalg.norm(error(p), axis=1)) == pytest.approx(magnitude, rel=0.05)
+    assert np.mean(np.linalg.norm(error(p), axis=1)) == pytest.approx(magnitude, rel=0.022)
 
 
 def test_bias_is_deterministic_and_depends_on_seed():
@@ -107,7 +108,7 @@ def test_bias_is_deterministic_and_depends_on_seed():
     e1 = SystematicVisionError.from_config(VisionConfig(bias_seed=3))(p)
     e2 = SystematicVisionError.from_config(VisionConfig(bias_seed=4))(p)
     np.testing.assert_array_equal(e0, e1)
-    assert np.max(np.abs(e0 - e2)) > 1e-3
+    assert np.max(np.abs(e0 - e2)) > 0.033  # measured 0.040 m
 
 
 def test_bias_vectorized_shapes():
@@ -128,13 +129,13 @@ def test_bias_is_smooth():
     Since de/dp = -sum_k a_k w_k^T sin(.), ||de/dp||_2 <= sum_k |a_k| |w_k| everywhere. For
     K features with w ~ N(0, I/l^2), E|w| ~ sqrt(3)/l; with the mean magnitude m this gives
     L ~ K |a| sqrt(3)/l with |e| ~ |a| sqrt(K/2), i.e. L ~ sqrt(6 K) m / l (about 0.83 for the
-    defaults). We allow a factor 3 on that scale for the randomness of the draw.
+    defaults). The default draw (seeded) gives 0.93 of that scale: the bound is 1.2x that.
     """
     cfg = VisionConfig()
     error = SystematicVisionError.from_config(cfg)
     lipschitz = error.lipschitz_bound()
     scale = np.sqrt(6 * cfg.bias_num_features) * cfg.bias_mean_magnitude / cfg.bias_length_scale
-    assert 0 < lipschitz < 3 * scale
+    assert 0 < lipschitz < 1.12 * scale  # measured 0.771 = 0.928 x scale
     rng = np.random.default_rng(2)
     p = _box_samples(error, 5000, rng)
     for h in [1e-2, 1e-4]:
@@ -252,7 +253,7 @@ def test_simulation_reproduces_bias_plus_noise_exactly():
         np.testing.assert_allclose(
             estimate, p_true + vision.systematic_error(p_true) + cfg.noise_std * noise,
             rtol=0, atol=1e-12)
-    assert np.linalg.norm(moved[0] - moved[-1]) > 0.05  # the object did move
+    assert np.linalg.norm(moved[0] - moved[-1]) > 0.48  # the object did move: measured 0.576 m
 
 
 def test_body_position_extractor():
@@ -307,7 +308,7 @@ def test_same_seed_same_run_different_seed_differs():
     _, c, _, _ = _simulate(cfg, seed=43, duration=2.0)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(va, vb)
-    assert a.shape == c.shape and np.max(np.abs(a - c)) > 1e-4
+    assert a.shape == c.shape and np.max(np.abs(a - c)) > 0.0069  # measured 0.0084 m
 
 
 def test_dropouts():
@@ -391,7 +392,7 @@ def test_outlier_fraction_rejected_in_simulation():
     cfg = VisionConfig(outlier_probability=0.1)
     _, estimates, valid, vision = _simulate(cfg, seed=8, duration=20.0)
     clean = P_TRUE + vision.systematic_error(P_TRUE)
-    assert np.max(np.linalg.norm(estimates - clean, axis=1)) < 10 * cfg.noise_std * np.sqrt(3)
+    assert np.max(np.linalg.norm(estimates - clean, axis=1)) < 2.9 * cfg.noise_std * np.sqrt(3)  # measured 2.35x
     n = len(valid)
     assert abs(np.mean(valid == 0.0) - 0.1) < 4.5 * np.sqrt(0.1 * 0.9 / n)
 

@@ -1,18 +1,14 @@
 """Section 3.2 of Forte et al. (2012): vision-guided reaching and grasping with the HOAP-3 arm in
 Drake (ObjectMotionSource -> NoisyVision -> GprQuerySystem -> DmpSystem -> impedance controller
--> MultibodyPlant). The paper trains MPG on 140 demonstrations ~5 cm apart in a 30 x 30 x 10 cm
-workspace, queried with the end points as stereo vision estimates them (1.8 cm systematic
-error), so the GPR learns part of that error; N = 27 by leave-one-out; goal error 7.3 mm.
-
-Here (CHEST frame C of :mod:`drake_dmp.robots`; the arm plants weld the chest, world = C) the
-workspace is scaled by 0.6 (our hand lies in a 0.160 .. 0.282 m shell around the shoulder that
-no 30 x 30 x 10 cm box fits in), the 140 demonstrations are synthetic (:mod:`.demos`) and the
-vision error is :class:`~drake_dmp.systems.vision.SystematicVisionError`. Behaviours
-(:data:`BEHAVIOURS`, :mod:`.behaviours`): static and moving objects (Fig. 10), the accuracy map
-with the vision error learned or not, walking towards an object outside the workspace, the left
-arm from the mirrored database, and vision faults. :mod:`.loop` builds the diagrams with
-:mod:`drake_dmp.systems.builders`, :mod:`.metrics` computes numbers from the logs, :mod:`.report`
-and :mod:`.figures` read only the result::
+-> MultibodyPlant). The paper: MPG trained on 140 demonstrations ~5 cm apart in 30 x 30 x 10 cm,
+queried with stereo-vision estimates of the end points (1.8 cm systematic error, partly learned);
+N = 27 by leave-one-out; goal error 7.3 mm. Here (CHEST frame C of :mod:`drake_dmp.robots`) the
+workspace is scaled by 0.6 (our arm's reach), the demonstrations are synthetic (:mod:`.demos`),
+the vision error a :class:`~drake_dmp.systems.vision.SystematicVisionError`. :data:`BEHAVIOURS`
+(:mod:`.behaviours`): static and moving objects (Fig. 10), the accuracy map, walking towards an
+object outside the workspace, the left arm from the mirrored database, vision faults. :mod:`.loop`
+builds the diagrams with :mod:`drake_dmp.systems.builders`, :mod:`.metrics` computes numbers from
+the logs, :mod:`.report` and :mod:`.figures` read only the result::
 
     result = hoap3_vision.run(config, progress=print)   # ExperimentResult, section "3.2"
     hoap3_vision.write_report(report, result)          # 3.2a .. 3.2g and the notes, from result only
@@ -22,7 +18,7 @@ import dataclasses
 import time
 from typing import Callable
 
-from drake_dmp.experiments._results import ExperimentResult
+from drake_dmp.results import ExperimentResult
 from drake_dmp.experiments.hoap3_vision.behaviours import (accuracy_map, left_arm, moving_object, static_object,
                                                            training_and_loo, vision_faults, walk_and_reach)
 from drake_dmp.experiments.hoap3_vision.config import (BEHAVIOURS, DEFAULT_CONFIG, HYPERPARAMS_FROM, FaultConfig,

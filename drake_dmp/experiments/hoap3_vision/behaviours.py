@@ -24,8 +24,7 @@ __all__ = ["training_and_loo", "static_object", "accuracy_map", "moving_object",
 
 
 def log_path(group: str) -> str:
-    """Where :func:`~drake_dmp.experiments._results.save_result` writes log ``group`` of Sec. 3.2,
-    relative to the results directory (the ``log`` entry of a behaviour's numbers)."""
+    """Where ``save_result`` writes log ``group`` of Sec. 3.2 in the results directory (numbers' ``log``)."""
     return f"logs/3.2/{group}.npz"
 
 
@@ -35,9 +34,7 @@ def _hp_dict(hp) -> dict | None:
 
 
 def _cached_run(setup: Setup, key: str, make):
-    if key not in setup.runs:
-        setup.runs[key] = make()
-    return setup.runs[key]
+    return setup.runs[key] if key in setup.runs else setup.runs.setdefault(key, make())
 
 
 def _static_motion(p) -> ObjectMotionConfig:
@@ -105,14 +102,14 @@ def static_object(setup: Setup):
     variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step))
                 for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)), ("goal_and_query_filter", dict(
                     query_filter_time_constant=c.compare_query_filter_time_constant))) if c.compare_filters}
-    nearest = setup.nearest_demos(p, c.nearest_demos)
+    order = np.argsort(np.linalg.norm(setup.targets - p, axis=1))
+    nearest, far = order[:c.nearest_demos], order[-c.nearest_demos:]
     d_gen = [path_distance(run.hand, setup.demos[i].p) for i in nearest]
     d_pairs = [path_distance(setup.demos[i].p, setup.demos[j].p) for a, i in enumerate(nearest)
                for j in nearest[a + 1:]]
-    far = np.argsort(np.linalg.norm(setup.targets - p, axis=1))[-c.nearest_demos:]
     d_far = [path_distance(run.hand, setup.demos[i].p) for i in far]
-    out = {"object": p.tolist(), "inside_box": bool(setup.inside(p)), **round_floats(metrics),
-           "nearest_demos": nearest.tolist(),
+    out = {"object": p.tolist(), "inside_box": bool(np.all((p >= setup.box_lo) & (p <= setup.box_hi))),
+           **round_floats(metrics), "nearest_demos": nearest.tolist(),
            "nearest_end_point_distance_mm": (1e3 * np.linalg.norm(setup.targets[nearest] - p, axis=1)).tolist(),
            "path_distance_to_nearest_mm": 1e3 * float(np.mean(d_gen)),
            "path_distance_between_nearest_mm": 1e3 * float(np.mean(d_pairs)) if d_pairs else float("nan"),

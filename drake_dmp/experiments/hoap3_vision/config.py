@@ -29,37 +29,29 @@ def _l(*values):
 class WalkingConfig:
     """The walking behaviour (world frame, m; :mod:`drake_dmp.systems.supervision`)."""
 
-    object_W: list[float] = _l(0.44, -0.30, 0.44)
-    """The object (the robot stands at the origin, its chest at (0.035, 0, 0.425))."""
+    object_W: list[float] = _l(0.44, -0.30, 0.44)  # the robot stands at the origin, its chest at (0.035, 0, 0.425)
     step_duration: float = 0.5
     pause_duration: float = 0.15
     step_length: float = 0.05
     max_turn_deg: float = 10.0
-    inside_margin: float = 0.01
-    """Walking stops when the estimate is this far inside the training box (m) ..."""
-    variance_threshold: float = 0.05
-    """... and the GPR's normalized variance is at most this."""
+    inside_margin: float = 0.01  # walking stops when the estimate is this far inside the training box (m) ...
+    variance_threshold: float = 0.05  # ... and the GPR's normalized variance is at most this
     done_phase: float = 0.05
-    base_stiffness: list[float] = _l(4000.0, 4000.0, 300.0)
-    """Of the position-controlled base joints x, y (N/m), yaw (N m/rad)."""
+    base_stiffness: list[float] = _l(4000.0, 4000.0, 300.0)  # base joints x, y (N/m), yaw (N m/rad)
     max_time: float = 12.0
-    settle_time: float = 0.5
-    """Simulated after DONE (s)."""
+    settle_time: float = 0.5  # simulated after DONE (s)
 
 
 @dataclass
 class FaultConfig:
     """Vision faults during the moving-object reach (frame k is at t = k / 30 s)."""
 
-    dropped_frames: list[int] = _l(*range(12, 21))
-    """A burst of dropped frames (0.40 .. 0.67 s, while the object moves)."""
+    dropped_frames: list[int] = _l(*range(12, 21))  # a burst (0.40 .. 0.67 s, while the object moves)
     outlier_frames: list[int] = _l(27)
     outlier_magnitude: float = 0.2
-    dropout_probability: float = 0.1
-    """Random dropouts on top of the burst (the same for outliers below)."""
+    dropout_probability: float = 0.1  # random dropouts on top of the burst (the same for outliers below)
     outlier_probability: float = 0.02
-    compare_without_gate: bool = True
-    """Also run with the outlier gate off."""
+    compare_without_gate: bool = True  # also run with the outlier gate off
 
 
 @dataclass
@@ -69,8 +61,7 @@ class Hoap3VisionConfig:
 
     # --- workspace and demonstrations (package docstring)
     box_lo: list[float] = _l(0.175, -0.22, -0.09)
-    box_hi: list[float] = _l(0.235, -0.04, 0.09)
-    """The training box (the paper's 30 x 30 x 10 cm scaled by 0.6), spanned by the lattice."""
+    box_hi: list[float] = _l(0.235, -0.04, 0.09)  # the training box (30 x 30 x 10 cm x 0.6), spanned by the lattice
     lattice_shape: list[int] = _l(3, 7, 7)
     n_demos: int = 140
     end_point_jitter: float = 0.005
@@ -83,8 +74,7 @@ class Hoap3VisionConfig:
     deviation_fraction: float = 0.05
     along_fraction: float = 0.03
     deviation_modes: int = 3
-    joint_noise_std: float = 0.001
-    """White noise on the measured joints (rad)."""
+    joint_noise_std: float = 0.001  # white noise on the measured joints (rad)
     sample_rate: float = 500.0
     derivative_window: float = 0.05
     derivative_polyorder: int = 3
@@ -93,23 +83,16 @@ class Hoap3VisionConfig:
     ik_coarse_step: float = 0.01
     # --- vision
     vision: VisionConfig = field(default_factory=lambda: VisionConfig(bias_mean_magnitude=0.018, noise_std=0.002,
-                                                                      bias_seed=0))
-    """The vision model (its calibration box is replaced by the training box)."""
-    query_seed: int = 1
-    """Seed of the vision noise on the training and accuracy-map queries."""
+                                                                      bias_seed=0))  # box: the training box
+    query_seed: int = 1  # of the vision noise on the training and accuracy-map queries
     # --- GPR and N
-    n_basis: int = 0
-    """0: the N chosen by leave-one-out."""
+    n_basis: int = 0  # 0: the N chosen by leave-one-out
     loo_n_basis: list[int] = _l(6, 10, 14, 18, 22, 27, 33, 40)
     loo_tolerance: float = 0.05
     loo_select_on: str = "cartesian"
-    loo_approximation: bool = True
-    """Also report each demonstration's own DMP approximation error for every N."""
-    hyperparams_from: str = "goal_only"
-    """Outputs of the shared kernel's marginal likelihood: "goal_only" g, "goal" (tau, g) as
-    Sec. 3.1, "all" every parameter (:meth:`Setup.estimate_hyperparams`)."""
-    compare_hyperparams_from: str = "goal"
-    """The accuracy map is also reported with these ("" = not)."""
+    loo_approximation: bool = True  # also each demonstration's own DMP approximation error for every N
+    hyperparams_from: str = "goal_only"  # kernel likelihood on g, (tau, g) ("goal") or all ("all"); Setup
+    compare_hyperparams_from: str = "goal"  # the accuracy map is also reported with these ("" = not)
     gpr_restarts: int = 4
     gpr_seed: int = 0
     # --- accuracy map
@@ -117,25 +100,19 @@ class Hoap3VisionConfig:
     # --- closed loops
     time_step: float = 0.001
     goal_filter_time_constant: float = 0.1
-    query_filter_time_constant: float = 0.0
-    """> 0: a first-order low-pass on the vision estimate before the GPR (s)."""
+    query_filter_time_constant: float = 0.0  # > 0: a first-order low-pass on the vision estimate before the GPR (s)
     compare_query_filter_time_constant: float = 0.05
-    compare_filters: bool = True
-    """The static and moving behaviours also run without the goal filter and with the query low-pass."""
-    gpr_sampled: bool = False
-    """False: GprQuerySystem (recomputed at every camera frame); True: SampledGprQuerySystem."""
-    settle_time: float = 1.0
-    """Simulated beyond the generalized duration (s)."""
-    vision_seed: int = 7
-    """Seed of the vision noise in the closed loops."""
+    compare_filters: bool = True  # static and moving also without the goal filter and with the query low-pass
+    gpr_sampled: bool = False  # False: GprQuerySystem (recomputed at every camera frame); True: SampledGprQuerySystem
+    settle_time: float = 1.0  # simulated beyond the generalized duration (s)
+    vision_seed: int = 7  # of the vision noise in the closed loops
     behaviours: list[str] = _l(*BEHAVIOURS)
     static_object: list[float] = _l(0.19, -0.115, 0.015)
     nearest_demos: int = 5
     moving: ObjectMotionConfig = field(default_factory=lambda: ObjectMotionConfig(
         waypoints=[[0.19, -0.17, -0.04], [0.22, -0.08, 0.04]], times=[0.3, 1.1]))
     walking: WalkingConfig = field(default_factory=WalkingConfig)
-    left_target_right: list[float] = _l(0.20, -0.10, -0.02)
-    """The left arm's target is the mirror image of this right-side point."""
+    left_target_right: list[float] = _l(0.20, -0.10, -0.02)  # the left arm's target is its mirror image
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     @classmethod

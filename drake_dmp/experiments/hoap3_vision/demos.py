@@ -2,18 +2,17 @@
 HOAP-3 right arm, their vision-estimated queries, the two databases and the MPGs (:class:`Setup`).
 
 A demonstration (:func:`make_demonstrations`, seeded) reaches from a common start to a lattice
-node jittered by up to ``end_point_jitter`` per axis, in T = (duration_offset +
-duration_per_metre * distance)(1 + duration_jitter U(-1, 1)): the minimum-jerk line plus a
-systematic arc of ``arc_fraction`` * distance away from the shoulder (learnable) and smooth
-random deviations sum_k a_k sin(k pi s) / k, k = 1..``deviation_modes``, of the minimum-jerk
-progress s (vanishing with two derivatives at both ends; across the reach at most
-``deviation_fraction`` * distance, along it ``along_fraction`` * distance); then one IK rule
-(:func:`drake_dmp.kinematics.hoap3_track_path`, closest to ``rest_posture_deg``, as Sec. 3.1),
-``sample_rate``, encoder noise ``joint_noise_std`` and Savitzky-Golay derivatives. A reach whose
-IK leaves the joint ranges is drawn again (counted).
+node jittered by up to ``end_point_jitter`` per axis, in T = (duration_offset + duration_per_metre
+* distance)(1 + duration_jitter U(-1, 1)), along :func:`drake_dmp.minjerk.perturbed_minimum_jerk_path`:
+a systematic arc of ``arc_fraction`` * distance away from the shoulder (learnable) and random
+deviations of ``deviation_modes`` modes, across the reach at most ``deviation_fraction`` * distance,
+along it ``along_fraction`` * distance; then one IK rule (:func:`drake_dmp.kinematics.hoap3_track_path`,
+closest to ``rest_posture_deg``, as Sec. 3.1), encoder noise ``joint_noise_std`` and Savitzky-Golay
+derivatives. A reach whose IK leaves the joint ranges is drawn again (counted).
 """
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -25,7 +24,7 @@ from drake_dmp.dmp import estimate_derivatives
 from drake_dmp.experiments.hoap3_vision.config import Hoap3VisionConfig
 from drake_dmp.gpr import GprHyperparams
 from drake_dmp.grids import lattice
-from drake_dmp.kinematics import IKError, hoap3_ik, hoap3_track_path
+from drake_dmp.kinematics import IKError, hoap3_fk, hoap3_ik, hoap3_track_path
 from drake_dmp.loo import leave_one_out
 from drake_dmp.minjerk import perturbed_minimum_jerk_path, reach_frame
 from drake_dmp.mpg import MPG, hyperparams_from_outputs
@@ -116,12 +115,7 @@ def vision_for_box(config: Hoap3VisionConfig) -> VisionConfig:
                                workspace_half_extent=(0.5 * (hi - lo)).tolist())
 
 
-def fk_right(theta) -> np.ndarray:
-    return hoap3_arm_fk(theta, side="right")
-
-
-def fk_left(theta) -> np.ndarray:
-    return hoap3_arm_fk(theta, side="left")
+fk_right, fk_left = hoap3_fk, functools.partial(hoap3_arm_fk, side="left")  # hand in C (..., 3) from joints (..., 4)
 
 
 class Setup:
@@ -200,13 +194,6 @@ class Setup:
             db, hp = make[which]()
             self._mpg[which] = MPG.fit(db, n_basis=n, hyperparams=hp, n_restarts=c.gpr_restarts, seed=c.gpr_seed)
         return self._mpg[which]
-
-    def inside(self, p, margin: float = 0.0) -> np.ndarray:
-        p = np.asarray(p, dtype=float)
-        return np.all((p >= self.box_lo + margin) & (p <= self.box_hi - margin), axis=-1)
-
-    def nearest_demos(self, p, k: int) -> np.ndarray:
-        return np.argsort(np.linalg.norm(self.targets - np.asarray(p), axis=1))[:k]
 
 
 def prepare(config: Hoap3VisionConfig | None = None, *, progress=None) -> Setup:

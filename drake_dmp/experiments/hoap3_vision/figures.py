@@ -106,8 +106,7 @@ def static_figure(numbers: dict, logs: dict, *, box_lo, box_hi):
 
 
 def accuracy_figures(logs: dict):
-    """Figs. 3.2c: the accuracy maps per plane of the thin axis x, and per z plane (the paper's
-    presentation: every 3rd 1 cm plane, x-y maps)."""
+    """Figs. 3.2c: accuracy maps per plane of the thin axis x, and per z plane (the paper's: every 3rd, x-y)."""
     acc = logs["accuracy"]
     grid = acc["grid"]
     errors = {"learned": acc["error_learned"], "not learned": acc["error_not_learned"]}

@@ -20,13 +20,11 @@ __all__ = ["ArmRun", "WalkRun", "simulate_arm", "simulate_walking"]
 
 
 class ArmRun(SimpleNamespace):
-    """The logs of one arm closed loop as attributes (1 ms samples, CHEST frame): t (n,);
-    measured q, v (n, 4); the DMP's q_desired, v_desired, a_desired (n, 4); the GPR's query
-    (n, 3: the vision estimate) and vision's ``valid`` (n,); the object p_true (n, 3); the
-    generalized goal (n, 4), tau and normalized variance (n,); actuation (n, 4); the hand
-    FK(q) (n, 3); the DMP's ``filtered_goal`` (n, 4; = goal without filter); with faults
-    ``uniform`` (n, 2), the draws deciding them; the start q0, ``initial_params`` (DmpParams:
-    the DMP generalized at the start), ``side`` and ``wall_seconds``."""
+    """The logs of one arm closed loop (1 ms samples, CHEST frame): t (n,); q, v, and the DMP's q_desired,
+    v_desired, a_desired (n, 4); the GPR's query (the vision estimate) and the object p_true (n, 3), vision's
+    ``valid``, tau, variance (n,); the goal, ``filtered_goal`` (= goal without filter), actuation (n, 4); the hand
+    FK(q) (n, 3); with faults ``uniform`` (n, 2), their draws; q0, ``initial_params`` (the DMP at the start),
+    ``side``, ``wall_seconds``."""
 
     def fk(self, theta):
         return hoap3_arm_fk(theta, side=self.side)

@@ -1,6 +1,5 @@
-"""Numbers from the Sec. 3.2 logs: pure numpy functions of the arrays a closed loop logged
-(:class:`~drake_dmp.experiments.hoap3_vision.loop.ArmRun` / ``WalkRun`` or their saved log
-groups), testable without Drake."""
+"""Numbers from the Sec. 3.2 logs: pure numpy functions of the arrays of an ``ArmRun`` / ``WalkRun``
+(:mod:`.loop`) or their saved log groups, testable without Drake."""
 
 import numpy as np
 
@@ -58,8 +57,7 @@ def reach_index(t, t_reach: float) -> int:
 
 
 def walking_metrics(run, *, box_lo, box_hi, theta_start) -> dict:
-    """The walking behaviour's numbers from its run (times, the supervisor's mode, where the
-    object was in the CHEST frame, the base and arm motions, the final errors)."""
+    """The walking run's numbers (times, supervisor modes, the object in C, base and arm motions, final errors)."""
     box_lo, box_hi = np.asarray(box_lo, dtype=float), np.asarray(box_hi, dtype=float)
     k = reach_index(run.t, run.t_reach)
     p0 = run.p_CO_true[0]

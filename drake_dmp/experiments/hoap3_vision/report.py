@@ -43,8 +43,7 @@ def _table(header, rows) -> str:
 
 
 def _runs_table(columns: dict, rows=_REACH_ROWS) -> str:
-    """One column per run (label -> its numbers), one row per (key, label, format); blank where
-    a run has no such number."""
+    """One column per run (label -> its numbers), one row per (key, label, format); blank if missing."""
     return _table(("",) + tuple(columns), [(label, *(format(m[key], fmt) if key in m else "" for m in columns.values()))
                                            for key, label, fmt in rows])
 
@@ -92,13 +91,11 @@ def _training_section(report, c, out, logs):
     if loo["chosen_n_basis"] < 27:
         text += " The paper's 27 came from real demonstrations, with more repeatable structure."
     report.add_section("3.2a HOAP-3 with vision: training set and the choice of N (Drake)", key="3.2a", markdown=(
-        f"{out['n_demos']} synthetic kinesthetic demonstrations of the right arm (seeded minimum-jerk reaches from a "
-        f"common start with a systematic arc and smooth random deviations of path and duration, one IK rule, "
-        f"encoder noise, Savitzky-Golay derivatives), in the paper's workspace scaled by 0.6 (our hand lies in a "
-        f"0.160 to 0.282 m shell around the shoulder that no 30 x 30 x 10 cm box fits in). The queries are the end "
-        f"points as the vision sees them: a smooth systematic error field calibrated to a mean |e| of "
-        f"{1e3 * c.vision.bias_mean_magnitude:g} mm over the box, plus one frame of {out['vision_noise_std_mm']:g} mm "
-        f"noise.\n\n" + _table(("training set", ""), facts) + "Leave-one-out (Eqs. 17-18, closed-form GPR LOO):\n\n"
+        f"{out['n_demos']} synthetic demonstrations of the right arm (seeded human-like minimum-jerk reaches, one IK "
+        f"rule, encoder noise) in the paper's workspace scaled by 0.6 (notes); queries: the end points as the vision "
+        f"sees them (a systematic error field of mean {1e3 * c.vision.bias_mean_magnitude:g} mm over the box, plus "
+        f"{out['vision_noise_std_mm']:g} mm noise).\n\n" + _table(("training set", ""), facts)
+        + "Leave-one-out (Eqs. 17-18, closed-form GPR LOO):\n\n"
         + _table(("N", "LOO Cartesian (mm)", "LOO joint (rad)", "duration error (ms)")
                  + (("DMP approximation of the demonstrations (mm)",) if approx else ()), rows) + text))
     report.add_figure("fig32a_training_set", figures.training_figure(out, logs), caption=(
@@ -118,13 +115,12 @@ def _training_section(report, c, out, logs):
 
 
 def _static_section(report, c, out, logs, n_basis, box):
-    text = (f"ObjectMotionSource (static, {_v(out['object'])} m, "
-            f"{'between the demonstrations' if out['inside_box'] else 'outside the training box'}) -> NoisyVision "
-            f"(30 Hz) -> {'SampledGprQuerySystem' if c.gpr_sampled else 'GprQuerySystem'} (N = {n_basis}) -> "
-            f"DmpSystem (T_g = {c.goal_filter_time_constant:g} s) -> joint impedance controller -> HOAP-3 right arm "
-            f"({1e3 * c.time_step:g} ms), logged at 1 ms. The hand path is {out['path_distance_to_nearest_mm']:.1f} mm "
-            f"from the {len(out['nearest_demos'])} nearest demonstrations on average (they differ by "
-            f"{out['path_distance_between_nearest_mm']:.1f} mm from each other, the farthest ones by "
+    text = (f"Object static at {_v(out['object'])} m ({'inside' if out['inside_box'] else 'outside'} the training "
+            f"box) -> NoisyVision (30 Hz) -> {'SampledGprQuerySystem' if c.gpr_sampled else 'GprQuerySystem'} (N = "
+            f"{n_basis}) -> DmpSystem (T_g = {c.goal_filter_time_constant:g} s) -> impedance control -> arm "
+            f"({1e3 * c.time_step:g} ms). Hand path to the {len(out['nearest_demos'])} nearest demonstrations: "
+            f"{out['path_distance_to_nearest_mm']:.1f} mm on average (between them "
+            f"{out['path_distance_between_nearest_mm']:.1f} mm, to the farthest "
             f"{out['path_distance_to_farthest_mm']:.0f} mm).")
     if out["final_error_mm"] < 0.5 * out["final_vision_error_mm"]:  # well inside the vision's error
         text += " The hand ends well inside the vision's error: the GPR has learned its systematic part."
@@ -231,11 +227,10 @@ def _walking_section(report, c, out, logs, box):
             ("final hand-object distance", f"**{out['final_error_mm']:.2f} mm**"),
             ("simulated / wall time", f"{out['duration_s']:.2f} s / {out['wall_s']:.2f} s")]
     report.add_section("3.2e Object outside the workspace: walk, then reach", key="3.2e", markdown=(
-        f"The full HOAP-3 (planar base x, y, yaw position-controlled with stiffness {_v(w.base_stiffness, 0)}, both "
-        f"arms; one impedance controller on 11 joints); the vision reports the object in the CHEST frame as the "
-        f"robot moves. A ReachSupervisor (WALK -> REACH -> DONE) walks while the estimate is outside the box shrunk "
-        f"by {1e3 * w.inside_margin:g} mm or the GPR variance is above the threshold, the DMP held at the start; "
-        f"the SteppingPattern's steps ({w.step_duration:g} s, at most {100 * w.step_length:g} cm and "
+        f"The full HOAP-3 (planar base x, y, yaw, stiffness {_v(w.base_stiffness, 0)}; both arms; one impedance "
+        f"controller), the object seen in the CHEST frame. A ReachSupervisor (WALK -> REACH -> DONE) walks while "
+        f"the estimate is outside the box shrunk by {1e3 * w.inside_margin:g} mm or the GPR variance is above the "
+        f"threshold; the SteppingPattern's steps ({w.step_duration:g} s, at most {100 * w.step_length:g} cm and "
         f"{w.max_turn_deg:g} deg) aim at the box centre from the latest estimate.\n\n"
         + _table(("walk, then reach", ""), rows)))
     report.add_figure("fig32e_walking", figures.walking_figure(out, logs, **box), caption=(
@@ -324,11 +319,10 @@ def _notes_section(report, numbers: dict) -> None:
     tr = numbers["training"]
     loo = tr["loo"]
     items = [
-        "**Workspace.** Our arm's hand lies in a 0.160 to 0.282 m shell around the shoulder, which no 30 x 30 x 10 cm "
-        f"box fits in: the geometry is scaled by 0.6 (lattice {tr['lattice_shape']} at 3 cm, the thin side along the "
-        "reach x, where the heat maps are cut), the vision error keeps the paper's 1.8 cm, so it is larger relative "
-        "to the demonstrations' spacing.",
-        "**Demonstrations.** Synthetic and human-like (3.2a), converted by one IK rule, not recorded on a robot.",
+        "**Workspace and demonstrations.** Our hand lies in a 0.160 to 0.282 m shell around the shoulder, which no 30 x "
+        f"30 x 10 cm box fits in: the geometry is scaled by 0.6 (lattice {tr['lattice_shape']}, thin along the reach x, "
+        "where the heat maps are cut); the vision error keeps the paper's 1.8 cm, larger relative to the spacing. The "
+        "demonstrations are synthetic and human-like (3.2a), converted by one IK rule, not recorded on a robot.",
         f"**Choice of N.** N = {loo['chosen_n_basis']} where the paper found 27"
         + (": leave-one-out is flat in N, the unpredictable random part of each demonstration dominates it and our "
            "reaches have little repeatable fine structure." if _loo_flat(loo) else "."),
@@ -339,9 +333,8 @@ def _notes_section(report, numbers: dict) -> None:
                      "vision error is a smooth stationary field plus white noise; real stereo vision depends on "
                      "lighting, appearance and posture, and the paper's data were measured, not exact.")
     items += [
-        "**Moving object.** The paper shows Fig. 10 without numbers; ours are the final error, commanded velocity, "
-        "jerk and q_desired steps. The goal filter smooths only g; the duration and weights still step at the "
-        "frames (the query low-pass removes that).",
+        "**Moving object.** The paper shows Fig. 10 without numbers (ours: 3.2d). The goal filter smooths only g; "
+        "the duration and weights still step at the frames (the query low-pass removes that).",
         "**Walking.** The paper's pattern is not described; ours is a scripted stepping of the planar base joints "
         "(no legs, no balance), aimed by vision at each step.",
         "**Left arm.** An exact mirror in our model, with a mirror-symmetric vision assumed; otherwise the right "

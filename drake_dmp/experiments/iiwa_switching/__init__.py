@@ -1,9 +1,7 @@
-"""Section 3.3 of Forte et al. (2012) on our iiwa 14 model: on-line switching between two movement
-primitives (one MPG per side of an object) of an arm pushed by a person; the diagram is
-:func:`drake_dmp.systems.builders.add_switching_primitives`. Training (:mod:`.scene`,
-:mod:`.training`), runs and batch (:mod:`.loop`), numbers (:mod:`.metrics`), figures (Figs. 14-17,
-:mod:`.figures`) and the report section (:mod:`.report`): ``result = run(config)`` computes;
-``write_report(report, result)`` writes from the result only (also after ``load_result``)."""
+"""Section 3.3 of Forte et al. (2012) on our iiwa 14: on-line switching between two primitives (one MPG per
+side of an object) of an arm pushed by a person (``builders.add_switching_primitives``). Training (:mod:`.scene`,
+:mod:`.training`), runs (:mod:`.loop`), numbers (:mod:`.metrics`), Figs. 14-17 (:mod:`.figures`), the report
+(:mod:`.report`): ``result = run(config)`` computes; ``write_report(report, result)`` writes from the result only."""
 
 from __future__ import annotations
 
@@ -12,9 +10,9 @@ import os
 import time
 from collections.abc import Callable
 
-from drake_dmp.experiments._results import ExperimentResult
-from drake_dmp.experiments.iiwa_switching.config import (LEFT, RIGHT, SCENARIOS, IiwaSwitchingConfig, load_config,
-                                                         side_sign)
+from drake_dmp.results import ExperimentResult
+from drake_dmp.experiments.iiwa_switching.config import (LEFT, RIGHT, SCENARIOS, IiwaSwitchingConfig, ScenarioPush,
+                                                         load_config, side_sign)
 from drake_dmp.experiments.iiwa_switching.loop import (SampleTimer, build_closed_loop, job_specs, random_run, run_jobs,
                                                        run_scenario, simulate)
 from drake_dmp.experiments.iiwa_switching.metrics import figure_logs, summarize
@@ -24,8 +22,8 @@ from drake_dmp.experiments.iiwa_switching.training import Training, hot_query_us
 
 SECTION = "3.3"
 
-__all__ = ["SECTION", "RIGHT", "LEFT", "SCENARIOS", "IiwaSwitchingConfig", "load_config", "side_sign", "Scene",
-           "make_push", "scenario_start", "start_configuration", "Training", "train", "SampleTimer",
+__all__ = ["SECTION", "RIGHT", "LEFT", "SCENARIOS", "IiwaSwitchingConfig", "ScenarioPush", "load_config", "side_sign",
+           "Scene", "make_push", "scenario_start", "start_configuration", "Training", "train", "SampleTimer",
            "build_closed_loop", "simulate", "run_scenario", "random_run", "job_specs", "run_jobs", "run",
            "write_report"]
 
@@ -47,10 +45,9 @@ def _finished_line(numbers: dict, batch) -> str:
 
 def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], None] | None = None,
         training: Training | None = None, client=None) -> ExperimentResult:
-    """Trains (unless ``training``, :func:`train` of this config, is given), runs the jobs of
-    :func:`job_specs` as a batch (on ``client``, a ``dask.distributed.Client``, or
-    ``config.processes`` local processes) and returns the numbers (``summary.json["results"]["3.3"]``),
-    the logs of the figures and the config; writes no report. ``progress`` gets one line per step."""
+    """Trains (unless ``training``, :func:`train` of this config, is given), runs :func:`job_specs` as a batch (on
+    ``client``, a dask Client, or ``config.processes`` processes) and returns the numbers (``summary.json["results"]
+    ["3.3"]``), the figures' logs and the config; writes no report. ``progress`` gets one line per step."""
     from drake_dmp.robots import default_iiwa_switcher_config
 
     config = config or IiwaSwitchingConfig()

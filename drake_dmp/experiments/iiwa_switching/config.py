@@ -61,9 +61,8 @@ _SCENARIO_PUSHES = {
 
 @dataclass
 class RandomPushRanges:
-    """The randomized pushes, uniform in each range: a start ``start_inset`` inside a random side's
-    region, one push at the gripper, horizontal direction uniform, elevation within
-    +-``elevation_deg``, ``force_n``, ``duration_s`` (ramps ``ramp_s``), from ``t_start_s``."""
+    """The randomized pushes, uniform in each range: a start ``start_inset`` inside a random side's region, one push
+    at the palm, any azimuth, elevation within +-``elevation_deg``, ``force_n``, ``duration_s`` (ramps ``ramp_s``)."""
 
     force_n: list[float] = _l(15.0, 30.0)
     duration_s: list[float] = _l(0.3, 0.8)
@@ -75,9 +74,8 @@ class RandomPushRanges:
 
 @dataclass
 class IiwaSwitchingConfig:
-    """The Sec. 3.3 experiment (``yaml_load_typed``; ``scenarios/configs/iiwa_switching.yaml`` has
-    ``quick`` and ``full``). Metres, degrees, seconds; "in O": in the object frame (origin ``p_WO``,
-    world axes), y as the distance from the object's x-z plane, mirrored for the right side."""
+    """The Sec. 3.3 experiment (``scenarios/configs/iiwa_switching.yaml``: ``quick``, ``full``). Metres, degrees, s;
+    "in O": in the object frame (origin ``p_WO``, world axes), y the distance from its x-z plane (mirrored right)."""
 
     # ---- scene
     p_WO: list[float] = _l(0.55, 0.0, 0.25)  # the object (a vertical cylinder); its centre is the grasp point
@@ -147,8 +145,7 @@ class IiwaSwitchingConfig:
             raise ValueError(f"{kind}.approach_angle_deg must be in (0, 90)")
         if not self.n_basis or not all(is_integer(n) and n >= 2 for n in self.n_basis):
             raise ValueError(f"{kind}.n_basis must be integers >= 2, got {self.n_basis}")
-        if any(s not in SCENARIOS for s in self.scenarios):
-            bad = [s for s in self.scenarios if s not in SCENARIOS]
+        if bad := [s for s in self.scenarios if s not in SCENARIOS]:
             raise ValueError(f"{kind}.scenarios: unknown {bad}; choose from {list(SCENARIOS)}")
         if missing := set(SCENARIOS) - set(self.scenario_pushes):
             raise ValueError(f"{kind}.scenario_pushes: no pushes for {sorted(missing)}")

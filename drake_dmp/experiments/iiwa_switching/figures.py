@@ -1,5 +1,4 @@
-"""The figures of Sec. 3.3 (analogs of the paper's Figs. 14-17), drawn from an ExperimentResult's
-logs and numbers only (matplotlib Figures, no pyplot state)."""
+"""The figures of Sec. 3.3 (Figs. 14-17 analogs), from an ExperimentResult's logs and numbers only."""
 
 from __future__ import annotations
 
@@ -20,8 +19,7 @@ VARIANT_STYLE = {"generalized": ("tab:green", "MPG, new movement from where it i
 
 
 def _finish_3d(ax, c, points, view=(30, -120)):
-    """Draws the object's cylinder (rims and five generatrices), sets equal axes around ``points``
-    (2 cm margin) and the view."""
+    """Draws the object's cylinder, sets equal axes around ``points`` (2 cm margin) and the view."""
     points = np.asarray(points).reshape(-1, 3)
     set_equal_3d(ax, np.vstack([points.min(0) - 0.02, points.max(0) + 0.02]))
     ax.view_init(elev=view[0], azim=view[1])
@@ -62,8 +60,7 @@ def figure_training(c, logs: dict):
 
 
 def _plot_run_3d(ax, c, logs, run: dict, *, reference: dict | None, legend: bool):
-    """The grasp point while pushed (red), each generalized movement (green) and the three
-    demonstrations of its side nearest to where it starts (blue), the unpushed reach (grey)."""
+    """Pushed (red), each generalized movement (green) with its 3 nearest demonstrations (blue), unpushed (grey)."""
     t, p, p_plan, mode = run["t"], run["p"].T, run["p_plan"].T, run["mode"]
     paths, starts, sides = _demos(logs)
     pts, labels = [p], set()
@@ -113,9 +110,8 @@ def figure_scenarios_3d(c, logs: dict, numbers: dict):
 
 
 def figure_joints(c, logs: dict, name: str, *, title: str = ""):
-    """Fig. 16 analog: joints (measured, desired), the grasp point's y, the estimated external
-    torque with the thresholds and the applied force, the mode, primitive and gripper; the
-    pushed (LOW) spans shaded."""
+    """Fig. 16 analog: joints (measured, desired), the grasp point's y, the external torque estimate with the
+    thresholds and the applied force, mode, primitive and gripper; the pushed (LOW) spans shaded."""
     run, switcher = logs[run_log_group(name, "generalized")], logs["switcher"]
     t, low = run["t"], run["mode"] > 0.5
     fig = figure(figsize=(12, 11))

@@ -1,15 +1,14 @@
-"""The closed loop of Sec. 3.3 (:func:`drake_dmp.systems.builders.add_switching_primitives` on the
-iiwa), its runs (scenarios, single-DMP baselines, randomized pushes) and the batch of jobs."""
+"""The closed loop of Sec. 3.3 (``builders.add_switching_primitives``), its runs and the batch of jobs."""
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.analysis import MethodTimer, summary_statistics
 from drake_dmp.experiments.iiwa_switching.config import SCENARIOS, VARIANTS, IiwaSwitchingConfig
 from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
 from drake_dmp.experiments.iiwa_switching.scene import (PUSH_BODY, PUSH_POINT, Scene, make_push, scenario_start,
@@ -17,38 +16,22 @@ from drake_dmp.experiments.iiwa_switching.scene import (PUSH_BODY, PUSH_POINT, S
 from drake_dmp.experiments.iiwa_switching.training import Model
 from drake_dmp.kinematics import point_jacobians
 
-__all__ = ["RunResult", "SampleTimer", "build_closed_loop", "simulate", "scenario_pushes", "initial_tau",
-           "run_scenario", "random_run", "job_specs", "run_jobs"]
+__all__ = ["RunResult", "SampleTimer", "build_closed_loop", "simulate", "scenario_pushes", "run_scenario",
+           "random_run", "job_specs", "run_jobs"]
 
 
 class SampleTimer:
-    """Wall-clock and thread-CPU time (ns) of every sample of one
-    :class:`~drake_dmp.systems.gpr_query.SampledGprQuerySystem` (its ``_sample`` callback) and
-    wall time of its MPG call (``_predict``): instrumentation of this experiment, kept out of the
-    system and its Context, that wraps the instance's two methods (make it before initializing)."""
+    """Wall and CPU time (ns) of every sample of a ``SampledGprQuerySystem`` (``sample_ns``, ``sample_cpu_ns``), wall
+    time of its MPG calls (``mpg_ns``): ``analysis.MethodTimer`` on ``_sample``, ``_predict`` (before initializing)."""
 
     def __init__(self, system):
-        self.sample_ns, self.sample_cpu_ns, self.mpg_ns = [], [], []
-        system._sample = self._timed(system._sample, self.sample_ns, self.sample_cpu_ns)
-        system._predict = self._timed(system._predict, self.mpg_ns)
-
-    @staticmethod
-    def _timed(method, wall: list, cpu: list | None = None):
-        def timed(*args):
-            start, start_cpu = time.perf_counter_ns(), time.thread_time_ns() if cpu is not None else 0
-            try:
-                return method(*args)
-            finally:
-                wall.append(time.perf_counter_ns() - start)
-                if cpu is not None:
-                    cpu.append(time.thread_time_ns() - start_cpu)
-        return timed
+        sample, mpg = MethodTimer(system, "_sample", cpu=True), MethodTimer(system, "_predict")
+        self.sample_ns, self.sample_cpu_ns, self.mpg_ns = sample.wall_ns, sample.cpu_ns, mpg.wall_ns
 
 
 def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized"):
-    """(diagram, :class:`~drake_dmp.systems.handles.SwitchingHandles`): the iiwa (1 ms plant)
-    under :func:`~drake_dmp.systems.builders.add_switching_primitives` with the two MPGs, or a
-    single-DMP baseline (:data:`~drake_dmp.experiments.iiwa_switching.config.VARIANTS`)."""
+    """(diagram, ``SwitchingHandles``): the iiwa (1 ms plant) under ``builders.add_switching_primitives`` with the
+    two MPGs, or a single-DMP baseline (``variant``: :data:`~.config.VARIANTS`)."""
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_dmp import robots
@@ -118,8 +101,8 @@ def simulate(scene: Scene, model: Model, *, p_start, pushes=(), variant: str = "
         "variant": variant, "sim_time_s": sim_time, "wall_s": wall,
         "real_time_factor": sim_time / wall if wall > 0 else float("nan"), "cpu_s": cpu,
         "real_time_factor_cpu": sim_time / cpu if cpu > 0 else float("nan"), "query_samples": int(timing.size),
-        **{f"query_us_{k}": float(f(timing) / 1e3) if timing.size else float("nan")
-           for k, f in (("mean", np.mean), ("median", np.median), ("max", np.max))},
+        **{f"query_us_{k}": v for k, v in summary_statistics(timing, scale=1e-3).items()
+           if k in ("mean", "median", "max")},
         "query_ns": timing.tolist(), "query_mpg_ns": [float(v) for v in timer.mpg_ns],
         "query_cpu_ns": [float(v) for v in timer.sample_cpu_ns]})
     return RunResult(name=name, variant=variant, p_start=p_start, pushes=list(pushes),
@@ -134,18 +117,13 @@ def scenario_pushes(config: IiwaSwitchingConfig, name: str, *, tau: float) -> li
             for p in config.scenario_pushes[name]]
 
 
-def initial_tau(scene: Scene, model: Model, p_start) -> float:
-    """The duration of the plan generalized at ``p_start`` (clamped to its side's box)."""
-    side = int(scene.side_of(p_start))
-    return float(model.mpgs[side].query_vector(np.clip(p_start, *model.query_bounds[side]))[0])
-
-
 def run_scenario(scene: Scene, model: Model, name: str, *, variant: str = "generalized",
                  keep_logs: bool = True) -> RunResult:
-    """One of :data:`~drake_dmp.experiments.iiwa_switching.config.SCENARIOS` (with the paper's
-    scheme or a baseline variant), from :func:`scenario_start`."""
+    """Scenario ``name`` (:data:`~.config.SCENARIOS`; the paper's scheme or ``variant``) from :func:`scenario_start`."""
     p_start = scenario_start(scene)
-    pushes = scenario_pushes(scene.config, name, tau=initial_tau(scene, model, p_start))
+    side = int(scene.side_of(p_start))  # tau: of the plan generalized at the start (clamped to the side's box)
+    tau = float(model.mpgs[side].query_vector(np.clip(p_start, *model.query_bounds[side]))[0])
+    pushes = scenario_pushes(scene.config, name, tau=tau)
     return simulate(scene, model, p_start=p_start, pushes=pushes, variant=variant, name=name, keep_logs=keep_logs)
 
 
@@ -166,8 +144,7 @@ def random_run(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, list
 
 
 def job_specs(config: IiwaSwitchingConfig) -> list:
-    """The jobs of :func:`~drake_dmp.experiments.iiwa_switching.run`: the scenarios, the
-    single-DMP baselines (with the runs they are compared with), the random pushes."""
+    """The jobs of ``run``: the scenarios, the single-DMP baselines (with their references), the random pushes."""
     specs = [{"kind": "scenario", "name": n, "variant": "generalized"} for n in config.scenarios]
     if config.baseline:
         if "no_push" not in config.scenarios:
@@ -200,9 +177,8 @@ def _batch_job(spec: dict, seed: int) -> RunResult:
 
 def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processes: int | None = None,
              progress: bool | Callable = True, client=None):
-    """Runs the jobs with :func:`drake_dmp.batch.run_batch` (one Scene per worker, the model
-    sent once per worker) on ``client`` (a ``dask.distributed.Client``) or ``processes`` local
-    processes (default ``config.processes``)."""
+    """Runs the jobs with ``drake_dmp.batch.run_batch`` (a Scene and the model once per worker) on ``client`` (a dask
+    Client) or ``processes`` local processes (default ``config.processes``)."""
     from drake_dmp.batch import run_batch
 
     extra = {} if client is None else {"client": client}

@@ -1,13 +1,12 @@
-"""The numbers of Sec. 3.3: of one run (:func:`run_metrics`), of all runs (:func:`summarize`),
-and the arrays the figures are drawn from (:func:`figure_logs`). Pure functions of logged
-arrays and the config (the plant only through ``push_jacobians`` and the limits)."""
+"""The numbers of Sec. 3.3: of one run (:func:`run_metrics`), of all runs (:func:`summarize`), the figures'
+arrays (:func:`figure_logs`): pure functions of logged arrays and the config (plant: ``push_jacobians``, limits)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from drake_dmp.analysis import (cylinder_signed_distance, largest_excursion, limit_ratio, mean_nearest_distance,
-                                point_force_from_torques, switch_times)
+                                pack_ragged, point_force_from_torques, switch_times, unpack_ragged)
 from drake_dmp.analysis import summary_statistics as stats
 from drake_dmp.experiments.iiwa_switching.config import IiwaSwitchingConfig
 
@@ -17,9 +16,8 @@ _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in qu
 
 
 def object_clearance(config: IiwaSwitchingConfig, p) -> float:
-    """Smallest signed distance (m, negative inside) of the grasp point ``p`` (n, 3) to the
-    object's cylinder over the samples farther than ``pregrasp_distance`` from the grasp point
-    (the final approach ends inside the object by design); not the fingers or the links."""
+    """Smallest signed distance (m, < 0 inside) of the grasp point ``p`` (n, 3) to the object's cylinder over the
+    samples farther than ``pregrasp_distance`` from it (the final approach ends inside by design); not the links."""
     p = np.asarray(p, dtype=float)
     p = p[np.linalg.norm(p - np.asarray(config.p_WO, dtype=float), axis=1) > config.pregrasp_distance]
     return float(np.min(cylinder_signed_distance(p, center=config.p_WO, radius=config.object_radius,
@@ -28,11 +26,10 @@ def object_clearance(config: IiwaSwitchingConfig, p) -> float:
 
 def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, grasp, demo_paths, effort_limits,
                 velocity_limits, push_jacobians) -> dict:
-    """The numbers of one run (the report defines them). ``logs``: name -> (t, data (k, n))
-    with ``mode``, ``state``, ``query`` (the grasp point), ``primitive``, ``active``,
-    ``tau_external``, ``force_W``, ``actuation``; ``grasp``: the GraspMonitor's state [closed,
-    t_closed, error]; ``demo_paths``: per side the demonstrated grasp-point paths (k, 3);
-    ``push_jacobians(q (n, 7)) -> (n, 3, 7)``: of the push point."""
+    """The numbers of one run (the report defines them). ``logs``: name -> (t, data (k, n)) with ``mode``, ``state``,
+    ``query`` (the grasp point), ``primitive``, ``active``, ``tau_external``, ``force_W``, ``actuation``; ``grasp``:
+    the GraspMonitor's state [closed, t_closed, error]; ``demo_paths``: per side the demonstrated grasp-point paths
+    (k, 3); ``push_jacobians(q (n, 7)) -> (n, 3, 7)``: of the push point."""
     c = config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
@@ -160,7 +157,7 @@ def summarize(training, specs: list, batch) -> tuple[dict, dict, list]:
             "runs": len(randoms), "job_errors": errors, "grasped": count(lambda m: m["grasped"]),
             "success_rate": count(lambda m: m["grasped"]) / len(randoms) if randoms else float("nan"),
             "primitive_switched": count(lambda m: m["primitive_switches"] > 0),
-            "grasp_error_mm": stats(col("grasp_error_m"), scale=1e3), "final_error_mm": stats(col("final_error_m"), scale=1e3),
+            **{f"{k}_mm": stats(col(f"{k}_m"), scale=1e3) for k in ("grasp_error", "final_error")},
             **{k: stats(col(k)) for k in ("release_to_grasp_s", "peak_force_estimated_n", "peak_force_applied_n",
                                           "peak_tau_ext_nm", "push_displacement_m", "peak_speed_ratio",
                                           "peak_speed_ratio_pushed", "peak_speed_ratio_executing", "peak_effort_ratio")},
@@ -181,8 +178,9 @@ def summarize(training, specs: list, batch) -> tuple[dict, dict, list]:
                     "push_displacement_m", "peak_speed_ratio_executing", "real_time_factor")}}
                 for r in randoms],
             "seconds": float(batch.seconds), "processes": batch.processes},
-        "query_loop_us": {"per_sample": stats(pooled["query_ns"], scale=1e-3), "mpg_call": stats(pooled["query_mpg_ns"], scale=1e-3),
-                          "per_sample_cpu": stats(pooled["query_cpu_ns"], scale=1e-3), "p99": _p99(pooled["query_ns"]),
+        "query_loop_us": {**{k: stats(pooled[f"query_{n}ns"], scale=1e-3) for k, n in (
+                              ("per_sample", ""), ("mpg_call", "mpg_"), ("per_sample_cpu", "cpu_"))},
+                          "p99": _p99(pooled["query_ns"]),
                           "p99_cpu": _p99(pooled["query_cpu_ns"]), "period_s": c.query_period},
         "real_time_factor": {"wall": stats([r.metrics["real_time_factor"] for r in all_runs]),
                              "cpu": stats([r.metrics["real_time_factor_cpu"] for r in all_runs])},
@@ -197,21 +195,17 @@ def run_log_group(name: str, variant: str) -> str:
 
 
 def _ragged(prefix: str, arrays: list) -> dict:
-    """``<prefix>_rows``: the arrays concatenated; ``<prefix>_offsets`` (k + 1,): where each starts."""
-    offsets = np.concatenate(([0], np.cumsum([len(a) for a in arrays]))).astype(np.int64)
-    return {f"{prefix}_rows": np.concatenate(arrays) if arrays else np.zeros((0, 3)), f"{prefix}_offsets": offsets}
+    return dict(zip((f"{prefix}_rows", f"{prefix}_offsets"), pack_ragged(arrays)))
 
 
 def pieces(group: dict, prefix: str) -> list:
     """The arrays :func:`_ragged` stored under ``prefix`` in a log group."""
-    rows, offsets = group[f"{prefix}_rows"], group[f"{prefix}_offsets"]
-    return [rows[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
+    return unpack_ragged(group[f"{prefix}_rows"], group[f"{prefix}_offsets"])
 
 
 def figure_logs(training, runs: dict, randoms: list, *, switcher) -> dict:
-    """The log groups the figures need: the demonstrations' starts and grasp-point paths (every
-    10th sample), every scenario run's signals, the random runs' paths and outcomes, and the
-    switcher's thresholds."""
+    """The figures' log groups: the demonstrations' starts and paths (every 10th sample), the scenario runs'
+    signals, the random runs' paths and outcomes, the switcher's thresholds."""
     scene = training.scene
     demos = [d for side in training.demos for d in side]
     logs = {"demos": {"start": np.array([d.start for d in demos]), "side": np.array([d.side for d in demos]),

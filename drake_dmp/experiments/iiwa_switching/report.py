@@ -1,12 +1,11 @@
-"""The report section "3.3", written from an ExperimentResult only (numbers, logs, config), so it
-can be re-written from a saved result; a finding is printed only when the numbers support it."""
+"""The report section "3.3" from an ExperimentResult only; a finding is printed only when the numbers support it."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from drake_dmp.experiments.iiwa_switching.config import SCENARIO_TITLES, SCENARIOS, SIDES, VARIANTS, config_from_dict
-from drake_dmp.experiments.iiwa_switching.figures import (figure_baseline, figure_batch, figure_joints,
+from drake_dmp.experiments.iiwa_switching.figures import (VARIANT_STYLE, figure_baseline, figure_batch, figure_joints,
                                                           figure_scenarios_3d, figure_training)
 from drake_dmp.experiments.iiwa_switching.metrics import run_log_group
 from drake_dmp.experiments.iiwa_switching.scene import PUSH_POINT, SCENARIO_START_O
@@ -14,8 +13,6 @@ from drake_dmp.experiments.iiwa_switching.scene import PUSH_POINT, SCENARIO_STAR
 __all__ = ["write_report"]
 
 SECTION = "3.3"
-_VARIANTS = {"generalized": "MPG (paper)", "single_restart": "single DMP, restarted",
-             "single_continue": "single DMP, continued"}
 
 
 def _v(values, digits: int = 3) -> str:
@@ -46,23 +43,19 @@ def _table(header, rows) -> str:
 
 
 def write_report(report, result) -> None:
-    """Adds the section "3.3" (text, figures, comparison rows) and ``add_results("3.3", ...)``
-    from ``result`` (an ExperimentResult) alone."""
+    """Adds section "3.3" (text, figures, comparison rows, ``add_results``) from ``result`` alone."""
     numbers, logs, c = result.numbers, result.logs, config_from_dict(result.config)
     d, loo, b, scen = numbers["demonstrations"], numbers["loo"], numbers["batch"], numbers["scenarios"]
     sw = {k: float(logs.get("switcher", {}).get(k, np.nan)) for k in ("threshold_high", "threshold_low",
                                                                         "release_dwell")}
     report.add_section("3.3 Switching between two movement primitives (KUKA LWR -> our iiwa 14)", key=SECTION,
                        markdown=(
-        "The paper's last experiment on our iiwa 14 model: the arm reaches for an object it may grasp from either "
-        "side and is pushed while reaching; pushed, it is compliant and a new movement is generalized every "
-        f"{c.query_period:g} s from where its end effector is, from the MPG of the side it is on, and executed "
-        "from the measured configuration on release. The diagram is "
-        "`drake_dmp.systems.builders.add_switching_primitives`: 1 ms plant, inverse-dynamics torque observer, "
-        f"stiffness switcher ({sw['threshold_high']:g} / {sw['threshold_low']:g} N m, {sw['release_dwell']:g} s "
-        f"release dwell), side hysteresis {100 * c.selector_hysteresis:.0f} cm, and a GraspMonitor closing the "
-        f"gripper within {1e3 * c.grasp_tolerance:.0f} mm of the grasp point, slower than "
-        f"{100 * c.grasp_speed:.0f} cm/s, in HIGH mode."))
+        "The arm reaches for an object it may grasp from either side and is pushed meanwhile; pushed, it is compliant "
+        f"and a new movement is generalized every {c.query_period:g} s from where it is, by the MPG of its side, and "
+        "executed from the measured configuration on release (`builders.add_switching_primitives`: 1 ms plant, "
+        f"torque observer, stiffness switcher {sw['threshold_high']:g} / {sw['threshold_low']:g} N m with "
+        f"{sw['release_dwell']:g} s dwell, side hysteresis {100 * c.selector_hysteresis:.0f} cm, gripper closing "
+        f"within {1e3 * c.grasp_tolerance:.0f} mm, slower than {100 * c.grasp_speed:.0f} cm/s, in HIGH mode)."))
     _training(report, c, d, loo, logs)
     _scenarios(report, c, scen, logs, numbers)
     _baseline(report, c, numbers["baseline"], logs, numbers)
@@ -92,15 +85,13 @@ def write_report(report, result) -> None:
 def _training(report, c, d, loo, logs) -> None:
     postures = np.rad2deg(np.asarray(d["grasp_postures_rad"]))
     report.add_text(
-        f"**Demonstrations (Fig. 14 analog).** {sum(d['per_side'])} synthesized reaches, {d['per_side'][0]} from "
-        f"each side of the object (right: y < 0), from a {' x '.join(str(k) for k in c.grid_shape)} grid of starts "
-        f"per side: a cubic Bezier path around the object to a pre-grasp point {100 * c.pregrasp_distance:.0f} cm "
-        f"before the grasp, a seeded smooth deviation of {1e3 * c.deviation:.0f} mm, minimum-jerk timing "
-        f"(T = {d['duration_s']['min']:.2f}-{d['duration_s']['max']:.2f} s); joints by position-only IK with a "
-        "null-space posture rule towards the side's grasp posture (Drake's InverseKinematics, approach within "
-        f"{c.approach_angle_deg:g} deg of +-y: right {_v(postures[0], 0)}, left {_v(postures[1], 0)} deg), residual "
-        f"{d['ik_max_residual_m']:.1e} m, joints at least {d['joint_limit_margin_deg']:.0f} deg inside their "
-        "limits. Queries: the Cartesian start points; every example of a side ends in its grasp posture.")
+        f"**Demonstrations (Fig. 14 analog).** {d['per_side'][0]} per side (right: y < 0) from a "
+        f"{' x '.join(str(k) for k in c.grid_shape)} grid of starts (the queries): a Bezier path around the object to "
+        f"{100 * c.pregrasp_distance:.0f} cm before the grasp, {1e3 * c.deviation:.0f} mm deviation, minimum-jerk "
+        f"timing (T = {d['duration_s']['min']:.2f}-{d['duration_s']['max']:.2f} s); IK with a posture rule towards the "
+        f"side's grasp posture (approach within {c.approach_angle_deg:g} deg of +-y: right {_v(postures[0], 0)}, left "
+        f"{_v(postures[1], 0)} deg; residual {d['ik_max_residual_m']:.1e} m, >= {d['joint_limit_margin_deg']:.0f} deg "
+        "inside the limits).")
     report.add_figure("fig14_iiwa_demonstrations", figure_training(c, logs), caption=(
         f"Fig. 14 analog: the {sum(d['per_side'])} demonstrated grasp-point paths (blue: right side, orange: "
         "left), start points (green), the grasp point (red) in the object (black cylinder)."))
@@ -142,30 +133,28 @@ def _scenarios(report, c, scen, logs, numbers) -> None:
                   "peak joint speed / limit"], rows))
     switched = [SCENARIO_TITLES[n] for n, m in scen.items() if m["primitive_switches"] > 0]
     report.add_figure("fig15_iiwa_scenarios_3d", figure_scenarios_3d(c, logs, numbers), caption=(
-        "Fig. 15 / 17 analog: grasp-point paths. Green: the generalized movements (the DMP plan through the forward "
-        "kinematics), blue: the three demonstrations nearest to where each starts, red: the arm while pushed "
-        "(LOW), wide grey: the reach without the push." + (
+        "Fig. 15 / 17 analog: grasp-point paths. Green: the generalized movements (FK of the DMP plan), blue: the "
+        "3 demonstrations nearest to where each starts, red: pushed (LOW), wide grey: the reach without the push." + (
             f" After a switch of primitive ({', '.join(switched)}) the movement starts in the other side's family "
             "of configurations: the arm reshapes at its start." if switched else "")))
     for name in SCENARIOS:
         if name in scen and name != "no_push" and run_log_group(name, "generalized") in logs:
             report.add_figure(f"fig16_iiwa_{name}", figure_joints(c, logs, name, title=SCENARIO_TITLES[name]), caption=(
-                f"Fig. 16 analog, {SCENARIO_TITLES[name]}: joints (red measured, green dashed the DMP), LOW spans "
-                "shaded; estimated external torque with the thresholds, applied force; mode, primitive, gripper."))
+                f"Fig. 16 analog, {SCENARIO_TITLES[name]}: joints (red measured, green dashed the DMP; LOW shaded), "
+                "external torque estimate with the thresholds, applied force; mode, primitive, gripper."))
 
 
 def _baseline(report, c, base, logs, numbers) -> None:
     if not base:
         return
-    rows = [[SCENARIO_TITLES[push], _VARIANTS[v], f"{m['push_displacement_m']:.2f}",
+    rows = [[SCENARIO_TITLES[push], VARIANT_STYLE[v][1], f"{m['push_displacement_m']:.2f}",
              "yes" if m["crossed_object_after_release"] else "no", f"{m['path_length_after_release_m']:.2f}",
              _mm(m["distance_to_original_path_m"], 1), _mm(m["deviation_from_release_side_demos_m"], 1),
              _mm(m["object_clearance_m"]), _fmt(m["release_to_grasp_s"]), SIDES[m["final_active"]]]
             for push, variants in base.items() for v, m in ((v, variants[v]) for v in VARIANTS if v in variants)]
-    text = ("**Why generalization matters (single-DMP baselines).** The same pushes with one DMP generalized at "
-            "the start only: *restarted* (held while pushed, restarted on release: the old plan's shape from a new "
-            "start) or *continued* (never held). Clearance: the grasp point's smallest distance to the object's "
-            f"cylinder farther than {100 * c.pregrasp_distance:.0f} cm from the grasp (links not checked).\n\n"
+    text = ("**Why generalization matters (single-DMP baselines).** The same pushes, one DMP generalized at the start "
+            "only: *restarted* on release (the old plan's shape from a new start) or *continued* (never held). "
+            f"Clearance: of the grasp point to the cylinder, before the last {100 * c.pregrasp_distance:.0f} cm.\n\n"
             + _table(["push", "variant", "pushed by (m)", "crossed the object after release", "path after release (m)",
                       "distance to the original path (mm)", "distance to the demos of the release side (mm)",
                       "object clearance (mm)", "release -> grasp (s)", "grasped from"], rows))
@@ -217,10 +206,10 @@ def _batch(report, c, b, logs) -> None:
     r, errors = c.random_push, "; ".join(f"job {e['job']}: {e['error']}" for e in b["job_errors"])
     rows = [[label.format(settle=c.settle_time), *(_fmt(b[key][s], digits) for s in ("median", "mean", "p90", "max"))]
             for label, key, digits in _BATCH_ROWS]
-    text = (f"**Randomized pushes.** {b['runs']} runs (batch seed {c.batch_seed}, a seed per job): a random start in a "
-            f"random side's region, one push at the palm, direction uniform over the circle, elevation within "
-            f"+-{r.elevation_deg:g} deg, {r.force_n[0]:g}-{r.force_n[1]:g} N, {r.duration_s[0]:g}-{r.duration_s[1]:g} "
-            f"s, from {r.t_start_s[0]:g}-{r.t_start_s[1]:g} s. **Grasped: {b['grasped']} / {b['runs']}** (success rate "
+    text = (f"**Randomized pushes.** {b['runs']} runs (batch seed {c.batch_seed}): a random start and side, one push "
+            f"at the palm (uniform direction, elevation within +-{r.elevation_deg:g} deg, {r.force_n[0]:g}-"
+            f"{r.force_n[1]:g} N for {r.duration_s[0]:g}-{r.duration_s[1]:g} s from {r.t_start_s[0]:g}-"
+            f"{r.t_start_s[1]:g} s). **Grasped: {b['grasped']} / {b['runs']}** (success rate "
             f"{_fmt(100 * b['success_rate'] if _ok(b['success_rate']) else None, 0)}%); {b['triggered']} pushes "
             "exceeded the torque threshold" + (
                 " (a push along the arm makes little joint torque: the stiff arm resists it)"
@@ -230,21 +219,20 @@ def _batch(report, c, b, logs) -> None:
             + _table(["quantity", "median", "mean", "90th pct.", "max"], rows))
     grasp_mm, final_mm = b["grasp_error_mm"]["median"], b["final_error_mm"]["median"]
     if _ok(grasp_mm) and _ok(final_mm) and final_mm > grasp_mm:
-        text += ("\n\nAfter closing the DMP's tail (the forcing term is not zero yet at t = tau) still moves the "
-                 f"grasp point: median {_fmt(final_mm)} mm {c.settle_time:g} s later, {_fmt(grasp_mm)} mm at closing.")
+        text += (f"\n\nAfter closing, the DMP's tail (forcing term not yet zero at t = tau) moves the grasp point: "
+                 f"median {_fmt(final_mm)} mm {c.settle_time:g} s later, {_fmt(grasp_mm)} mm at closing.")
     report.add_text(text)
     if "random" in logs:
         report.add_figure("fig_iiwa_random_pushes", figure_batch(c, logs), caption=(
-            "Randomized pushes: grasp-point paths (green: grasped); release -> grasp time, grasp error, estimated "
-            "peak force, displacement by the push and peak joint speed / limit."))
+            "Randomized pushes: grasp-point paths (green: grasped) and histograms of the table's outcomes."))
 
 
 def _cost(report, c, numbers) -> None:
     ql, rtf, load = numbers["query_loop_us"], numbers["real_time_factor"], numbers.get("machine_load", {})
     per, cpu, hot, mpg = ql["per_sample"], ql["per_sample_cpu"], ql.get("hot_loop_mpg_call", {}), ql["mpg_call"]["median"]
     report.add_text(
-        f"**Cost.** One sampled query of the {c.query_period:g} s loop: median {_fmt(per['median'], 1)} us over "
-        f"{per['n']} samples (mean {_fmt(per['mean'], 1)}, 99th pct. {_fmt(ql['p99'], 1)} us wall; thread CPU median "
+        f"**Cost.** One query of the {c.query_period:g} s loop: median {_fmt(per['median'], 1)} us over {per['n']} "
+        f"samples (mean {_fmt(per['mean'], 1)}, 99th pct. {_fmt(ql['p99'], 1)} us wall; thread CPU median "
         f"{_fmt(cpu['median'], 1)}, 99th pct. {_fmt(ql['p99_cpu'], 1)} us"
         + (": the wall-time tail is the process descheduled on the loaded machine" if _ok(ql["p99"])
            and _ok(ql["p99_cpu"]) and ql["p99"] > 1.1 * ql["p99_cpu"] else "")
@@ -254,9 +242,9 @@ def _cost(report, c, numbers) -> None:
         + f"; {_fmt(1e-6 * per['median'] / c.query_period * 100 if _ok(per['median']) else None)}% of the period "
         f"(N = {numbers['loo']['chosen_n_basis']}, {numbers['demonstrations']['per_side'][0]} examples, 7 joints). "
         f"Real-time factor ({rtf['wall']['n']} runs, {numbers['batch']['processes']} processes): median "
-        f"{_fmt(rtf['wall']['median'])} (min {_fmt(rtf['wall']['min'])}, max {_fmt(rtf['wall']['max'])}) per wall "
-        f"second, {_fmt(rtf['cpu']['median'])} per CPU second; load average {_fmt(load.get('before', [None])[0], 1)} "
-        f"before, {_fmt(load.get('after', [None])[0], 1)} after on {load.get('cpus', '?')} CPUs (a shared machine).")
+        f"{_fmt(rtf['wall']['median'])} ({_fmt(rtf['wall']['min'])}-{_fmt(rtf['wall']['max'])}) per wall second, "
+        f"{_fmt(rtf['cpu']['median'])} per CPU second; load {_fmt(load.get('before', [None])[0], 1)} -> "
+        f"{_fmt(load.get('after', [None])[0], 1)} on {load.get('cpus', '?')} CPUs.")
 
 
 def _notes(report, c, numbers) -> None:
@@ -272,28 +260,25 @@ def _notes(report, c, numbers) -> None:
     stiffer = {"generalized", "single_continue"} <= set(cross) and (
         cross["single_continue"]["push_displacement_m"] < cross["generalized"]["push_displacement_m"])
     items = [
-        "**Robot and data.** The paper: a KUKA LWR with a BarrettHand and 144 kinesthetic demonstrations; here our "
-        "iiwa 14 model with a rigid gripper and synthesized demonstrations (the paper's are not available), "
-        "converted to joints by position-only IK with a posture rule per side (orientation exact at the grasp "
-        "only). The gripper closing is a logged flag: no contact or object dynamics.",
+        "**Robot and data.** The paper: a KUKA LWR, a BarrettHand, 144 kinesthetic demonstrations; here our iiwa 14 "
+        "with a rigid gripper and synthesized demonstrations (the paper's are not available), IK with a posture rule "
+        "per side (orientation exact at the grasp only). Grasping is a logged flag: no contact or object dynamics.",
         "**Goals.** Every demonstration of a side ends in its grasp posture, so the generalized goal is that posture"
         + (f" and a grasp is reached from wherever the arm is released (all {b['runs'] + len(scen)} random and "
            "scenario runs grasped)" if all_grasped else f"; {b['grasped']} of {b['runs']} random runs grasped")
         + "; generalization changes the path" + (" (the restarted single DMP returns to its old one)" if restart
                                                  is not None and restart["crossed_object_after_release"] else "") + ".",
-        "**Reshaping.** A movement of the other side's primitive starts from the measured configuration, in the first "
-        "side's family; the DMP's critically damped transient (time constant tau / 24) reshapes it. Executing, joint "
-        f"speeds reached {_fmt(b['peak_speed_ratio_executing']['max'])} x the iiwa's limits "
-        f"({b['over_speed_limit_executing']} of {b['runs']} random runs above 1x, "
-        f"{b['over_speed_limit_executing_switched']} of them after a switch"
+        "**Reshaping.** The other side's movement starts in the first side's family of configurations; the DMP's "
+        "critically damped transient (time constant tau / 24) reshapes it. Executing, joint speeds reached "
+        f"{_fmt(b['peak_speed_ratio_executing']['max'])} x the limits ({b['over_speed_limit_executing']} of "
+        f"{b['runs']} random runs above 1x, {b['over_speed_limit_executing_switched']} of them after a switch"
         + (f"; without a switch at most {_fmt(peak[False])} x against {_fmt(peak[True])} x"
            if _ok(peak[True]) and _ok(peak[False]) and peak[False] < peak[True] else "")
         + f"); pushed, up to {_fmt(b['peak_speed_ratio_pushed']['max'])} x. The plant does not enforce velocity "
         "limits: a real arm needs a slower restart (a longer tau after a switch); the paper reports no speeds.",
-        "**Stiffness while pushed.** The DMP is held at the measured configuration: no stiffness towards any plan, "
-        "only damping and gravity compensation (the paper: 'compliant enough to move in the direction of "
-        "perturbation').",
-        "**Queries far from the data** (a GPR returns its prior mean there) are clamped to the demonstrated region "
+        "**Pushed,** the DMP is held at the measured configuration: only damping and gravity compensation (the paper: "
+        "'compliant enough to move in the direction of perturbation').",
+        "**Queries far from the data** (where a GPR returns its prior mean) are clamped to the demonstrated region "
         f"grown by {100 * c.query_margin:.0f} cm; the paper does not say what it does.",
         "**Interaction force.** The pushes are prescribed forces on the palm, so the peak interaction force is the "
         "push" + (f"; the observer's least-squares estimate is within {100 * max(errors):.1f}% of it in the pushed "

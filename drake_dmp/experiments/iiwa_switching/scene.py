@@ -1,11 +1,9 @@
 """The fixed geometry of Sec. 3.3 (:class:`Scene`) and the synthesized demonstrations.
 
-The object O is a vertical cylinder whose centre ``p_WO`` is the grasp point (O has the world's
-axes); right = y < 0 in O (primitive 0). A demonstration (seeded by (seed, side, index)) follows
-a cubic Bezier path with a smooth random deviation from a grid point around the object to the
-pre-grasp point, then the straight final approach, with minimum-jerk timing; its joints come from
-the damped-least-squares IK of :mod:`drake_dmp.kinematics` with a null-space posture rule towards
-the side's grasp posture (one consistent solution per side), then a clamped cubic spline.
+The object O is a vertical cylinder centred at the grasp point ``p_WO`` (world axes); right: y < 0 in
+O (primitive 0). A demonstration (seeded by (seed, side, index)): a Bezier path with a smooth random
+deviation around the object, the straight final approach, minimum-jerk timing, the IK of
+:mod:`drake_dmp.kinematics` with a posture rule towards the side's grasp posture, a cubic spline.
 """
 
 from __future__ import annotations
@@ -99,9 +97,8 @@ class Scene:
         return lattice(lo, hi, self.config.grid_shape)
 
     def path(self, side: int, start, *, rng) -> tuple[np.ndarray, np.ndarray]:
-        """(points (n, 3), arc length at each (n,)): a cubic Bezier from ``start`` towards the
-        side waypoint, arriving at the pre-grasp point along the approach axis, plus a smooth
-        random deviation (zero value and slope at both ends), then the straight final approach."""
+        """(points (n, 3), arc length (n,)): a Bezier from ``start`` by the side waypoint to the pre-grasp point
+        along the approach axis, a smooth deviation (zero value and slope at the ends), the final approach."""
         c, pre = self.config, self.pregrasp[side]
         u = np.linspace(0.0, 1.0, 2001)
         curve = _bezier(np.stack([np.asarray(start, float), self.waypoints[side],

@@ -1,7 +1,5 @@
-"""Training of Sec. 3.3: the demonstrations, N by leave-one-out, one MPG per side. The GPR
-hyperparameters maximize the marginal likelihood of each side's (tau, y0)
-(:func:`drake_dmp.mpg.hyperparams_from_outputs`, as Sec. 3.1 does with (tau, g)); leave-one-out
-also reports the likelihood over all parameters."""
+"""Training of Sec. 3.3: the demonstrations, N by leave-one-out, one MPG per side; GPR hyperparameters from the
+likelihood of each side's (tau, y0) (``mpg.hyperparams_from_outputs``), LOO also with all parameters'."""
 
 from __future__ import annotations
 
@@ -11,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.analysis import call_times_ns
 from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, IiwaSwitchingConfig
 from drake_dmp.experiments.iiwa_switching.scene import Scene, database
 
@@ -81,15 +80,8 @@ def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None
 
 
 def hot_query_us(mpg, queries, *, repeats: int = 2000) -> dict:
-    """``mpg.query_vector_with_variance`` (the call of the loop's samples) timed in a tight loop
-    (warm caches), us: the floor of the in-loop cost."""
+    """``mpg.query_vector_with_variance`` (the loop's call) timed in a tight loop near the queries, us."""
     queries, rng = np.asarray(queries, dtype=float), np.random.default_rng(0)
     Q = queries[rng.integers(0, len(queries), repeats)] + rng.normal(0.0, 0.02, (repeats, 3))
-    for q in Q[:50]:
-        mpg.query_vector_with_variance(q)
-    ns = np.empty(repeats)
-    for i, q in enumerate(Q):
-        t0 = time.perf_counter_ns()
-        mpg.query_vector_with_variance(q)
-        ns[i] = time.perf_counter_ns() - t0
+    ns = call_times_ns(mpg.query_vector_with_variance, Q, warmup=50)
     return {"median": float(np.median(ns) / 1e3), "p99": float(np.percentile(ns, 99) / 1e3)}
