@@ -61,8 +61,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit,
-                                            load_report_or_exit, save_and_report)
+    from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
+                                report_only, save_and_report)
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -71,20 +71,10 @@ def main(argv=None) -> dict:
     matplotlib.use("Agg")
 
     from drake_dmp.experiments import hoap3_vision
-    from drake_dmp.results import load_result
 
     if args.report_only is not None:
-        if not args.report_only.is_dir():
-            parser.error(f"--report-only {args.report_only}: no such directory")
-        report = load_report_or_exit(parser, args.report_only)
-        try:
-            result = load_result(args.report_only, hoap3_vision.SECTION)
-        except (FileNotFoundError, ValueError) as err:
-            parser.error(f"--report-only {args.report_only}: {err}")
-        hoap3_vision.write_report(report, result)
-        md, js = report.write()
-        print(f"report (from the saved 3.2 result): {md}  summary: {js}", flush=True)
-        return {"report": str(md), "summary": str(js), "hoap3_vision": result.numbers}
+        results = report_only(parser, args.report_only, [hoap3_vision])
+        return {"hoap3_vision": results[0].numbers}
 
     out = check_out_dir(parser, args.out)
     check_config_file(parser, args.config)

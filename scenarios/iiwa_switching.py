@@ -87,8 +87,8 @@ def _summary_line(numbers: dict) -> str:
 
 def main(argv=None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit,
-                                            load_report_or_exit, save_and_report)
+    from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
+                                report_only, save_and_report)
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -97,20 +97,10 @@ def main(argv=None) -> dict:
     matplotlib.use("Agg")
 
     from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.results import load_result
 
     if args.report_only is not None:
-        if not args.report_only.is_dir():
-            parser.error(f"--report-only {args.report_only}: no such directory")
-        report = load_report_or_exit(parser, args.report_only)
-        try:
-            result = load_result(args.report_only, iiwa_switching.SECTION)
-        except (FileNotFoundError, ValueError) as err:
-            parser.error(f"--report-only {args.report_only}: {err}")
-        iiwa_switching.write_report(report, result)
-        md, js = report.write()
-        print(f"report (from the saved 3.3 result): {md}  summary: {js}", flush=True)
-        return result.numbers
+        results = report_only(parser, args.report_only, [iiwa_switching])
+        return results[0].numbers
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
     out = check_out_dir(parser, args.out)

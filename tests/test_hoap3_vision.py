@@ -1,7 +1,7 @@
 """drake_dmp.experiments.hoap3_vision (paper Sec. 3.2) at a small size: 30 demonstrations on a
 2 x 4 x 4 lattice of the full training box (6 cm apart), N chosen by leave-one-out over {6, 10}.
 
-Every bound below is about 1.5 x the value measured with this configuration (seeded, so the
+Every bound below is about 1.2 x the value measured with this configuration (seeded, so the
 runs are deterministic up to floating-point differences between machines); the measured
 values are given beside each assert.
 """
@@ -17,6 +17,7 @@ import pytest
 from drake_dmp.experiments import hoap3_vision as hv
 from drake_dmp.loo import choose_n_basis
 from drake_dmp.robots import hoap3_arm_limits
+from drake_dmp.systems.sources import ObjectMotionConfig
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -35,6 +36,22 @@ def setup():
     setup = hv.prepare(small_config())
     setup.run_loo()
     return setup
+
+
+def frame_steps(log: dict, period: float, peaks=None) -> dict:
+    """The steps of the commanded velocity and acceleration into the first log sample after each
+    camera frame k >= 1 (where the GPR's new goal, duration and weights reach the DMP), largest
+    over the joints, relative to ``peaks`` = (peak |v_desired|, peak |a_desired|) (default: the
+    run's own): ``v_max``, ``v_mean``, ``a_max``, ``a_mean`` over the frames. A jump of the command
+    at the frames shows here; q_desired itself is the DMP's continuous state and cannot step."""
+    from drake_dmp.analysis import frame_indices
+
+    t, v, a = log["t"], log["v_desired"], log["a_desired"]
+    fr = frame_indices(t, period)[1:]
+    peak_v, peak_a = (np.abs(v).max(), np.abs(a).max()) if peaks is None else peaks
+    dv = np.abs(v[fr] - v[fr - 1]).max(axis=1) / peak_v
+    da = np.abs(a[fr] - a[fr - 1]).max(axis=1) / peak_a
+    return {"v_max": dv.max(), "v_mean": dv.mean(), "a_max": da.max(), "a_mean": da.mean()}
 
 
 # ------------------------------------------------------------------------------ config
@@ -111,14 +128,14 @@ def test_demonstrations_are_seeded_human_like_reaches_through_one_ik(setup):
         assert np.max(np.linalg.norm(perp, axis=1)) <= bound * (1 + 1e-9)
         # At rest at both ends (velocity from the hand path).
         v = np.diff(d.p, axis=0) / c.dt
-        assert np.linalg.norm(v[0]) < 1e-3 and np.linalg.norm(v[-1]) < 1e-3
+        assert np.linalg.norm(v[0]) < 5.9e-6 and np.linalg.norm(v[-1]) < 5.9e-6  # measured 4.8e-6 m/s
         noise.append(d.theta_measured - d.theta)
     noise = np.concatenate(noise)
     assert np.std(noise) == pytest.approx(c.joint_noise_std, rel=0.02)
     # The queries are what vision sees: p + e(p) + one frame of noise.
     residual = setup.queries_vision - setup.vision_error.estimate(setup.targets)
-    assert np.std(residual) == pytest.approx(setup.vision_config.noise_std, rel=0.3)
-    assert np.linalg.norm(setup.vision_error(setup.targets), axis=1).mean() == pytest.approx(0.018, rel=0.3)
+    assert np.std(residual) == pytest.approx(setup.vision_config.noise_std, rel=0.2)  # measured -16%
+    assert np.linalg.norm(setup.vision_error(setup.targets), axis=1).mean() == pytest.approx(0.018, rel=0.15)  # +12%
     np.testing.assert_array_equal(setup.db_true.queries, setup.targets)
 
 
@@ -136,7 +153,7 @@ def test_leave_one_out_chooses_n_by_the_tolerance_rule(setup):
     assert loo["n_basis"] == [6, 10]
     assert out["n_basis_used"] == loo["chosen_n_basis"] == setup.chosen_n_basis()
     assert loo["chosen_n_basis"] == choose_n_basis(loo["n_basis"], loo["score_cartesian_mm"], tolerance=0.05)
-    assert all(0 < s < 20 for s in loo["score_cartesian_mm"])  # measured 4.9, 4.9 mm
+    assert all(0 < s < 7.3 for s in loo["score_cartesian_mm"])  # measured 6.06, 6.07 mm
 
 
 # ------------------------------------------------------------------------------ behaviours
@@ -147,42 +164,57 @@ def test_accuracy_map_learns_the_systematic_vision_error(setup):
     cases = out["cases"]
     vision = out["vision_systematic_error_mm"]["mean"]
     # Measured: learned 6.3 mm, not learned 17.9 mm, vision 18.6 mm (systematic 18.2), GPR alone 4.0 mm.
-    assert cases["learned"]["mean_mm"] < 0.5 * cases["not_learned"]["mean_mm"]
-    assert cases["not_learned"]["mean_mm"] == pytest.approx(vision, rel=0.15)
+    assert cases["learned"]["mean_mm"] < 0.421 * cases["not_learned"]["mean_mm"]  # measured 0.351 x
+    assert cases["not_learned"]["mean_mm"] == pytest.approx(vision, rel=0.046)  # measured -3.8%
     assert cases["no_vision"]["mean_mm"] < cases["learned_noise_free"]["mean_mm"] < cases["learned"]["mean_mm"]
-    assert cases["learned"]["mean_mm"] < 9.5
+    assert cases["learned"]["mean_mm"] < 7.6  # measured 6.29 mm
 
 
 def test_static_object_reached_like_the_nearest_demonstrations(setup):
     out, logs = hv.static_object(setup)
     assert out["inside_box"]
-    assert out["final_error_mm"] < 5.5  # measured 3.5 mm; the vision estimate is 13-15 mm off
-    assert out["final_vision_error_mm"] > 2 * out["final_error_mm"]
-    # Continuous command: the largest step of q_desired is the peak commanded velocity x 1 ms.
-    assert out["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
-    assert out["path_distance_to_nearest_mm"] < 0.5 * out["path_distance_to_farthest_mm"]
+    assert out["final_error_mm"] < 4.2  # measured 3.49 mm; the vision estimate is 13-18 mm off
+    assert out["final_vision_error_mm"] > 4.3 * out["final_error_mm"]  # measured 18.0 mm = 5.17 x
+    # The goal filter smooths the command at the camera frames, where the GPR's goal, duration
+    # and weights change with the vision noise: against the same reach without it (measured mean
+    # acceleration step at the frames 0.096 vs 0.326 of the peak, velocity step 0.0042 vs 0.0082).
+    period = setup.vision_config.period
+    unfiltered = hv.simulate_arm(setup, motion=ObjectMotionConfig(waypoints=[out["object"]], times=[0.0]),
+                                 goal_filter_time_constant=0.0)
+    filtered, baseline = frame_steps(logs["static"], period), frame_steps(unfiltered.arrays(), period)
+    assert filtered["a_mean"] < 0.116 and filtered["v_max"] < 0.026  # measured 0.096, 0.021
+    assert baseline["a_mean"] > 2.8 * filtered["a_mean"]  # measured 3.40 x
+    assert baseline["v_mean"] > 1.6 * filtered["v_mean"]  # measured 1.96 x
+    assert out["path_distance_to_nearest_mm"] < 0.391 * out["path_distance_to_farthest_mm"]  # measured 0.325 x
 
 
 def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
     out, logs = hv.moving_object(setup)
     g = out["variants"]["goal_filter"]
     assert out["object_travel_mm"] > 100
-    assert out["original_plan_final_error_mm"] > 80  # the plan made at the start would miss it
-    assert g["final_error_mm"] < 10.0  # measured 6.4 mm
-    assert g["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
-    assert g["max_q_desired_step_mrad"] < 3.0  # measured 1.8 mrad per 1 ms step
-    assert g["peak_actuation_Nm"] < 3.0
+    assert out["original_plan_final_error_mm"] > 106  # the plan made at the start would miss it: 128 mm
+    assert g["final_error_mm"] < 7.7  # measured 6.37 mm
+    # No jumps: the goal filter smooths the command at the camera frames against the same reach
+    # without it (measured mean acceleration step 0.092 vs 0.275 of the peak, velocity 0.0030 vs 0.0044).
+    period = setup.vision_config.period
+    unfiltered = hv.simulate_arm(setup, motion=setup.config.moving, goal_filter_time_constant=0.0)
+    filtered, baseline = frame_steps(logs["moving"], period), frame_steps(unfiltered.arrays(), period)
+    assert filtered["a_mean"] < 0.111 and filtered["v_max"] < 0.017  # measured 0.092, 0.0141
+    assert baseline["a_mean"] > 2.48 * filtered["a_mean"]  # measured 2.98 x
+    assert baseline["v_mean"] > 1.2 * filtered["v_mean"]  # measured 1.45 x
+    assert g["max_q_desired_step_mrad"] < 1.92  # measured 1.59 mrad per 1 ms step
+    assert g["peak_actuation_Nm"] < 0.6  # measured 0.499 N m
 
 
 def test_walking_ends_inside_the_workspace_then_reaches(setup):
     out, logs = hv.walk_and_reach(setup)
-    assert out["start_outside_by_mm"] > 50 and out["start_variance"] > setup.config.walking.variance_threshold
-    assert out["steps"] >= 2  # measured 3
-    assert out["inside_at_reach"] and out["inside_margin_at_reach_mm"] > 0
+    assert out["start_outside_by_mm"] > 76 and out["start_variance"] > setup.config.walking.variance_threshold  # 92 mm
+    assert out["steps"] == 3  # measured 3
+    assert out["inside_at_reach"] and out["inside_margin_at_reach_mm"] > 9.9  # measured 12.0 mm
     assert np.isfinite(out["t_done_s"]) and out["t_done_s"] > out["t_reach_s"]
-    assert out["base_moved_during_reach_mm"] < 3.0  # the base stands while the arm reaches
-    assert out["arm_deviation_while_walking_mrad"] < 10.0
-    assert out["final_error_mm"] < 11.5  # measured 7.7 mm
+    assert out["base_moved_during_reach_mm"] < 1.91  # the base stands while the arm reaches: 1.59 mm
+    assert out["arm_deviation_while_walking_mrad"] < 2.6  # measured 2.14 mrad
+    assert out["final_error_mm"] < 9.3  # measured 7.69 mm
     assert out["final_error_world_mm"] == pytest.approx(out["final_error_mm"], abs=1e-6)
 
 
@@ -192,20 +224,33 @@ def test_left_arm_mirrored_reach_ends_at_the_mirrored_target(setup):
     assert out["database_mirror_identity_rad"] < 1e-9
     assert out["joint_mirror_deviation_rad"] < 1e-9  # the negated right-arm run
     assert out["mirror_of_right_hand_deviation_mm"] < 1e-6
-    assert out["left_final_error_mm"] < 10.5  # measured 6.9 mm
-    assert out["accuracy_left_box_mm"]["symmetric_vision"] < out["accuracy_left_box_mm"]["asymmetric_vision"]
+    assert out["left_final_error_mm"] < 8.4  # measured 6.92 mm
+    # measured 6.71 vs 32.0 mm
+    assert out["accuracy_left_box_mm"]["symmetric_vision"] < 0.252 * out["accuracy_left_box_mm"]["asymmetric_vision"]
 
 
 def test_vision_faults_do_not_make_the_arm_jump(setup):
     out, logs = hv.vision_faults(setup)
     f = out["faults"]
-    assert f["same_noise_as_reference_until_first_fault"] and f["first_fault_s"] > 0.1
-    assert f["frames_dropped"] >= len(setup.config.faults.dropped_frames)  # measured 12
-    assert f["frames_outlier"] >= 1 and f["frames_rejected"] >= f["frames_outlier_not_dropped"]
-    assert f["max_q_desired_step_mrad"] < 1.5 * out["reference"]["max_q_desired_step_mrad"]  # 1.79 vs 1.63
-    assert f["max_q_desired_step_over_peak_velocity"] <= 1.0 + 1e-6
-    assert f["final_hand_vs_reference_mm"] < 1.0  # measured 0.20 mm
-    assert f["final_error_mm"] < 10.0  # measured 6.2 mm
+    assert f["same_noise_as_reference_until_first_fault"] and f["first_fault_s"] > 0.33  # measured 0.401 s
+    assert f["frames_dropped"] >= len(setup.config.faults.dropped_frames)
+    assert 10 <= f["frames_dropped"] <= 14  # measured 12 (9 scheduled)
+    assert f["frames_outlier"] == 3 and f["frames_rejected"] >= f["frames_outlier_not_dropped"]  # measured 3, 3
+    assert f["max_q_desired_step_mrad"] < 1.36 * out["reference"]["max_q_desired_step_mrad"]  # 1.79 vs 1.59
+    # No jump at the camera frames, relative to the fault-free reach's peaks: the largest velocity
+    # step 1.6x the reference's (the catch-up after the burst), where the same faults without the
+    # outlier gate step 6.4x more (measured 0.0226, 0.0141, 0.146 of the peak velocity).
+    period = setup.vision_config.period
+    ref = logs["faults_reference"]
+    peaks = (np.abs(ref["v_desired"]).max(), np.abs(ref["a_desired"]).max())
+    no_gate = hv.simulate_arm(setup, motion=setup.config.moving, faults=setup.config.faults,
+                              vision_config=dataclasses.replace(setup.vision_config, reject_outliers=False))
+    gated = frame_steps(logs["faults"], period, peaks)
+    assert gated["v_max"] < 1.92 * frame_steps(ref, period, peaks)["v_max"]  # measured 1.60 x
+    assert gated["v_max"] < 0.028 and gated["a_mean"] < 0.083  # measured 0.0226, 0.0686
+    assert frame_steps(no_gate.arrays(), period, peaks)["v_max"] > 5.3 * gated["v_max"]  # measured 6.45 x
+    assert f["final_hand_vs_reference_mm"] < 0.24  # measured 0.199 mm
+    assert f["final_error_mm"] < 7.5  # measured 6.17 mm
 
 
 def test_vision_dmp_chain_builder_mirrors_and_low_passes_the_estimate(setup):

@@ -8,7 +8,8 @@ same side: LOW at 0.65 s, released at 1.40 s, grasp 3.0 s later, right primitive
 right -> left primitive, grasp 2.6 s after the release, final configuration 2e-3 rad from the
 left grasp posture (1.2 rad from the right one); single DMP restarted after the same push: back
 across the object, grasp from the right, 191 mm on average from the left demonstrations after
-the release (the generalized movement 23 mm). The bounds are a few times the measured values.
+the release (the generalized movement 23 mm). The runs are seeded: the bounds are about 1.2x the
+measured values.
 """
 
 import contextlib
@@ -72,7 +73,7 @@ def test_demonstrations(trained):
         for d, ex in zip(demos, db):
             # The query is the Cartesian start point; every reach ends in the side's grasp posture.
             np.testing.assert_allclose(ex.query, scene.kin.fk(d.q[0]), atol=1e-9)
-            np.testing.assert_allclose(d.q[-1], scene.grasp_postures[side], atol=1e-7)
+            np.testing.assert_allclose(d.q[-1], scene.grasp_postures[side], atol=1e-8)  # ~0: measured 6.5e-10
             assert np.sign(d.start[1] - scene.p_WO[1]) == isw.side_sign(side)
             assert d.ik_residual < 1e-9
             assert np.ptp(d.q[:, 6]) == 0.0  # the wrist roll does not move the grasp point
@@ -89,8 +90,8 @@ def test_demonstrations(trained):
                                 rng=np.random.default_rng([c.seed, isw.LEFT, 5]))
     np.testing.assert_array_equal(again.q, trained.demos[isw.LEFT][5].q)
     assert trained.n_basis == 10 and all(m.n_basis == 10 for m in trained.model.mpgs)
-    # LOO scores (measured 4.5 mm at this size; the 5 mm random deviations dominate).
-    assert all(r.scores_cartesian[0] < 0.012 for r in trained.loo)
+    # LOO scores (measured 4.2 / 4.9 mm at this size; the 5 mm random deviations dominate).
+    assert all(r.scores_cartesian[0] < 0.006 for r in trained.loo)
 
 
 # ------------------------------------------------------------------ the loop's query timing
@@ -128,7 +129,7 @@ def test_sample_timer_times_every_sample_outside_the_system(trained):
                                    model.mpgs[isw.LEFT].query_vector(expected_query), rtol=0, atol=1e-12)
         assert system.GetOutputPort("active").Eval(sc)[0] == isw.LEFT
         variance = system.GetOutputPort("variance").Eval(sc)[0]
-        assert 0.0 <= variance < 0.5
+        assert 0.0 <= variance < 0.023  # measured 0.018 / 0.019
         assert len(timer.sample_ns) == len(timer.mpg_ns) == len(timer.sample_cpu_ns) == samples
         assert all(0 < m < s for m, s in zip(timer.mpg_ns, timer.sample_ns))
         assert not any(hasattr(system, name) for name in ("sample_ns", "mpg_ns", "sample_cpu_ns"))
@@ -156,15 +157,15 @@ def test_the_loop_is_built_from_the_library_systems(trained):
 def test_no_push(scenario_runs):
     m = scenario_runs["no_push"].metrics
     assert m["mode_sequence"] == [0.0]
-    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.33 mm
-    assert 2.0 < m["t_grasp"] < 3.5  # measured 2.6 s
-    assert m["final_error_m"] < 8e-3  # the DMP's tail 1 s after closing: 2-3 mm
+    assert m["grasped"] and m["grasp_error_m"] < 4.0e-4  # measured 0.327 mm
+    assert 2.07 < m["t_grasp"] < 3.1  # measured 2.58 s
+    assert m["final_error_m"] < 2.5e-3  # the DMP's tail 1 s after closing: 2.07 mm
     assert m["start_side"] == m["final_primitive"] == m["final_active"] == isw.RIGHT
     assert m["primitive_switches"] == 0 and m["n_perturbations"] == 0
     assert m["query_samples"] == 1  # only the initialization: the plan is never recomputed
     # The observer sees no push: measured 0.012 N m, the inverse-dynamics estimator's O(h)
     # model error while the arm reaches.
-    assert m["peak_tau_ext_nm"] < 0.5
+    assert m["peak_tau_ext_nm"] < 0.0145
 
 
 def test_same_side(scenario_runs):
@@ -176,10 +177,10 @@ def test_same_side(scenario_runs):
     assert push.t_start < m["t_low"][0] < push.t_start + 0.06
     t_end = push.t_start + push.duration
     assert t_end + switcher.release_dwell - push.ramp < m["t_release"][0] < t_end + switcher.release_dwell + 0.2
-    assert m["grasped"] and m["grasp_error_m"] < 2e-3
+    assert m["grasped"] and m["grasp_error_m"] < 4.4e-4  # measured 0.362 mm
     assert m["final_active"] == m["final_primitive"] == isw.RIGHT and m["primitive_switches"] == 0
-    assert 1.5 < m["release_to_grasp_s"] < 4.0  # measured 3.0 s
-    assert m["push_displacement_m"] > 0.2  # compliant while LOW (measured 0.47 m)
+    assert 2.4 < m["release_to_grasp_s"] < 3.62  # measured 3.01 s
+    assert m["push_displacement_m"] > 0.38  # compliant while LOW (measured 0.466 m)
     # While LOW the DMP is held at the previous step's measured configuration and a new
     # movement is generalized every 0.03 s (from the initialization on).
     # (Logs every 2 ms; the previous 1 ms step's q is exactly q - h v: the discrete plant steps
@@ -202,13 +203,13 @@ def test_cross_side_switches_primitive_and_reshapes(scenario_runs, trained):
     assert m["start_side"] == isw.RIGHT
     assert m["primitive_at_release"] == m["final_primitive"] == m["final_active"] == isw.LEFT
     assert m["primitive_switches"] == 1
-    assert m["grasped"] and m["grasp_error_m"] < 2e-3  # measured 0.40 mm
-    assert 1.5 < m["release_to_grasp_s"] < 4.0  # measured 2.6 s
-    # The arm reshaped its configuration into the left side's family (measured 2e-3 rad from
-    # the left grasp posture at the end; the right one is 1.2 rad away).
+    assert m["grasped"] and m["grasp_error_m"] < 4.8e-4  # measured 0.400 mm
+    assert 2.05 < m["release_to_grasp_s"] < 3.08  # measured 2.56 s
+    # The arm reshaped its configuration into the left side's family (measured 2.27e-3 rad from
+    # the left grasp posture at the end; the right one is 1.19 rad away).
     q_end = run.logs["state"][1][:7, -1]
-    assert np.abs(q_end - scene.grasp_postures[isw.LEFT]).max() < 0.02
-    assert np.abs(q_end - scene.grasp_postures[isw.RIGHT]).max() > 0.5
+    assert np.abs(q_end - scene.grasp_postures[isw.LEFT]).max() < 2.8e-3
+    assert np.abs(q_end - scene.grasp_postures[isw.RIGHT]).max() > 0.99
     assert not m["crossed_object_after_release"]
 
 
@@ -220,7 +221,7 @@ def test_single_dmp_is_pulled_back_to_its_old_path(trained, scenario_runs):
     assert m["query_samples"] == 1  # the plan is never recomputed
     assert m["crossed_object_after_release"]  # back across to its old side
     g = scenario_runs["cross_side"].metrics
-    assert m["deviation_from_release_side_demos_m"] > 3 * g["deviation_from_release_side_demos_m"]
+    assert m["deviation_from_release_side_demos_m"] > 6.9 * g["deviation_from_release_side_demos_m"]  # 191 vs 23 mm
     assert m["grasped"]
 
 
@@ -265,7 +266,7 @@ def test_run_returns_a_result_and_the_report_is_written_from_it_alone(trained, s
     # The figures' arrays are logs, not numbers.
     run_log = result.log("run.no_push.generalized")
     assert run_log["p"].shape == (3, run_log["t"].size) and run_log["q"].shape == (7, run_log["t"].size)
-    np.testing.assert_allclose(run_log["p"][:, -1], trained.scene.grasp_point, atol=8e-3)
+    np.testing.assert_allclose(run_log["p"][:, -1], trained.scene.grasp_point, atol=1.9e-3)  # measured 1.57e-3
     assert result.log("demos")["start"].shape == (48, 3) and result.log("random")["grasped"].tolist() == [1.0]
     assert result.config == dataclasses.asdict(SMALL)
     # The training was reused, the closed loop ran; no report was touched.

@@ -17,12 +17,11 @@ from typing import Callable
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 import drake_dmp as dd
 from drake_dmp import robots
 from drake_dmp.systems import (EndEffectorPoint, ExternalTorqueObserver, GprQuerySystem, GraspMonitor, NoisyVision,
-                               PointInBodyFrame, PrimitiveSelector, ReachSupervisor, ReachSupervisorConfig,
+                               PrimitiveSelector, ReachSupervisor, ReachSupervisorConfig,
                                SampledGprQuerySystem, SteppingPattern, SteppingPatternConfig, StiffnessSwitcher,
                                StiffnessSwitcherConfig, VariableImpedanceController, VisionConfig,
                                VisionFaultSchedule)

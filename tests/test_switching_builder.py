@@ -7,8 +7,9 @@ nominal posture (joint 1 at -+0.05 .. 0.25 rad, joints 2 and 4 +-0.1 rad) to tha
 y < 0, MPG 0). The arm starts on the right (joint 1 at -0.1 rad, grasp point at y = -7 cm) and
 is pushed at the palm towards +y with 30 N for 0.5 s from 0.3 s. Values measured with Drake
 1.51, numpy 2.4: LOW at 0.33 s, released at 1.01 s, grasp point pushed to y = 0.48 m, primitive
-0 -> 1 at 0.51 s, the final configuration 1e-3 rad from the left goal, gripper closed at 2.38 s;
-a single DMP generalized at the start (regenerate=False) ends 2e-4 rad from the right goal.
+0 -> 1 at 0.51 s, the final configuration 1.2e-3 rad from the left goal, gripper closed at 2.38 s;
+a single DMP generalized at the start (regenerate=False) ends 3.1e-4 rad from the right goal. The
+run is seeded: the bounds are about 1.2x the measured values.
 """
 
 import numpy as np
@@ -107,19 +108,19 @@ def test_a_push_across_switches_the_primitive_and_the_dmp_restarts_on_release(ki
     # Pushed across (y = 0.48 m), beyond the hysteresis: primitive 0 -> 1 once, while LOW; the
     # query system holds the left MPG's movement from then on.
     p = kin.fk(x[:7].T)
-    assert p[0, 1] < -0.05 and p[:, 1].max() > 0.3
+    assert p[0, 1] < -0.05 and p[:, 1].max() > 0.40  # measured 0.483 m
     switches = switch_times(t, logs["primitive"][0])
     assert [(a, b) for _, a, b in switches] == [(0.0, 1.0)] and t_low < switches[0][0] < t_release
     assert logs["active"][0][0] == 0.0 and logs["active"][0][-1] == 1.0
-    assert len(switch_times(t, logs["query_used"][1])) > 10  # re-generalized every 0.03 s while LOW
+    assert len(switch_times(t, logs["query_used"][1])) >= 18  # re-generalized every 0.03 s while LOW: 22
     # While LOW the DMP is held at the previous step's measured q (q - h v, exactly) ...
     low = np.flatnonzero(mode > 0.5)[5:]
     assert np.abs(q_desired[:, low] - (x[:7, low] - STEP * x[7:, low])).max() < 1e-12
     # ... and restarts from there on release: the reference leaves the measured state smoothly,
     k = int(np.searchsorted(t, t_release))
-    assert np.abs(q_desired[:, k] - x[:7, k]).max() < 0.01
-    # to the left goal (measured 1e-3 rad; the right goal is 0.8 rad away); the gripper closes.
-    assert np.abs(x[:7, -1] - GOALS[1]).max() < 0.01 and np.abs(x[:7, -1] - GOALS[0]).max() > 0.5
+    assert np.abs(q_desired[:, k] - x[:7, k]).max() < 3.0e-4  # measured 2.45e-4 rad
+    # to the left goal (measured 1.23e-3 rad; the right goal is 0.80 rad away); the gripper closes.
+    assert np.abs(x[:7, -1] - GOALS[1]).max() < 1.5e-3 and np.abs(x[:7, -1] - GOALS[0]).max() > 0.66
     assert logs["gripper_closed"][0][-1] == 1.0 and logs["gripper_closed"][0][0] == 0.0
 
 
@@ -127,10 +128,10 @@ def test_a_single_dmp_generalized_once_returns_to_its_side(kin, mpgs):
     loop, t, logs = _run(kin, mpgs, regenerate=False)
     x = logs["state"]
     assert len(switch_times(t, logs["mode"][0])) == 2  # pushed and released as before
-    assert kin.fk(x[:7].T)[:, 1].max() > 0.3  # pushed across as far ...
+    assert kin.fk(x[:7].T)[:, 1].max() > 0.40  # pushed across as far (measured 0.483 m) ...
     assert not switch_times(t, logs["primitive"][0]) and np.all(logs["active"][0] == 0.0)  # ... no switch
     assert np.ptp(logs["query_used"], axis=1).max() == 0.0  # the start's plan only
-    assert np.abs(x[:7, -1] - GOALS[0]).max() < 0.01  # measured 2e-4 rad from the right goal
+    assert np.abs(x[:7, -1] - GOALS[0]).max() < 3.8e-4  # measured 3.1e-4 rad from the right goal
     assert logs["gripper_closed"][0][-1] == 0.0  # the grasp point is the left goal's
 
 
@@ -138,12 +139,12 @@ def test_a_dmp_that_is_not_held_keeps_running_while_pushed(kin, mpgs):
     loop, t, logs = _run(kin, mpgs, regenerate=False, restart_on_release=False, t_final=1.5)
     mode, x, q_desired = logs["mode"][0], logs["state"], logs["q_desired"]
     low = np.flatnonzero(mode > 0.5)
-    assert low.size > 100
+    assert low.size > 560  # measured 681 samples
     # The plan runs on (it moves while LOW) and pulls the arm: pushed by 30 N it gets to
     # y = 0.12 m, not 0.48 m (measured).
-    assert np.abs(np.diff(q_desired[:, low], axis=1)).max() > 1e-4
-    assert np.abs(q_desired[:, low[-1]] - x[:7, low[-1]]).max() > 0.05
-    assert kin.fk(x[:7].T)[:, 1].max() < 0.25
+    assert np.abs(np.diff(q_desired[:, low], axis=1)).max() > 3.3e-4  # measured 4.04e-4 rad
+    assert np.abs(q_desired[:, low[-1]] - x[:7, low[-1]]).max() > 0.148  # measured 0.178 rad
+    assert kin.fk(x[:7].T)[:, 1].max() < 0.15  # measured 0.124 m
 
 
 def test_errors_name_the_argument(kin, mpgs):

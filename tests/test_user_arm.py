@@ -93,9 +93,9 @@ def test_user_arm_tracks_a_generalized_dmp(mpg):
     # query, a function the GPR interpolates well); tracking error 0.041 rad on the yaw joint,
     # whose default stiffness is only 2.1 N m/rad (the rule takes the inertia at q = 0, the arm
     # straight up), 0.001 and 0.005 rad on the pitch joints; final error 0.78 mrad after 2 s.
-    assert np.max(np.abs(mpg.query(query).g - query)) < 5e-6
+    assert np.max(np.abs(mpg.query(query).g - query)) < 1.71e-6
     assert tracking < 0.05
-    assert final < 1e-3
+    assert final < 9.4e-4
 
 
 @pytest.mark.parametrize("pushed", [False, True])
@@ -156,7 +156,7 @@ def test_plant_starts_where_the_dmp_starts(mpg):
     # -0.55 N m); from q = 0 the stiffness would add K (y0 - 0), 28 N m on joint 2.
     controller = diagram.GetSubsystemByName("controller")
     u = controller.GetOutputPort("actuation_unclamped").Eval(controller.GetMyContextFromRoot(context))
-    assert np.all(np.abs(u) < 2.0)
+    assert np.all(np.abs(u) < 1.92)  # measured 1.60 N m
 
 
 def test_start_plant_at_rejects_a_start_outside_the_limits():

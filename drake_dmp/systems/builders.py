@@ -61,7 +61,7 @@ from drake_dmp.systems.gains import (ROBOTS, USER_ARM_NATURAL_FREQUENCY, USER_AR
                                      _check_robot, _hoap3_side, _is_model_file, default_joint_gains, user_arm_gains)
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
-                                       InteractionHandles, LimbHandles, MeshcatReplay, set_arm_state)
+                                       InteractionHandles, LimbHandles, MeshcatReplay, SwitchingHandles, set_arm_state)
 from drake_dmp.systems.simulation import AdvanceResult, advance_until, default_simulator_config, make_simulator
 
 # The builders' own names; the gains, handles and simulator helpers they return or use are
@@ -702,7 +702,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
                              grasp_point=None, grasp_tolerance: float = 0.01, grasp_speed: float = 0.02,
                              switcher_config: StiffnessSwitcherConfig | None = None, regenerate: bool = True,
                              restart_on_release: bool = True, log_period: float | None = None,
-                             log_query: bool = False) -> "SwitchingHandles":
+                             log_query: bool = False) -> SwitchingHandles:
     """Adds the loop of the paper's Sec. 3.3 to an arm added with ``constant_gains=False``:
     interaction control, two MPGs (one per side of a plane through ``p_WO``), a movement
     generalized anew while the arm is pushed and restarted from where the arm is on release;
@@ -744,7 +744,6 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
         diagram = builder.Build()  # then set_arm_state(arm, context, q=q0) and simulate
     """
     from drake_dmp._validate import check_vector
-    from drake_dmp.systems.handles import SwitchingHandles
     from drake_dmp.systems.points import add_end_effector_point
     from drake_dmp.systems.sources import add_perturbation_source
     from drake_dmp.systems.supervision import add_grasp_monitor, add_primitive_selector
