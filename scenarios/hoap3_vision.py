@@ -46,7 +46,9 @@ def load_config(path: Path | None = None, *, full: bool = False):
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--full", action="store_true", help="the full leave-one-out sweep over N")
+    parser.add_argument("--full", action="store_true",
+                        help="the full leave-one-out sweep over N (the quick size takes about 65 s on 2 cores: "
+                             "demonstrations 16 s, leave-one-out 31 s, each behaviour 1-4 s)")
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="results directory")
     parser.add_argument("--config", type=Path, default=None,
                         help=f"YAML config (default {DEFAULT_CONFIG.relative_to(_REPO)})")

@@ -39,16 +39,21 @@ SCENARIO_FLAGS = {"no_push": "--no-push", "same_side": "--same-side", "cross_sid
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--full", action="store_true", help="the full size (more N, 60 pushes)")
+    parser.add_argument("--full", action="store_true",
+                        help="the full size (more N, 60 pushes; roughly 2 minutes more than the quick size's "
+                             "60-90 s on 2 cores, at the measured ~2 CPU s per pushed run)")
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="results directory")
     parser.add_argument("--config", type=Path, default=None,
                         help=f"YAML config (default {DEFAULT_CONFIG.relative_to(_REPO)})")
     for name, flag in SCENARIO_FLAGS.items():
-        parser.add_argument(flag, dest=name, action="store_true", help=f"run the {name} scenario")
-    parser.add_argument("--batch", type=int, default=None, help="number of randomized pushes")
+        parser.add_argument(flag, dest=name, action="store_true",
+                            help=f"run the {name} scenario (one scenario alone: about 40 s, mostly the training)")
+    parser.add_argument("--batch", type=int, default=None,
+                        help="number of randomized pushes (about 1 s each on 2 processes; quick 12, full 60)")
     parser.add_argument("--processes", type=int, default=None,
                         help="worker processes (0: run in this process)")
-    parser.add_argument("--no-baseline", action="store_true", help="skip the single-DMP baselines")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="skip the single-DMP baselines (6 runs, about 6 s)")
     cluster = parser.add_mutually_exclusive_group()
     cluster.add_argument("--scheduler", default=None, metavar="ADDRESS",
                          help="run the closed-loop jobs on the Dask scheduler at ADDRESS (tcp://host:port)")

@@ -108,10 +108,30 @@ def _parser() -> argparse.ArgumentParser:
                              f"built-in defaults; default {CONFIG_DIR.relative_to(_REPO)})")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help=f"comma-separated subset of {','.join(SECTIONS)} (default: all)")
+    cluster = parser.add_mutually_exclusive_group()
+    cluster.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                         help="run the 3.3 push campaign on the Dask scheduler at ADDRESS (tcp://host:8786; "
+                              "needs the [cluster] extra; docs/CLUSTER.md)")
+    cluster.add_argument("--workers", type=int, default=None, metavar="N",
+                         help="run the 3.3 push campaign on a local Dask cluster of N workers")
     parser.add_argument("--report-only", type=Path, default=None, metavar="DIR",
                         help="write the report of DIR again from the results saved there (no simulation; "
                              "a few seconds)")
     return parser
+
+
+def _client(parser, args):
+    """The Dask client of --scheduler / --workers (imported only then), or a null context."""
+    import contextlib
+
+    if args.scheduler is None and args.workers is None:
+        return contextlib.nullcontext(None)
+    try:
+        from drake_dmp.batch import dask_client
+
+        return dask_client(scheduler=args.scheduler, workers=args.workers)
+    except ImportError as err:
+        parser.error(str(err))
 
 
 def main(argv=None) -> dict:
@@ -136,6 +156,8 @@ def main(argv=None) -> dict:
         return {"sections": [r.section for r in results]}
 
     # Every argument and config error is a usage error, found before any work starts.
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     out = check_out_dir(parser, args.out)
     check_config_file(parser, args.config)
     config_dir = check_config_dir(parser, args.config_dir) or CONFIG_DIR
@@ -178,6 +200,9 @@ def main(argv=None) -> dict:
             result = module.run(config, progress=progress, setup=setup)
         elif section == "3.1-drake":
             result = module.run(configs[section], setup=setup, progress=progress, meshcat_dir=out)
+        elif section == "3.3":
+            with _client(parser, args) as client:
+                result = module.run(configs[section], progress=progress, client=client)
         else:
             result = module.run(configs[section], progress=progress)
         save_and_report(module, result, report=report, progress=progress)

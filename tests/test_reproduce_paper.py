@@ -179,3 +179,46 @@ def test_to_jsonable():
         "a": 3, "b": [0.5, None], "c": True}
     with pytest.raises(TypeError):
         to_jsonable(object())
+
+
+@pytest.mark.parametrize("make_args, message", [
+    (lambda tmp: ["--out", str(_file(tmp, "a_file"))], "is a file, not a directory"),
+    (lambda tmp: ["--out", str(_file(tmp, "a_file") / "sub")], "is a file, not a directory"),
+    (lambda tmp: ["--config-dir", str(tmp / "missing")], "--config-dir .*missing: no such directory"),
+    (lambda tmp: ["--config", str(tmp / "missing.yaml")], "--config .*missing.yaml: no such file"),
+    (lambda tmp: ["--config", str(_file(tmp, "bad.yaml", "train_spacing: abc\n"))],
+     r"bad\.yaml: SimGeneralizationConfig\.train_spacing: "),
+    (lambda tmp: ["--config", str(_file(tmp, "typo.yaml", "train_spacng: 0.03\n"))],
+     r"typo\.yaml: SimGeneralizationConfig\.train_spacng: .*unknown"),
+    (lambda tmp: ["--out", str(_corrupt_summary(tmp))], "--out .*: .*summary.json"),
+    (lambda tmp: ["--experiments", "goal_eror"], r"--experiments: unknown \['goal_eror'\]"),
+    (lambda tmp: ["--sections", "3.4"], r"--sections: unknown \['3.4'\]"),
+    (lambda tmp: ["--report-only", str(tmp / "missing")], "--report-only .*missing: no such directory"),
+    (lambda tmp: ["--report-only", str(tmp)], "--report-only .*: no saved results there"),
+])
+def test_cli_errors_are_usage_errors_before_any_work(scenario, tmp_path, capsys, make_args, message):
+    """Issue 15: every argument and config error is exit 2 with one line, no traceback, before
+    any experiment starts (each case returns in well under a second)."""
+    import re
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(SystemExit) as info:
+        scenario.main(make_args(tmp_path))
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and re.search(message, err), err
+    assert time.perf_counter() - start < 5.0
+
+
+def _file(tmp: Path, name: str, text: str = "x\n") -> Path:
+    path = tmp / name
+    path.write_text(text)
+    return path
+
+
+def _corrupt_summary(tmp: Path) -> Path:
+    out = tmp / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("{not json")
+    return out

@@ -123,7 +123,7 @@ class Setup:
     vision-estimated and true queries, leave-one-out and the MPGs (lazily), and ``runs``: the
     closed loops two behaviours use (the moving reach is the faults' reference)."""
 
-    def __init__(self, config: Hoap3VisionConfig, progress: Callable[[str], None] | None = None):
+    def __init__(self, config: Hoap3VisionConfig, *, progress: Callable[[str], None] | None = None):
         config.validate()
         self.config, self.progress, c = config, progress or (lambda line: None), config
         self.box_lo, self.box_hi = np.asarray(c.box_lo, dtype=float), np.asarray(c.box_hi, dtype=float)
@@ -198,4 +198,4 @@ class Setup:
 
 def prepare(config: Hoap3VisionConfig | None = None, *, progress=None) -> Setup:
     """Builds the :class:`Setup` (demonstrations, databases, hyperparameters)."""
-    return Setup(config or Hoap3VisionConfig(), progress)
+    return Setup(config or Hoap3VisionConfig(), progress=progress)
