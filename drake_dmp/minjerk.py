@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_dmp._validate import check_array, check_non_negative, check_positive
+from drake_dmp._validate import check_array, check_non_negative, check_positive, check_real
 
 __all__ = ["minimum_jerk", "minimum_jerk_profile", "perturbed_minimum_jerk_path", "reach_frame"]
 
@@ -112,11 +112,18 @@ def perturbed_minimum_jerk_path(p_start, p_end, *, t, duration: float, frame, ar
     Returns:
         p (n, 3), m.
     """
-    t = np.atleast_1d(check_array(t, "perturbed_minimum_jerk_path: t"))
+    who = "perturbed_minimum_jerk_path"
+    t = np.atleast_1d(check_array(t, f"{who}: t"))
     straight, _, _ = minimum_jerk(p_start, p_end, duration=duration, t=t)
     if straight.shape[1] != 3:
-        raise ValueError(f"perturbed_minimum_jerk_path: the end points must be 3-D, got {straight.shape[1]}")
-    e, n1, n2 = (check_array(v, "perturbed_minimum_jerk_path: frame", shape=(3,)) for v in frame)
+        raise ValueError(f"{who}: the end points must be 3-D, got {straight.shape[1]}")
+    e, n1, n2 = check_array(frame, f"{who}: frame (three unit vectors e, n1, n2)", shape=(3, 3))
+    if not np.allclose(np.linalg.norm([e, n1, n2], axis=1), 1.0, atol=1e-9):
+        raise ValueError(f"{who}: frame must hold three unit vectors (e, n1, n2), got norms "
+                         f"{np.linalg.norm([e, n1, n2], axis=1)}")
+    arc_amplitude = check_real(arc_amplitude, f"{who}: arc_amplitude")
+    along_amplitude = check_real(along_amplitude, f"{who}: along_amplitude")
+    perpendicular_peak = check_non_negative(perpendicular_peak, f"{who}: perpendicular_peak")
     s, _, _ = minimum_jerk_profile(t / duration)
     a = np.zeros((0, 2)) if perpendicular_coefficients is None else check_array(
         perpendicular_coefficients, "perturbed_minimum_jerk_path: perpendicular_coefficients", shape=(None, 2))
@@ -127,7 +134,7 @@ def perturbed_minimum_jerk_path(p_start, p_end, *, t, duration: float, frame, ar
     perp = modes[:, :len(a)] @ a  # (n, 2)
     peak = np.max(np.linalg.norm(perp, axis=1))
     if peak > 0:
-        perp *= check_non_negative(perpendicular_peak, "perturbed_minimum_jerk_path: perpendicular_peak") / peak
+        perp *= perpendicular_peak / peak
     along = along_amplitude * (modes[:, :len(b)] @ b)
     arc = arc_amplitude * np.sin(np.pi * s)
     return straight + (arc + perp[:, 0])[:, None] * n1 + perp[:, 1][:, None] * n2 + along[:, None] * e

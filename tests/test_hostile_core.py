@@ -204,6 +204,20 @@ def _entries(tmp: Path):
                          # p_start/p_end of another d are a shape error; a 1e300 duration is valid;
                          # a scalar t is one sample, any finite t is clamped
                          {"duration": {"huge"}, "t": {"neg", "zero", "empty", "huge", "hugelist"}}),
+        "reach_frame": (minjerk.reach_frame, dict(p_start=[0.0, 0.0, 0.0], p_end=[1.0, 0.0, 0.0],
+                                                  away_from=[0.0, 0.0, -1.0]), {}, {}),
+        "perturbed_minimum_jerk_path": (
+            minjerk.perturbed_minimum_jerk_path,
+            dict(p_start=[0.0, 0.0, 0.0], p_end=[1.0, 0.0, 0.0], t=np.array([0.0, 0.5, 1.0]), duration=1.0,
+                 frame=lambda: minjerk.reach_frame([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], away_from=[0.0, 0.0, -1.0]),
+                 arc_amplitude=0.01, perpendicular_coefficients=np.array([[0.1, 0.2], [0.3, 0.1]]),
+                 perpendicular_peak=0.01, along_coefficients=np.array([0.1, 0.2]), along_amplitude=0.01), {},
+            # t is clamped to [0, T] as in minimum_jerk; None coefficients are "no such deviation";
+            # any finite amplitude or peak (a sign flips the bow) and any number of modes are valid
+            {"t": {"neg", "zero", "huge", "hugelist"}, "duration": {"huge"},
+             "arc_amplitude": {"neg", "zero", "huge"}, "along_amplitude": {"neg", "zero", "huge"},
+             "perpendicular_coefficients": {"None"}, "perpendicular_peak": {"zero", "huge"},
+             "along_coefficients": {"None", "empty", "hugelist"}}),
         "atomic_write_text": (report.atomic_write_text, dict(path=lambda: tmp / "x.txt", text="hi"), {},
                               {"path": {"str"}, "text": {"str"}}),  # "1" is a file name and a text
         "to_jsonable": (report.to_jsonable, dict(value=1.0), {"value": "summary.json"},
@@ -359,7 +373,7 @@ VALID_CASES = sum(len(ok.get(arg, set())) for name, arg in ARGUMENTS
 
 def test_hostile_case_count():
     """The numbers docs/ROBUSTNESS.md reports (update both together)."""
-    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (66, 196, 2352, 2165)
+    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (68, 209, 2508, 2304)
 
 
 # ---------------------------------------------------------------------------------------------
