@@ -230,3 +230,30 @@ def test_yaml_config_errors_name_the_file_and_the_key(tmp_path, text, full, mess
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
         load_sized_config(ClosedLoopConfig, path, full=full)
+
+
+def test_stiffness_mode_enum_equals_the_logged_mode(mpg):
+    """StiffnessMode.HIGH / LOW compare equal to the logged mode values (issue 14)."""
+    from drake_dmp.analysis import switch_times
+    from drake_dmp.systems import StiffnessMode
+
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot=ARM, constant_gains=False)
+    gains = user_arm_gains(arm.plant)
+    config = StiffnessSwitcherConfig(stiffness_high=gains.stiffness, damping_high=gains.damping,
+                                     stiffness_low=[0.1 * k for k in gains.stiffness],
+                                     damping_low=[0.3 * d for d in gains.damping])
+    interaction = add_interaction_control(builder, arm=arm, switcher_config=config)
+    chain = add_dmp_chain(builder, arm=arm, mpg=mpg, query=START + 0.1, restart_port=interaction.mode_port)
+    add_perturbation_source(builder, plant=arm.plant, pushes=[PushConfig(
+        body_name="link3", t_start=0.3, duration=0.4, force_W=[0.0, 30.0, 0.0], p_BoBq_B=[0.0, 0.0, 0.24],
+        ramp=0.05)])
+    handles = ClosedLoopHandles(arm=arm, chain=chain, interaction=interaction)
+    handles.loggers.update(add_loggers(builder, handles))
+    simulator = make_simulator(builder.Build())
+    advance_until(simulator, t_final=1.5)
+    mode = handles.named_signals(simulator.get_context())["mode"]
+    switches = switch_times(mode.t, mode["mode"])
+    assert [(a, b) for _, a, b in switches] == [(StiffnessMode.HIGH, StiffnessMode.LOW),
+                                                (StiffnessMode.LOW, StiffnessMode.HIGH)]
+    assert StiffnessMode(int(mode["mode"][-1])) is StiffnessMode.HIGH
