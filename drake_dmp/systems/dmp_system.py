@@ -23,11 +23,6 @@ __all__ = ["DmpSystem"]
 _PENDING_Y, _PENDING_GOAL, _AWAITING_FIRST_STEP = 0, 1, 2
 
 
-class _NonFiniteParamsError(NonFiniteInputError, ValueError):
-    """A NaN or inf on ``dmp_params``: a :class:`NonFiniteInputError` (a RuntimeError), and a
-    ValueError as an invalid parameter vector always was."""
-
-
 class DmpSystem(LeafSystem):
     """Integrates a DMP (Forte et al. 2012, Eqs. 1-4) whose parameters may change while it runs.
 
@@ -409,7 +404,7 @@ class DmpSystem(LeafSystem):
             message = (f"DmpSystem: input 'dmp_params' at t = {context.get_time():g} s is not a "
                        f"valid DMP: {err}" + (f" (system '{name}')" if name else ""))
             if first_non_finite(vector) is not None:
-                raise _NonFiniteParamsError(message) from None
+                raise NonFiniteInputError(message) from None
             raise ValueError(message) from None
         value.set_value(params)
 
