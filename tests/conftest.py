@@ -1,4 +1,8 @@
-"""Shared fixtures: small synthetic databases of minimum-jerk reaches."""
+"""Shared fixtures: small synthetic databases of minimum-jerk reaches, and the scenario
+scripts loaded as modules."""
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,3 +55,33 @@ def grid_db():
 def cell_centres():
     """Queries at the centres of the grid cells (between all training points)."""
     return grid_targets(shape=(2, 2, 2), origin=(0.315, -0.015, 0.165))
+
+
+def minjerk_2dof_database():
+    """2-DOF minimum-jerk reaches on a 3 x 3 grid of goals q (the query): start 0.1 q[::-1],
+    duration 0.8 + 0.5 q0^2, 201 samples."""
+    queries, times, ys = [], [], []
+    for a in (0.3, 0.5, 0.7):
+        for b in (-0.2, 0.0, 0.2):
+            q = np.array([a, b])
+            duration = 0.8 + 0.5 * a ** 2
+            t = np.linspace(0.0, duration, 201)
+            y, _, _ = dd.minimum_jerk(0.1 * q[::-1], q, duration=duration, t=t)
+            queries.append(q)
+            times.append(t)
+            ys.append(y)
+    return dd.TrajectoryDatabase.from_arrays(queries=queries, t=times, y=ys)
+
+
+@pytest.fixture(scope="session")
+def load_scenario():
+    """load_scenario("own_robot") -> scenarios/own_robot.py as a module (a fresh one per call)."""
+    scenarios = Path(__file__).resolve().parents[1] / "scenarios"
+
+    def load(name: str, *, module_name: str | None = None):
+        spec = importlib.util.spec_from_file_location(module_name or f"scenario_{name}", scenarios / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -11,6 +11,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 import drake_dmp as dd
+from conftest import minjerk_2dof_database
 from drake_dmp.dmp import dmp_time_derivatives, param_vector_size
 from drake_dmp.systems._ports import NonFiniteInputError
 from drake_dmp.systems.dmp_system import DmpSystem
@@ -379,17 +380,7 @@ def test_port_accessors_match_the_names():
 @pytest.fixture(scope="module")
 def mpg():
     """2-DOF minimum-jerk reaches: query = goal q (2,), start 0.1 q[::-1], duration 0.8 + 0.5 q0^2."""
-    queries, times, ys = [], [], []
-    for a in (0.3, 0.5, 0.7):
-        for b in (-0.2, 0.0, 0.2):
-            q = np.array([a, b])
-            duration = 0.8 + 0.5 * a ** 2
-            t = np.linspace(0.0, duration, 201)
-            y, _, _ = dd.minimum_jerk(0.1 * q[::-1], q, duration=duration, t=t)
-            queries.append(q)
-            times.append(t)
-            ys.append(y)
-    db = dd.TrajectoryDatabase.from_arrays(queries=queries, t=times, y=ys)
+    db = minjerk_2dof_database()
     hp = dd.GprHyperparams(length_scales=[0.3, 0.3], sigma_f=1.0, sigma_n=1e-3)
     return dd.MPG.fit(db, n_basis=8, hyperparams=hp)
 

@@ -8,6 +8,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 import drake_dmp as dd
+from conftest import minjerk_2dof_database
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
@@ -255,17 +256,7 @@ def mpg_shifted(mpg):
 
 def mpg_database():
     """2-DOF minimum-jerk reaches on a 3 x 3 grid of goals (see :func:`mpg`)."""
-    queries, times, ys = [], [], []
-    for a in (0.3, 0.5, 0.7):
-        for b in (-0.2, 0.0, 0.2):
-            q = np.array([a, b])
-            duration = 0.8 + 0.5 * a ** 2
-            t = np.linspace(0.0, duration, 201)
-            y, _, _ = dd.minimum_jerk(0.1 * q[::-1], q, duration=duration, t=t)
-            queries.append(q)
-            times.append(t)
-            ys.append(y)
-    return dd.TrajectoryDatabase.from_arrays(queries=queries, t=times, y=ys)
+    return minjerk_2dof_database()
 
 
 def _switching_diagram(mpgs, primitive, *, query, enable=None, **kwargs):

@@ -5,7 +5,6 @@ user would, with its defaults (the shipped 3-joint arm and database).
 Bounds measured with Drake 1.51.1 (values in the comments).
 """
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -18,11 +17,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def own_robot():
-    spec = importlib.util.spec_from_file_location("own_robot", REPO / "scenarios" / "own_robot.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def own_robot(load_scenario):
+    return load_scenario("own_robot")
 
 
 def test_example_runs_with_its_defaults(own_robot, tmp_path, capsys):

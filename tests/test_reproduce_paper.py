@@ -1,6 +1,5 @@
 """scenarios/reproduce_paper.py (smoke test at a tiny size) and drake_dmp.report.Report."""
 
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -49,11 +48,8 @@ processes: 0
 
 
 @pytest.fixture(scope="module")
-def scenario():
-    spec = importlib.util.spec_from_file_location("reproduce_paper", REPO / "scenarios" / "reproduce_paper.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def scenario(load_scenario):
+    return load_scenario("reproduce_paper")
 
 
 def test_main_tiny(scenario, tmp_path, capsys):
