@@ -152,7 +152,8 @@ def main(argv=None) -> dict:
             print(f"no Meshcat replay: {err}")
     diagram = builder.Build()
     simulator = make_simulator(diagram)
-    t_final = mpg.query(query).tau + 1.0
+    plan = mpg.query(query)  # the DMP the chain starts from (the query is constant)
+    t_final = plan.tau + 1.0
     run = advance_until(simulator, t_final=t_final)
     context = simulator.get_context()
 
@@ -175,7 +176,7 @@ def main(argv=None) -> dict:
         "arm": str(args.arm), "query_m": query.tolist(), "n_basis": args.n_basis, "examples": len(db),
         "simulated_s": run.t, "realtime_factor": run.t / run.wall_seconds,
         "tool_error_m": float(np.linalg.norm(kin.fk(q_final) - query)),
-        "goal_error_rad": float(np.max(np.abs(q_final - mpg.query(query).g))),
+        "goal_error_rad": float(np.max(np.abs(q_final - plan.g))),
         "tracking_error_rad": error.as_dict(),
         "tracking_error_before_push_rad": float(lag[before].max()),
         "lag_after_release_rad": None if released is None else float(lag[t > released].max()),
