@@ -1,0 +1,21 @@
+"""Builders: the only place that wires diagrams. Each function adds systems and connections to a
+caller's DiagramBuilder (none builds the diagram) and returns a small dataclass of handles.
+
+Modules:
+
+- :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
+  interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
+  vision chain, the HOAP-3 base, loggers and the Meshcat replay.
+
+Everything is importable from ``drake_dmp.systems.builders`` directly.
+"""
+
+from drake_dmp.systems.builders.closed_loop import *  # noqa: F401,F403
+from drake_dmp.systems.builders.closed_loop import __all__ as _closed_loop_all
+from drake_dmp.systems.builders.closed_loop import (  # noqa: F401  (re-exported helpers)
+    HOAP3_BODY_PARTS, HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, ROBOTS, USER_ARM_NATURAL_FREQUENCY,
+    USER_ARM_SATURATION_ERROR, AdvanceResult, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
+    InteractionHandles, JointGains, LimbHandles, MeshcatReplay, advance_until, default_joint_gains,
+    make_simulator, user_arm_gains)
+
+__all__ = list(_closed_loop_all)
