@@ -24,7 +24,7 @@ from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpPa
                            _check_ridge, _vector_entry_name, fit_dmp, param_vector_size)
 from drake_dmp.gpr import GPR, GprHyperparams
 
-__all__ = ["HYPERPARAM_OUTPUTS", "MPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
+__all__ = ["HYPERPARAM_OUTPUTS", "MPG", "GoalOnlyMPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
 
 FORMAT_NAME = "drake_dmp.MPG"
 FORMAT_VERSION = 1
@@ -301,3 +301,46 @@ class MPG:
 
     def __repr__(self) -> str:
         return f"MPG(examples={self.gpr.n_examples}, n_basis={self.n_basis}, dof={self.dof}, query_dim={self.query_dim})"
+
+
+class GoalOnlyMPG(MPG):
+    """The goal-only baseline of an MPG: the same GPR's duration, goal and start, every forcing
+    weight zero, i.e. the DMP's bare goal attractor (``DmpParams.replace(w=0)`` of each prediction).
+
+    Every query method of :class:`MPG` gives the zero-weight parameters (and the weights'
+    predictive variance stays as the GPR's: the variance says where the data are, not what the
+    baseline uses). Built from a fitted MPG: ``GoalOnlyMPG(mpg)``; it shares that MPG's GPR.
+    """
+
+    def __init__(self, mpg: MPG):
+        if not isinstance(mpg, MPG):
+            raise ValueError(f"GoalOnlyMPG: mpg must be an MPG, got {type(mpg).__name__}")
+        super().__init__(gpr=mpg.gpr, n_basis=mpg.n_basis, dof=mpg.dof, config=mpg.config)
+        self._w_start = 1 + 2 * mpg.dof  # [tau, g (dof), y0 (dof), w]
+
+    def _zero_weights(self, vector) -> np.ndarray:
+        vector = np.array(vector, dtype=float)
+        vector[..., self._w_start:] = 0.0
+        return vector
+
+    def query_vector(self, q) -> np.ndarray:
+        return self._zero_weights(super().query_vector(q))
+
+    def query_vector_with_variance(self, q):
+        mean, var, normalized = super().query_vector_with_variance(q)
+        return self._zero_weights(mean), var, normalized
+
+    def query(self, q, *, return_var: bool = False):
+        out = super().query(q, return_var=return_var)
+        params = out[0] if return_var else out
+        zero = params.replace(w=np.zeros_like(params.w))
+        return (zero, out[1]) if return_var else zero
+
+    def query_batch(self, Q) -> list[DmpParams]:
+        return [p.replace(w=np.zeros_like(p.w)) for p in super().query_batch(Q)]
+
+    def loo_vectors(self) -> np.ndarray:
+        return self._zero_weights(super().loo_vectors())
+
+    def save(self, path) -> Path:
+        raise TypeError("GoalOnlyMPG: save the MPG it was built from (the baseline is GoalOnlyMPG(MPG.load(path)))")

@@ -7,9 +7,11 @@ nominal posture (joint 1 at -+0.05 .. 0.25 rad, joints 2 and 4 +-0.1 rad) to tha
 y < 0, MPG 0). The arm starts on the right (joint 1 at -0.1 rad, grasp point at y = -7 cm) and
 is pushed at the palm towards +y with 30 N for 0.5 s from 0.3 s. Values measured with Drake
 1.51, numpy 2.4: LOW at 0.33 s, released at 1.01 s, grasp point pushed to y = 0.48 m, primitive
-0 -> 1 at 0.51 s, the final configuration 1.2e-3 rad from the left goal, gripper closed at 2.38 s;
-a single DMP generalized at the start (regenerate=False) ends 3.1e-4 rad from the right goal. The
-run is seeded: the bounds are about 1.2x the measured values.
+0 -> 1 at 0.51 s, the configuration 1.2e-3 rad from the left goal when the GraspSequencer closes the
+gripper (2.74 s: the DMP's phase below 0.1, slower than 2 cm/s, HIGH), the lift 0.3 s later raises the
+grasp point by 99.99 mm; a single DMP generalized at the start (variant single_restart) ends 3.1e-4
+rad from the right goal. The run is seeded: the bounds are about 1.2x the measured values. (The
+physical grasp, with an object in the plant, is tested in tests/test_iiwa_switching.py.)
 """
 
 import numpy as np
@@ -24,6 +26,7 @@ from drake_dmp.gpr import GprHyperparams
 from drake_dmp.kinematics import SerialChainKinematics
 from drake_dmp.minjerk import minimum_jerk
 from drake_dmp.mpg import MPG
+from drake_dmp.systems.grasp_sequence import GraspSequenceConfig, GraspStage
 from drake_dmp.systems import (PushConfig, SwitchingHandles, add_arm_with_impedance_control, add_switching_primitives,
                                make_simulator, set_arm_state)
 
@@ -34,6 +37,7 @@ P_WO = np.array([0.74, 0.0, 0.42])
 PUSH = PushConfig(body_name="iiwa_link_7", t_start=0.3, duration=0.5, force_W=[0.0, 30.0, 0.0],
                   p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
 STEP = 0.001
+GRASP = GraspSequenceConfig(lift_W=[0.0, 0.0, 0.10], lift_duration=1.0, close_duration=0.3)
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +70,7 @@ def _build(kin, mpgs, **options):
     arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=STEP, constant_gains=False)
     loop = add_switching_primitives(builder, arm=arm, mpgs=mpgs, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME,
                                     initial_query=kin.fk(Q_START), q_start=Q_START, pushes=[PUSH],
-                                    grasp_point=kin.fk(GOALS[1]), log_period=STEP, **options)
+                                    grasp_sequence=GRASP, log_period=STEP, **options)
     return builder.Build(), loop
 
 
@@ -82,21 +86,25 @@ def _run(kin, mpgs, t_final=2.6, **options):
 
 @pytest.fixture(scope="module")
 def switching(kin, mpgs):
-    return _run(kin, mpgs)
+    return _run(kin, mpgs, t_final=4.1)
 
 
 def test_the_builder_wires_the_documented_systems_and_logs(kin, mpgs):
     diagram, loop = _build(kin, mpgs)
     assert isinstance(loop, SwitchingHandles)
     for name in ("observer", "switcher", "end_effector", "primitive_selector", "gpr_query", "dmp",
-                 "perturbation_source", "grasp_monitor"):
+                 "perturbation_source", "grasp_sequencer"):
         assert diagram.HasSubsystemNamed(name), name
     assert loop.gpr_query.mpgs == mpgs and loop.dmp.HasInputPort("restart")
     assert set(loop.loggers) >= {"state", "mode", "q_desired", "tau_external", "primitive", "active", "query_used",
-                                 "gripper_closed", "force_W"}
+                                 "gripper_command", "stage", "phase", "q_command", "force_W"}
     assert "query" not in loop.loggers  # p_WE is computed in Python: logged only on request
-    _, with_query = _build(kin, mpgs, log_query=True, restart_on_release=False)
+    # The DMP's references reach the controller through the sequencer.
+    assert loop.gripper_command_port.size() == 1 and loop.variant == "generalized"
+    _, with_query = _build(kin, mpgs, log_query=True, variant="single_continue")
     assert "query" in with_query.loggers and not with_query.dmp.HasInputPort("restart")
+    with pytest.raises(ValueError, match="variant must be one of"):
+        _build(kin, mpgs, variant="switching")
 
 
 def test_a_push_across_switches_the_primitive_and_the_dmp_restarts_on_release(kin, switching):
@@ -119,24 +127,38 @@ def test_a_push_across_switches_the_primitive_and_the_dmp_restarts_on_release(ki
     # ... and restarts from there on release: the reference leaves the measured state smoothly,
     k = int(np.searchsorted(t, t_release))
     assert np.abs(q_desired[:, k] - x[:7, k]).max() < 3.0e-4  # measured 2.45e-4 rad
-    # to the left goal (measured 1.23e-3 rad; the right goal is 0.80 rad away); the gripper closes.
-    assert np.abs(x[:7, -1] - GOALS[1]).max() < 1.5e-3 and np.abs(x[:7, -1] - GOALS[0]).max() > 0.66
-    assert logs["gripper_closed"][0][-1] == 1.0 and logs["gripper_closed"][0][0] == 0.0
+    # to the left goal; the gripper closes at the end of the reach (the DMP's phase below 0.1, slower
+    # than 2 cm/s, HIGH: measured at 2.74 s, 1.2e-3 rad from the left goal; the right goal is 0.80 rad away),
+    stages = switch_times(t, logs["stage"][0])
+    assert [(a, b) for _, a, b in stages] == [(0, 1), (1, 2), (2, 3)]
+    (t_close, _, _), (t_lift, _, _), (t_hold, _, _) = stages
+    k_close = int(np.searchsorted(t, t_close))
+    assert 2.4 < t_close < 3.2 and logs["phase"][0][k_close] < GRASP.phase_end
+    assert np.abs(x[:7, k_close] - GOALS[1]).max() < 1.5e-3 and np.abs(x[:7, k_close] - GOALS[0]).max() > 0.66
+    assert abs(t_lift - t_close - GRASP.close_duration) < 0.011 and abs(t_hold - t_lift - GRASP.lift_duration) < 0.011
+    gripper = logs["gripper_command"][0]
+    assert np.all(gripper[t < t_close] == 0.0) and np.all(gripper[t > t_close + 0.01] == 1.0)
+    # then lifts the grasp point 10 cm (world z: the planned lift by the IK, to its 1e-10 m tolerance) and
+    # holds; the arm follows (measured 101.4 mm up, 0.3 mm sideways, 60 ms into the hold).
+    k_lift = int(np.searchsorted(t, t_lift))
+    planned = kin.fk(logs["q_command"][:, -1]) - kin.fk(logs["q_command"][:, k_lift])
+    np.testing.assert_allclose(planned, GRASP.lift_W, atol=1e-8)
+    lift = p[-1] - p[k_lift]
+    assert abs(lift[2] - 0.10) < 2.0e-3 and np.linalg.norm(lift[:2]) < 1.0e-3
 
 
 def test_a_single_dmp_generalized_once_returns_to_its_side(kin, mpgs):
-    loop, t, logs = _run(kin, mpgs, regenerate=False)
+    loop, t, logs = _run(kin, mpgs, variant="single_restart")
     x = logs["state"]
     assert len(switch_times(t, logs["mode"][0])) == 2  # pushed and released as before
     assert kin.fk(x[:7].T)[:, 1].max() > 0.40  # pushed across as far (measured 0.483 m) ...
     assert not switch_times(t, logs["primitive"][0]) and np.all(logs["active"][0] == 0.0)  # ... no switch
     assert np.ptp(logs["query_used"], axis=1).max() == 0.0  # the start's plan only
     assert np.abs(x[:7, -1] - GOALS[0]).max() < 3.8e-4  # measured 3.1e-4 rad from the right goal
-    assert logs["gripper_closed"][0][-1] == 0.0  # the grasp point is the left goal's
 
 
 def test_a_dmp_that_is_not_held_keeps_running_while_pushed(kin, mpgs):
-    loop, t, logs = _run(kin, mpgs, regenerate=False, restart_on_release=False, t_final=1.5)
+    loop, t, logs = _run(kin, mpgs, variant="single_continue", t_final=1.5)
     mode, x, q_desired = logs["mode"][0], logs["state"], logs["q_desired"]
     low = np.flatnonzero(mode > 0.5)
     assert low.size > 560  # measured 681 samples
@@ -160,3 +182,13 @@ def test_errors_name_the_argument(kin, mpgs):
     with pytest.raises(ValueError, match="constant_gains=False"):
         add_switching_primitives(stiff, mpgs=mpgs, **{**kwargs, "arm": add_arm_with_impedance_control(
             stiff, robot="iiwa")})
+
+
+def test_the_goal_only_variant_is_the_single_dmp_without_its_forcing_term(kin, mpgs):
+    """goal_only: the start's plan of single_restart (same tau, g, y0) with every weight zero (GoalOnlyMPG)."""
+    _, _, single = _run(kin, mpgs, variant="single_restart", t_final=0.05)
+    _, t, goal = _run(kin, mpgs, variant="goal_only", t_final=0.05)
+    head = 1 + 2 * 7  # [tau, g, y0]
+    np.testing.assert_array_equal(goal["dmp_params"][:head], single["dmp_params"][:head])
+    assert np.all(goal["dmp_params"][head:] == 0.0) and np.abs(single["dmp_params"][head:]).max() > 1.0
+    assert np.abs(goal["q_desired"][:, -1] - single["q_desired"][:, -1]).max() > 1e-4  # the forcing term differs

@@ -6,6 +6,8 @@ Modules:
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
   interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
   vision chain, the HOAP-3 base, loggers and the Meshcat replay.
+- :mod:`.switching`: the variants of the Sec. 3.3 loop and its grasp sequence (used by
+  ``add_switching_primitives``).
 
 Everything is importable from ``drake_dmp.systems.builders`` directly.
 """
@@ -18,4 +20,7 @@ from drake_dmp.systems.builders.closed_loop import (  # noqa: F401  (re-exported
     InteractionHandles, JointGains, LimbHandles, MeshcatReplay, advance_until, default_joint_gains,
     make_simulator, user_arm_gains)
 
-__all__ = list(_closed_loop_all)
+from drake_dmp.systems.builders.switching import (  # noqa: F401  (the Sec. 3.3 loop's variants and grasp)
+    SWITCHING_VARIANTS, GraspingSwitchingHandles, switching_variant)
+
+__all__ = list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"]
