@@ -37,6 +37,8 @@ Numbers of logged runs and paths (pure numpy too; the units are the inputs'):
 * :func:`mean_nearest_distance` (points, reference) -> mean distance to the nearest reference point;
 * :func:`resample_by_arc_length`, :func:`path_distance`: paths compared at equal arc-length fractions;
 * :func:`frame_indices` (t, period) -> the first logged sample after each periodic event (camera frame);
+* :func:`steps_at_events` (t, x, period) -> the largest per-sample step of a signal at the periodic events
+  (camera frames) and between them: a command that jumps when a new estimate arrives shows there;
 * :class:`MethodTimer` times every call of one method of one object (instrumentation outside a
   system's Context), :func:`call_times_ns` a function called on many inputs in a tight loop; :func:`pack_ragged` / :func:`unpack_ragged` store arrays of different lengths
   in a log group.
@@ -57,7 +59,7 @@ from drake_dmp._validate import check_array, check_non_negative, check_positive,
 __all__ = ["NamedSignals", "TrackingError", "named_signals", "settling_time", "switch_times",
            "tracking_error", "summary_statistics", "point_force_from_torques", "limit_ratio", "largest_excursion",
            "cylinder_signed_distance", "mean_nearest_distance", "resample_by_arc_length", "path_distance",
-           "frame_indices", "MethodTimer", "call_times_ns", "pack_ragged", "unpack_ragged"]
+           "frame_indices", "steps_at_events", "MethodTimer", "call_times_ns", "pack_ragged", "unpack_ragged"]
 
 FORMAT_NAME = "drake_dmp.named_signals"
 FORMAT_VERSION = 1
@@ -503,6 +505,42 @@ def frame_indices(t, period: float) -> np.ndarray:
     k = np.arange(int(np.floor(t[-1] / period - 1e-6)) + 1)
     return np.clip(np.searchsorted(t, k * period + 1e-7), 0, len(t) - 1)
 
+
+
+def steps_at_events(t, x, period: float, *, window: int = 1) -> dict:
+    """The steps of a sampled signal at periodic events (camera frames) and between them.
+
+    ``x`` (n,) or (n, m) sampled at ``t`` (n,); the step into sample i is ``max_j |x[i, j] -
+    x[i - 1, j]|``. "At the events": the steps into the samples within ``window`` of
+    :func:`frame_indices` of every event k >= 1 (the event at t = 0 is the start, not a change;
+    the window absorbs the rounding of k * period to the sample times). Returns, in the units
+    of ``x`` per sample: ``max_at_events``, ``mean_at_events`` (the mean over the events of
+    each event's largest step), ``max_between_events`` (the largest step elsewhere: what the
+    signal changes by itself per sample) and ``events`` (how many). A continuous signal steps
+    at an event no more than between them; one that jumps when a new estimate arrives does."""
+    t = _times(t, None, "steps_at_events")
+    x = check_array(x, "steps_at_events: x")
+    x = x.reshape(len(x), -1) if x.ndim == 1 else x
+    if x.ndim != 2 or len(x) != len(t):
+        raise ValueError(f"steps_at_events: x must be (n,) or (n, m) with n = {len(t)} samples of t, got {x.shape}")
+    if len(t) < 2:
+        raise ValueError("steps_at_events: needs at least 2 samples")
+    window = int(window)
+    if window < 0:
+        raise ValueError(f"steps_at_events: window must be >= 0, got {window}")
+    step = np.abs(np.diff(x, axis=0)).max(axis=1)  # step[i - 1]: into sample i
+    events = frame_indices(t, period)[1:]
+    events = events[events >= 1]
+    at = np.zeros(len(step), dtype=bool)
+    per_event = []
+    for i in events:
+        lo, hi = max(i - 1 - window, 0), min(i - 1 + window, len(step) - 1)
+        at[lo:hi + 1] = True
+        per_event.append(step[lo:hi + 1].max())
+    return {"max_at_events": float(step[at].max()) if at.any() else 0.0,
+            "mean_at_events": float(np.mean(per_event)) if per_event else 0.0,
+            "max_between_events": float(step[~at].max()) if (~at).any() else 0.0,
+            "events": int(len(per_event))}
 
 class MethodTimer:
     """Records the wall-clock time (``wall_ns``) and, with ``cpu``, the thread CPU time (``cpu_ns``)

@@ -39,19 +39,32 @@ def setup():
 
 
 def frame_steps(log: dict, period: float, peaks=None) -> dict:
-    """The steps of the commanded velocity and acceleration into the first log sample after each
-    camera frame k >= 1 (where the GPR's new goal, duration and weights reach the DMP), largest
-    over the joints, relative to ``peaks`` = (peak |v_desired|, peak |a_desired|) (default: the
-    run's own): ``v_max``, ``v_mean``, ``a_max``, ``a_mean`` over the frames. A jump of the command
-    at the frames shows here; q_desired itself is the DMP's continuous state and cannot step."""
-    from drake_dmp.analysis import frame_indices
+    """The steps of the commanded velocity and acceleration at the camera frames k >= 1 (where the
+    GPR's new goal, duration and weights reach the DMP; drake_dmp.analysis.steps_at_events),
+    relative to ``peaks`` = (peak |v_desired|, peak |a_desired|) (default: the run's own):
+    ``v_max``, ``v_mean``, ``a_max``, ``a_mean`` over the frames."""
+    from drake_dmp.analysis import steps_at_events
 
-    t, v, a = log["t"], log["v_desired"], log["a_desired"]
-    fr = frame_indices(t, period)[1:]
-    peak_v, peak_a = (np.abs(v).max(), np.abs(a).max()) if peaks is None else peaks
-    dv = np.abs(v[fr] - v[fr - 1]).max(axis=1) / peak_v
-    da = np.abs(a[fr] - a[fr - 1]).max(axis=1) / peak_a
-    return {"v_max": dv.max(), "v_mean": dv.mean(), "a_max": da.max(), "a_mean": da.mean()}
+    peak_v, peak_a = (np.abs(log["v_desired"]).max(), np.abs(log["a_desired"]).max()) if peaks is None else peaks
+    v, a = steps_at_events(log["t"], log["v_desired"], period), steps_at_events(log["t"], log["a_desired"], period)
+    return {"v_max": v["max_at_events"] / peak_v, "v_mean": v["mean_at_events"] / peak_v,
+            "a_max": a["max_at_events"] / peak_a, "a_mean": a["mean_at_events"] / peak_a}
+
+
+def test_steps_at_events_sees_a_jump_and_not_a_ramp():
+    from drake_dmp.analysis import steps_at_events
+
+    t = np.arange(0, 0.9995, 0.001)  # 0 .. 0.999 s
+    ramp = np.column_stack([2.0 * t, -t])  # continuous: 2 mrad per sample everywhere
+    out = steps_at_events(t, ramp, 0.1)
+    assert out["events"] == 9  # frames k = 1..9 inside [0, 1)
+    assert out["max_at_events"] == pytest.approx(0.002) and out["max_between_events"] == pytest.approx(0.002)
+    jumps = ramp + 0.05 * np.floor(t / 0.1 + 1e-9)[:, None]  # +50 mrad at every frame
+    out = steps_at_events(t, jumps, 0.1)
+    assert out["max_at_events"] == pytest.approx(0.052) and out["mean_at_events"] == pytest.approx(0.052)
+    assert out["max_between_events"] == pytest.approx(0.002)
+    with pytest.raises(ValueError, match="x must be"):
+        steps_at_events(t, ramp[:-1], 0.1)
 
 
 # ------------------------------------------------------------------------------ config
@@ -177,15 +190,42 @@ def test_static_object_reached_like_the_nearest_demonstrations(setup):
     assert out["final_vision_error_mm"] > 4.3 * out["final_error_mm"]  # measured 18.0 mm = 5.17 x
     # The goal filter smooths the command at the camera frames, where the GPR's goal, duration
     # and weights change with the vision noise: against the same reach without it (measured mean
-    # acceleration step at the frames 0.096 vs 0.326 of the peak, velocity step 0.0042 vs 0.0082).
+    # acceleration step at the frames 0.097 vs 0.345 of the peak, velocity step 0.0049 vs 0.0114).
     period = setup.vision_config.period
     unfiltered = hv.simulate_arm(setup, motion=ObjectMotionConfig(waypoints=[out["object"]], times=[0.0]),
                                  goal_filter_time_constant=0.0)
     filtered, baseline = frame_steps(logs["static"], period), frame_steps(unfiltered.arrays(), period)
-    assert filtered["a_mean"] < 0.116 and filtered["v_max"] < 0.026  # measured 0.096, 0.021
-    assert baseline["a_mean"] > 2.8 * filtered["a_mean"]  # measured 3.40 x
-    assert baseline["v_mean"] > 1.6 * filtered["v_mean"]  # measured 1.96 x
+    assert filtered["a_mean"] < 0.117 and filtered["v_max"] < 0.032  # measured 0.097, 0.026
+    assert baseline["a_mean"] > 2.8 * filtered["a_mean"]  # measured 3.54 x
+    assert baseline["v_mean"] > 1.6 * filtered["v_mean"]  # measured 2.35 x
     assert out["path_distance_to_nearest_mm"] < 0.391 * out["path_distance_to_farthest_mm"]  # measured 0.325 x
+
+
+def test_smoothness_metrics_fail_for_the_no_filter_baseline(setup):
+    """The metrics that replace the q_desired-step ratio (which was 1.000 for any design): the
+    no-filter design fails them, the goal filter alone fails the acceleration limit (it smooths g,
+    not tau and w), goal filter + query low-pass passes all (static reach of 3.2b, same seeds)."""
+    from drake_dmp.experiments.hoap3_vision.behaviours import smoothness_by_design
+    from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics
+
+    c, period = setup.config, setup.vision_config.period
+    motion = ObjectMotionConfig(waypoints=[c.static_object], times=[0.0])
+    designs = {"goal_filter": {}, "no_filter": dict(goal_filter_time_constant=0.0),
+               "goal_and_query_filter": dict(query_filter_time_constant=0.05)}
+    metrics = {name: reach_metrics(hv.simulate_arm(setup, motion=motion, **kw), c.time_step, period=period)
+               for name, kw in designs.items()}
+    verdict = smoothness_by_design(metrics, c.smoothness)
+    none, goal, both = verdict["no_filter"], verdict["goal_filter"], verdict["goal_and_query_filter"]
+    # Measured (small setup; no filter, goal filter, both): a step / peak 1.14, 1.01, 0.050; v step /
+    # peak 0.034, 0.026, 0.0068; RMS jerk vs no filter 1, 0.40, 0.034; a step over between 37, 6.9, 0.94.
+    assert not none["smooth"] and not none["acceleration_ok"] and not none["jerk_ok"] and not none["velocity_ok"]
+    assert none["acceleration_step_over_peak"] > 3 * c.smoothness.acceleration_step_over_peak
+    assert not goal["acceleration_ok"] and goal["jerk_ok"]
+    assert both["smooth"] and both["acceleration_step_over_peak"] < 0.4 * c.smoothness.acceleration_step_over_peak
+    assert both["rms_jerk_vs_baseline"] < 0.1
+    # The same numbers at a continuous command and at a jumping one: over the steps between frames.
+    assert metrics["goal_and_query_filter"]["acceleration_step_over_between"] < 1.5
+    assert metrics["no_filter"]["acceleration_step_over_between"] > 10
 
 
 def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
@@ -195,13 +235,13 @@ def test_moving_object_adapts_without_jumps_and_ends_on_the_object(setup):
     assert out["original_plan_final_error_mm"] > 106  # the plan made at the start would miss it: 128 mm
     assert g["final_error_mm"] < 7.7  # measured 6.37 mm
     # No jumps: the goal filter smooths the command at the camera frames against the same reach
-    # without it (measured mean acceleration step 0.092 vs 0.275 of the peak, velocity 0.0030 vs 0.0044).
+    # without it (measured mean acceleration step 0.095 vs 0.292 of the peak, velocity 0.0035 vs 0.0057).
     period = setup.vision_config.period
     unfiltered = hv.simulate_arm(setup, motion=setup.config.moving, goal_filter_time_constant=0.0)
     filtered, baseline = frame_steps(logs["moving"], period), frame_steps(unfiltered.arrays(), period)
-    assert filtered["a_mean"] < 0.111 and filtered["v_max"] < 0.017  # measured 0.092, 0.0141
-    assert baseline["a_mean"] > 2.48 * filtered["a_mean"]  # measured 2.98 x
-    assert baseline["v_mean"] > 1.2 * filtered["v_mean"]  # measured 1.45 x
+    assert filtered["a_mean"] < 0.115 and filtered["v_max"] < 0.023  # measured 0.095, 0.0193
+    assert baseline["a_mean"] > 2.48 * filtered["a_mean"]  # measured 3.07 x
+    assert baseline["v_mean"] > 1.3 * filtered["v_mean"]  # measured 1.60 x
     assert g["max_q_desired_step_mrad"] < 1.92  # measured 1.59 mrad per 1 ms step
     assert g["peak_actuation_Nm"] < 0.6  # measured 0.499 N m
 
@@ -238,17 +278,17 @@ def test_vision_faults_do_not_make_the_arm_jump(setup):
     assert f["frames_outlier"] == 3 and f["frames_rejected"] >= f["frames_outlier_not_dropped"]  # measured 3, 3
     assert f["max_q_desired_step_mrad"] < 1.36 * out["reference"]["max_q_desired_step_mrad"]  # 1.79 vs 1.59
     # No jump at the camera frames, relative to the fault-free reach's peaks: the largest velocity
-    # step 1.6x the reference's (the catch-up after the burst), where the same faults without the
-    # outlier gate step 6.4x more (measured 0.0226, 0.0141, 0.146 of the peak velocity).
+    # step 1.85x the reference's (the catch-up after the burst), where the same faults without the
+    # outlier gate step 4.1x more (measured 0.0357, 0.0193, 0.146 of the peak velocity).
     period = setup.vision_config.period
     ref = logs["faults_reference"]
     peaks = (np.abs(ref["v_desired"]).max(), np.abs(ref["a_desired"]).max())
     no_gate = hv.simulate_arm(setup, motion=setup.config.moving, faults=setup.config.faults,
                               vision_config=dataclasses.replace(setup.vision_config, reject_outliers=False))
     gated = frame_steps(logs["faults"], period, peaks)
-    assert gated["v_max"] < 1.92 * frame_steps(ref, period, peaks)["v_max"]  # measured 1.60 x
-    assert gated["v_max"] < 0.028 and gated["a_mean"] < 0.083  # measured 0.0226, 0.0686
-    assert frame_steps(no_gate.arrays(), period, peaks)["v_max"] > 5.3 * gated["v_max"]  # measured 6.45 x
+    assert gated["v_max"] < 2.2 * frame_steps(ref, period, peaks)["v_max"]  # measured 1.85 x
+    assert gated["v_max"] < 0.043 and gated["a_mean"] < 0.1  # measured 0.0357, 0.0832
+    assert frame_steps(no_gate.arrays(), period, peaks)["v_max"] > 3.4 * gated["v_max"]  # measured 4.08 x
     assert f["final_hand_vs_reference_mm"] < 0.24  # measured 0.199 mm
     assert f["final_error_mm"] < 7.5  # measured 6.17 mm
 

@@ -12,14 +12,15 @@ from drake_dmp.analysis import path_distance, resample_by_arc_length
 from drake_dmp.dmp import rollout
 from drake_dmp.experiments.hoap3_vision.demos import Setup, fk_left, fk_right
 from drake_dmp.experiments.hoap3_vision.loop import simulate_arm, simulate_walking
-from drake_dmp.experiments.hoap3_vision.metrics import fault_metrics, reach_metrics, round_floats, walking_metrics
+from drake_dmp.experiments.hoap3_vision.metrics import (fault_metrics, reach_metrics, round_floats,
+                                                        smoothness_verdict, walking_metrics)
 from drake_dmp.grids import grid_points
 from drake_dmp.loo import trajectory_error
 from drake_dmp.mpg import encode_database
 from drake_dmp.robots import HOAP3_MIRROR, hoap3_arm_limits
 from drake_dmp.systems.sources import ObjectMotionConfig
 
-__all__ = ["training_and_loo", "static_object", "accuracy_map", "moving_object", "walk_and_reach", "left_arm",
+__all__ = ["smoothness_by_design", "training_and_loo", "static_object", "accuracy_map", "moving_object", "walk_and_reach", "left_arm",
            "vision_faults", "log_path"]
 
 
@@ -39,6 +40,14 @@ def _cached_run(setup: Setup, key: str, make):
 
 def _static_motion(p) -> ObjectMotionConfig:
     return ObjectMotionConfig(waypoints=[list(map(float, p))], times=[0.0])
+
+
+def smoothness_by_design(metrics: dict, limits) -> dict:
+    """design -> :func:`~.metrics.smoothness_verdict` against the "no_filter" design of the same
+    run (metrics: design -> reach_metrics with the period); {} without that baseline."""
+    if "no_filter" not in metrics:
+        return {}
+    return {name: round_floats(smoothness_verdict(m, metrics["no_filter"], limits)) for name, m in metrics.items()}
 
 
 def training_and_loo(setup: Setup):
@@ -98,8 +107,10 @@ def static_object(setup: Setup):
     c = setup.config
     p = np.asarray(c.static_object, dtype=float)
     run = simulate_arm(setup, motion=_static_motion(p))
-    metrics = reach_metrics(run, c.time_step)
-    variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step))
+    period = setup.vision_config.period
+    metrics = reach_metrics(run, c.time_step, period=period)
+    variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step,
+                                                 period=period))
                 for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)), ("goal_and_query_filter", dict(
                     query_filter_time_constant=c.compare_query_filter_time_constant))) if c.compare_filters}
     order = np.argsort(np.linalg.norm(setup.targets - p, axis=1))
@@ -114,6 +125,7 @@ def static_object(setup: Setup):
            "path_distance_to_nearest_mm": 1e3 * float(np.mean(d_gen)),
            "path_distance_between_nearest_mm": 1e3 * float(np.mean(d_pairs)) if d_pairs else float("nan"),
            "path_distance_to_farthest_mm": 1e3 * float(np.mean(d_far)), "variants": variants,
+           "smoothness": smoothness_by_design({"goal_filter": metrics, **variants}, c.smoothness),
            "log": log_path("static")}
     return out, {"static": run.arrays()}
 
@@ -165,14 +177,16 @@ def moving_object(setup: Setup):
         variants["goal_and_query_filter"] = dict(query_filter_time_constant=c.compare_query_filter_time_constant)
     runs = {name: _cached_run(setup, f"moving_{name}", lambda kw=kw: simulate_arm(setup, motion=motion, **kw))
             for name, kw in variants.items()}
-    metrics = {name: round_floats(reach_metrics(run, c.time_step)) for name, run in runs.items()}
+    metrics = {name: round_floats(reach_metrics(run, c.time_step, period=setup.vision_config.period))
+               for name, run in runs.items()}
     run = runs["goal_filter"]
     t_plan, y_plan, _, _ = rollout(run.initial_params, dt=c.time_step, duration=run.t[-1], y0=run.q0)
     plan_hand = fk_right(y_plan)
     out = {"waypoints": motion.waypoints, "times": motion.times,
            "object_travel_mm": 1e3 * float(np.linalg.norm(np.subtract(motion.waypoints[-1], motion.waypoints[0]))),
            "original_plan_final_error_mm": 1e3 * float(np.linalg.norm(plan_hand[-1] - run.p_true[-1])),
-           "variants": metrics, "goal_filter_time_constant": c.goal_filter_time_constant,
+           "variants": metrics, "smoothness": smoothness_by_design(metrics, c.smoothness),
+           "goal_filter_time_constant": c.goal_filter_time_constant,
            "query_filter_time_constant": c.compare_query_filter_time_constant, "log": log_path("moving")}
     return out, {"moving": {**run.arrays(), "plan_t": t_plan, "plan_hand": plan_hand},
                  **{f"moving_{name}": r.arrays() for name, r in runs.items() if name != "goal_filter"}}
@@ -192,7 +206,8 @@ def left_arm(setup: Setup):
     p_left = HOAP3_MIRROR * p_right
     left = simulate_arm(setup, side="left", motion=_static_motion(p_left))
     right = simulate_arm(setup, side="right", motion=_static_motion(p_right))
-    ml, mr = reach_metrics(left, c.time_step), reach_metrics(right, c.time_step)
+    period = setup.vision_config.period
+    ml, mr = reach_metrics(left, c.time_step, period=period), reach_metrics(right, c.time_step, period=period)
     # The mirrored database is the exact mirror image of the right one.
     grid = grid_points(setup.box_lo, setup.box_hi, 2 * c.accuracy_spacing, whole=False)
     g_right = setup.mpg("vision").query_vector(grid)[:, 1:5]
@@ -236,7 +251,7 @@ def vision_faults(setup: Setup):
     out = {"dropped_frames_scheduled": list(f.dropped_frames), "outlier_frames_scheduled": list(f.outlier_frames),
            "dropout_probability": f.dropout_probability, "outlier_probability": f.outlier_probability,
            "outlier_magnitude_m": f.outlier_magnitude, "outlier_gate_m": setup.vision_config.outlier_gate,
-           "reference": round_floats(reach_metrics(ref, c.time_step))}
+           "reference": round_floats(reach_metrics(ref, c.time_step, period=period))}
     for name, run in runs.items():
         out[name] = fault_metrics(run, ref, period=period, dropout_probability=f.dropout_probability,
                                   outlier_probability=f.outlier_probability, dt=c.time_step)

@@ -13,6 +13,7 @@ from drake_dmp.systems.sources import ObjectMotionConfig
 from drake_dmp.systems.vision import VisionConfig
 
 __all__ = ["BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig", "FaultConfig",
+           "SmoothnessLimits",
            "load_config", "config_from_dict"]
 
 BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
@@ -52,6 +53,19 @@ class FaultConfig:
     dropout_probability: float = 0.1  # random dropouts on top of the burst (the same for outliers below)
     outlier_probability: float = 0.02
     compare_without_gate: bool = True  # also run with the outlier gate off
+
+
+@dataclass
+class SmoothnessLimits:
+    """When the command of a closed loop counts as smooth at the camera frames (:func:`.metrics.
+    smoothness_verdict`). A continuous command changes per 1 ms sample by its peak derivative x
+    1 ms: for our ~1 s reaches (peak |v| ~0.6 rad/s, |a| ~4 rad/s^2, |jerk| ~250 rad/s^3 as
+    planned) about 0.6% of its peak velocity and 7% of its peak acceleration. The limits are
+    about 3x that, fixed before looking at any filter: a step beyond them is a jump."""
+
+    velocity_step_over_peak: float = 0.02
+    acceleration_step_over_peak: float = 0.25
+    rms_jerk_over_baseline: float = 0.5  # the RMS commanded jerk at most half the no-filter design's
 
 
 @dataclass
@@ -103,6 +117,7 @@ class Hoap3VisionConfig:
     query_filter_time_constant: float = 0.0  # > 0: a first-order low-pass on the vision estimate before the GPR (s)
     compare_query_filter_time_constant: float = 0.05
     compare_filters: bool = True  # static and moving also without the goal filter and with the query low-pass
+    smoothness: SmoothnessLimits = field(default_factory=SmoothnessLimits)
     gpr_sampled: bool = False  # False: GprQuerySystem (recomputed at every camera frame); True: SampledGprQuerySystem
     settle_time: float = 1.0  # simulated beyond the generalized duration (s)
     vision_seed: int = 7  # of the vision noise in the closed loops
@@ -128,6 +143,8 @@ class Hoap3VisionConfig:
                                    "along_fraction", "joint_noise_std", "goal_filter_time_constant",
                                    "query_filter_time_constant", "compare_query_filter_time_constant"),
                      at_least={"deviation_modes": 1})
+        check_fields(self.smoothness, positive=("velocity_step_over_peak", "acceleration_step_over_peak",
+                                                "rms_jerk_over_baseline"))
         check_fields(self.walking, vectors={"object_W": 3, "base_stiffness": 3},
                      positive=("step_duration", "pause_duration", "step_length", "max_turn_deg", "max_time",
                                "settle_time"))

@@ -3,10 +3,11 @@
 
 import numpy as np
 
-from drake_dmp.analysis import frame_indices, settling_time, switch_times, tracking_error
+from drake_dmp.analysis import frame_indices, settling_time, steps_at_events, switch_times, tracking_error
 from drake_dmp.dmp import rollout
 
-__all__ = ["reach_metrics", "reach_index", "walking_metrics", "fault_metrics", "round_floats"]
+__all__ = ["reach_metrics", "command_smoothness", "smoothness_verdict", "reach_index", "walking_metrics",
+           "fault_metrics", "round_floats"]
 
 
 def round_floats(d: dict, digits: int = 4) -> dict:
@@ -14,9 +15,51 @@ def round_floats(d: dict, digits: int = 4) -> dict:
     return {k: (round(v, digits) if isinstance(v, float) else v) for k, v in d.items()}
 
 
-def reach_metrics(run, dt: float) -> dict:
-    """Final errors, peak velocities, commanded jerk and the largest step of q_desired of an arm
-    run (``run.fk``, ``initial_params``, ``q0`` and the logged arrays; ``dt`` the log period)."""
+def command_smoothness(t, v_desired, a_desired, period: float) -> dict:
+    """How the DMP's command changes at the camera frames (``period``), where the GPR's new goal,
+    duration and weights arrive (:func:`drake_dmp.analysis.steps_at_events`, largest over the
+    joints): the largest step of the commanded velocity and acceleration into a sample at a
+    frame, each over the movement's peak |v_desired|, |a_desired| (``*_over_peak``), the mean
+    over the frames, and over the largest step between frames (``*_over_between``: about 1 for
+    a continuous command, large for one that jumps). q_desired itself is the DMP's continuous
+    state and cannot step; v_desired = z / tau steps only with tau; a_desired steps with g, w
+    and tau unless they change continuously."""
+    out = {}
+    for name, x, unit in (("velocity", v_desired, "rad_s"), ("acceleration", a_desired, "rad_s2")):
+        steps, peak = steps_at_events(t, x, period), max(float(np.max(np.abs(x))), 1e-12)
+        out.update({f"{name}_step_at_frames_{unit}": steps["max_at_events"],
+                    f"{name}_step_over_peak": steps["max_at_events"] / peak,
+                    f"{name}_step_mean_over_peak": steps["mean_at_events"] / peak,
+                    f"{name}_step_over_between": steps["max_at_events"] / max(steps["max_between_events"], 1e-12)})
+    return out
+
+
+def smoothness_verdict(design: dict, baseline: dict, limits) -> dict:
+    """Pass/fail of a design's command against fixed limits and against the no-filter baseline
+    of the same run (both dicts of :func:`reach_metrics` with ``period``): ``velocity_ok``:
+    velocity step over peak <= ``limits.velocity_step_over_peak``; ``acceleration_ok``: the same
+    for the acceleration; ``jerk_ok``: RMS commanded jerk <= ``limits.rms_jerk_over_baseline`` x
+    the baseline's; ``smooth`` all three. Also the design over the baseline for each number
+    (``*_vs_baseline``). The baseline itself fails ``jerk_ok`` by definition (ratio 1): a design
+    must be better than no filter."""
+    ratio = lambda key: float(design[key] / max(baseline[key], 1e-12))  # noqa: E731
+    out = {"velocity_step_over_peak": design["velocity_step_over_peak"],
+           "acceleration_step_over_peak": design["acceleration_step_over_peak"],
+           "velocity_step_vs_baseline": ratio("velocity_step_at_frames_rad_s"),
+           "acceleration_step_vs_baseline": ratio("acceleration_step_at_frames_rad_s2"),
+           "rms_jerk_vs_baseline": ratio("rms_commanded_jerk_rad_s3"),
+           "peak_jerk_vs_baseline": ratio("peak_commanded_jerk_rad_s3"),
+           "velocity_ok": bool(design["velocity_step_over_peak"] <= limits.velocity_step_over_peak),
+           "acceleration_ok": bool(design["acceleration_step_over_peak"] <= limits.acceleration_step_over_peak)}
+    out["jerk_ok"] = bool(out["rms_jerk_vs_baseline"] <= limits.rms_jerk_over_baseline)
+    out["smooth"] = bool(out["velocity_ok"] and out["acceleration_ok"] and out["jerk_ok"])
+    return out
+
+
+def reach_metrics(run, dt: float, *, period: float | None = None) -> dict:
+    """Final errors, peak velocities, commanded jerk of an arm run (``run.fk``,
+    ``initial_params``, ``q0`` and the logged arrays; ``dt`` the log period) and, with the
+    camera ``period``, :func:`command_smoothness`."""
     final_hand = run.hand[-1]
     p_end = run.p_true[-1]
     dq = np.abs(np.diff(run.q_desired, axis=0))
@@ -40,13 +83,13 @@ def reach_metrics(run, dt: float) -> dict:
         "peak_commanded_velocity_rad_s": float(np.max(np.abs(run.v_desired))),
         "peak_hand_speed_m_s": float(np.max(hand_speed)),
         "max_q_desired_step_mrad": 1e3 * float(dq.max()),
-        "max_q_desired_step_over_peak_velocity": float(dq.max() / max(np.max(np.abs(run.v_desired)) * dt, 1e-12)),
         "peak_commanded_jerk_rad_s3": float(np.max(np.abs(jerk))),
         "rms_commanded_jerk_rad_s3": float(np.sqrt(np.mean(np.sum(jerk ** 2, axis=1)))),
         "max_goal_step_mm": 1e3 * float(np.max(np.linalg.norm(np.diff(run.fk(run.goal), axis=0), axis=1))),
         "peak_actuation_Nm": float(np.max(np.abs(run.actuation))),
         "wall_s": run.wall_seconds,
         "realtime_factor": float(run.t[-1] / run.wall_seconds) if run.wall_seconds > 0 else float("nan"),
+        **(command_smoothness(run.t, run.v_desired, run.a_desired, period) if period else {}),
     }
 
 
@@ -96,7 +139,7 @@ def fault_metrics(run, ref, *, period: float, dropout_probability: float, outlie
     outlier = u[:, 1] < outlier_probability
     invalid = run.valid[fr] < 0.5
     first_fault = int(np.argmax(run.valid < 0.5)) if np.any(run.valid < 0.5) else len(run.t)
-    return {**round_floats(reach_metrics(run, dt)),
+    return {**round_floats(reach_metrics(run, dt, period=period)),
             "same_noise_as_reference_until_first_fault": bool(
                 np.array_equal(run.query[:first_fault], ref.query[:first_fault])),
             "first_fault_s": float(run.t[min(first_fault, len(run.t) - 1)]),

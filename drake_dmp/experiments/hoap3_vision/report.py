@@ -13,8 +13,6 @@ __all__ = ["write_sections"]
 
 #: The 1 cm the paper's grasps need: "ends on the object" is said below it.
 _ON_OBJECT_MM = 10.0
-#: The largest q_desired step is "no jump" when it is the peak commanded velocity x 1 step.
-_NO_JUMP_RATIO = 1.0 + 1e-6
 #: Rows of the closed-loop tables: (key of the numbers, label, format).
 _REACH_ROWS = (("final_error_mm", "final hand-object distance (mm)", ".2f"),
                ("final_vision_error_mm", "final error of the vision estimate (mm)", ".1f"),
@@ -25,7 +23,9 @@ _REACH_ROWS = (("final_error_mm", "final hand-object distance (mm)", ".2f"),
                ("peak_joint_velocity_rad_s", "peak joint velocity (rad/s)", ".2f"),
                ("peak_hand_speed_m_s", "peak hand speed (m/s)", ".2f"),
                ("max_q_desired_step_mrad", "largest step of q_desired per ms (mrad)", ".2f"),
-               ("max_q_desired_step_over_peak_velocity", "... / (peak commanded velocity x 1 ms)", ".3f"),
+               ("velocity_step_over_peak", "largest step of v_desired at a camera frame / its peak", ".3f"),
+               ("acceleration_step_over_peak", "largest step of a_desired at a camera frame / its peak", ".3f"),
+               ("acceleration_step_over_between", "... / its largest step between frames", ".1f"),
                ("peak_commanded_jerk_rad_s3", "peak commanded joint jerk (rad/s^3)", ".0f"),
                ("rms_commanded_jerk_rad_s3", "RMS commanded joint jerk (rad/s^3)", ".0f"),
                ("max_goal_step_mm", "largest step of FK(g) between frames (mm)", ".1f"),
@@ -46,6 +46,42 @@ def _runs_table(columns: dict, rows=_REACH_ROWS) -> str:
     """One column per run (label -> its numbers), one row per (key, label, format); blank if missing."""
     return _table(("",) + tuple(columns), [(label, *(format(m[key], fmt) if key in m else "" for m in columns.values()))
                                            for key, label, fmt in rows])
+
+
+_STEP_KEYS = ("final_error_mm", "velocity_step_over_peak", "acceleration_step_over_peak", "max_q_desired_step_mrad")
+_DESIGNS = {"goal_filter": "goal filter (default)", "no_filter": "no filter (baseline)",
+            "goal_and_query_filter": "goal filter + query low-pass"}
+
+
+def smoothness_text(smoothness: dict, limits) -> str:
+    """The pass/fail table of the designs' commands at the camera frames (numbers
+    ``smoothness``: design -> smoothness_verdict) and what makes a run fail; "" without it."""
+    if not smoothness:
+        return ""
+    ok = lambda flag: "pass" if flag else "**FAIL**"  # noqa: E731
+    rows = [(_DESIGNS.get(name, name), f"{v['velocity_step_over_peak']:.3f} ({ok(v['velocity_ok'])})",
+             f"{v['acceleration_step_over_peak']:.3f} ({ok(v['acceleration_ok'])})",
+             f"{v['rms_jerk_vs_baseline']:.2f} ({ok(v['jerk_ok'])})", ok(v["smooth"]))
+            for name, v in smoothness.items()]
+    text = ("Smoothness of the command at the camera frames, against fixed limits and the no-filter baseline of "
+            f"the same run. A run **fails** if v_desired steps by more than {limits.velocity_step_over_peak:g} or "
+            f"a_desired by more than {limits.acceleration_step_over_peak:g} of its peak at a frame, or if its RMS "
+            f"jerk is above {limits.rms_jerk_over_baseline:g} x the baseline's:\n\n"
+            + _table(("design", "v step / peak", "a step / peak", "RMS jerk / baseline", "verdict"), rows))
+    passing = [_DESIGNS.get(n, n) for n, v in smoothness.items() if v["smooth"]]
+    text += (f"Smooth: {', '.join(passing)}. " if passing else "No design is smooth. ")
+    if not smoothness.get("goal_filter", {"smooth": True})["smooth"]:
+        text += ("The goal filter alone smooths g but not the duration and the weights, so a_desired still steps "
+                 "at the frames. ")
+    return text + "\n\n"
+
+
+def _smooth_note(smoothness: dict) -> str:
+    """The comparison-row note: which designs' commands pass the smoothness limits."""
+    if not smoothness:
+        return ""
+    return "smooth command: " + ", ".join(f"{_DESIGNS.get(n, n).split(' (')[0]} {'yes' if v['smooth'] else 'no'}"
+                                          for n, v in smoothness.items())
 
 
 def _loo_flat(loo: dict) -> bool:
@@ -134,7 +170,8 @@ def _static_section(report, c, out, logs, n_basis, box):
     columns = {"goal filter": out, **{{"no_filter": "no filter", "goal_and_query_filter": "query low-pass"}[k]: m
                                       for k, m in v.items()}}
     report.add_section("3.2b Static object: closed-loop reach with vision", key="3.2b",
-                       markdown=text + "\n\n" + _runs_table(columns))
+                       markdown=text + "\n\n" + _runs_table(columns)
+                       + smoothness_text(out.get("smoothness", {}), c.smoothness))
     report.add_figure("fig32b_static_object", figures.static_figure(out, logs, **box), caption=(
         "Static object: the closed-loop hand path (green) with the nearest demonstrations (blue), the object "
         "(x) and the vision estimates (red, every frame)."))
@@ -186,13 +223,7 @@ def _moving_section(report, c, out, logs, box):
             f"and weights of the running DMP. The plan made at the start would end "
             f"{out['original_plan_final_error_mm']:.0f} mm from the object; the adapted reach ends "
             f"**{g['final_error_mm']:.2f} mm** from it.\n\n" + _runs_table({names[k]: m[k] for k in m}))
-    if g["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO:
-        text += (f"No jumps in the commanded position: its largest step is the peak commanded velocity x 1 ms, "
-                 f"while the GPR goal moves by up to {g['max_goal_step_mm']:.0f} mm between frames.")
-    else:
-        text += "The commanded position jumps (ratio above 1)."
-    text += (" The commanded acceleration still steps at the frames (the filter acts on g only, not on the "
-             "duration and the weights): the peak jerk.")
+    text += smoothness_text(out.get("smoothness", {}), c.smoothness)
     if "goal_and_query_filter" in m:
         lowers = g["rms_commanded_jerk_rad_s3"] < m["no_filter"]["rms_commanded_jerk_rad_s3"]
         text += (f" The goal filter {'lowers' if lowers else 'does not lower'} the RMS jerk"
@@ -207,7 +238,7 @@ def _moving_section(report, c, out, logs, box):
     report.add_comparison_row("moving object: hand ends on it", "yes (Fig. 10)",
                               f"{'' if ends_on else 'no: '}{g['final_error_mm']:.1f} mm after "
                               f"{out['object_travel_mm']:.0f} mm of motion",
-                              f"largest q_desired step {g['max_q_desired_step_mrad']:.2f} mrad/ms")
+                              _smooth_note(out.get("smoothness", {})))
     report.add_results("3.2d", out)
 
 
@@ -284,7 +315,10 @@ _FAULT_ROWS = (("frames", "camera frames", "d"), ("frames_dropped", "... dropped
 def _faults_section(report, c, out, logs):
     fa, period = out["faults"], c.vision.period
     dropped = out["dropped_frames_scheduled"]
-    no_jump = fa["max_q_desired_step_over_peak_velocity"] <= _NO_JUMP_RATIO
+    lim = c.smoothness  # the command jumps at a frame when a step is above the smoothness limits (3.2d)
+    no_jump = (fa["velocity_step_over_peak"] <= lim.velocity_step_over_peak
+               and fa["acceleration_step_over_peak"] <= lim.acceleration_step_over_peak)
+    ref_jumps = out["reference"]["acceleration_step_over_peak"] > lim.acceleration_step_over_peak
     burst = (f"a burst of {len(dropped)} dropped frames ({dropped[0]}..{dropped[-1]}: {dropped[0] * period:.2f} to "
              f"{(dropped[-1] + 1) * period:.2f} s)" if dropped else "no scheduled dropped frames")
     columns = {"no faults": out["reference"], "faults, gate on": fa, **(
@@ -293,10 +327,11 @@ def _faults_section(report, c, out, logs):
             f"{100 * out['outlier_magnitude_m']:.0f} cm, random dropouts (p = {out['dropout_probability']:g}) and "
             f"outliers (p = {out['outlier_probability']:g}), same noise seed. NoisyVision holds the last valid "
             f"estimate and rejects frames more than {100 * out['outlier_gate_m']:.0f} cm from it.\n\n"
-            + _runs_table(columns, _FAULT_ROWS + _REACH_ROWS[:1] + _REACH_ROWS[7:9])
-            + ("The query jumps when the burst ends (the object moved meanwhile) but the command does not: its "
-               "largest step is the peak commanded velocity x 1 ms, a faster catch-up" if no_jump
-               else "The command jumps")
+            + _runs_table(columns, _FAULT_ROWS + tuple(r for r in _REACH_ROWS if r[0] in _STEP_KEYS))
+            + ("The query jumps when the burst ends (the object moved meanwhile) but the command stays within the "
+               "smoothness limits of 3.2d" if no_jump else
+               "The command steps beyond the smoothness limits of 3.2d at the frames"
+               + (" (as the fault-free reach with this design already does)" if ref_jumps else ""))
             + ("; the reach still ends on the object." if fa["final_error_mm"] < _ON_OBJECT_MM
                else "; the reach ends off the object."))
     if fa["max_hand_vs_reference_mm"] > fa["final_hand_vs_reference_mm"]:
