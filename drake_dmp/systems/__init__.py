@@ -19,6 +19,10 @@ from drake_dmp.systems.builders import (
     OBSERVERS, ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
     add_interaction_control, add_loggers, add_meshcat_replay, add_robot, add_switching_primitives, build_closed_loop,
     start_plant_at)
+from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoTriangulator,
+                                      StereoTriangulatorConfig, detect_blob)
+from drake_dmp.systems.builders.stereo import (SceneObjectConfig, StereoHeadConfig, StereoHeadHandles,
+                                               add_positioned_geometry, add_scene_objects, add_stereo_head)
 from drake_dmp.systems.control import (
     ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessMode, StiffnessSwitcher, StiffnessSwitcherConfig,
     VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
@@ -51,6 +55,10 @@ __all__ = [
     "PointInBodyFrame", "PrimitiveSelector", "ReachMode", "ReachSupervisor", "ReachSupervisorConfig",
     "SteppingPattern", "SteppingPatternConfig", "VisionFaultSchedule", "add_grasp_monitor", "add_primitive_selector",
     "ObjectMotionConfig", "ObjectMotionSource", "PerturbationSource", "PushConfig", "add_perturbation_source",
+    # The stereo camera chain (issue 13).
+    "BlobDetector", "BlobDetectorConfig", "PositionedGeometry", "StereoTriangulator", "StereoTriangulatorConfig",
+    "detect_blob", "SceneObjectConfig", "StereoHeadConfig", "StereoHeadHandles", "add_positioned_geometry",
+    "add_scene_objects", "add_stereo_head",
     # Wiring, handles, gains, simulation.
     "OBSERVERS", "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
     "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot", "add_switching_primitives",

@@ -12,6 +12,7 @@
     world -> hoap3_base_x (prismatic, world x) -> hoap3_base_y (prismatic, world y)
           -> hoap3_base_yaw (about world z, at height 0.30 m) -> base (the WAIST)
     base  -> chest (fixed, 0.035 m forward, 0.125 m up)     CHEST: x forward, y left, z up
+    chest -> head (fixed) -> head_camera_left, head_camera_right (camera mounts, fixed)
     chest -> r_shoulder_pitch -> r_shoulder_roll -> r_shoulder_torsion -> r_elbow -> right_hand
     chest -> l_shoulder_pitch -> l_shoulder_roll -> l_shoulder_torsion -> l_elbow -> left_hand
   With the base joints at zero the waist is at (0, 0, 0.30) and the chest at (0.035, 0, 0.425)
@@ -39,6 +40,7 @@
   <material name="hoap3_blue"><color rgba="0.2 0.3 0.65 1"/></material>
   <material name="hoap3_gray"><color rgba="0.35 0.35 0.38 1"/></material>
   <material name="hoap3_white"><color rgba="0.92 0.92 0.92 1"/></material>
+  <material name="hoap3_black"><color rgba="0.05 0.05 0.06 1"/></material>
   <!-- Planar base: world -> prismatic x -> prismatic y -> revolute yaw -> base (waist). -->
   <link name="base_x_link"/>
   <link name="base_y_link"/>
@@ -115,11 +117,6 @@
       <geometry><box size="0.10 0.14 0.15"/></geometry>
       <material name="hoap3_blue"/>
     </visual>
-    <visual name="chest_visual_1">
-      <origin xyz="-0.03 0 0.11" rpy="0 0 0"/>
-      <geometry><sphere radius="0.055"/></geometry>
-      <material name="hoap3_blue"/>
-    </visual>
     <collision name="chest_collision_0">
       <origin xyz="-0.035 0 -0.045" rpy="0 0 0"/>
       <geometry><box size="0.10 0.14 0.15"/></geometry>
@@ -134,6 +131,50 @@
       <material name="hoap3_gray"/>
     </visual>
   </link>
+  <!-- ================= head (stereo pair) ================= -->
+  <!-- The head is fixed on the chest (its mass is in the chest's 4.0 kg). Its frame is at
+       (-0.03, 0, 0.11) in CHEST with the chest's orientation. Two eyes (spheres of radius
+       0.012 m) sit on the front of the head at (0.015, +-0.03, 0.12) in CHEST (baseline
+       0.06 m). The camera mount frames head_camera_left / head_camera_right are the optical
+       centres at ZERO gaze, on the front of each eye (0.027, +-0.03, 0.12) in CHEST, in Drake's
+       camera convention (+z optical axis = chest +x, +x image right = chest -y, +y image down =
+       chest -z). drake_dmp.stereo.HOAP3_HEAD holds these numbers (tested against this file);
+       drake_dmp.systems.builders.add_stereo_head turns both cameras together about their eye
+       centres to a fixed gaze for a run (pan, tilt). -->
+  <joint name="head_joint" type="fixed">
+    <parent link="chest"/>
+    <child link="head"/>
+    <origin xyz="-0.03 0 0.11" rpy="0 0 0"/>
+  </joint>
+  <link name="head">
+    <visual name="head_visual_0">
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.09 0.11 0.10"/></geometry>
+      <material name="hoap3_blue"/>
+    </visual>
+    <visual name="head_visual_eye_left">
+      <origin xyz="0.045 0.03 0.01" rpy="0 0 0"/>
+      <geometry><sphere radius="0.012"/></geometry>
+      <material name="hoap3_black"/>
+    </visual>
+    <visual name="head_visual_eye_right">
+      <origin xyz="0.045 -0.03 0.01" rpy="0 0 0"/>
+      <geometry><sphere radius="0.012"/></geometry>
+      <material name="hoap3_black"/>
+    </visual>
+  </link>
+  <joint name="head_camera_left_joint" type="fixed">
+    <parent link="head"/>
+    <child link="head_camera_left"/>
+    <origin xyz="0.057 0.03 0.01" rpy="-1.5707963267948966 0 -1.5707963267948966"/>
+  </joint>
+  <link name="head_camera_left"/>
+  <joint name="head_camera_right_joint" type="fixed">
+    <parent link="head"/>
+    <child link="head_camera_right"/>
+    <origin xyz="0.057 -0.03 0.01" rpy="-1.5707963267948966 0 -1.5707963267948966"/>
+  </joint>
+  <link name="head_camera_right"/>
   <!-- ================= right arm ================= -->
   <joint name="r_shoulder_pitch" type="revolute">
     <parent link="chest"/>

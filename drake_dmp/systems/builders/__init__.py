@@ -3,9 +3,13 @@ caller's DiagramBuilder (none builds the diagram) and returns a small dataclass 
 
 Modules:
 
+- :mod:`.stereo`: the HOAP-3 stereo head (VTK renderer, two RgbdSensors, blob detectors, the
+  triangulator) and the coloured scene objects it looks at.
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
   interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
   vision chain, the HOAP-3 base, loggers and the Meshcat replay.
+- :mod:`.station`: the grasp station (iiwa + actuated gripper + table + free object in the
+  simulation plant; controller and observer on a control plant; gripper controller; outcome monitor).
 - :mod:`.switching`: the variants of the Sec. 3.3 loop and its grasp sequence (used by
   ``add_switching_primitives``).
 
@@ -23,4 +27,10 @@ from drake_dmp.systems.builders.closed_loop import (  # noqa: F401  (re-exported
 from drake_dmp.systems.builders.switching import (  # noqa: F401  (the Sec. 3.3 loop's variants and grasp)
     SWITCHING_VARIANTS, GraspingSwitchingHandles, switching_variant)
 
-__all__ = list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"]
+from drake_dmp.systems.builders.stereo import *  # noqa: F401,F403  (the HOAP-3 stereo head, issue 13)
+from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
+
+from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station, issue 12)
+from drake_dmp.systems.builders.station import __all__ as _station_all
+
+__all__ = list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all)

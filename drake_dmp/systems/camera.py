@@ -1,0 +1,421 @@
+"""The camera chain's LeafSystems: colour-blob detection, stereo triangulation, and coloured scene
+objects placed by a port (the geometry is in :mod:`drake_dmp.stereo`; wiring in
+:func:`drake_dmp.systems.builders.add_stereo_head`).
+
+* :class:`BlobDetector` -- one colour image (``ImageRgba8U``) -> ``detection`` =
+  [u, v, valid, n_pixels, n_blobs]: colour segmentation by an RGB box, connected components
+  (``scipy.ndimage.label``), the centroid of the largest component. A second component of the
+  same colour is counted (``n_blobs``) and, by default, makes the frame invalid (never averaged
+  into one centroid).
+* :class:`StereoTriangulator` -- two detections -> p_CO_estimated in the rig's frame C (the
+  CHEST frame of the HOAP-3 head) with the BELIEVED calibration (a :class:`~drake_dmp.stereo.StereoRig`),
+  at the camera period; holds the last valid estimate.
+* :class:`PositionedGeometry` -- a SceneGraph source with one coloured shape (the object, an
+  occluder, a distractor) whose position comes from an optional input port or from a context
+  parameter (:meth:`PositionedGeometry.set_position`): placing it on a 1 cm grid costs a
+  parameter write, moving it at 30 Hz is a connected source.
+
+Image noise: per-channel Gaussian noise of ``BlobDetectorConfig.noise_std`` (intensity units)
+added before segmentation, drawn from ``numpy.random.default_rng((noise_seed, camera_id,
+key))`` where ``key`` is the ``noise_key`` input (wired to the triangulator's ``frame_index``
+state output): a pure function of the context, the same frame always gets the same noise.
+"""
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (FramePoseVector, GeometryFrame, GeometryInstance, IllustrationProperties,
+                              PerceptionProperties, RenderLabel, Rgba)
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
+from pydrake.systems.sensors import ImageRgba8U
+
+from drake_dmp import stereo
+from drake_dmp.systems._ports import PortAccessors, eval_finite
+
+__all__ = [
+    "DETECTION_SIZE",
+    "BlobDetectorConfig",
+    "BlobDetection",
+    "detect_blob",
+    "BlobDetector",
+    "StereoTriangulatorConfig",
+    "StereoTriangulator",
+    "PositionedGeometry",
+]
+
+#: Entries of a ``detection`` vector: u, v (pixels), valid (0/1), n_pixels, n_blobs.
+DETECTION_SIZE = 5
+MULTIPLE_BLOB_POLICIES = ("reject", "largest")
+
+
+@dataclasses.dataclass
+class BlobDetectorConfig:
+    """Colour segmentation and validity rules of a :class:`BlobDetector` (RGB 0-255).
+
+    A pixel has the object's colour when its ``channel`` (0 red, 1 green, 2 blue) is at least
+    ``min_value`` and at least ``min_ratio`` times each other channel: a test of the hue, not the
+    brightness, so the darker shaded rim of the sphere still belongs to it. The defaults segment
+    the saturated red of :data:`~drake_dmp.systems.builders.OBJECT_RGBA` and nothing of the
+    HOAP-3 model (blue, grey, white, black) or Drake's light-blue background."""
+
+    channel: int = 0
+    min_value: int = 30
+    min_ratio: float = 2.0
+    min_pixels: int = 20
+    """A component of at least this many pixels is a blob; a frame is valid only with a blob."""
+    multiple_blobs: str = "reject"
+    """With two or more blobs: "reject" (the frame is invalid: which one is the object is
+    ambiguous) or "largest" (the largest blob is taken). ``n_blobs`` reports the count either way."""
+    reject_border: bool = True
+    """A blob touching the image border is cut off (its centroid is biased): invalid frame."""
+    connectivity: int = 8
+    """4 or 8: the pixel neighbourhood of connected components."""
+    noise_std: float = 0.0
+    """Per-channel Gaussian image noise before segmentation (intensity units; 0: none)."""
+    noise_seed: int = 0
+    quantize: bool = False
+    """Round the centroid to the nearest pixel (an integer-pixel detector)."""
+
+    def validate(self) -> None:
+        if self.channel not in (0, 1, 2):
+            raise ValueError(f"BlobDetectorConfig.channel must be 0, 1 or 2 (R, G, B), got {self.channel!r}")
+        if not (isinstance(self.min_value, (int, float)) and 0 <= self.min_value <= 255):
+            raise ValueError(f"BlobDetectorConfig.min_value must be in [0, 255], got {self.min_value!r}")
+        if not (isinstance(self.min_ratio, (int, float)) and math.isfinite(self.min_ratio) and self.min_ratio > 1):
+            raise ValueError(f"BlobDetectorConfig.min_ratio must be a finite number > 1, got {self.min_ratio!r}")
+        if isinstance(self.min_pixels, bool) or int(self.min_pixels) != self.min_pixels or self.min_pixels < 1:
+            raise ValueError(f"BlobDetectorConfig.min_pixels must be an integer >= 1, got {self.min_pixels!r}")
+        if self.multiple_blobs not in MULTIPLE_BLOB_POLICIES:
+            raise ValueError(f"BlobDetectorConfig.multiple_blobs must be one of {MULTIPLE_BLOB_POLICIES}, got "
+                             f"{self.multiple_blobs!r}")
+        if self.connectivity not in (4, 8):
+            raise ValueError(f"BlobDetectorConfig.connectivity must be 4 or 8, got {self.connectivity!r}")
+        if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
+            raise ValueError(f"BlobDetectorConfig.noise_std must be finite and >= 0, got {self.noise_std!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class BlobDetection:
+    """The result of :func:`detect_blob`: the chosen blob's centroid (u, v) (NaN when there is no
+    blob), ``valid``, its pixel count ``n_pixels`` (0 without a blob), the number of blobs
+    ``n_blobs`` and why a frame is invalid (``reason``: "", "no_blob", "multiple_blobs",
+    "border")."""
+
+    u: float
+    v: float
+    valid: bool
+    n_pixels: int
+    n_blobs: int
+    reason: str
+
+    def to_vector(self) -> np.ndarray:
+        return np.array([self.u, self.v, float(self.valid), float(self.n_pixels), float(self.n_blobs)])
+
+
+_STRUCTURE = {4: np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]]), 8: np.ones((3, 3), dtype=int)}
+
+
+def detect_blob(rgb: np.ndarray, config: BlobDetectorConfig) -> BlobDetection:
+    """Segments ``rgb`` (height, width, >= 3; uint8 or float 0-255) and returns the detection
+    (pure numpy/scipy; :class:`BlobDetector` calls it). The centroid is the mean of the pixel
+    indices (column, row) of the largest connected component plus 0.5: the pixel with indices
+    (i, j) is centred at (u, v) = (i + 0.5, j + 0.5), the convention of :mod:`drake_dmp.stereo`."""
+    from scipy import ndimage
+
+    if rgb.ndim != 3 or rgb.shape[2] < 3:
+        raise ValueError(f"detect_blob: the image must be (height, width, >= 3 channels), got {rgb.shape}")
+    c = config.channel
+    main = rgb[..., c].astype(np.float32)
+    others = np.maximum(rgb[..., (c + 1) % 3], rgb[..., (c + 2) % 3]).astype(np.float32)
+    mask = (main >= config.min_value) & (main >= config.min_ratio * others)
+    if not mask.any():
+        return BlobDetection(math.nan, math.nan, False, 0, 0, "no_blob")
+    labels, n = ndimage.label(mask, structure=_STRUCTURE[config.connectivity])
+    sizes = np.bincount(labels.ravel())[1:]  # component k + 1 has sizes[k] pixels
+    blobs = np.flatnonzero(sizes >= config.min_pixels)
+    if blobs.size == 0:
+        return BlobDetection(math.nan, math.nan, False, 0, 0, "no_blob")
+    largest = int(blobs[np.argmax(sizes[blobs])]) + 1
+    rows, cols = np.nonzero(labels == largest)
+    u, v = float(cols.mean()) + 0.5, float(rows.mean()) + 0.5  # pixel (i, j) is centred at (i + .5, j + .5)
+    if config.quantize:
+        u, v = math.floor(u) + 0.5, math.floor(v) + 0.5
+    n_blobs, n_pixels = int(blobs.size), int(sizes[largest - 1])
+    height, width = mask.shape
+    if n_blobs > 1 and config.multiple_blobs == "reject":
+        return BlobDetection(u, v, False, n_pixels, n_blobs, "multiple_blobs")
+    if config.reject_border and (rows.min() == 0 or cols.min() == 0 or rows.max() == height - 1
+                                 or cols.max() == width - 1):
+        return BlobDetection(u, v, False, n_pixels, n_blobs, "border")
+    return BlobDetection(u, v, True, n_pixels, n_blobs, "")
+
+
+class BlobDetector(PortAccessors, LeafSystem):
+    """Finds a coloured blob in a colour image (:func:`detect_blob`).
+
+    .. pydrake_system::
+
+        name: BlobDetector
+        input_ports:
+        - color_image
+        - noise_key
+        output_ports:
+        - detection
+
+    ``color_image``: an ``ImageRgba8U`` (connect an ``RgbdSensor``'s color image). ``noise_key``
+    (1): read only when ``config.noise_std > 0``; any finite number, the frame's key of the image
+    noise (see the module docstring; :func:`~drake_dmp.systems.builders.add_stereo_head` wires the
+    triangulator's ``frame_index``). ``detection`` (5): [u, v, valid, n_pixels, n_blobs], u = v =
+    NaN when no blob was found (valid 0). No state: the detection is computed from the image when
+    evaluated (a reader at the camera rate renders and detects once per frame; do not log this
+    port at the plant's rate, log the triangulator's).
+    """
+
+    def __init__(self, config: BlobDetectorConfig | None = None, *, camera_id: int = 0):
+        super().__init__()
+        config = BlobDetectorConfig() if config is None else config
+        if not isinstance(config, BlobDetectorConfig):
+            raise ValueError(f"BlobDetector: config must be a BlobDetectorConfig, got {type(config).__name__}")
+        config.validate()
+        self._config = copy.deepcopy(config)
+        self._camera_id = int(camera_id)
+        self._image_port = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
+        self._key_port = self.DeclareVectorInputPort("noise_key", 1)
+        prerequisites = {self._image_port.ticket()}
+        if config.noise_std > 0:
+            prerequisites.add(self._key_port.ticket())
+        self.DeclareVectorOutputPort("detection", DETECTION_SIZE, self._calc_detection,
+                                     prerequisites_of_calc=prerequisites)
+
+    @property
+    def config(self) -> BlobDetectorConfig:
+        return copy.deepcopy(self._config)
+
+    def noisy_rgb(self, rgb: np.ndarray, key: float) -> np.ndarray:
+        """``rgb`` with this detector's image noise for frame ``key`` (float array, clipped to 0-255)."""
+        if not math.isfinite(key):
+            raise ValueError(f"BlobDetector.noisy_rgb: key must be finite, got {key!r}")
+        rng = np.random.default_rng((int(self._config.noise_seed), self._camera_id, int(key)))
+        noisy = rgb.astype(np.float32) + rng.normal(0.0, self._config.noise_std, size=rgb.shape).astype(np.float32)
+        return np.clip(noisy, 0.0, 255.0)
+
+    def _calc_detection(self, context, output):
+        image = self._image_port.Eval(context)
+        rgb = image.data[..., :3]
+        if self._config.noise_std > 0:
+            key = float(eval_finite(self, self._key_port, context)[0])
+            rgb = self.noisy_rgb(rgb, key)
+        output.SetFromVector(detect_blob(rgb, self._config).to_vector())
+
+
+@dataclasses.dataclass
+class StereoTriangulatorConfig:
+    """Frame rate and consistency checks of a :class:`StereoTriangulator` (lengths in m)."""
+
+    period: float = 1.0 / 30.0
+    max_ray_gap: float = 0.02
+    """A pair whose rays pass farther apart than this is not one object (e.g. two different
+    blobs, or a blob cut by an occluder in one image): invalid frame."""
+    min_depth: float = 0.03
+    max_depth: float = 3.0
+    """Estimates outside [min_depth, max_depth] along either ray are invalid."""
+
+    def validate(self) -> None:
+        for name in ("period", "max_ray_gap", "min_depth", "max_depth"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"StereoTriangulatorConfig.{name} must be a finite number > 0, got {value!r}")
+        if self.max_depth <= self.min_depth:
+            raise ValueError(f"StereoTriangulatorConfig.max_depth ({self.max_depth}) must exceed min_depth "
+                             f"({self.min_depth})")
+
+
+#: Values of the triangulator's ``status`` output (why the latest frame is invalid).
+TRIANGULATION_STATUS = {"ok": 0, "no_detection": 1, "ray_gap": 2, "depth": 3, "geometry": 4}
+
+
+class StereoTriangulator(PortAccessors, LeafSystem):
+    """Triangulates two blob detections with the believed calibration, at the camera period.
+
+    .. pydrake_system::
+
+        name: StereoTriangulator
+        input_ports:
+        - detection_left
+        - detection_right
+        output_ports:
+        - p_CO_estimated
+        - valid
+        - frame_index
+        - ray_gap
+        - status
+
+    Inputs: :class:`BlobDetector` ``detection`` vectors (5) of the left and right camera. A frame
+    is valid when both detections are valid and finite, the midpoint triangulation
+    (:meth:`drake_dmp.stereo.StereoRig.triangulate` of ``rig``) succeeds with a ray gap <=
+    ``max_ray_gap`` and both ray lengths in [min_depth, max_depth]; else the estimate is held.
+    A non-finite u or v with valid = 1 is a dropped frame too (never an error).
+
+    Discrete state, copied to the outputs (no direct feedthrough):
+
+    * ``p_CO_estimated`` (3, m, in the rig's frame C): the last valid estimate,
+    * ``valid`` (1): 1 if the latest frame was valid,
+    * ``frame`` (4): [frame_index (frames taken so far), ray_gap of the latest frame (m, NaN
+      without two detections), status (:data:`TRIANGULATION_STATUS`), valid frames so far];
+      outputs ``frame_index`` ([0]), ``ray_gap`` ([1]) and ``status`` ([2]).
+
+    Frames are taken by a periodic update at t = k * period (k >= 0) and by an initialization
+    event at t = 0 (so that an estimate exists before the first step; it counts as a frame).
+    The default held estimate (before any valid frame) is ``initial_estimate``; use
+    :meth:`set_estimate` to set another one in a context.
+    """
+
+    def __init__(self, rig: stereo.StereoRig, config: StereoTriangulatorConfig | None = None, *,
+                 initial_estimate=(0.2, -0.13, 0.0)):
+        super().__init__()
+        config = StereoTriangulatorConfig() if config is None else config
+        if not isinstance(rig, stereo.StereoRig):
+            raise ValueError(f"StereoTriangulator: rig must be a drake_dmp.stereo.StereoRig, got {type(rig).__name__}")
+        if not isinstance(config, StereoTriangulatorConfig):
+            raise ValueError(f"StereoTriangulator: config must be a StereoTriangulatorConfig, got "
+                             f"{type(config).__name__}")
+        config.validate()
+        initial = np.asarray(initial_estimate, dtype=float).reshape(-1)
+        if initial.shape != (3,) or not np.all(np.isfinite(initial)):
+            raise ValueError(f"StereoTriangulator: initial_estimate must be 3 finite numbers, got {initial_estimate!r}")
+        self._rig = rig
+        self._config = copy.deepcopy(config)
+        self._left_port = self.DeclareVectorInputPort("detection_left", DETECTION_SIZE)
+        self._right_port = self.DeclareVectorInputPort("detection_right", DETECTION_SIZE)
+        self._estimate_index = self.DeclareDiscreteState(BasicVector(initial))
+        self._valid_index = self.DeclareDiscreteState(BasicVector([0.0]))
+        self._frame_index = self.DeclareDiscreteState(BasicVector([0.0, math.nan, 1.0, 0.0]))
+        self.DeclareStateOutputPort("p_CO_estimated", self._estimate_index)
+        self.DeclareStateOutputPort("valid", self._valid_index)
+        ticket = {self.discrete_state_ticket(self._frame_index)}
+        for name, entry in (("frame_index", 0), ("ray_gap", 1), ("status", 2)):
+            self.DeclareVectorOutputPort(name, 1, lambda context, output, entry=entry: output.SetFromVector(
+                context.get_discrete_state(self._frame_index).value()[entry:entry + 1]), prerequisites_of_calc=ticket)
+        self.DeclareInitializationDiscreteUpdateEvent(update=self._take_frame)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=config.period, offset_sec=0.0, update=self._take_frame)
+        self.DeclareForcedDiscreteUpdateEvent(self._take_frame)
+
+    @property
+    def rig(self) -> stereo.StereoRig:
+        """The believed calibration."""
+        return self._rig
+
+    @property
+    def config(self) -> StereoTriangulatorConfig:
+        return copy.deepcopy(self._config)
+
+    def set_estimate(self, context, p_CO) -> None:
+        """Sets the held estimate (3, m) in this system's ``context`` (before Simulator.Initialize:
+        what readers see until the first valid frame)."""
+        self.ValidateContext(context)
+        p = np.asarray(p_CO, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"StereoTriangulator.set_estimate: p_CO must be 3 finite numbers, got {p_CO!r}")
+        context.SetDiscreteState(int(self._estimate_index), p)
+
+    def triangulate(self, left, right) -> tuple[np.ndarray | None, float, int]:
+        """(p_CO or None, ray_gap, status) of one pair of detection vectors (pure function of them)."""
+        cfg = self._config
+        if not (left[2] > 0.5 and right[2] > 0.5 and math.isfinite(left[0] + left[1] + right[0] + right[1])):
+            return None, math.nan, TRIANGULATION_STATUS["no_detection"]
+        try:
+            result = self._rig.triangulate(left[:2], right[:2])
+        except ValueError:  # parallel rays or a point behind a camera: no consistent depth
+            return None, math.nan, TRIANGULATION_STATUS["geometry"]
+        gap = float(result.ray_gap)
+        if gap > cfg.max_ray_gap:
+            return None, gap, TRIANGULATION_STATUS["ray_gap"]
+        depths = (float(result.depth_left), float(result.depth_right))
+        if min(depths) < cfg.min_depth or max(depths) > cfg.max_depth:
+            return None, gap, TRIANGULATION_STATUS["depth"]
+        return result.p_CO, gap, TRIANGULATION_STATUS["ok"]
+
+    def _take_frame(self, context, discrete_state):
+        left = self._left_port.Eval(context)
+        right = self._right_port.Eval(context)
+        p, gap, status = self.triangulate(left, right)
+        frame_index, _, _, n_valid = context.get_discrete_state(self._frame_index).value()
+        valid = p is not None
+        if valid:
+            discrete_state.get_mutable_vector(self._estimate_index).SetFromVector(p)
+        discrete_state.get_mutable_vector(self._valid_index).SetFromVector([1.0 if valid else 0.0])
+        discrete_state.get_mutable_vector(self._frame_index).SetFromVector(
+            [frame_index + 1.0, gap, float(status), n_valid + (1.0 if valid else 0.0)])
+
+
+class PositionedGeometry(PortAccessors, LeafSystem):
+    """A SceneGraph source with one coloured shape at a position (the object, an occluder, a
+    distractor): seen by the cameras (perception role) and by Meshcat (illustration role).
+
+    .. pydrake_system::
+
+        name: PositionedGeometry
+        input_ports:
+        - p_WO (optional)
+        output_ports:
+        - geometry_pose
+
+    The shape's frame is at ``p_WO`` (3, m, in SceneGraph's world W) with the fixed orientation
+    ``R_WO`` of the constructor. If the ``p_WO`` input is connected (or fixed) its value is used;
+    otherwise the numeric parameter ``p_WO_default`` (set with :meth:`set_position`). A non-finite
+    ``p_WO`` input is a NonFiniteInputError. Connect ``geometry_pose`` to
+    ``scene_graph.get_source_pose_port(system.source_id)`` (done by
+    :func:`~drake_dmp.systems.builders.add_positioned_geometry`).
+    """
+
+    def __init__(self, scene_graph, *, name: str, shape, rgba, p_WO=(0.0, 0.0, -10.0), R_WO=None):
+        super().__init__()
+        p = np.asarray(p_WO, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"PositionedGeometry '{name}': p_WO must be 3 finite numbers, got {p_WO!r}")
+        color = np.asarray(rgba, dtype=float).reshape(-1)
+        if color.shape != (4,) or np.any(color < 0) or np.any(color > 1):
+            raise ValueError(f"PositionedGeometry '{name}': rgba must be 4 numbers in [0, 1], got {rgba!r}")
+        self.set_name(name)
+        self._R_WO = None if R_WO is None else RigidTransform(R_WO, np.zeros(3)).rotation()
+        self.source_id = scene_graph.RegisterSource(name)
+        self.frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame(f"{name}_frame"))
+        self.geometry_id = scene_graph.RegisterGeometry(self.source_id, self.frame_id,
+                                                        GeometryInstance(RigidTransform(), shape, f"{name}_geometry"))
+        perception = PerceptionProperties()
+        perception.AddProperty("phong", "diffuse", Rgba(*color))
+        perception.AddProperty("label", "id", RenderLabel(int(self.geometry_id.get_value()) % 30000 + 1))
+        scene_graph.AssignRole(self.source_id, self.geometry_id, perception)
+        illustration = IllustrationProperties()
+        illustration.AddProperty("phong", "diffuse", Rgba(*color))
+        scene_graph.AssignRole(self.source_id, self.geometry_id, illustration)
+        self._p_port = self.DeclareVectorInputPort("p_WO", 3)
+        self._p_param = self.DeclareNumericParameter(BasicVector(p))
+        self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_pose,
+                                       prerequisites_of_calc={self._p_port.ticket(),
+                                                              self.numeric_parameter_ticket(NumericParameterIndex(self._p_param))})
+
+    def set_position(self, context, p_WO) -> None:
+        """Sets ``p_WO_default`` (3, m) in this system's context (used while ``p_WO`` is unconnected)."""
+        self.ValidateContext(context)
+        p = np.asarray(p_WO, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"PositionedGeometry.set_position: p_WO must be 3 finite numbers, got {p_WO!r}")
+        context.get_mutable_numeric_parameter(self._p_param).SetFromVector(p)
+
+    def position(self, context) -> np.ndarray:
+        """The position the shape is at in ``context``."""
+        if self._p_port.HasValue(context):
+            return eval_finite(self, self._p_port, context).copy()
+        return context.get_numeric_parameter(self._p_param).CopyToVector()
+
+    def _calc_pose(self, context, output):
+        p = self.position(context)
+        X = RigidTransform(p) if self._R_WO is None else RigidTransform(self._R_WO, p)
+        poses = output.get_mutable_value()
+        poses.clear()
+        poses.set_value(self.frame_id, X)
