@@ -90,6 +90,14 @@ __all__ = [
     "IIWA_OBSERVER_GAIN",
     "default_iiwa_switcher_config",
     "add_iiwa",
+    "IIWA_GRIPPER_URL",
+    "IIWA_PALM_LINK",
+    "IIWA_FINGER_LINKS",
+    "IIWA_FINGER_JOINTS",
+    "IIWA_GRIPPER_MOUNT_XYZ",
+    "IIWA_GRIPPER_MAX_WIDTH",
+    "add_iiwa_gripper",
+    "make_iiwa_control_plant",
     "HOAP3_URL",
     "HOAP3_ARM_LINK1",
     "HOAP3_ARM_LINK2",
@@ -324,6 +332,96 @@ def add_iiwa(
             X_WBase if X_WBase is not None else RigidTransform(),
         )
     return instance
+
+
+#: The actuated parallel gripper (``models/iiwa14/gripper.urdf``): a palm and two prismatic fingers.
+IIWA_GRIPPER_URL = f"package://{PACKAGE_NAME}/iiwa14/gripper.urdf"
+_IIWA_GRIPPER_FILE = "iiwa14/gripper.urdf"
+IIWA_PALM_LINK = "gripper_palm"
+#: Finger bodies and joints in the order of Drake's Schunk WSG controllers (q0, q1): width = q1 - q0.
+IIWA_FINGER_LINKS = ("gripper_left_finger", "gripper_right_finger")
+IIWA_FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")
+#: Pose of the palm frame in ``iiwa_link_7``: 0.06 m along its z (the approach axis), no rotation.
+IIWA_GRIPPER_MOUNT_XYZ = (0.0, 0.0, 0.06)
+#: The widest the finger joints allow (m; each finger travels 0.055 m).
+IIWA_GRIPPER_MAX_WIDTH = 0.11
+
+
+def add_iiwa_gripper(plant: MultibodyPlant, *, arm_instance: ModelInstanceIndex,
+                     name: str = "gripper") -> ModelInstanceIndex:
+    """Adds the actuated gripper of ``models/iiwa14/gripper.urdf`` to ``plant`` (not finalized),
+    its palm welded to ``iiwa_link_7`` of ``arm_instance`` (an iiwa added with
+    ``add_iiwa(with_gripper=False)``) at :data:`IIWA_GRIPPER_MOUNT_XYZ`; returns its model instance.
+
+    The instance has the two prismatic finger joints :data:`IIWA_FINGER_JOINTS` (q0 <= 0 <= q1,
+    width between the pads q1 - q0, Drake's Schunk WSG convention), one actuator each, and the
+    frame :data:`IIWA_GRASP_FRAME` midway between the pads, where ``add_iiwa``'s rigid gripper has
+    it. Palm 0.10 kg, fingers 0.02 kg each: the masses of the rigid gripper.
+
+    Raises:
+        ValueError: finalized plant, bad ``name``, or ``arm_instance`` without ``iiwa_link_7`` or
+            with a gripper already (``grasp_frame``).
+    """
+    from pydrake.math import RigidTransform
+
+    if plant.is_finalized():
+        raise ValueError("add_iiwa_gripper: the plant is already finalized")
+    if not plant.HasBodyNamed("iiwa_link_7", arm_instance):
+        raise ValueError("add_iiwa_gripper: arm_instance has no body iiwa_link_7")
+    if plant.HasFrameNamed(IIWA_GRASP_FRAME, arm_instance):
+        raise ValueError("add_iiwa_gripper: the arm has a gripper already; add it with add_iiwa(with_gripper=False)")
+    instance = _parse_urdf(plant, _read_urdf(_IIWA_GRIPPER_FILE), name=name)
+    plant.WeldFrames(plant.GetFrameByName("iiwa_link_7", arm_instance),
+                     plant.GetFrameByName(IIWA_PALM_LINK, instance), RigidTransform(list(IIWA_GRIPPER_MOUNT_XYZ)))
+    return instance
+
+
+def make_iiwa_control_plant(*, time_step: float = 0.001, link_mass_factors=None,
+                            gripper_mass_factor: float = 1.0, name: str = "iiwa") -> MultibodyPlant:
+    """The control model of the iiwa: a finalized plant (no SceneGraph) of the arm with the rigid
+    gripper of ``add_iiwa`` (the actuated gripper lumped at a fixed opening, so the 7-joint
+    kinematics, :data:`IIWA_GRASP_FRAME` included, are those of ``add_iiwa``), welded at the origin.
+
+    Args:
+        time_step: the plant's time step (it is never stepped; the builders read it as the loop's).
+        link_mass_factors: None, or 7 factors > 0 for ``iiwa_link_1`` .. ``iiwa_link_7``: each link's
+            mass and rotational inertia are multiplied by its factor (a density error; centres of
+            mass unchanged). ``iiwa_link_0`` is welded, its mass never matters.
+        gripper_mass_factor: the same for the palm and fingers together; 0 leaves them massless
+            (a controller that does not know the gripper's mass).
+
+    Raises:
+        ValueError: factors of the wrong length, not finite or not > 0 (>= 0 for the gripper).
+    """
+    from pydrake.multibody.plant import MultibodyPlant
+
+    factors = np.ones(IIWA_NUM_JOINTS) if link_mass_factors is None else np.asarray(link_mass_factors, float)
+    if factors.shape != (IIWA_NUM_JOINTS,) or not np.all(np.isfinite(factors)) or np.any(factors <= 0):
+        raise ValueError(f"make_iiwa_control_plant: link_mass_factors must be {IIWA_NUM_JOINTS} finite numbers > 0 "
+                         f"(iiwa_link_1 .. iiwa_link_7), got {link_mass_factors!r}")
+    if not (np.isfinite(gripper_mass_factor) and gripper_mass_factor >= 0):
+        raise ValueError(f"make_iiwa_control_plant: gripper_mass_factor must be finite and >= 0, "
+                         f"got {gripper_mass_factor!r}")
+    if not (np.isfinite(time_step) and time_step >= 0):
+        raise ValueError(f"make_iiwa_control_plant: time_step must be finite and >= 0, got {time_step!r}")
+    root = _read_urdf(_IIWA_FILE)
+    scale = {f"iiwa_link_{i + 1}": float(f) for i, f in enumerate(factors)}
+    scale.update({link: float(gripper_mass_factor) for link in IIWA_GRIPPER_LINKS})
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None or link.get("name") not in scale:
+            continue
+        f = scale[link.get("name")]
+        mass = inertial.find("mass")
+        mass.set("value", repr(f * float(mass.get("value"))))
+        inertia = inertial.find("inertia")
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            inertia.set(key, repr(f * float(inertia.get(key))))
+    plant = MultibodyPlant(time_step)
+    instance = _parse_urdf(plant, root, name=name)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(IIWA_BASE_FRAME, instance))
+    plant.Finalize()
+    return plant
 
 
 # --------------------------------------------------------------------------------------------

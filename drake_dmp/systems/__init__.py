@@ -19,6 +19,9 @@ from drake_dmp.systems.builders import (
     OBSERVERS, ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
     add_interaction_control, add_loggers, add_meshcat_replay, add_robot, add_switching_primitives, build_closed_loop,
     start_plant_at)
+from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, GraspStationHandles,
+                                                GripperConfig, ObjectConfig, TableConfig, TorqueNoiseConfig,
+                                                add_grasp_station)
 from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoTriangulator,
                                       StereoTriangulatorConfig, detect_blob)
 from drake_dmp.systems.builders.stereo import (SceneObjectConfig, StereoHeadConfig, StereoHeadHandles,
@@ -27,6 +30,7 @@ from drake_dmp.systems.control import (
     ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessMode, StiffnessSwitcher, StiffnessSwitcherConfig,
     VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
+from drake_dmp.systems.grasping import GraspOutcomeMonitor
 from drake_dmp.systems.gains import ROBOTS, JointGains, default_joint_gains, user_arm_gains
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
@@ -59,6 +63,9 @@ __all__ = [
     "BlobDetector", "BlobDetectorConfig", "PositionedGeometry", "StereoTriangulator", "StereoTriangulatorConfig",
     "detect_blob", "SceneObjectConfig", "StereoHeadConfig", "StereoHeadHandles", "add_positioned_geometry",
     "add_scene_objects", "add_stereo_head",
+    # The grasp station (issue 12).
+    "ControlModelError", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
+    "ObjectConfig", "TableConfig", "TorqueNoiseConfig", "add_grasp_station",
     # Wiring, handles, gains, simulation.
     "OBSERVERS", "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
     "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot", "add_switching_primitives",

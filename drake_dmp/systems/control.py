@@ -445,14 +445,17 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
         return self._time_step
 
 
-def add_inverse_dynamics_torque_estimator(builder, *, plant, gain, name="observer"):
+def add_inverse_dynamics_torque_estimator(builder, *, plant, gain, name="observer", state_port=None,
+                                          acceleration_port=None, net_actuation_port=None):
     """Adds an :class:`InverseDynamicsTorqueEstimator` of ``plant`` named ``name`` and
-    connects its three inputs to the plant's ports; returns it."""
+    connects its three inputs to the plant's ports; returns it. With a separate control plant
+    (a station: ``plant`` is the model, not in the diagram) give the simulated arm's
+    ``state_port``, ``acceleration_port`` and ``net_actuation_port`` (the measured joint torque)."""
     estimator = builder.AddNamedSystem(name, InverseDynamicsTorqueEstimator(plant, gain=gain))
-    builder.Connect(plant.get_state_output_port(), estimator.GetInputPort("state"))
-    builder.Connect(plant.get_generalized_acceleration_output_port(),
+    builder.Connect(state_port or plant.get_state_output_port(), estimator.GetInputPort("state"))
+    builder.Connect(acceleration_port or plant.get_generalized_acceleration_output_port(),
                     estimator.GetInputPort("generalized_acceleration"))
-    builder.Connect(plant.get_net_actuation_output_port(),
+    builder.Connect(net_actuation_port or plant.get_net_actuation_output_port(),
                     estimator.GetInputPort("net_actuation"))
     return estimator
 

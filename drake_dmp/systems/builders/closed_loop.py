@@ -356,6 +356,8 @@ def start_plant_at(arm: ArmHandles, *, q) -> None:
         raise ValueError(f"start_plant_at: the start {q[i]:.4f} of joint {joint} is outside its limits "
                          f"[{lower[i]:.4f}, {upper[i]:.4f}]")
     plant.SetDefaultPositions(q)
+    if arm.sim_plant is not None:  # a station: the simulated arm starts there
+        arm.sim_plant.SetDefaultPositions(arm.sim_model_instance, q)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -597,12 +599,14 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
             raise ValueError(f"add_interaction_control: give a switcher_config for {arm.robot}")
         switcher_config = default_iiwa_switcher_config()
     plant, controller = arm.plant, arm.controller
-    if observer == "inverse_dynamics":
-        estimator = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
+    if observer == "inverse_dynamics":  # the arm's model (a station's control plant), the simulated arm's ports
+        estimator = add_inverse_dynamics_torque_estimator(
+            builder, plant=plant, gain=observer_gain, state_port=arm.state_port,
+            acceleration_port=arm.generalized_acceleration_port, net_actuation_port=arm.net_actuation_port)
     else:
         estimator = builder.AddNamedSystem("observer", ExternalTorqueObserver(
-            plant, gain=observer_gain, time_step=plant.time_step()))
-        builder.Connect(plant.get_state_output_port(), estimator.GetInputPort("state"))
+            plant, gain=observer_gain, time_step=arm.time_step))
+        builder.Connect(arm.state_port, estimator.GetInputPort("state"))
         builder.Connect(controller.GetOutputPort("actuation"), estimator.GetInputPort("actuation"))
     switcher = builder.AddNamedSystem(
         "switcher", StiffnessSwitcher(config=switcher_config, num_joints=arm.num_joints))
@@ -748,7 +752,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
         diagram = builder.Build()  # then set_arm_state(arm, context, q=q0) and simulate
     """
     from drake_dmp._validate import check_vector
-    from drake_dmp.systems.points import add_end_effector_point
+    from drake_dmp.systems.points import EndEffectorPoint
     from drake_dmp.systems.sources import add_perturbation_source
     from drake_dmp.kinematics import SerialChainKinematics
     from drake_dmp.systems.builders import switching as sw
@@ -762,7 +766,9 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
     initial_query = check_vector(initial_query, 3, f"{where}: initial_query")
     q_start = check_vector(q_start, arm.num_joints, f"{where}: q_start")
     interaction = add_interaction_control(builder, arm=arm, switcher_config=switcher_config)
-    mode, point = interaction.mode_port, add_end_effector_point(builder, plant=arm.plant, frame_name=frame_name)
+    mode, point = interaction.mode_port, builder.AddNamedSystem("end_effector", EndEffectorPoint(
+        plant=arm.plant, frame_name=frame_name))  # the model's kinematics at the simulated arm's state
+    builder.Connect(arm.state_port, point.GetInputPort("state"))
     p_WE = point.GetOutputPort("p_WE")
     enable = mode if kind.regenerate else builder.AddNamedSystem("never", ConstantVectorSource([0.0])).get_output_port()
     side = int(np.dot(initial_query - p_WO, check_vector(normal_W, 3, f"{where}: normal_W")) >= 0.0)
@@ -782,7 +788,7 @@ def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, 
     chain = add_dmp_chain(builder, arm=driven, query_system=gpr, query_port=p_WE,
                           primitive_port=selector.GetOutputPort("primitive"), initial_params=initial,
                           enable_port=enable, restart_port=mode if kind.restart_on_release else None)
-    source = add_perturbation_source(builder, plant=arm.plant, pushes=list(pushes))
+    source = add_perturbation_source(builder, plant=arm.physical_plant, pushes=list(pushes))
     handles = sw.GraspingSwitchingHandles(arm=arm, chain=chain, interaction=interaction, point=point,
                                           selector=selector, perturbation=source, sequencer=sequencer,
                                           variant=variant)
