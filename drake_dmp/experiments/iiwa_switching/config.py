@@ -1,4 +1,4 @@
-"""The configuration of the Sec. 3.3 experiment and the names it uses (sides, scenarios, variants)."""
+"""The configuration of the Sec. 3.3 experiment and the names it uses (sides, variants, kinds of run)."""
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -6,8 +6,10 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._validate import check_fields, is_integer
+from drake_dmp.systems.builders.station import GraspStationConfig
+from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
-__all__ = ["SIDES", "RIGHT", "LEFT", "SCENARIOS", "SCENARIO_TITLES", "VARIANTS", "ScenarioPush", "RandomPushRanges",
+__all__ = ["SIDES", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "FAMILY_TITLES", "PushRanges", "CampaignConfig",
            "IiwaSwitchingConfig", "config_from_dict", "load_config", "side_sign"]
 
 #: Primitive 0 is the right side of the object (y < 0 in the object frame O, whose axes are the
@@ -15,17 +17,16 @@ __all__ = ["SIDES", "RIGHT", "LEFT", "SCENARIOS", "SCENARIO_TITLES", "VARIANTS",
 SIDES = ("right", "left")
 RIGHT, LEFT = 0, 1
 
-#: The scripted scenarios (their pushes: ``IiwaSwitchingConfig.scenario_pushes``).
-SCENARIOS = ("no_push", "same_side", "cross_side", "two_pushes", "final_approach")
-SCENARIO_TITLES = {"no_push": "no push", "same_side": "a push that stays on the same side",
-                   "cross_side": "a push across to the other side", "two_pushes": "two pushes in a row",
-                   "final_approach": "a push during the final approach"}
-
-#: ``generalized``: the paper's scheme (a new movement every query period while pushed, from
-#: the side's MPG; restarted from the measured configuration on release). ``single_restart``:
-#: one DMP generalized at the start, never recomputed, held while pushed and restarted on
-#: release. ``single_continue``: the same plan, never held (it runs on while the arm is pushed).
-VARIANTS = ("generalized", "single_restart", "single_continue")
+#: The variants of the loop compared in the campaign (``builders.SWITCHING_VARIANTS``): ``generalized`` (the paper's
+#: scheme: a new movement every query period while pushed, from the MPG of the side the hand is on; restarted from
+#: the measured configuration on release), ``single_restart`` (one DMP generalized at the start, held while pushed,
+#: restarted on release), ``single_continue`` (the same plan, never held), ``goal_only`` (that DMP with zero
+#: weights: its goal attractor only).
+VARIANTS = ("generalized", "single_restart", "single_continue", "goal_only")
+#: The kinds of run of the campaign: pushed across to the other side, pushed but staying on the start's side, none.
+FAMILIES = ("cross_side", "same_side", "no_push")
+FAMILY_TITLES = {"cross_side": "pushed across to the other side", "same_side": "pushed, staying on the same side",
+                 "no_push": "no push"}
 
 
 def side_sign(side: int) -> float:
@@ -38,38 +39,41 @@ def _l(*values):
 
 
 @dataclass
-class ScenarioPush:
-    """A scripted push at the palm: ``force_W`` (N, world) from ``t_start`` + ``t_start_tau`` x tau
-    (s; tau: the duration of the plan generalized at the start) for ``duration`` s."""
+class PushRanges:
+    """Random pushes of one family, uniform in each range: ``force_n`` (N; scaled up where needed so that the push
+    crosses the switching threshold, see ``CampaignConfig.threshold_margin``), ``duration_s``, ``t_start_s``,
+    the direction's azimuth within ``azimuth_deg`` of the family's direction (cross_side: towards the other side,
+    same_side: away from the object's x-z plane) and its elevation in ``elevation_deg``, the point on the last link
+    ``point_z`` m along its axis (0.08: the palm), ramps ``ramp_s``."""
 
-    force_W: list[float] = _l(0.0, 0.0, 0.0)
-    t_start: float = 0.0
-    duration: float = 0.5
-    t_start_tau: float = 0.0
-
-
-def _pushes(*pushes):  # (force_W, t_start, duration[, t_start_tau]) each
-    return [ScenarioPush(list(f), t, d, *tau) for f, t, d, *tau in pushes]
-
-
-_SCENARIO_PUSHES = {
-    "no_push": [], "same_side": [([0.0, -20.0, 8.0], 0.6, 0.6)],  # outwards and up: stays on the right
-    "cross_side": [([0.0, 25.0, 0.0], 0.6, 0.6)],  # to the left, over the object
-    "two_pushes": [([0.0, -15.0, 0.0], 0.5, 0.4), ([0.0, 30.0, 0.0], 2.0, 0.8)],  # out, then across
-    "final_approach": [([-15.0, -5.0, 15.0], 0.0, 0.5, 0.75)]}  # back, out and up near the end
+    force_n: list[float] = _l(20.0, 35.0)
+    duration_s: list[float] = _l(0.45, 0.8)
+    t_start_s: list[float] = _l(0.2, 0.8)
+    azimuth_deg: float = 30.0
+    elevation_deg: list[float] = _l(5.0, 25.0)
+    point_z: list[float] = _l(0.0, 0.08)
+    ramp_s: float = 0.05
 
 
 @dataclass
-class RandomPushRanges:
-    """The randomized pushes, uniform in each range: a start ``start_inset`` inside a random side's region, one push
-    at the palm, any azimuth, elevation within +-``elevation_deg``, ``force_n``, ``duration_s`` (ramps ``ramp_s``)."""
+class CampaignConfig:
+    """The campaign: every variant on the same starts and pushes (seeded by (``seed``, family, index)).
+    ``threshold_margin``: each push is scaled so that the external torque it makes at the planned configuration at
+    its full force, ||w o J^T F||, is at least this many times the switcher's threshold; ``figure_runs``: the
+    cross-side index whose runs keep their full logs (figures, Meshcat replay)."""
 
-    force_n: list[float] = _l(15.0, 30.0)
-    duration_s: list[float] = _l(0.3, 0.8)
-    t_start_s: list[float] = _l(0.2, 1.6)
-    elevation_deg: float = 20.0
-    ramp_s: float = 0.05
+    variants: list[str] = _l(*VARIANTS)
+    cross_side_runs: int = 8
+    same_side_runs: int = 3
+    no_push_runs: int = 2
+    seed: int = 1
     start_inset: float = 0.03
+    threshold_margin: float = 1.5
+    cross_side: PushRanges = field(default_factory=PushRanges)
+    same_side: PushRanges = field(default_factory=lambda: PushRanges(force_n=[15.0, 30.0], duration_s=[0.3, 0.6],
+                                                                    azimuth_deg=45.0, elevation_deg=[0.0, 30.0]))
+    figure_run: int = 0
+    demo_replays: int = 4  # demonstrations replayed in the contact simulation (the others: geometry check only)
 
 
 @dataclass
@@ -79,8 +83,9 @@ class IiwaSwitchingConfig:
 
     # ---- scene
     p_WO: list[float] = _l(0.55, 0.0, 0.25)  # the object (a vertical cylinder); its centre is the grasp point
-    object_radius: float = 0.035
-    object_height: float = 0.14
+    object_radius: float = 0.03  # the object: a free cylinder standing on the table (its top at
+    object_height: float = 0.12  # p_WO z - object_height / 2), sized for the gripper (opens to 10 cm)
+    object_mass: float = 0.3
     approach_angle_deg: float = 45.0  # gripper approach axis within this of +y (right) / -y (left) at the grasp
     pregrasp_distance: float = 0.10  # length of the straight final approach along that axis
     side_waypoint: list[float] = _l(0.0, 0.20, 0.15)  # in O, y mirrored per side: shapes the path around the object
@@ -106,35 +111,32 @@ class IiwaSwitchingConfig:
     query_period: float = 0.03
     selector_hysteresis: float = 0.03  # the side changes this far past the object's x-z plane
     query_margin: float = 0.05  # queries are clamped to the side's region grown by this
-    grasp_tolerance: float = 0.01  # the gripper closes within this of the grasp point,
-    grasp_speed: float = 0.02  # slower than this (m/s), in HIGH mode
-    settle_time: float = 1.0  # a run ends settle_time after the grasp, or at max_time
-    max_time: float = 12.0
+    station: GraspStationConfig = field(default_factory=GraspStationConfig)  # (its object and table: from above)
+    grasp: GraspSequenceConfig = field(default_factory=GraspSequenceConfig)  # close at the end of the reach, lift
+    hold_time: float = 1.0  # success: lifted >= 5 cm and between the fingers this long (the outcome monitor)
+    max_time: float = 12.0  # a run without an outcome by then: timeout
     log_period: float = 0.002
-    # ---- scenarios and batch
-    scenarios: list[str] = _l(*SCENARIOS)
-    scenario_pushes: dict[str, list[ScenarioPush]] = field(
-        default_factory=lambda: {name: _pushes(*p) for name, p in _SCENARIO_PUSHES.items()})
-    baseline: bool = True  # also the single-DMP baselines on the cross-side and same-side pushes
-    batch_runs: int = 12
+    # ---- campaign
+    campaign: CampaignConfig = field(default_factory=CampaignConfig)
     processes: int = 2
-    batch_seed: int = 1
-    random_push: RandomPushRanges = field(default_factory=RandomPushRanges)
 
     @classmethod
     def full(cls) -> "IiwaSwitchingConfig":
-        return cls(n_basis=[6, 10, 14, 18, 22, 27, 34], batch_runs=60)
+        return cls(n_basis=[6, 10, 14, 18, 22, 27, 34], campaign=CampaignConfig(
+            cross_side_runs=100, same_side_runs=25, no_push_runs=10, demo_replays=144))
 
     def validate(self) -> None:
-        kind, r = "IiwaSwitchingConfig", self.random_push
+        kind, c = "IiwaSwitchingConfig", self.campaign
         check_fields(
             self, vectors={name: 3 for name in ("p_WO", "side_waypoint", "region_lo", "region_hi")},
-            positive=("object_radius", "object_height", "pregrasp_distance", "approach_blend",
+            positive=("object_radius", "object_height", "object_mass", "pregrasp_distance", "approach_blend",
                       "duration_per_metre", "sample_rate", "ik_rate", "ik_coarse_step", "query_period",
-                      "grasp_tolerance", "grasp_speed", "max_time", "log_period"),
+                      "hold_time", "max_time", "log_period"),
             non_negative=("duration_offset", "duration_jitter", "deviation", "selector_hysteresis",
-                          "query_margin", "settle_time"),
-            at_least={"batch_runs": 0, "processes": 0})
+                          "query_margin"),
+            at_least={"processes": 0})
+        self.grasp.validate()
+        self.station.validate()
         if len(self.grid_shape) != 3 or not all(is_integer(k) and k >= 1 for k in self.grid_shape):
             raise ValueError(f"{kind}.grid_shape must be 3 positive integers, got {self.grid_shape}")
         if np.any(np.asarray(self.region_hi) < np.asarray(self.region_lo)):
@@ -145,26 +147,30 @@ class IiwaSwitchingConfig:
             raise ValueError(f"{kind}.approach_angle_deg must be in (0, 90)")
         if not self.n_basis or not all(is_integer(n) and n >= 2 for n in self.n_basis):
             raise ValueError(f"{kind}.n_basis must be integers >= 2, got {self.n_basis}")
-        if bad := [s for s in self.scenarios if s not in SCENARIOS]:
-            raise ValueError(f"{kind}.scenarios: unknown {bad}; choose from {list(SCENARIOS)}")
-        if missing := set(SCENARIOS) - set(self.scenario_pushes):
-            raise ValueError(f"{kind}.scenario_pushes: no pushes for {sorted(missing)}")
-        for push in (push for pushes in self.scenario_pushes.values() for push in pushes):
-            check_fields(push, vectors={"force_W": 3}, positive=("duration",), non_negative=("t_start", "t_start_tau"))
-        for name in ("force_n", "duration_s", "t_start_s"):
-            if len(getattr(r, name)) != 2 or not 0 <= getattr(r, name)[0] <= getattr(r, name)[1]:
-                raise ValueError(f"RandomPushRanges.{name} must be [lo, hi] with 0 <= lo <= hi")
-        if 2 * r.ramp_s > r.duration_s[0]:
-            raise ValueError("RandomPushRanges.ramp_s must be at most half the shortest duration")
+        if bad := [v for v in c.variants if v not in VARIANTS] or not c.variants:
+            raise ValueError(f"CampaignConfig.variants: unknown or none {bad or c.variants}; choose from {list(VARIANTS)}")
+        check_fields(c, positive=("threshold_margin",), non_negative=("start_inset",),
+                     at_least={"cross_side_runs": 0, "same_side_runs": 0, "no_push_runs": 0, "figure_run": 0,
+                               "demo_replays": 0})
+        for family in ("cross_side", "same_side"):
+            r = getattr(c, family)
+            for name in ("force_n", "duration_s", "t_start_s", "elevation_deg", "point_z"):
+                lo_hi = getattr(r, name)
+                if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1] or (name != "elevation_deg" and lo_hi[0] < 0):
+                    raise ValueError(f"CampaignConfig.{family}.{name} must be [lo, hi] with lo <= hi (>= 0), "
+                                     f"got {lo_hi}")
+            if 2 * r.ramp_s > r.duration_s[0]:
+                raise ValueError(f"CampaignConfig.{family}.ramp_s must be at most half the shortest duration")
 
 
 def config_from_dict(data: dict) -> IiwaSwitchingConfig:
-    """The config back from ``dataclasses.asdict`` (an :class:`ExperimentResult`'s ``config``)."""
-    data = dict(data)
-    push = RandomPushRanges(**data.pop("random_push", {}))
-    if "scenario_pushes" in data:
-        data["scenario_pushes"] = {k: [ScenarioPush(**p) for p in v] for k, v in data["scenario_pushes"].items()}
-    return IiwaSwitchingConfig(**data, random_push=push)
+    """The config back from ``dataclasses.asdict`` (an :class:`ExperimentResult`'s ``config``), through pydrake's
+    typed YAML loader (nested configs included)."""
+    import json
+
+    from pydrake.common.yaml import yaml_load_typed
+
+    return yaml_load_typed(schema=IiwaSwitchingConfig, data=json.dumps(data))
 
 
 def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:

@@ -1,23 +1,20 @@
-"""The closed loop of Sec. 3.3 (``builders.add_switching_primitives``), its runs and the batch of jobs."""
+"""The closed loop of Sec. 3.3 on the grasp station (``builders.add_grasp_station`` + ``add_switching_primitives``),
+one run of it (:func:`simulate`), and the campaign's batch of jobs."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from drake_dmp.analysis import MethodTimer, summary_statistics
-from drake_dmp.experiments.iiwa_switching.config import SCENARIOS, VARIANTS, IiwaSwitchingConfig
-from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
-from drake_dmp.experiments.iiwa_switching.scene import (PUSH_BODY, PUSH_POINT, Scene, make_push, scenario_start,
-                                                        start_configuration)
+from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingConfig
+from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
-from drake_dmp.kinematics import point_jacobians
 
-__all__ = ["RunResult", "SampleTimer", "build_closed_loop", "simulate", "scenario_pushes", "run_scenario",
-           "random_run", "job_specs", "run_jobs"]
+__all__ = ["RunResult", "SampleTimer", "station_config", "grasp_config", "build_closed_loop", "simulate",
+           "run_jobs"]
 
 
 class SampleTimer:
@@ -29,26 +26,65 @@ class SampleTimer:
         self.sample_ns, self.sample_cpu_ns, self.mpg_ns = sample.wall_ns, sample.cpu_ns, mpg.wall_ns
 
 
-def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized"):
-    """(diagram, ``SwitchingHandles``): the iiwa (1 ms plant) under ``builders.add_switching_primitives`` with the
-    two MPGs, or a single-DMP baseline (``variant``: :data:`~.config.VARIANTS`)."""
+def station_config(config: IiwaSwitchingConfig):
+    """The station of the experiment: ``config.station`` with the object (``object_radius``, ``object_height``,
+    ``object_mass``) standing on the table with its centre at ``p_WO`` (the table's top at p_WO z - height / 2,
+    centred under it) and the outcome's hold time ``hold_time``."""
+    import copy
+
+    s = copy.deepcopy(config.station)
+    s.object.position_xy = [float(v) for v in config.p_WO[:2]]
+    s.object.radius, s.object.height, s.object.mass = config.object_radius, config.object_height, config.object_mass
+    s.table.center_xy = [float(v) for v in config.p_WO[:2]]
+    s.table.top_z = float(config.p_WO[2] - 0.5 * config.object_height)
+    s.outcome.hold_time = config.hold_time
+    return s
+
+
+def grasp_config(config: IiwaSwitchingConfig):
+    """``config.grasp`` with the station's gripper widths: open at the open width, closed at 0 (the fingers stop on
+    the object and squeeze it)."""
+    import dataclasses
+
+    return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)
+
+
+def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
+                      camera=None, meshcat=None):
+    """(diagram, loop handles, station handles, extra loggers): the grasp station (SAP plant with the arm, gripper,
+    table and object; controller and observer on the control plant) under ``builders.add_switching_primitives``
+    (``variant``: :data:`~.config.VARIANTS`) with the grasp sequence; the outcome and the object's state logged.
+    ``camera``: a :class:`~.render.CameraSpec` (a VTK camera whose frames are recorded); ``meshcat``: a Meshcat to
+    record a replay into (``builders.add_meshcat_replay``)."""
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
 
     from drake_dmp import robots
-    from drake_dmp.systems.builders import add_arm_with_impedance_control, add_switching_primitives
+    from drake_dmp.systems.builders import add_switching_primitives
+    from drake_dmp.systems.builders.station import add_grasp_station
 
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     c, builder = scene.config, DiagramBuilder()
-    arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.001, constant_gains=False)
+    station = add_grasp_station(builder, config=station_config(c), q_start=q_start, constant_gains=False)
     loop = add_switching_primitives(
-        builder, arm=arm, mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO,
+        builder, arm=station.arm, mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO,
         frame_name=robots.IIWA_GRASP_FRAME, initial_query=p_start, q_start=q_start,
-        query_period=c.query_period, hysteresis=c.selector_hysteresis, pushes=pushes,
-        grasp_point=scene.grasp_point, grasp_tolerance=c.grasp_tolerance, grasp_speed=c.grasp_speed,
-        regenerate=variant == "generalized", restart_on_release=variant != "single_continue",
-        log_period=c.log_period)
-    return builder.Build(), loop
+        query_period=c.query_period, hysteresis=c.selector_hysteresis, pushes=pushes, variant=variant,
+        grasp_sequence=grasp_config(c), log_period=c.log_period)
+    builder.Connect(loop.gripper_command_port, station.gripper_command_input)
+    extra = {"outcome": LogVectorOutput(station.outcome_port, builder, station.config.outcome.period),
+             "object_state": LogVectorOutput(station.object_state_port, builder, c.log_period)}
+    recorders = {}
+    if camera is not None:
+        from drake_dmp.experiments.iiwa_switching.render import add_camera
+
+        recorders["camera"] = add_camera(builder, station, camera)
+    if meshcat is not None:
+        from drake_dmp.systems.builders import add_meshcat_replay
+
+        recorders["meshcat"] = add_meshcat_replay(builder, scene_graph=station.scene_graph, meshcat=meshcat)
+    return builder.Build(), loop, station, extra, recorders
 
 
 @dataclass
@@ -63,39 +99,54 @@ class RunResult:
     metrics: dict
 
 
-def simulate(scene: Scene, model: Model, *, p_start, pushes=(), variant: str = "generalized",
-             name: str = "", max_time: float | None = None, keep_logs: bool = True) -> RunResult:
-    """Builds the closed loop, starts the arm at rest at ``p_start`` (its side's posture) and
-    simulates until ``settle_time`` after the grasp (and the last push) or ``max_time``."""
+def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
+             name: str = "", max_time: float | None = None, keep_logs: bool = True, camera=None,
+             meshcat=None) -> RunResult:
+    """Builds the closed loop on the station, starts the arm at rest at ``q_start`` (at ``p_start``) and simulates
+    until the outcome is decided: the object knocked or touched by an arm link (latched by the outcome monitor: the
+    cause cannot change), held lifted for ``hold_time``, the lifted configuration held ``hold_time`` + 0.2 s without
+    success, or ``max_time``. The metrics: :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp``
+    of the monitor's outcome, the run's clocks and the query timing."""
+    from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
+    from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator, set_arm_state
+    from drake_dmp.systems.grasp_sequence import GraspStage
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
-    q0 = start_configuration(scene, p_start)
-    diagram, loop = build_closed_loop(scene, model, p_start=p_start, q_start=q0, pushes=pushes, variant=variant)
+    diagram, loop, station, extra, recorders = build_closed_loop(
+        scene, model, p_start=p_start, q_start=q_start, pushes=pushes, variant=variant, camera=camera,
+        meshcat=meshcat)
     timer = SampleTimer(loop.gpr_query)
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
-    set_arm_state(loop.arm, context, q=q0)
-    monitor_context = loop.monitor.GetMyContextFromRoot(context)
+    set_arm_state(loop.arm, context, q=q_start)
+    station.seed_noise(context)
+    monitor_context = station.monitor.GetMyContextFromRoot(context)
+    sequencer_context = loop.sequencer.GetMyContextFromRoot(context)
+    outcome_config = station.config.outcome
     last_push = max([p.t_start + p.duration for p in pushes], default=0.0)
+    knocked, forbidden, held = (OUTCOME_INDEX[k] for k in ("displacement_before_close", "forbidden_contact",
+                                                           "max_held_time"))
 
     def done(root_context):
-        closed, t_closed, _ = monitor_context.get_discrete_state_vector().get_value()
+        o = station.outcome_port.Eval(monitor_context)
+        if o[knocked] > outcome_config.knock_distance or o[forbidden] > 0.5 or o[held] >= outcome_config.hold_time:
+            return True
+        stage, t_stage = sequencer_context.get_discrete_state(0).get_value()[:2]
         t = root_context.get_time()
-        return bool(closed > 0.5 and t >= t_closed + c.settle_time and t >= last_push)
+        return bool(stage == GraspStage.HOLDING and t >= t_stage + c.hold_time + 0.2 and t >= last_push)
 
     advanced = advance_until(simulator, t_final=c.max_time if max_time is None else float(max_time), done=done,
-                             check_period=0.1)
+                             check_period=0.05)
     logs = {key: (log.sample_times().copy(), log.data().copy()) for key, log in loop.logs(context).items()}
-    # p_WE is not logged (computed in Python); recomputed from the state, equal to round-off.
+    logs.update({key: (sink.FindLog(context).sample_times().copy(), sink.FindLog(context).data().copy())
+                 for key, sink in extra.items()})
     t_state, x_state = logs["state"]
-    logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)
+    logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)  # the grasp point, recomputed
+    outcome = station.outcome_port.Eval(monitor_context)
+    cause = classify_grasp(outcome, config=outcome_config)
+    metrics = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)))
     timing = np.asarray(timer.sample_ns, dtype=float)
-    metrics = run_metrics(c, logs, grasp=monitor_context.get_discrete_state_vector().CopyToVector(),
-                          demo_paths=model.demo_paths, effort_limits=scene.plant.GetEffortUpperLimits(),
-                          velocity_limits=scene.plant.GetVelocityUpperLimits(),
-                          push_jacobians=lambda q: point_jacobians(scene.plant, q, frame_name=PUSH_BODY,
-                                                                   p_FQ=PUSH_POINT))
     sim_time, wall, cpu = float(context.get_time()), advanced.wall_seconds, advanced.cpu_seconds
     metrics.update({
         "variant": variant, "sim_time_s": sim_time, "wall_s": wall,
@@ -105,74 +156,33 @@ def simulate(scene: Scene, model: Model, *, p_start, pushes=(), variant: str = "
            if k in ("mean", "median", "max")},
         "query_ns": timing.tolist(), "query_mpg_ns": [float(v) for v in timer.mpg_ns],
         "query_cpu_ns": [float(v) for v in timer.sample_cpu_ns]})
+    if "camera" in recorders:
+        logs["frames"], logs["frame_times"] = recorders["camera"].frames(), recorders["camera"].times()
+    if "meshcat" in recorders:
+        recorders["meshcat"].publish(context)
     return RunResult(name=name, variant=variant, p_start=p_start, pushes=list(pushes),
                      logs=logs if keep_logs else {}, metrics=metrics)
-
-
-def scenario_pushes(config: IiwaSwitchingConfig, name: str, *, tau: float) -> list:
-    """The pushes of scenario ``name`` (``config.scenario_pushes``; ``tau``: the initial plan's duration)."""
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; choose from {list(SCENARIOS)}")
-    return [make_push(t_start=p.t_start + p.t_start_tau * tau, duration=p.duration, force_W=p.force_W)
-            for p in config.scenario_pushes[name]]
-
-
-def run_scenario(scene: Scene, model: Model, name: str, *, variant: str = "generalized",
-                 keep_logs: bool = True) -> RunResult:
-    """Scenario ``name`` (:data:`~.config.SCENARIOS`; the paper's scheme or ``variant``) from :func:`scenario_start`."""
-    p_start = scenario_start(scene)
-    side = int(scene.side_of(p_start))  # tau: of the plan generalized at the start (clamped to the side's box)
-    tau = float(model.mpgs[side].query_vector(np.clip(p_start, *model.query_bounds[side]))[0])
-    pushes = scenario_pushes(scene.config, name, tau=tau)
-    return simulate(scene, model, p_start=p_start, pushes=pushes, variant=variant, name=name, keep_logs=keep_logs)
-
-
-def random_run(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, list]:
-    """A random start (uniform in a random side's region, ``start_inset`` inside it) and one
-    random push (:class:`~drake_dmp.experiments.iiwa_switching.config.RandomPushRanges`)."""
-    r, side = scene.config.random_push, int(rng.integers(2))
-    lo, hi = scene.regions[side]
-    inset = np.minimum(r.start_inset, 0.5 * (hi - lo))
-    p_start = rng.uniform(lo + inset, hi - inset)
-    azimuth = rng.uniform(0.0, 2.0 * np.pi)
-    elevation = math.radians(rng.uniform(-r.elevation_deg, r.elevation_deg))
-    direction = np.array([math.cos(elevation) * math.cos(azimuth),
-                          math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
-    force = rng.uniform(*r.force_n)
-    return p_start, [make_push(t_start=rng.uniform(*r.t_start_s), duration=rng.uniform(*r.duration_s),
-                               force_W=force * direction, ramp=r.ramp_s)]
-
-
-def job_specs(config: IiwaSwitchingConfig) -> list:
-    """The jobs of ``run``: the scenarios, the single-DMP baselines (with their references), the random pushes."""
-    specs = [{"kind": "scenario", "name": n, "variant": "generalized"} for n in config.scenarios]
-    if config.baseline:
-        if "no_push" not in config.scenarios:
-            specs.insert(0, {"kind": "scenario", "name": "no_push", "variant": "generalized"})
-        for name in ("cross_side", "same_side"):
-            if name not in config.scenarios:
-                specs.append({"kind": "scenario", "name": name, "variant": "generalized"})
-            specs += [{"kind": "scenario", "name": name, "variant": v} for v in ("single_restart", "single_continue")]
-    return specs + [{"kind": "random", "index": i} for i in range(config.batch_runs)]
 
 
 def _worker_setup(config: IiwaSwitchingConfig, model: Model):
     return Scene(config), model
 
 
-def _batch_job(spec: dict, seed: int) -> RunResult:
-    """A scenario (with its logs) or a random push (numbers, the path and mode every 20 ms)."""
+def _batch_job(spec: dict, seed: int):
+    """One campaign run (the start and push of (family, index), the variant), its logs only when ``keep_logs``;
+    or one demonstration replay."""
     from drake_dmp.batch import worker_state
+    from drake_dmp.experiments.iiwa_switching.campaign import sample_run
+    from drake_dmp.robots import default_iiwa_switcher_config
 
     scene, model = worker_state()
-    if spec["kind"] == "scenario":
-        return run_scenario(scene, model, spec["name"], variant=spec.get("variant", "generalized"))
-    p_start, pushes = random_run(scene, np.random.default_rng(seed))
-    result = simulate(scene, model, p_start=p_start, pushes=pushes, name=f"random {spec['index']}")
-    t, p = result.logs["query"]
-    step = max(1, int(round(0.02 / scene.config.log_period)))
-    result.logs = {"path": (t[::step], p[:, ::step]), "mode": (t[::step], result.logs["mode"][1][:, ::step])}
-    return result
+    if spec["kind"] == "demo_replay":
+        from drake_dmp.experiments.iiwa_switching.demo_check import replay_demonstration
+
+        return replay_demonstration(scene, spec["side"], spec["index"])
+    run = sample_run(scene, model, spec["family"], spec["index"], switcher=default_iiwa_switcher_config())
+    return simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
+                    variant=spec["variant"], name=f"{spec['family']} {spec['index']}", keep_logs=spec["keep_logs"])
 
 
 def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processes: int | None = None,
@@ -182,6 +192,6 @@ def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processe
     from drake_dmp.batch import run_batch
 
     extra = {} if client is None else {"client": client}
-    return run_batch(_batch_job, specs, seed=config.batch_seed,
+    return run_batch(_batch_job, specs, seed=config.campaign.seed,
                      processes=config.processes if processes is None else processes,
                      setup=_worker_setup, setup_args=(config, model), progress=progress, label="iiwa 3.3", **extra)

@@ -1,110 +1,90 @@
-"""The numbers of Sec. 3.3: of one run (:func:`run_metrics`), of all runs (:func:`summarize`), the figures'
-arrays (:func:`figure_logs`): pure functions of logged arrays and the config (plant: ``push_jacobians``, limits)."""
+"""The numbers of Sec. 3.3: of one run (:func:`run_metrics`), of the campaign (:func:`campaign_numbers`), of the
+whole experiment (:func:`summarize`), the figures' arrays (:func:`figure_logs`): pure functions of logged arrays,
+the outcome monitor's vector and the config."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from drake_dmp.analysis import (cylinder_signed_distance, largest_excursion, limit_ratio, mean_nearest_distance,
-                                pack_ragged, point_force_from_torques, switch_times, unpack_ragged)
+from drake_dmp.analysis import pack_ragged, switch_times, unpack_ragged
 from drake_dmp.analysis import summary_statistics as stats
-from drake_dmp.experiments.iiwa_switching.config import IiwaSwitchingConfig
+from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig
 
-__all__ = ["run_metrics", "object_clearance", "summarize", "figure_logs", "run_log_group", "pieces"]
+__all__ = ["run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
 
 _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in query_loop_us
 
 
-def object_clearance(config: IiwaSwitchingConfig, p) -> float:
-    """Smallest signed distance (m, < 0 inside) of the grasp point ``p`` (n, 3) to the object's cylinder over the
-    samples farther than ``pregrasp_distance`` from it (the final approach ends inside by design); not the links."""
-    p = np.asarray(p, dtype=float)
-    p = p[np.linalg.norm(p - np.asarray(config.p_WO, dtype=float), axis=1) > config.pregrasp_distance]
-    return float(np.min(cylinder_signed_distance(p, center=config.p_WO, radius=config.object_radius,
-                                                 height=config.object_height))) if len(p) else float("nan")
-
-
-def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, grasp, demo_paths, effort_limits,
-                velocity_limits, push_jacobians) -> dict:
-    """The numbers of one run (the report defines them). ``logs``: name -> (t, data (k, n)) with ``mode``, ``state``,
-    ``query`` (the grasp point), ``primitive``, ``active``, ``tau_external``, ``force_W``, ``actuation``; ``grasp``:
-    the GraspMonitor's state [closed, t_closed, error]; ``demo_paths``: per side the demonstrated grasp-point paths
-    (k, 3); ``push_jacobians(q (n, 7)) -> (n, 3, 7)``: of the push point."""
+def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int) -> dict:
+    """The numbers of one run. ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
+    ``primitive``, ``active``, ``tau_external``, ``stage``; ``outcome``: the monitor's final vector as a dict
+    (``grasp_outcome.outcome_dict``); ``cause``: ``classify_grasp`` of it."""
     c = config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
     lows = [tt for tt, _, v in changes if v == 1.0]
     releases = [tt for tt, _, v in changes if v == 0.0]
-    x, p = logs["state"][1], logs["query"][1].T  # p: the grasp point (n, 3)
-    q, v = x[:x.shape[0] // 2], x[x.shape[0] // 2:]
-    closed, t_grasp, grasp_error = (float(g) for g in grasp)
-    grasped = closed > 0.5
-    t_release = releases[-1] if releases else (lows[-1] if lows else float("nan"))
+    p = logs["query"][1].T
+    h, y = c.selector_hysteresis, p[:, 1] - c.p_WO[1]
+    k_release = min(int(np.searchsorted(t, releases[-1])), len(t) - 1) if releases else None
+    # Where the hand was when the (last) push ended: beyond the hysteresis on the other side = pushed across.
+    crossed = bool(k_release is not None and (y[k_release] > h if start_side == 0 else y[k_release] < -h))
+    stage = logs["stage"][1][0]
+    stages = switch_times(t, stage)
+    t_close = next((tt for tt, _, v in stages if v == 1.0), float("nan"))
     primitive, active = logs["primitive"][1][0], logs["active"][1][0]
-    tau = logs["tau_external"][1]
-    force_norm = np.linalg.norm(logs["force_W"][1], axis=0)
-    idx = np.flatnonzero(force_norm > 0.0)[::5]  # the force at the push point from the estimated torques
-    estimated = [np.linalg.norm(f) for f in point_force_from_torques(push_jacobians(q[:, idx].T), tau[:, idx].T)]
-    speed_ratio, low = limit_ratio(v.T, velocity_limits), mode > 0.5  # (n, 7)
-    speed = speed_ratio.max(axis=0)
-    # After the (last) release: the path the arm takes to the grasp.
-    after = t >= t_release if np.isfinite(t_release) else np.ones_like(t, dtype=bool)
-    if grasped:
-        after &= t <= t_grasp
-    final_side = int(active[-1])
-    k_release = min(int(np.searchsorted(t, t_release)), len(t) - 1) if np.isfinite(t_release) else 0
-    release_side = int(p[k_release, 1] - c.p_WO[1] >= 0.0)  # 0 right (y < 0 in O), 1 left
-    deviation = deviation_release = float("nan")
-    if after.any() and demo_paths:
-        deviation = mean_nearest_distance(p[after], demo_paths[final_side])
-        deviation_release = mean_nearest_distance(p[after], demo_paths[release_side])
-    seg_path, seg = p[after], p[after, 1] - c.p_WO[1]
-    h = c.selector_hysteresis  # crossing the object's x-z plane after the release, beyond h
     return {
+        "cause": cause, "success": cause == "success", "triggered": bool(lows), "n_perturbations": len(lows),
+        "t_low": lows, "t_release": releases, "crossed": crossed, "start_side": int(start_side),
         "mode_sequence": [float(mode[0])] + [v for _, _, v in changes],
-        "n_perturbations": len(lows), "t_low": lows, "t_release": releases,
-        "grasped": grasped, "t_grasp": t_grasp if grasped else float("nan"),
-        "grasp_error_m": grasp_error if grasped else float("nan"),
-        "final_error_m": float(np.linalg.norm(p[-1] - np.asarray(c.p_WO, dtype=float))),
-        "release_to_grasp_s": (t_grasp - t_release) if grasped and releases else float("nan"),
-        "start_side": int(primitive[0]), "final_primitive": int(primitive[-1]), "final_active": final_side,
-        "primitive_at_release": int(primitive[k_release]),
-        "primitive_switches": int(np.count_nonzero(np.diff(primitive))),
-        "peak_tau_ext_nm": float(np.linalg.norm(tau, axis=0).max()),
-        "peak_force_applied_n": float(force_norm.max()),
-        "peak_force_estimated_n": float(max(estimated, default=0.0)),
-        "peak_effort_ratio": float(limit_ratio(logs["actuation"][1].T, effort_limits).max()),
-        "peak_speed_ratio": float(speed.max()), "peak_speed_joint": int(np.argmax(speed)) + 1,
-        "peak_speed_ratio_pushed": float(speed_ratio[low].max()) if low.any() else 0.0,
-        "peak_speed_ratio_executing": float(speed_ratio[~low].max()),
-        "release_side": release_side,
-        "path_deviation_after_release_m": deviation,
-        "deviation_from_release_side_demos_m": deviation_release,
-        "crossed_object_after_release": bool(seg.size and (seg > h).any() and (seg < -h).any()),
-        "path_length_after_release_m": (float(np.sum(np.linalg.norm(np.diff(seg_path, axis=0), axis=1)))
-                                        if len(seg_path) > 1 else 0.0),
-        "push_displacement_m": largest_excursion(p, low),
-        "object_clearance_m": object_clearance(c, p),
+        "final_active": int(active[-1]), "primitive_switches": int(np.count_nonzero(np.diff(primitive))),
+        "t_close": t_close, "release_to_close_s": (t_close - releases[-1]) if releases and np.isfinite(t_close)
+        else float("nan"),
+        "peak_tau_ext_nm": float(np.linalg.norm(logs["tau_external"][1], axis=0).max()),
+        "peak_tau_ext_before_push_nm": _peak_before(t, logs["tau_external"][1], logs["force_W"][1]),
+        "outcome": dict(outcome),
     }
 
 
-def _public(metrics: dict) -> dict:
-    return {k: v for k, v in metrics.items() if k not in _PRIVATE}
+def _peak_before(t, tau, force) -> float:
+    """||tau_ext|| peak before the first push starts (the observer's error while reaching, contact of the grasp
+    excluded: up to the end of the run when there is no push)."""
+    on = np.flatnonzero(np.linalg.norm(force, axis=0) > 0.0)
+    end = on[0] if on.size else len(t)
+    return float(np.linalg.norm(tau[:, :end], axis=0).max()) if end else 0.0
 
 
-def _baseline_numbers(runs: dict) -> dict:
+def _family_numbers(runs: list, *, pushed: bool) -> dict:
+    """n_runs, n_triggered, the success rate and causes among the triggered runs (pushed) or all runs (no push)."""
+    among = [r for r in runs if r["triggered"]] if pushed else list(runs)
+    causes = {}
+    for r in among:
+        causes[r["cause"]] = causes.get(r["cause"], 0) + 1
+    n_success = causes.get("success", 0)
+    out = {"n_runs": len(runs), "n_triggered": sum(r["triggered"] for r in runs),
+           "n_crossed": sum(r["crossed"] for r in runs), "n_success": n_success,
+           "success_rate": n_success / len(among) if among else float("nan"),
+           "success_among": "triggered runs" if pushed else "all runs",
+           "failure_causes": {k: v for k, v in sorted(causes.items()) if k != "success"},
+           "untriggered_causes": {}}
+    for r in runs:
+        if pushed and not r["triggered"]:
+            out["untriggered_causes"][r["cause"]] = out["untriggered_causes"].get(r["cause"], 0) + 1
+    return out
+
+
+def campaign_numbers(records: list, variants) -> dict:
+    """``numbers["campaign"]``: per variant the cross-side numbers (n_runs, n_triggered, success_rate among the
+    triggered runs, failure_causes cause -> count among them, n_crossed: hand beyond the hysteresis on the other
+    side at the release) and the same under ``same_side`` and ``no_push`` (no_push: among all its runs; there
+    n_triggered counts false switches). ``records``: dicts with family, variant and :func:`run_metrics`."""
     out = {}
-    ref = runs.get(("no_push", "generalized"))
-    for (name, variant), run in runs.items():
-        if name == "no_push" or (name, "single_restart") not in runs:
-            continue
-        m = _public(run.metrics)
-        t, p = run.logs["state"][0], run.logs["query"][1].T
-        release = m["t_release"][-1] if m["t_release"] else 0.0
-        after = (t >= release) & (t <= (m["t_grasp"] if m["grasped"] else t[-1]))
-        m["distance_to_original_path_m"] = (float("nan") if ref is None else
-                                            mean_nearest_distance(p[after], ref.logs["query"][1].T))
-        out.setdefault(name, {})[variant] = m
+    for variant in variants:
+        mine = {f: [r for r in records if r["variant"] == variant and r["family"] == f] for f in FAMILIES}
+        entry = _family_numbers(mine["cross_side"], pushed=True)
+        entry["same_side"] = _family_numbers(mine["same_side"], pushed=True)
+        entry["no_push"] = _family_numbers(mine["no_push"], pushed=False)
+        out[variant] = entry
     return out
 
 
@@ -112,28 +92,28 @@ def _p99(values) -> float:
     return float(np.percentile(np.asarray(values) * 1e-3, 99)) if values else float("nan")
 
 
-def summarize(training, specs: list, batch) -> tuple[dict, dict, list]:
-    """The numbers of the experiment from the training and the jobs' results (``batch``, of
-    ``specs``); also the runs by (scenario, variant) and the random runs (None: job failed)."""
-    c, scene, runs, randoms, errors = training.scene.config, training.scene, {}, [], []
+def summarize(training, demo_check: dict, specs: list, batch, samples: dict) -> tuple[dict, list]:
+    """The numbers of the experiment from the training, the demonstrations' check, the jobs' results (``batch`` of
+    ``specs``) and the sampled runs (``(family, index) -> CampaignRun``); also the records of the runs (None: the job
+    failed)."""
+    c, scene = training.scene.config, training.scene
+    records, errors = [], []
     for spec, result in zip(specs, batch):
         if not result.ok:
             errors.append({"job": result.index, "spec": spec, "error": result.error})
-        if spec["kind"] == "scenario" and result.ok:
-            runs[(spec["name"], spec["variant"])] = result.value
-        elif spec["kind"] == "random":
-            randoms.append(result.value if result.ok else None)
-    ok = [r for r in randoms if r is not None]
-    mets, all_runs = [r.metrics for r in ok], list(runs.values()) + ok
-    pooled = {k: [v for r in all_runs for v in r.metrics[k][1:]] for k in _PRIVATE}
+            records.append(None)
+            continue
+        m = result.value.metrics
+        run = samples[(spec["family"], spec["index"])]
+        records.append({**{k: v for k, v in m.items() if k not in _PRIVATE}, "family": spec["family"],
+                        "index": spec["index"], "variant": spec["variant"], "p_start": run.p_start.tolist(),
+                        "pushes": [{"t_start": p.t_start, "duration": p.duration, "force_W": list(p.force_W),
+                                    "point": list(p.p_BoBq_B)} for p in run.pushes],
+                        "planned_torque_nm": list(run.planned_torque_nm), "force_scale": list(run.force_scale)})
+    ok = [r for r in records if r is not None]
+    values = [result.value for result in batch if result.ok]
+    pooled = {k: [v for value in values for v in value.metrics[k][1:]] for k in _PRIVATE}
     loo, demos = training.loo, [d for s in training.demos for d in s]
-
-    def col(key):
-        return [m[key] for m in mets]
-
-    def count(test):
-        return int(sum(bool(test(m)) for m in mets))
-
     numbers = {
         "demonstrations": {"per_side": [len(d) for d in training.demos],
                            "duration_s": stats([d.duration for d in demos]),
@@ -141,7 +121,8 @@ def summarize(training, specs: list, batch) -> tuple[dict, dict, list]:
                            "grasp_postures_rad": [q.tolist() for q in scene.grasp_postures],
                            "approach_axes": [a.tolist() for a in scene.approach_axes],
                            "joint_limit_margin_deg": float(np.rad2deg(min(
-                               np.min(np.minimum(d.q - scene.kin.lower, scene.kin.upper - d.q)) for d in demos)))},
+                               np.min(np.minimum(d.q - scene.kin.lower, scene.kin.upper - d.q)) for d in demos))),
+                           "check": demo_check},
         "loo": {"n_basis": list(c.n_basis),
                 "cartesian_mm": [(1e3 * r.scores_cartesian).tolist() for r in loo],
                 "joint_rad": [r.scores.tolist() for r in loo],
@@ -151,47 +132,32 @@ def summarize(training, specs: list, batch) -> tuple[dict, dict, list]:
                                                   for r in training.loo_all_parameter_ml],
                 "hyperparams": [{"length_scales": hp.length_scales.tolist(), "sigma_f": hp.sigma_f,
                                  "sigma_n": hp.sigma_n} for hp in training.hyperparams]},
-        "scenarios": {name: _public(run.metrics) for (name, v), run in runs.items() if v == "generalized"},
-        "baseline": _baseline_numbers(runs),
-        "batch": {
-            "runs": len(randoms), "job_errors": errors, "grasped": count(lambda m: m["grasped"]),
-            "success_rate": count(lambda m: m["grasped"]) / len(randoms) if randoms else float("nan"),
-            "primitive_switched": count(lambda m: m["primitive_switches"] > 0),
-            **{f"{k}_mm": stats(col(f"{k}_m"), scale=1e3) for k in ("grasp_error", "final_error")},
-            **{k: stats(col(k)) for k in ("release_to_grasp_s", "peak_force_estimated_n", "peak_force_applied_n",
-                                          "peak_tau_ext_nm", "push_displacement_m", "peak_speed_ratio",
-                                          "peak_speed_ratio_pushed", "peak_speed_ratio_executing", "peak_effort_ratio")},
-            "over_speed_limit": count(lambda m: m["peak_speed_ratio"] > 1.0),
-            "over_speed_limit_executing": count(lambda m: m["peak_speed_ratio_executing"] > 1.0),
-            "over_speed_limit_executing_switched": count(
-                lambda m: m["peak_speed_ratio_executing"] > 1.0 and m["primitive_switches"] > 0),
-            "object_clearance_mm": stats(col("object_clearance_m"), scale=1e3),
-            "mode_sequences_ok": count(lambda m: m["mode_sequence"] == [0.0, 1.0, 0.0]),
-            "triggered": count(lambda m: m["n_perturbations"] > 0),
-            "runs_detail": [None if r is None else {
-                "p_start": r.p_start.tolist(),
-                "pushes": [{"t_start": p.t_start, "duration": p.duration, "force_W": list(p.force_W)}
-                           for p in r.pushes],
-                **{k: r.metrics[k] for k in (
-                    "mode_sequence", "grasped", "t_grasp", "grasp_error_m", "release_to_grasp_s",
-                    "start_side", "final_active", "primitive_switches", "peak_force_estimated_n",
-                    "push_displacement_m", "peak_speed_ratio_executing", "real_time_factor")}}
-                for r in randoms],
-            "seconds": float(batch.seconds), "processes": batch.processes},
+        "campaign": campaign_numbers(ok, c.campaign.variants),
+        "runs": records,
+        "job_errors": errors,
+        "switch": {variant: {
+            "t_low_after_push_s": stats([r["t_low"][0] - r["pushes"][0]["t_start"] for r in ok
+                                         if r["variant"] == variant and r["pushes"] and r["t_low"]]),
+            "release_to_close_s": stats([r["release_to_close_s"] for r in ok if r["variant"] == variant]),
+            "primitive_switched": sum(r["primitive_switches"] > 0 for r in ok if r["variant"] == variant),
+            "peak_tau_ext_no_push_nm": max([r["peak_tau_ext_nm"] for r in ok
+                                            if r["variant"] == variant and r["family"] == "no_push"], default=0.0)}
+            for variant in c.campaign.variants},
         "query_loop_us": {**{k: stats(pooled[f"query_{n}ns"], scale=1e-3) for k, n in (
                               ("per_sample", ""), ("mpg_call", "mpg_"), ("per_sample_cpu", "cpu_"))},
                           "p99": _p99(pooled["query_ns"]),
                           "p99_cpu": _p99(pooled["query_cpu_ns"]), "period_s": c.query_period},
-        "real_time_factor": {"wall": stats([r.metrics["real_time_factor"] for r in all_runs]),
-                             "cpu": stats([r.metrics["real_time_factor_cpu"] for r in all_runs])},
+        "real_time_factor": {"wall": stats([v.metrics["real_time_factor"] for v in values]),
+                             "cpu": stats([v.metrics["real_time_factor_cpu"] for v in values])},
+        "campaign_seconds": float(batch.seconds), "processes": batch.processes,
         "training_seconds": dict(training.seconds),
     }
-    return numbers, runs, randoms
+    return numbers, records
 
 
-def run_log_group(name: str, variant: str) -> str:
-    """The log group of a scenario run in an ExperimentResult."""
-    return f"run.{name}.{variant}"
+def run_log_group(variant: str) -> str:
+    """The log group of the figure run (the cross-side run ``figure_run``) of ``variant`` in an ExperimentResult."""
+    return f"run.cross_side.{variant}"
 
 
 def _ragged(prefix: str, arrays: list) -> dict:
@@ -203,28 +169,33 @@ def pieces(group: dict, prefix: str) -> list:
     return unpack_ragged(group[f"{prefix}_rows"], group[f"{prefix}_offsets"])
 
 
-def figure_logs(training, runs: dict, randoms: list, *, switcher) -> dict:
-    """The figures' log groups: the demonstrations' starts and paths (every 10th sample), the scenario runs'
-    signals, the random runs' paths and outcomes, the switcher's thresholds."""
+def figure_logs(training, figure_runs: dict, records: list, *, switcher) -> dict:
+    """The figures' log groups: the demonstrations' starts and paths (every 10th sample), each variant's figure run
+    (signals, object pose, contact force, rendered frames), the campaign's per-run outcome codes, the switcher."""
+    from drake_dmp.grasp_outcome import GRASP_CAUSES
+
     scene = training.scene
     demos = [d for side in training.demos for d in side]
     logs = {"demos": {"start": np.array([d.start for d in demos]), "side": np.array([d.side for d in demos]),
                       **_ragged("path", [scene.kin.fk(d.q[::10]) for d in demos])},
             "switcher": {k: np.array(getattr(switcher, k)) for k in ("threshold_high", "threshold_low",
                                                                      "release_dwell")}}
-    for (name, variant), run in runs.items():
+    for variant, run in figure_runs.items():
         L = run.logs
         t, x = L["state"]
-        logs[run_log_group(name, variant)] = {
-            "t": t, "q": x[:x.shape[0] // 2], "q_desired": L["q_desired"][1], "p": L["query"][1],
-            "p_plan": scene.kin.fk(L["q_desired"][1].T).T,
-            **{k: L[k][1][0] for k in ("mode", "active", "primitive", "gripper_closed")},
-            "tau_external_norm": np.linalg.norm(L["tau_external"][1], axis=0),
-            "force_norm": np.linalg.norm(L["force_W"][1], axis=0)}
-    ok = [r for r in randoms if r is not None]
-    logs["random"] = {**_ragged("path", [r.logs["path"][1].T for r in ok]),
-                      "switched": np.array([r.metrics["primitive_switches"] > 0 for r in ok], dtype=bool),
-                      **{k: np.array([r.metrics[k] for r in ok], dtype=float) for k in (
-                          "grasped", "release_to_grasp_s", "grasp_error_m", "peak_force_estimated_n",
-                          "push_displacement_m", "real_time_factor", "peak_speed_ratio")}}
+        group = {"t": t, "q": x[:x.shape[0] // 2], "p": L["query"][1],
+                 **{k: L[k][1][0] for k in ("mode", "active", "primitive", "stage", "gripper_command")},
+                 "tau_external_norm": np.linalg.norm(L["tau_external"][1], axis=0),
+                 "force_norm": np.linalg.norm(L["force_W"][1], axis=0)}
+        for key in ("object_position", "contact_force", "frames", "frame_times"):
+            if key in L:
+                group[key] = L[key][1] if isinstance(L[key], tuple) else L[key]
+        logs[run_log_group(variant)] = group
+    ok = [r for r in records if r is not None]
+    logs["campaign"] = {
+        "family": np.array([list(FAMILIES).index(r["family"]) for r in ok], dtype=int),
+        "variant": np.array([list(training.scene.config.campaign.variants).index(r["variant"]) for r in ok], dtype=int),
+        "cause": np.array([GRASP_CAUSES.index(r["cause"]) for r in ok], dtype=int),
+        "triggered": np.array([r["triggered"] for r in ok], dtype=bool),
+        "crossed": np.array([r["crossed"] for r in ok], dtype=bool)}
     return logs

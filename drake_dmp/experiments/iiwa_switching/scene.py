@@ -28,11 +28,12 @@ PUSH_BODY, PUSH_POINT = "iiwa_link_7", (0.0, 0.0, 0.08)
 SCENARIO_START_O = (-0.05, -0.30, 0.30)
 
 
-def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05):
-    """A push at the palm (:data:`PUSH_BODY`, :data:`PUSH_POINT`), force in world (N)."""
+def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05, point=PUSH_POINT):
+    """A push at ``point`` of the last link (:data:`PUSH_BODY`; default the palm, :data:`PUSH_POINT`), force in
+    world (N)."""
     from drake_dmp.systems.sources import PushConfig
     return PushConfig(body_name=PUSH_BODY, t_start=float(t_start), duration=float(duration),
-                      force_W=[float(f) for f in force_W], p_BoBq_B=list(PUSH_POINT), ramp=float(ramp))
+                      force_W=[float(f) for f in force_W], p_BoBq_B=[float(v) for v in point], ramp=float(ramp))
 
 
 @dataclass
@@ -79,6 +80,7 @@ class Scene:
             self.plant, frame_name=robots.IIWA_GRASP_FRAME, p_WQ=self.p_WO, axis_F=[1.0, 0.0, 0.0],
             direction_W=[0.0, -side_sign(s), 0.0], max_angle=math.radians(config.approach_angle_deg),
             q_nominal=robots.IIWA_NOMINAL_POSITIONS, kin=self.kin) for s in (RIGHT, LEFT)]
+        self.grasp_postures = [self._level_fingers(q) for q in self.grasp_postures]
         self.approach_axes = [self.kin.frame_axis(q) for q in self.grasp_postures]
         self.fixed_joints = np.flatnonzero(np.abs(self.kin.jacobian(self.grasp_postures[RIGHT])).max(axis=0) < 1e-12)
         self.pregrasp = [self.grasp_point - config.pregrasp_distance * a for a in self.approach_axes]
@@ -87,6 +89,25 @@ class Scene:
         lo, hi, y = np.asarray(config.region_lo, float), np.asarray(config.region_hi, float), [False, True, False]
         self.regions = [(self.p_WO + np.where(y, -hi, lo), self.p_WO + np.where(y, -lo, hi)),  # (lo, hi) per side
                         (self.p_WO + lo, self.p_WO + hi)]
+
+    def _level_fingers(self, q) -> np.ndarray:
+        """``q`` with the last joint (a roll about the approach axis: it does not move the grasp point) turned so that
+        the fingers close horizontally (the grasp frame's y, the closing axis, has no world-z component): they
+        straddle the vertical cylinder. Of the two solutions the one nearer q7 = 0."""
+        q = np.array(q, dtype=float)
+
+        def closing_z(q7):
+            return float(self.kin.frame_axis(np.r_[q[:6], q7], axis=(0.0, 1.0, 0.0))[2])
+
+        # The closing axis turns about the approach axis with q7: its z is A cos(q7 - q7_0) + B sin(q7 - q7_0).
+        a, b = closing_z(q[6]), closing_z(q[6] + 0.5 * math.pi)
+        theta = math.atan2(-a, b)
+        lo, hi = self.kin.lower[6], self.kin.upper[6]
+        options = [q[6] + theta + k * math.pi for k in (-2, -1, 0, 1, 2)]
+        q[6] = min((v for v in options if lo <= v <= hi), key=abs)
+        if abs(closing_z(q[6])) > 1e-9:  # pragma: no cover (a revolute last joint about the approach axis)
+            raise ValueError(f"Scene: the last joint cannot level the fingers (closing axis z = {closing_z(q[6])})")
+        return q
 
     def side_of(self, p_W) -> np.ndarray:
         """RIGHT (0) where y < 0 in O, else LEFT (1); vectorized over (..., 3)."""

@@ -9,7 +9,7 @@ import numpy as np
 
 from drake_dmp.mpg import GoalOnlyMPG
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig, GraspSequencer
-from drake_dmp.systems.handles import LimbHandles, SwitchingHandles
+from drake_dmp.systems.handles import SwitchingHandles
 
 __all__ = ["SWITCHING_VARIANTS", "SwitchingVariant", "switching_variant", "GraspingSwitchingHandles",
            "add_grasp_sequence_between"]
@@ -66,20 +66,17 @@ class GraspingSwitchingHandles(SwitchingHandles):
         return self.sequencer.GetOutputPort("gripper_command")
 
 
-def sequencer_arm(builder, *, arm, kin, config: GraspSequenceConfig, fixed_joints) -> tuple[LimbHandles, object]:
+def sequencer_arm(builder, *, arm, kin, config: GraspSequenceConfig, fixed_joints) -> tuple:
     """Adds a :class:`GraspSequencer` ("grasp_sequencer") feeding ``arm``'s controller; returns the arm as the DMP
-    chain must see it (a :class:`LimbHandles` whose controller is the sequencer: the chain's references go through
-    it) and the sequencer."""
+    chain must see it (a copy of the ArmHandles whose controller is the sequencer's reference inputs: the chain's
+    references go through it) and the sequencer."""
     sequencer = builder.AddNamedSystem("grasp_sequencer", GraspSequencer(kin=kin, config=config,
                                                                          fixed_joints=fixed_joints))
     controller = arm.controller
     for port in ("q_desired", "v_desired", "a_desired"):
         if controller.HasInputPort(port):
             builder.Connect(sequencer.GetOutputPort(port), controller.GetInputPort(port))
-    seen = LimbHandles(robot=arm.robot, plant=arm.plant, controller=_ReferenceInputs(sequencer),
-                       measured_positions=arm.measured_positions, measured_velocities=arm.measured_velocities,
-                       num_joints=arm.num_joints)
-    return seen, sequencer
+    return dataclasses.replace(arm, controller=_ReferenceInputs(sequencer)), sequencer
 
 
 class _ReferenceInputs:
