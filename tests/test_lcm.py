@@ -1,0 +1,226 @@
+"""The Sec. 3.3 controller over Drake's iiwa LCM interface (drake_dmp.systems.builders.lcm,
+drake_dmp.systems.lcm), against the simulated station, on DrakeLcm("memq://") only (no network).
+
+Lockstep: both halves in ONE diagram under one Simulator, sharing one LcmInterfaceSystem on one
+memq LCM (add_iiwa_lcm_loop). They share nothing else: the controller half has its own control
+plant and sees only lcmt_iiwa_status; the station sees only lcmt_iiwa_command. One simulator
+makes the run deterministic (memq is synchronous: a message published at the end of a step is
+handled by the subscribers at that time, after its other updates) at no extra AdvanceTo calls.
+
+The scene is the small one of test_switching_builder (its own copy here): per side 12 minimum-jerk
+joint reaches of the iiwa (1.5 s) to that side's goal (joint 1 at -+0.4 rad from the nominal
+posture), the query the grasp point at the start; the plane y = 0; the start on the right (joint 1
+at -0.1 rad); the cross-side push 30 N towards +y at the palm for 0.5 s from 0.3 s. Values
+measured with Drake 1.51.1, numpy 2.4 over 3 s, the controller at the 5 ms status period:
+
+    run          switch to LOW / release   primitive 0 -> 1   final error to the side's goal
+    direct free  none                      none               0.401 mrad (right)
+    LCM free     none                      none               0.397 mrad (right)
+    direct push  0.334 s / 1.013 s         0.510 s            0.968 mrad (left)
+    LCM push     0.341 s / 1.016 s         0.536 s            1.215 mrad (left)
+
+The LCM loop switches later by up to the status period plus the switcher's own 5 ms period and
+the message's 1 ms delay (7 ms measured); the primitive can then be decided one query period
+(30 ms) later. The bounds below are those plus a margin of about 1.2x on the errors.
+"""
+
+import logging
+
+import numpy as np
+import pytest
+from drake import lcmt_iiwa_command, lcmt_iiwa_status
+from pydrake.lcm import DrakeLcm
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_dmp import robots
+from drake_dmp.analysis import switch_times
+from drake_dmp.database import Example, TrajectoryDatabase
+from drake_dmp.gpr import GprHyperparams
+from drake_dmp.kinematics import SerialChainKinematics
+from drake_dmp.minjerk import minimum_jerk
+from drake_dmp.mpg import MPG
+from drake_dmp.systems import PushConfig, add_arm_with_impedance_control, add_switching_primitives, make_simulator, \
+    set_arm_state
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_lcm_loop
+from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmMessageError
+
+NOMINAL = np.array(robots.IIWA_NOMINAL_POSITIONS)
+GOALS = [NOMINAL + [-0.4, 0, 0, 0, 0, 0, 0], NOMINAL + [0.4, 0, 0, 0, 0, 0, 0]]  # right, left
+Q_START = NOMINAL + [-0.1, 0, 0, 0, 0, 0, 0]
+P_WO = np.array([0.74, 0.0, 0.42])
+PUSH = PushConfig(body_name="iiwa_link_7", t_start=0.3, duration=0.5, force_W=[0.0, 30.0, 0.0],
+                  p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
+T_FINAL = 3.0
+PERIOD = IiwaLcmConfig().status_period  # 5 ms
+DROP = (0.6, 0.05)  # the status messages stamped in [0.600, 0.650) s are lost
+
+
+@pytest.fixture(scope="module")
+def loop_args():
+    plant = MultibodyPlant(0.0)
+    robots.add_iiwa(plant)
+    plant.Finalize()
+    kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+    t = np.linspace(0.0, 1.5, 151)
+    mpgs = []
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        examples = []
+        for j1 in (0.05, 0.15, 0.25):
+            for d2 in (-0.1, 0.1):
+                for d4 in (-0.1, 0.1):
+                    q0 = NOMINAL + [sign * j1, d2, 0, d4, 0, 0, 0]
+                    y, yd, ydd = minimum_jerk(q0, GOALS[side], duration=1.5, t=t)
+                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
+        mpgs.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
+            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    return dict(mpgs=mpgs, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME, initial_query=kin.fk(Q_START),
+                q_start=Q_START)
+
+
+def _direct(loop_args, pushes):
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.001, constant_gains=False)
+    loop = add_switching_primitives(builder, arm=arm, pushes=pushes, log_period=0.001, **loop_args)
+    simulator = make_simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    set_arm_state(loop.arm, context, q=Q_START)
+    simulator.AdvanceTo(T_FINAL)
+    logs = loop.logs(context)
+    return {"x": logs["state"].data(), "t": logs["state"].sample_times(),
+            "mode": switch_times(logs["mode"].sample_times(), logs["mode"].data()[0]),
+            "primitive": switch_times(logs["primitive"].sample_times(), logs["primitive"].data()[0])}
+
+
+def _lcm(loop_args, pushes, *, config=None, drop=(), t_final=T_FINAL, until=None):
+    lcm = DrakeLcm("memq://")
+    builder = DiagramBuilder()
+    handles = add_iiwa_lcm_loop(builder, lcm=lcm, pushes=pushes, config=config, status_drop=drop, log_period=0.001,
+                                **loop_args)
+    simulator = make_simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    handles.prime(context)
+    if until is not None:
+        until(simulator, lcm)
+    simulator.AdvanceTo(t_final)
+    station, controller = handles.station.logs(context), handles.controller.logs(context)
+    return {"x": station["state"].data(), "t": station["state"].sample_times(), "controller": controller,
+            "mode": switch_times(controller["mode"].sample_times(), controller["mode"].data()[0]),
+            "primitive": switch_times(controller["primitive"].sample_times(), controller["primitive"].data()[0]),
+            "handles": handles, "context": context}
+
+
+def _error(run, side):
+    return float(np.abs(run["x"][:7, -1] - GOALS[side]).max())
+
+
+def test_push_free_and_cross_side_push_give_the_outcome_of_the_direct_diagram(loop_args):
+    # Push-free: no switch, the right goal, the same final error to 0.1 mrad (0.401 / 0.397).
+    direct, lcm = _direct(loop_args, []), _lcm(loop_args, [])
+    assert direct["mode"] == [] and lcm["mode"] == [] and lcm["primitive"] == []
+    assert _error(direct, 0) < 0.5e-3 and _error(lcm, 0) < 0.5e-3
+    assert abs(_error(direct, 0) - _error(lcm, 0)) < 0.1e-3
+    # No message was held back: the controller saw a status every period and never held.
+    assert lcm["controller"]["hold"].data().max() == 0.0
+    # Cross-side push: HIGH -> LOW -> HIGH once in both, the primitive 0 -> 1 once, the left goal.
+    direct, lcm = _direct(loop_args, [PUSH]), _lcm(loop_args, [PUSH])
+    for run in (direct, lcm):
+        assert [(a, b) for _, a, b in run["mode"]] == [(0.0, 1.0), (1.0, 0.0)]
+        assert [(a, b) for _, a, b in run["primitive"]] == [(0.0, 1.0)]
+        assert _error(run, 1) < 1.5e-3 and _error(run, 0) > 0.79  # 0.968 / 1.215 mrad from the left goal
+    (low_d, _, _), (release_d, _, _) = direct["mode"]
+    (low_l, _, _), (release_l, _, _) = lcm["mode"]
+    assert 0.0 <= low_l - low_d <= 2 * PERIOD  # 7 ms measured: the status period + the message delay
+    assert abs(release_l - release_d) <= 2 * PERIOD  # 3 ms
+    assert abs(lcm["primitive"][0][0] - direct["primitive"][0][0]) <= 0.03 + PERIOD  # 26 ms: one query period
+
+
+def test_a_lost_status_holds_the_arm_and_says_so(loop_args, caplog):
+    with caplog.at_level(logging.WARNING, logger="drake_dmp.lcm"):
+        run = _lcm(loop_args, [], drop=[DROP])
+    handles, c = run["handles"], run["controller"]
+    assert handles.relay.dropped == 10 and handles.relay.dropped_utimes[0] == 600000  # 0.600 ... 0.645 s
+    hold, stale, t = c["hold"].data()[0], c["stale"].data()[0], c["hold"].sample_times()
+    (t_hold, _, _), (t_resume, _, _) = switch_times(t, hold)  # once on, once off
+    # The last status (0.595 s) is seen at 0.600 s; more than 3 periods later (0.620 s) the
+    # watchdog holds (logged one step later).
+    assert DROP[0] + 3 * PERIOD < t_hold <= DROP[0] + 5 * PERIOD  # 0.621 s
+    assert any("no IIWA_STATUS message" in r.getMessage() and "holding" in r.getMessage() for r in caplog.records)
+    watchdog = handles.controller.watchdog
+    assert watchdog.GetOutputPort("loss_count").Eval(watchdog.GetMyContextFromRoot(run["context"]))[0] == 1.0
+    # The held position is the last measured one: the station's q at 0.595 s.
+    k_hold = np.flatnonzero(hold > 0.5)
+    k_last = int(np.searchsorted(run["t"], DROP[0] - PERIOD - 1e-9))
+    q_hold = c["q_desired"].data()[:, k_hold]
+    assert np.abs(q_hold - run["x"][:7, [k_last]]).max() < 1e-12
+    # While no status comes, the command is the held position and zero torque (the robot's
+    # gravity compensation only): the controller does not push an arm it cannot see.
+    blind = np.flatnonzero((hold > 0.5) & (stale > 0.5) & (t <= DROP[0] + DROP[1]))  # 0.621 ... 0.650 s
+    assert blind.size >= 25 and np.all(c["torque_command"].data()[:, blind] == 0.0)
+    # 20 periods of stiff hold on fresh measurements after the messages return, then the DMP
+    # restarts where the arm is and the reach ends at its goal.
+    assert DROP[0] + DROP[1] + 20 * PERIOD <= t_resume <= DROP[0] + DROP[1] + 23 * PERIOD  # 0.751 s
+    assert _error(run, 0) < 1e-3  # 0.717 mrad
+    # Safely: every joint stays below 75% of its velocity limit (largest 0.69, joint 3) --
+    # without the watchdog (a timeout never reached) the controller pushes on from the stale
+    # status and joints 3 and 5 exceed their limits (1.07x, 1.35x).
+    limits = handles.station.plant.GetVelocityUpperLimits()
+    window = (run["t"] >= DROP[0]) & (run["t"] < DROP[0] + 0.2)
+    ratio = np.abs(run["x"][7:, window]).max(axis=1) / limits
+    assert ratio.max() < 0.75
+    blind_run = _lcm(loop_args, [], drop=[DROP], config=IiwaLcmConfig(timeout_periods=10 ** 6))
+    assert blind_run["controller"]["hold"].data().max() == 0.0
+    blind_ratio = np.abs(blind_run["x"][7:, window]).max(axis=1) / limits
+    assert blind_ratio.max() > 1.2 and np.sum(blind_ratio > 1.0) >= 2
+
+
+def test_a_malformed_status_over_lcm_is_rejected_naming_the_field_and_the_counts(loop_args):
+    def inject(simulator, lcm):
+        simulator.AdvanceTo(0.1)
+        bad = lcmt_iiwa_status()
+        bad.utime, bad.num_joints = 100000, 6
+        for field in ("joint_position_measured", "joint_position_commanded", "joint_position_ipo",
+                      "joint_velocity_estimated", "joint_torque_measured", "joint_torque_commanded",
+                      "joint_torque_external"):
+            setattr(bad, field, [0.0] * 6)
+        lcm.Publish(channel="IIWA_STATUS", buffer=bad.encode())
+
+    with pytest.raises(LcmMessageError, match=r"IIWA_STATUS message with utime 100000 .*num_joints = 6, expected 7"
+                                              r".*joint_position_measured"):
+        _lcm(loop_args, [], t_final=0.12, until=inject)
+
+
+def _check_context(check, message, serializer):
+    value = serializer.CreateDefaultValue()
+    serializer.Deserialize(message.encode(), value)
+    context = check.CreateDefaultContext()
+    check.get_input_port(0).FixValue(context, value)
+    return context
+
+
+def test_the_message_checks_pass_good_messages_and_name_what_is_wrong():
+    from pydrake.systems.lcm import _Serializer_
+
+    status, command = _Serializer_[lcmt_iiwa_status](), _Serializer_[lcmt_iiwa_command]()
+    check = IiwaStatusCheck(num_joints=7)
+    # The subscriber's placeholder before any message passes, flagged as not received.
+    context = _check_context(check, lcmt_iiwa_status(), status)
+    assert check.GetOutputPort("received").Eval(context)[0] == 0.0
+    good = lcmt_iiwa_status()
+    good.utime, good.num_joints = 5000, 7
+    for field in ("joint_position_measured", "joint_position_commanded", "joint_position_ipo",
+                  "joint_velocity_estimated", "joint_torque_measured", "joint_torque_commanded",
+                  "joint_torque_external"):
+        setattr(good, field, [0.1 * i for i in range(7)])
+    good.joint_position_ipo = [float("nan")] * 7  # the driver's NaN where the cabinet gives none: not used
+    context = _check_context(check, good, status)
+    assert check.GetOutputPort("received").Eval(context)[0] == 1.0
+    check.GetOutputPort("lcmt_iiwa_status").EvalAbstract(context)  # passes
+    good.joint_torque_external = [0.0, 0.0, float("inf"), 0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(LcmMessageError, match=r"joint_torque_external\[2\] = inf"):
+        check.GetOutputPort("lcmt_iiwa_status").EvalAbstract(_check_context(check, good, status))
+    check = IiwaCommandCheck(num_joints=7)
+    bad = lcmt_iiwa_command()
+    bad.utime, bad.num_joints, bad.joint_position, bad.num_torques, bad.joint_torque = 1000, 7, [0.0] * 7, 0, []
+    with pytest.raises(LcmMessageError, match=r"IIWA_COMMAND .*num_torques = 0, expected 7.*joint_torque"):
+        check.GetOutputPort("lcmt_iiwa_command").EvalAbstract(_check_context(check, bad, command))
