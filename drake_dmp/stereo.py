@@ -502,14 +502,21 @@ def triangulation_jacobian(rig: StereoRig, uv_left, uv_right, *, step: float = 1
 
 
 def quantization_error_bound(rig: StereoRig, p_CO, *, pixel_error: float = 0.5) -> np.ndarray:
-    """An upper bound (m) of |triangulate(uv + e) - triangulate(uv)| over pixel errors with
-    |e_j| <= ``pixel_error`` on each of the four coordinates, at points p_CO (n, 3) or (3,):
-    sum_j |J[:, j]| pixel_error (triangle inequality on the linearization J of
-    :func:`triangulation_jacobian`; the second-order remainder is below 1e-3 of it at half a
-    pixel on a 320 x 240 image at 0.2-0.5 m). Rounding to pixels has ``pixel_error`` 0.5."""
+    """An upper bound (m) of |triangulate(uv + e) - p_CO| over pixel errors e with |e_j| <=
+    ``pixel_error`` on each of the four coordinates (u_l, v_l, u_r, v_r), at points p_CO (n, 3) or
+    (3,): 1.05 times the largest exact error at the 16 corners of that error cube.
+
+    For an affine map the largest error over a cube is at a corner; the triangulation is affine
+    to within a few per cent at the pixel scale (depth is f B / disparity: the curvature is about
+    2 e / disparity, 3 % for e = 0.5 px at 35 px of disparity), and the 5 % margin covers it
+    (tests/test_stereo.py checks random errors inside the cube against it). Rounding to pixels
+    (:func:`quantize_pixels`) has ``pixel_error`` 0.5."""
+    if not (math.isfinite(pixel_error) and pixel_error >= 0):
+        raise ValueError(f"quantization_error_bound: pixel_error must be finite and >= 0, got {pixel_error!r}")
     p = _finite(p_CO, "p_CO", (3,))
     points = p.reshape(-1, 3)
     uv_l, uv_r = rig.project(points)
-    bound = np.array([np.sum(np.linalg.norm(triangulation_jacobian(rig, a, b), axis=0)) * pixel_error
-                      for a, b in zip(uv_l, uv_r)])
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T * pixel_error  # (16, 4)
+    moved = rig.triangulate(uv_l[:, None, :] + signs[None, :, :2], uv_r[:, None, :] + signs[None, :, 2:]).p_CO
+    bound = 1.05 * np.max(np.linalg.norm(moved - points[:, None, :], axis=-1), axis=1)
     return bound.reshape(p.shape[:-1])

@@ -100,8 +100,8 @@ class BlobDetectorConfig:
 
 @dataclasses.dataclass(frozen=True)
 class BlobDetection:
-    """The result of :func:`detect_blob`: the chosen blob's centroid (u, v) (NaN when there is no
-    blob), ``valid``, its pixel count ``n_pixels`` (0 without a blob), the number of blobs
+    """The result of :func:`detect_blob`: the chosen blob's centroid (u, v) (-1, -1 when there is
+    no blob: outputs stay finite), ``valid``, its pixel count ``n_pixels`` (0 without a blob), the number of blobs
     ``n_blobs`` and why a frame is invalid (``reason``: "", "no_blob", "multiple_blobs",
     "border")."""
 
@@ -133,12 +133,12 @@ def detect_blob(rgb: np.ndarray, config: BlobDetectorConfig) -> BlobDetection:
     others = np.maximum(rgb[..., (c + 1) % 3], rgb[..., (c + 2) % 3]).astype(np.float32)
     mask = (main >= config.min_value) & (main >= config.min_ratio * others)
     if not mask.any():
-        return BlobDetection(math.nan, math.nan, False, 0, 0, "no_blob")
+        return BlobDetection(-1.0, -1.0, False, 0, 0, "no_blob")
     labels, n = ndimage.label(mask, structure=_STRUCTURE[config.connectivity])
     sizes = np.bincount(labels.ravel())[1:]  # component k + 1 has sizes[k] pixels
     blobs = np.flatnonzero(sizes >= config.min_pixels)
     if blobs.size == 0:
-        return BlobDetection(math.nan, math.nan, False, 0, 0, "no_blob")
+        return BlobDetection(-1.0, -1.0, False, 0, 0, "no_blob")
     largest = int(blobs[np.argmax(sizes[blobs])]) + 1
     rows, cols = np.nonzero(labels == largest)
     u, v = float(cols.mean()) + 0.5, float(rows.mean()) + 0.5  # pixel (i, j) is centred at (i + .5, j + .5)
@@ -170,7 +170,7 @@ class BlobDetector(PortAccessors, LeafSystem):
     (1): read only when ``config.noise_std > 0``; any finite number, the frame's key of the image
     noise (see the module docstring; :func:`~drake_dmp.systems.builders.add_stereo_head` wires the
     triangulator's ``frame_index``). ``detection`` (5): [u, v, valid, n_pixels, n_blobs], u = v =
-    NaN when no blob was found (valid 0). No state: the detection is computed from the image when
+    -1 when no blob was found (valid 0); a non-finite ``noise_key`` is a NonFiniteInputError. No state: the detection is computed from the image when
     evaluated (a reader at the camera rate renders and detects once per frame; do not log this
     port at the plant's rate, log the triangulator's).
     """
@@ -258,14 +258,15 @@ class StereoTriangulator(PortAccessors, LeafSystem):
     is valid when both detections are valid and finite, the midpoint triangulation
     (:meth:`drake_dmp.stereo.StereoRig.triangulate` of ``rig``) succeeds with a ray gap <=
     ``max_ray_gap`` and both ray lengths in [min_depth, max_depth]; else the estimate is held.
-    A non-finite u or v with valid = 1 is a dropped frame too (never an error).
+    A non-finite entry in a detection (u, v, valid) is a dropped frame too (documented safe
+    behaviour, never an error); the outputs stay finite.
 
     Discrete state, copied to the outputs (no direct feedthrough):
 
     * ``p_CO_estimated`` (3, m, in the rig's frame C): the last valid estimate,
     * ``valid`` (1): 1 if the latest frame was valid,
-    * ``frame`` (4): [frame_index (frames taken so far), ray_gap of the latest frame (m, NaN
-      without two detections), status (:data:`TRIANGULATION_STATUS`), valid frames so far];
+    * ``frame`` (4): [frame_index (frames taken so far), ray_gap of the latest frame (m, -1
+      without two valid detections or without a triangulation), status (:data:`TRIANGULATION_STATUS`), valid frames so far];
       outputs ``frame_index`` ([0]), ``ray_gap`` ([1]) and ``status`` ([2]).
 
     Frames are taken by a periodic update at t = k * period (k >= 0) and by an initialization
@@ -293,7 +294,7 @@ class StereoTriangulator(PortAccessors, LeafSystem):
         self._right_port = self.DeclareVectorInputPort("detection_right", DETECTION_SIZE)
         self._estimate_index = self.DeclareDiscreteState(BasicVector(initial))
         self._valid_index = self.DeclareDiscreteState(BasicVector([0.0]))
-        self._frame_index = self.DeclareDiscreteState(BasicVector([0.0, math.nan, 1.0, 0.0]))
+        self._frame_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 1.0, 0.0]))
         self.DeclareStateOutputPort("p_CO_estimated", self._estimate_index)
         self.DeclareStateOutputPort("valid", self._valid_index)
         ticket = {self.discrete_state_ticket(self._frame_index)}
@@ -323,14 +324,16 @@ class StereoTriangulator(PortAccessors, LeafSystem):
         context.SetDiscreteState(int(self._estimate_index), p)
 
     def triangulate(self, left, right) -> tuple[np.ndarray | None, float, int]:
-        """(p_CO or None, ray_gap, status) of one pair of detection vectors (pure function of them)."""
+        """(p_CO or None, ray_gap (-1 if not computed), status) of one pair of detection vectors
+        (a pure function of them; what each frame does)."""
         cfg = self._config
-        if not (left[2] > 0.5 and right[2] > 0.5 and math.isfinite(left[0] + left[1] + right[0] + right[1])):
-            return None, math.nan, TRIANGULATION_STATUS["no_detection"]
+        if not (math.isfinite(left[0] + left[1] + left[2] + right[0] + right[1] + right[2])
+                and left[2] > 0.5 and right[2] > 0.5):
+            return None, -1.0, TRIANGULATION_STATUS["no_detection"]
         try:
             result = self._rig.triangulate(left[:2], right[:2])
         except ValueError:  # parallel rays or a point behind a camera: no consistent depth
-            return None, math.nan, TRIANGULATION_STATUS["geometry"]
+            return None, -1.0, TRIANGULATION_STATUS["geometry"]
         gap = float(result.ray_gap)
         if gap > cfg.max_ray_gap:
             return None, gap, TRIANGULATION_STATUS["ray_gap"]
