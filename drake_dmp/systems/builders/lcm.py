@@ -82,6 +82,10 @@ class IiwaLcmConfig:
         wait_for_status: s of wall-clock time ``Simulator.Initialize()`` waits for the first
             status message (the controller half against a robot or another process; 0 in one
             process, where :func:`prime_status` delivers the first one).
+        wsg_command_channel, wsg_status_channel: the gripper's channels (Drake's
+            ``SchunkWsgDriver`` names), used with a grasp sequence / a grasp station.
+        wsg_status_period: s, the gripper status (Drake's WSG driver and firmware: 50 ms); the
+            gripper command goes out with the arm's command, every status period.
     """
 
     status_channel: str = "IIWA_STATUS"
@@ -91,6 +95,9 @@ class IiwaLcmConfig:
     timeout_periods: int = 3
     recovery_periods: int = 20
     wait_for_status: float = 0.0
+    wsg_command_channel: str = "SCHUNK_WSG_COMMAND"
+    wsg_status_channel: str = "SCHUNK_WSG_STATUS"
+    wsg_status_period: float = 0.05
 
     def check(self, where: str) -> "IiwaLcmConfig":
         if not self.status_channel or not self.command_channel or self.status_channel == self.command_channel:
@@ -101,6 +108,11 @@ class IiwaLcmConfig:
         if not (0.0 <= self.command_offset < self.status_period):
             raise ValueError(f"{where}: command_offset must be in [0, status_period = {self.status_period}), got "
                              f"{self.command_offset!r}")
+        channels = [self.status_channel, self.command_channel, self.wsg_command_channel, self.wsg_status_channel]
+        if len(set(channels)) != 4 or not all(channels):
+            raise ValueError(f"{where}: the four channels must be different names, got {channels}")
+        if not (np.isfinite(self.wsg_status_period) and self.wsg_status_period > 0):
+            raise ValueError(f"{where}: wsg_status_period must be > 0, got {self.wsg_status_period!r}")
         if not (self.wait_for_status >= 0.0):
             raise ValueError(f"{where}: wait_for_status must be >= 0 s, got {self.wait_for_status!r}")
         return self
@@ -128,6 +140,7 @@ class IiwaControllerLcmHandles:
     command_publisher: object
     measured_state_port: object
     torque_command_port: object
+    sequencer: object = None
     loggers: dict = dataclasses.field(default_factory=dict)
 
     def logs(self, root_context) -> dict:
@@ -153,6 +166,7 @@ class IiwaStationLcmHandles:
     perturbation: object
     status_sender: object
     status_publisher: object
+    grasp_station: object = None
     loggers: dict = dataclasses.field(default_factory=dict)
 
     def logs(self, root_context) -> dict:
@@ -197,7 +211,8 @@ def _log(builder, sinks, name, port, period, prefix=""):
 
 def add_iiwa_controller_lcm(builder: DiagramBuilder, *, lcm, mpgs, p_WO, frame_name: str, initial_query, q_start,
                             query_bounds=None, normal_W=(0.0, 1.0, 0.0), query_period: float = 0.03,
-                            hysteresis: float = 0.03, variant: str = "generalized",
+                            hysteresis: float = 0.03, variant: str = "generalized", grasp_sequence=None,
+                            gripper_force_limit: float = 40.0,
                             switcher_config: StiffnessSwitcherConfig | None = None,
                             config: IiwaLcmConfig | None = None, robot: str = "iiwa",
                             log_period: float | None = None) -> IiwaControllerLcmHandles:
@@ -220,10 +235,19 @@ def add_iiwa_controller_lcm(builder: DiagramBuilder, *, lcm, mpgs, p_WO, frame_n
     status period (``switcher_config.period`` is replaced: the external torque changes only
     with the messages); its dwell stays in seconds.
 
+    ``grasp_sequence`` (a :class:`~drake_dmp.systems.grasp_sequence.GraspSequenceConfig`): the
+    GraspSequencer of ``add_switching_primitives`` between the DMP and the hold reference
+    closes the gripper at the end of the reach, lifts and holds; its ``gripper_command`` (the
+    width between the fingers, m) goes out as ``lcmt_schunk_wsg_command`` (Drake's
+    ``SchunkWsgCommandSender``, force limit ``gripper_force_limit`` N) with every arm command,
+    and ``lcmt_schunk_wsg_status`` is received (``SchunkWsgStatusReceiver``) and logged.
+
     Logged (every ``log_period``, default the status period): ``state`` (measured [q; v]),
     ``q_desired``, ``v_desired`` (what the impedance law tracks), ``mode``, ``stiffness``,
     ``tau_external`` (from the status), ``torque_command``, ``hold``, ``stale``,
-    ``primitive``, ``active``, ``query_used``, ``phase``.
+    ``primitive``, ``active``, ``query_used``, ``phase``; with a grasp sequence also
+    ``gripper_command``, ``stage``, ``wsg_state`` ([width, speed] from the gripper's status)
+    and ``wsg_force``.
     """
     from drake import lcmt_iiwa_command, lcmt_iiwa_status
     from pydrake.manipulation import IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver
@@ -310,6 +334,13 @@ def add_iiwa_controller_lcm(builder: DiagramBuilder, *, lcm, mpgs, p_WO, frame_n
     builder.Connect(state_port, demux.get_input_port(0))
     seen = ArmHandles(robot=robot, plant=plant, scene_graph=None, model_instance=None, controller=hold,
                       state_demux=demux)
+    sequencer = None
+    if grasp_sequence is not None:  # dmp -> grasp_sequencer -> hold_reference, as add_switching_primitives
+        from drake_dmp.kinematics import SerialChainKinematics
+
+        kin = SerialChainKinematics(plant, frame_name=frame_name)
+        seen, sequencer = sw.sequencer_arm(builder, arm=seen, kin=kin, config=grasp_sequence,
+                                           fixed_joints=sw.fixed_joints_of(kin, q_start))
     chain = add_dmp_chain(builder, arm=seen, query_system=gpr, query_port=p_WE,
                           primitive_port=selector.GetOutputPort("primitive"), initial_params=initial,
                           enable_port=enable, restart_port=None if restart is None else restart.get_output_port())
@@ -340,6 +371,13 @@ def add_iiwa_controller_lcm(builder: DiagramBuilder, *, lcm, mpgs, p_WO, frame_n
         config.command_channel, lcmt_iiwa_command, lcm, publish_period=period, publish_offset=config.command_offset,
         use_cpp_serializer=True))
     builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    logged = {}
+    if sequencer is not None:
+        logged = sw.add_grasp_sequence_between(builder, sequencer=sequencer, dmp=chain.dmp, point=point,
+                                               mode_port=mode)
+        logged.pop("q_command", None)
+        logged.update(_add_gripper_controller(builder, lcm=lcm, config=config, sequencer=sequencer,
+                                              force_limit=gripper_force_limit))
 
     handles = IiwaControllerLcmHandles(
         config=config, control_plant=plant, lcm_interface=interface, status_subscriber=subscriber,
@@ -356,55 +394,122 @@ def add_iiwa_controller_lcm(builder: DiagramBuilder, *, lcm, mpgs, p_WO, frame_n
                        ("stale", watchdog.GetOutputPort("stale")), ("primitive", selector.GetOutputPort("primitive")),
                        ("active", chain.gpr_query.GetOutputPort("active")),
                        ("query_used", chain.gpr_query.GetOutputPort("query_used")),
-                       ("phase", chain.dmp.GetOutputPort("phase"))):
+                       ("phase", chain.dmp.GetOutputPort("phase")), *logged.items()):
         _log(builder, handles.loggers, name, port, log_period)
+    handles.sequencer = sequencer
     return handles
 
 
+def _add_gripper_controller(builder, *, lcm, config, sequencer, force_limit) -> dict:
+    """The controller's gripper on Drake's WSG messages; returns the received status ports."""
+    from drake import lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
+    from pydrake.manipulation import SchunkWsgCommandSender, SchunkWsgStatusReceiver
+    from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+
+    sender = builder.AddNamedSystem("wsg_command_sender", SchunkWsgCommandSender(default_force_limit=force_limit))
+    builder.Connect(sequencer.GetOutputPort("gripper_command"), sender.GetInputPort("position"))
+    publisher = builder.AddNamedSystem("wsg_command_publisher", LcmPublisherSystem.Make(
+        config.wsg_command_channel, lcmt_schunk_wsg_command, lcm, publish_period=config.status_period,
+        publish_offset=config.command_offset, use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    subscriber = builder.AddNamedSystem("wsg_status_subscriber", LcmSubscriberSystem.Make(
+        config.wsg_status_channel, lcmt_schunk_wsg_status, lcm, use_cpp_serializer=True))
+    receiver = builder.AddNamedSystem("wsg_status_receiver", SchunkWsgStatusReceiver())
+    builder.Connect(subscriber.get_output_port(), receiver.get_input_port(0))
+    return {"wsg_state": receiver.GetOutputPort("state"), "wsg_force": receiver.GetOutputPort("force")}
+
+
+def _arm_only(builder, *, robot, time_step, q_start, where):
+    """The arm-only scene: (plant, scene_graph, arm instance, control plant, None)."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    from drake_dmp._validate import check_vector
+    from drake_dmp.systems.builders.closed_loop import add_robot
+
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    instance = add_robot(plant, robot=robot)
+    plant.Finalize()
+    plant.SetDefaultPositions(instance, check_vector(q_start, plant.num_velocities(instance), f"{where}: q_start"))
+    return plant, scene_graph, instance, _control_plant(robot, time_step), None
+
+
+def _grasp_station(builder, *, station_config, q_start):
+    """The grasp station of issue 12 (``add_grasp_station``) with its arm controller taken out:
+    the arm's actuation is the LCM driver's. (plant, scene_graph, arm instance, control plant,
+    the GraspStationHandles.)"""
+    from drake_dmp.systems.builders.station import add_grasp_station
+
+    station = add_grasp_station(builder, config=station_config, q_start=q_start, constant_gains=True)
+    # add_grasp_station drives the arm with its own VariableImpedanceController ("controller",
+    # with constant gain sources); here the commands come over LCM instead.
+    for name in ("controller", "stiffness_source", "damping_source"):
+        builder.RemoveSystem(builder.GetSubsystemByName(name))
+    station.arm.controller = None
+    return station.plant, station.scene_graph, station.arm_instance, station.control_plant, station
+
+
 def add_iiwa_station_lcm(builder: DiagramBuilder, *, lcm, q_start, pushes=(), config: IiwaLcmConfig | None = None,
-                         robot: str = "iiwa", time_step: float = 0.001, observer_gain=IIWA_OBSERVER_GAIN,
-                         log_period: float | None = None) -> IiwaStationLcmHandles:
+                         station_config=None, robot: str = "iiwa", time_step: float = 0.001,
+                         observer_gain=IIWA_OBSERVER_GAIN, log_period: float | None = None) -> IiwaStationLcmHandles:
     """Adds the station half: the simulated arm (a discrete MultibodyPlant of ``time_step``,
-    starting at rest at ``q_start``) that speaks the iiwa driver's messages.
+    starting at rest at ``q_start``) that speaks the iiwa driver's messages -- the arm alone
+    (``robot``), or, with ``station_config`` (a
+    :class:`~drake_dmp.systems.builders.station.GraspStationConfig`), the grasp station of the
+    physical Sec. 3.3 (iiwa + actuated gripper + table + object in a SAP plant, a control plant
+    with the configured model error, joint-torque noise, the outcome monitor).
 
     ``lcmt_iiwa_command`` (position and torque) is received, checked and applied as the
     cabinet applies a torque-mode command: Drake's ``SimIiwaDriver`` in ``torque_only`` mode,
-    actuation = gravity compensation of its own control plant (``robot``'s model) + the
-    commanded torque; the commanded position is reported back (a cabinet whose joint
-    impedance is zero, as drake-iiwa-driver's DrakeFRITorqueOnlyDriver, does not track it).
-    Before the first command the torque is zero (the arm floats, gravity-compensated).
+    actuation = gravity compensation of the control plant (the station's model, with its model
+    error) + the commanded torque; the commanded position is reported back (a cabinet whose
+    joint impedance is zero, as drake-iiwa-driver's DrakeFRITorqueOnlyDriver, does not track
+    it). Before the first command the torque is zero (the arm floats, gravity-compensated).
     ``lcmt_iiwa_status`` goes out every ``status_period`` (from t = 0) with the plant's q, v,
     the commanded position and torque, the applied actuation as ``joint_torque_measured`` and
-    the station's own estimate of the external torque (``InverseDynamicsTorqueEstimator`` of
-    the plant's last step, gain ``observer_gain``) as ``joint_torque_external`` --
-    ``SimIiwaDriver``'s own ``torque_external`` is the plant's generalized contact force,
-    which does not see the pushes. ``pushes`` (PushConfig) act on the plant as in
-    :func:`~drake_dmp.systems.builders.add_switching_primitives`.
+    the station's own estimate of the external torque as ``joint_torque_external``
+    (``InverseDynamicsTorqueEstimator`` on the control plant, from the simulated arm's last
+    step and its measured -- with the grasp station noisy -- joint torques, gain
+    ``observer_gain``); ``SimIiwaDriver``'s own ``torque_external`` is the plant's generalized
+    contact force, which does not see the pushes. ``pushes`` (PushConfig) act on the plant.
+
+    With the grasp station the gripper speaks Drake's WSG messages: ``lcmt_schunk_wsg_command``
+    (target width, force limit) -> ``SchunkWsgCommandReceiver`` -> the station's gripper
+    command and its WSG controller's force limit (open and 2 x squeeze force before the first
+    command); ``lcmt_schunk_wsg_status`` (width, speed, grip force) every
+    ``wsg_status_period``.
 
     Logged (every ``log_period``, default the plant step; the sinks are named
-    ``log_station_<signal>``): ``state`` (the plant's [q; v]), ``actuation`` (applied),
-    ``tau_external`` (the station's estimate), ``force_W`` (the pushes' total force).
+    ``log_station_<signal>``): ``state`` (the arm's [q; v]), ``actuation`` (applied),
+    ``tau_external`` (the station's estimate), ``force_W`` (the pushes' total force); with the
+    grasp station ``outcome`` (every ``outcome.period``), ``object_state``, ``gripper_state``.
     """
     from drake import lcmt_iiwa_command, lcmt_iiwa_status
     from pydrake.manipulation import IiwaCommandReceiver, IiwaControlMode, IiwaDriver, IiwaStatusSender, \
         SimIiwaDriver
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 
-    from drake_dmp._validate import check_vector
-    from drake_dmp.systems.builders.closed_loop import add_robot
     from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
     from drake_dmp.systems.lcm import IiwaCommandCheck
     from drake_dmp.systems.sources import add_perturbation_source
 
     where = "add_iiwa_station_lcm"
     config = (config or IiwaLcmConfig()).check(where)
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    instance = add_robot(plant, robot=robot)
-    plant.Finalize()
+    if station_config is None:
+        plant, scene_graph, instance, control_plant, grasp = _arm_only(
+            builder, robot=robot, time_step=time_step, q_start=q_start, where=where)
+        state_port, acceleration_port, torque_port = (
+            plant.get_state_output_port(), plant.get_generalized_acceleration_output_port(),
+            plant.get_net_actuation_output_port())
+    else:
+        if robot != "iiwa":
+            raise ValueError(f"{where}: the grasp station holds the iiwa, got robot={robot!r}")
+        plant, scene_graph, instance, control_plant, grasp = _grasp_station(
+            builder, station_config=station_config, q_start=q_start)
+        arm = grasp.arm
+        state_port, acceleration_port, torque_port = (
+            arm.state_port, arm.generalized_acceleration_port, arm.net_actuation_port)
+        time_step = plant.time_step()
     n = plant.num_velocities(instance)
-    plant.SetDefaultPositions(instance, check_vector(q_start, n, f"{where}: q_start"))
-    control_plant = _control_plant(robot, time_step)
     interface = add_lcm_interface(builder, lcm)
 
     subscriber = builder.AddNamedSystem("iiwa_command_subscriber", LcmSubscriberSystem.Make(
@@ -425,7 +530,9 @@ def add_iiwa_station_lcm(builder: DiagramBuilder, *, lcm, q_start, pushes=(), co
     builder.Connect(receiver.GetOutputPort("torque"), driver.GetInputPort("torque"))
     builder.Connect(driver.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
 
-    observer = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
+    observer = add_inverse_dynamics_torque_estimator(builder, plant=control_plant, gain=observer_gain,
+                                                     state_port=state_port, acceleration_port=acceleration_port,
+                                                     net_actuation_port=torque_port)
     source = add_perturbation_source(builder, plant=plant, pushes=list(pushes))
 
     sender = builder.AddNamedSystem("iiwa_status_sender", IiwaStatusSender(n))
@@ -443,21 +550,54 @@ def add_iiwa_station_lcm(builder: DiagramBuilder, *, lcm, q_start, pushes=(), co
     handles = IiwaStationLcmHandles(
         config=config, plant=plant, scene_graph=scene_graph, model_instance=instance, control_plant=control_plant,
         lcm_interface=interface, command_subscriber=subscriber, command_check=check, command_receiver=receiver,
-        driver=driver, observer=observer, perturbation=source, status_sender=sender, status_publisher=publisher)
+        driver=driver, observer=observer, perturbation=source, status_sender=sender, status_publisher=publisher,
+        grasp_station=grasp)
     log_period = time_step if log_period is None else log_period
-    for name, port in (("state", plant.get_state_output_port(instance)),
-                       ("actuation", driver.GetOutputPort("actuation")),
-                       ("tau_external", observer.GetOutputPort("tau_external")),
-                       ("force_W", source.GetOutputPort("force_W"))):
+    logged = [("state", plant.get_state_output_port(instance)), ("actuation", driver.GetOutputPort("actuation")),
+              ("tau_external", observer.GetOutputPort("tau_external")), ("force_W", source.GetOutputPort("force_W"))]
+    if grasp is not None:
+        _add_gripper_station(builder, lcm=lcm, config=config, grasp=grasp)
+        _log(builder, handles.loggers, "outcome", grasp.outcome_port, grasp.config.outcome.period, prefix="station_")
+        logged += [("object_state", grasp.object_state_port), ("gripper_state", grasp.gripper_state_port)]
+    for name, port in logged:
         _log(builder, handles.loggers, name, port, log_period, prefix="station_")
     return handles
+
+
+def _add_gripper_station(builder, *, lcm, config, grasp) -> None:
+    """The grasp station's gripper on Drake's WSG messages (see :func:`add_iiwa_station_lcm`)."""
+    from drake import lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
+    from pydrake.manipulation import MakeMultibodyStateToWsgStateSystem, SchunkWsgCommandReceiver, \
+        SchunkWsgStatusSender
+    from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+
+    g = grasp.config.gripper
+    subscriber = builder.AddNamedSystem("wsg_command_subscriber", LcmSubscriberSystem.Make(
+        config.wsg_command_channel, lcmt_schunk_wsg_command, lcm, use_cpp_serializer=True))
+    receiver = builder.AddNamedSystem("wsg_command_receiver", SchunkWsgCommandReceiver(
+        initial_position=g.open_width, initial_force=2.0 * g.squeeze_force))
+    builder.Connect(subscriber.get_output_port(), receiver.get_input_port(0))
+    builder.Connect(receiver.GetOutputPort("position"), grasp.gripper_command_input)
+    builder.Connect(receiver.GetOutputPort("force_limit"), grasp.gripper_controller.GetInputPort("force_limit"))
+    to_wsg = builder.AddNamedSystem("wsg_state", MakeMultibodyStateToWsgStateSystem())
+    builder.Connect(grasp.gripper_state_port, to_wsg.get_input_port())
+    sender = builder.AddNamedSystem("wsg_status_sender", SchunkWsgStatusSender())
+    builder.Connect(to_wsg.get_output_port(), sender.get_input_port(0))
+    builder.Connect(grasp.grip_force_port, sender.get_input_port(1))
+    publisher = builder.AddNamedSystem("wsg_status_publisher", LcmPublisherSystem.Make(
+        config.wsg_status_channel, lcmt_schunk_wsg_status, lcm, publish_period=config.wsg_status_period,
+        use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(0), publisher.get_input_port())
 
 
 def prime_status(station: IiwaStationLcmHandles, root_context) -> None:
     """Publishes the station's status at the initial state and handles the LCM's
     subscriptions, before ``Simulator.Initialize()`` of a diagram holding both halves: the
     controller then starts from the arm's measured state at t = 0, as it does on a robot whose
-    driver runs before the controller (there ``IiwaLcmConfig.wait_for_status`` waits for it)."""
+    driver runs before the controller (there ``IiwaLcmConfig.wait_for_status`` waits for it).
+    With the grasp station it also seeds the torque noise (``seed_noise``)."""
+    if station.grasp_station is not None:
+        station.grasp_station.seed_noise(root_context)
     publisher = station.status_publisher
     publisher.ForcedPublish(publisher.GetMyContextFromRoot(root_context))
     station.lcm_interface.HandleSubscriptions(0)
@@ -478,10 +618,11 @@ class IiwaLcmLoopHandles:
 
 
 def add_iiwa_lcm_loop(builder: DiagramBuilder, *, lcm, q_start, pushes=(), config: IiwaLcmConfig | None = None,
-                      status_drop=(), time_step: float = 0.001, station_log_period: float | None = None,
-                      **loop) -> IiwaLcmLoopHandles:
+                      station_config=None, status_drop=(), time_step: float = 0.001,
+                      station_log_period: float | None = None, **loop) -> IiwaLcmLoopHandles:
     """Both halves in one diagram on one LCM (``DrakeLcm("memq://")``), sharing one
-    ``LcmInterfaceSystem``: the station (:func:`add_iiwa_station_lcm`, ``pushes``) and the
+    ``LcmInterfaceSystem``: the station (:func:`add_iiwa_station_lcm`, ``pushes``, the grasp
+    station with ``station_config``) and the
     controller (:func:`add_iiwa_controller_lcm`, ``loop`` its Sec. 3.3 arguments). They share
     nothing but the LCM. ``status_drop``: (t_start, duration) windows whose status messages
     are lost -- the station then publishes on ``<status_channel>_STATION`` and an
@@ -490,12 +631,13 @@ def add_iiwa_lcm_loop(builder: DiagramBuilder, *, lcm, q_start, pushes=(), confi
     from drake_dmp.systems.lcm import LcmChannelRelay
 
     config = (config or IiwaLcmConfig()).check("add_iiwa_lcm_loop")
-    station_config, relay = config, None
+    station_lcm, relay = config, None
     if status_drop:
-        station_config = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
-        relay = LcmChannelRelay(lcm, source=station_config.status_channel, target=config.status_channel,
+        station_lcm = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
+        relay = LcmChannelRelay(lcm, source=station_lcm.status_channel, target=config.status_channel,
                                 drop=status_drop)
-    station = add_iiwa_station_lcm(builder, lcm=lcm, q_start=q_start, pushes=pushes, config=station_config,
-                                   time_step=time_step, log_period=station_log_period)
+    station = add_iiwa_station_lcm(builder, lcm=lcm, q_start=q_start, pushes=pushes, config=station_lcm,
+                                   station_config=station_config, time_step=time_step,
+                                   log_period=station_log_period)
     controller = add_iiwa_controller_lcm(builder, lcm=lcm, q_start=q_start, config=config, **loop)
     return IiwaLcmLoopHandles(station=station, controller=controller, relay=relay)
