@@ -60,6 +60,7 @@ __all__ = [
     "draw_believed_rig",
     "quantize_pixels",
     "sphere_image_center",
+    "sphere_image_area",
     "predicted_estimate",
     "systematic_errors",
     "triangulation_jacobian",
@@ -463,6 +464,29 @@ def sphere_image_center(camera: PinholeCamera, p_CO, radius: float) -> np.ndarra
     x = r[..., None] * direction
     k = camera.intrinsics
     return np.stack([k.fx * x[..., 0] + k.cx, k.fy * x[..., 1] + k.cy], axis=-1)
+
+
+def sphere_image_area(camera: PinholeCamera, p_CO, radius: float) -> np.ndarray:
+    """The area (pixels^2) (...) of the image of a sphere of ``radius`` centred at p_CO: the
+    ellipse of :func:`sphere_image_center`, pi a b fx fy in normalized coordinates with
+    a = (tan(theta + alpha) - tan(theta - alpha)) / 2 and b from the cone
+    (x . c)^2 = cos^2(alpha) |x|^2 at the ellipse centre r_c: b^2 = (r_c sin(theta) + cos(theta))^2 /
+    cos^2(alpha) - r_c^2 - 1. On the axis it is pi (f tan(alpha))^2."""
+    if not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"sphere_image_area: radius must be finite and > 0, got {radius!r}")
+    p_K = camera.in_camera(p_CO)
+    distance = np.linalg.norm(p_K, axis=-1)
+    if np.any(distance <= radius):
+        raise BehindCameraError("sphere_image_area: the optical centre is inside the sphere")
+    theta = np.arctan2(np.linalg.norm(p_K[..., :2], axis=-1), p_K[..., 2])
+    alpha = np.arcsin(radius / distance)
+    if np.any(theta + alpha >= math.pi / 2 - 1e-9):
+        raise BehindCameraError("sphere_image_area: the sphere reaches behind the camera's image plane")
+    a = 0.5 * (np.tan(theta + alpha) - np.tan(theta - alpha))
+    r_c = 0.5 * (np.tan(theta + alpha) + np.tan(theta - alpha))
+    b = np.sqrt(np.maximum((r_c * np.sin(theta) + np.cos(theta)) ** 2 / np.cos(alpha) ** 2 - r_c ** 2 - 1.0, 0.0))
+    k = camera.intrinsics
+    return math.pi * a * b * k.fx * k.fy
 
 
 def predicted_estimate(true_rig: StereoRig, believed_rig: StereoRig, p_CO, *, radius: float = 0.0,

@@ -18,7 +18,7 @@ from drake_dmp import robots, stereo
 from drake_dmp.systems._ports import NonFiniteInputError
 from drake_dmp.systems.builders import (StereoHeadConfig, add_scene_objects, add_stereo_head, hoap3_head_rigs)
 from drake_dmp.systems.camera import (TRIANGULATION_STATUS, BlobDetector, BlobDetectorConfig, PositionedGeometry,
-                                      StereoTriangulator, detect_blob)
+                                      StereoTriangulator, StereoTriangulatorConfig, detect_blob)
 
 RADIUS = 0.015
 ARMS_DOWN = (1.5, -0.2, 0.0, 0.0)  # right arm; the left arm negated (hands 0.28 m below the shoulders)
@@ -122,13 +122,9 @@ def test_rendered_centroid_is_within_a_pixel_of_the_projection(scene):
             assert np.linalg.norm(uv - projection) <= shift + CENTROID_TOLERANCE
             if shift < 0.75:
                 assert np.linalg.norm(uv - projection) < 1.0
-            # Its pixel count is the ellipse's area within 15 %: semi-axes f tan(alpha) sec(theta)
-            # and f tan(alpha) sec^2(theta) to first order in alpha (theta off the optical axis).
-            p_K = camera.in_camera(p)
-            sec = np.linalg.norm(p_K) / p_K[2]
-            tan_alpha = np.tan(np.arcsin(RADIUS / np.linalg.norm(p_K)))
-            area = np.pi * (camera.intrinsics.fx * tan_alpha) ** 2 * sec ** 3
-            assert 0.85 * area < detection[3] < 1.15 * area
+            # Its pixel count is 0.89-0.95 of the ellipse's area (measured): VTK's tessellated
+            # sphere is a little smaller than the sphere.
+            assert 0.87 < detection[3] / stereo.sphere_image_area(camera, p, RADIUS) < 0.97
 
 
 def test_true_calibration_recovers_the_position_to_the_quantization_limit(scene):
@@ -201,6 +197,30 @@ def test_occluded_object_gives_invalid_frames_and_the_held_estimate(scene):
     np.testing.assert_allclose(tri.GetOutputPort("p_CO_estimated").Eval(tri_context), held, atol=1e-12)
 
 
+def test_a_partly_hidden_object_moves_the_centroid_and_the_fill_check_rejects_it(scene):
+    """The top ~third of the sphere behind a plate: both centroids move down by ~3 px and the
+    estimate by millimetres, the rays still meet (the ray-gap check cannot see it); the fill check
+    (object_radius, min_fill 0.8 of the expected sphere image) makes the frame invalid."""
+    head = scene.head
+    p = np.array([0.205, -0.13, 0.0])
+    checked = StereoTriangulator(head.believed_rig, StereoTriangulatorConfig(object_radius=RADIUS, min_fill=0.8))
+    scene.only(p)
+    clean = head.detections(scene.context)
+    p_clean, _, status, fill = checked._triangulate(*clean)
+    assert status == TRIANGULATION_STATUS["ok"] and 0.85 < fill < 1.0
+    eyes = 0.5 * (head.true_rig.left.p_CK + head.true_rig.right.p_CK)
+    scene.only(p, occluder=0.5 * (eyes + p) + [0.0, 0.0, 0.06 + 0.0075 - 0.35 * RADIUS])  # plate 0.12 m tall
+    hidden = head.detections(scene.context)
+    for a, b in zip(clean, hidden):
+        assert b[2] == 1.0 and b[3] < 0.7 * a[3]
+        assert b[1] - a[1] > 2.0  # the visible part is lower in the image
+    p_hidden, gap, status, _ = head.estimate_now(scene.context)  # the head's triangulator: no fill check
+    assert status == TRIANGULATION_STATUS["ok"] and gap < 0.01
+    assert np.linalg.norm(p_hidden - p_clean) > 0.003
+    _, _, status, fill = checked._triangulate(*hidden)
+    assert status == TRIANGULATION_STATUS["occluded"] and fill < 0.6
+
+
 def test_two_objects_of_the_same_colour_are_reported_not_averaged(scene):
     rig = scene.head.true_rig
     p, q = np.array([0.2, -0.16, -0.04]), np.array([0.19, -0.07, 0.05])  # q is nearer the cameras
@@ -269,9 +289,10 @@ def test_triangulator_alone_gate_hold_and_non_finite_detections():
     simulator = Simulator(triangulator, context)
     simulator.AdvanceTo(0.1)
     out = {name: triangulator.GetOutputPort(name).Eval(context).copy() for name in
-           ("p_CO_estimated", "valid", "frame_index", "ray_gap", "status")}
+           ("p_CO_estimated", "valid", "frame_index", "ray_gap", "status", "fill")}
     np.testing.assert_allclose(out["p_CO_estimated"], p, atol=1e-12)
     assert out["valid"][0] == 1.0 and out["status"][0] == 0 and out["ray_gap"][0] < 1e-12
+    assert out["fill"][0] == -1.0  # no object_radius: not computed
     # The initialization frame and the periodic ones at 0, 1/30, 2/30 (the one at 0.1 s is the
     # next step's: AdvanceTo(t) handles the events at t at the start of the next call).
     assert out["frame_index"][0] == 4
@@ -285,7 +306,7 @@ def test_triangulator_alone_gate_hold_and_non_finite_detections():
     for bad in ([np.nan, uv_l[1], 1, 300, 1], [*uv_l, np.inf, 300, 1], [*uv_l, 1, np.nan, np.nan]):
         feed(bad, [*uv_r, 1, 300, 1])
         simulator.AdvanceTo(context.get_time() + 0.05)
-        for name in ("p_CO_estimated", "valid", "frame_index", "ray_gap", "status"):
+        for name in ("p_CO_estimated", "valid", "frame_index", "ray_gap", "status", "fill"):
             assert np.all(np.isfinite(triangulator.GetOutputPort(name).Eval(context)))
         expected_valid = 1.0 if np.isfinite(bad[2]) and bad[2] == 1 and np.all(np.isfinite(bad[:2])) else 0.0
         assert triangulator.GetOutputPort("valid").Eval(context)[0] == expected_valid

@@ -164,6 +164,10 @@ def test_sphere_image_centre_is_the_centre_of_the_silhouette():
         shift = K.fx * tan_theta * math.tan(alpha) ** 2 * (1 + tan_theta ** 2)
         np.testing.assert_allclose(np.linalg.norm(centre - projection), shift, rtol=0.05)
         assert np.dot(centre - projection, radial) > 0
+        # Its area is the outline polygon's (shoelace formula).
+        x, y = outline[:, 0], outline[:, 1]
+        polygon = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+        np.testing.assert_allclose(stereo.sphere_image_area(camera, p, radius), polygon, rtol=1e-6)
     np.testing.assert_allclose(stereo.sphere_image_center(camera, [0.3, -0.1, 0.0], 0.0),
                                camera.project([0.3, -0.1, 0.0]), atol=1e-12)
     with pytest.raises(stereo.BehindCameraError, match="inside the sphere"):

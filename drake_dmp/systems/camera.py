@@ -44,6 +44,7 @@ __all__ = [
     "BlobDetector",
     "StereoTriangulatorConfig",
     "StereoTriangulator",
+    "TRIANGULATION_STATUS",
     "PositionedGeometry",
 ]
 
@@ -200,8 +201,10 @@ class BlobDetector(PortAccessors, LeafSystem):
         if not math.isfinite(key):
             raise ValueError(f"BlobDetector.noisy_rgb: key must be finite, got {key!r}")
         rng = np.random.default_rng((int(self._config.noise_seed), self._camera_id, int(key)))
-        noisy = rgb.astype(np.float32) + rng.normal(0.0, self._config.noise_std, size=rgb.shape).astype(np.float32)
-        return np.clip(noisy, 0.0, 255.0)
+        noise = rng.standard_normal(rgb.shape, dtype=np.float32)
+        noise *= np.float32(self._config.noise_std)
+        noise += rgb
+        return np.clip(noise, 0.0, 255.0, out=noise)
 
     def _calc_detection(self, context, output):
         image = self._image_port.Eval(context)
@@ -223,19 +226,34 @@ class StereoTriangulatorConfig:
     min_depth: float = 0.03
     max_depth: float = 3.0
     """Estimates outside [min_depth, max_depth] along either ray are invalid."""
+    object_radius: float = 0.0
+    """> 0: the object is a sphere of this radius, and a frame is invalid ("occluded") when a blob
+    has fewer than ``min_fill`` times the pixels of that sphere's image at the estimate
+    (:func:`drake_dmp.stereo.sphere_image_area` with the believed cameras): a partly hidden
+    object (a hand in front of it) moves its centroid before it disappears. 0: no check."""
+    min_fill: float = 0.0
+    """The fraction of the expected area a blob must fill (with object_radius > 0). Unoccluded
+    rendered blobs fill 0.89-0.95 of it (VTK's tessellated sphere is a little smaller than the
+    sphere; measured over the workspace in tests/test_camera.py): 0.8 passes them all."""
 
     def validate(self) -> None:
         for name in ("period", "max_ray_gap", "min_depth", "max_depth"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"StereoTriangulatorConfig.{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(self.object_radius, (int, float)) and math.isfinite(self.object_radius)
+                and self.object_radius >= 0):
+            raise ValueError(f"StereoTriangulatorConfig.object_radius must be finite and >= 0, got "
+                             f"{self.object_radius!r}")
+        if not (isinstance(self.min_fill, (int, float)) and 0 <= self.min_fill <= 1):
+            raise ValueError(f"StereoTriangulatorConfig.min_fill must be in [0, 1], got {self.min_fill!r}")
         if self.max_depth <= self.min_depth:
             raise ValueError(f"StereoTriangulatorConfig.max_depth ({self.max_depth}) must exceed min_depth "
                              f"({self.min_depth})")
 
 
 #: Values of the triangulator's ``status`` output (why the latest frame is invalid).
-TRIANGULATION_STATUS = {"ok": 0, "no_detection": 1, "ray_gap": 2, "depth": 3, "geometry": 4}
+TRIANGULATION_STATUS = {"ok": 0, "no_detection": 1, "ray_gap": 2, "depth": 3, "geometry": 4, "occluded": 5}
 
 
 class StereoTriangulator(PortAccessors, LeafSystem):
@@ -253,11 +271,13 @@ class StereoTriangulator(PortAccessors, LeafSystem):
         - frame_index
         - ray_gap
         - status
+        - fill
 
     Inputs: :class:`BlobDetector` ``detection`` vectors (5) of the left and right camera. A frame
     is valid when both detections are valid and finite, the midpoint triangulation
     (:meth:`drake_dmp.stereo.StereoRig.triangulate` of ``rig``) succeeds with a ray gap <=
-    ``max_ray_gap`` and both ray lengths in [min_depth, max_depth]; else the estimate is held.
+    ``max_ray_gap``, both ray lengths in [min_depth, max_depth] and (with ``object_radius`` > 0)
+    both blobs fill at least ``min_fill`` of the sphere's expected image; else the estimate is held.
     A non-finite entry in a detection (u, v, valid) is a dropped frame too (documented safe
     behaviour, never an error); the outputs stay finite.
 
@@ -265,9 +285,11 @@ class StereoTriangulator(PortAccessors, LeafSystem):
 
     * ``p_CO_estimated`` (3, m, in the rig's frame C): the last valid estimate,
     * ``valid`` (1): 1 if the latest frame was valid,
-    * ``frame`` (4): [frame_index (frames taken so far), ray_gap of the latest frame (m, -1
-      without two valid detections or without a triangulation), status (:data:`TRIANGULATION_STATUS`), valid frames so far];
-      outputs ``frame_index`` ([0]), ``ray_gap`` ([1]) and ``status`` ([2]).
+    * ``frame`` (5): [frame_index (frames taken so far), ray_gap of the latest frame (m, -1
+      without two valid detections or without a triangulation), status (:data:`TRIANGULATION_STATUS`),
+      valid frames so far, fill (the smaller of the two blobs' fill of the expected sphere image;
+      -1 when not computed)]; outputs ``frame_index`` ([0]), ``ray_gap`` ([1]), ``status`` ([2]) and
+      ``fill`` ([4]).
 
     Frames are taken by a periodic update at t = k * period (k >= 0) and by an initialization
     event at t = 0 (so that an estimate exists before the first step; it counts as a frame).
@@ -294,11 +316,11 @@ class StereoTriangulator(PortAccessors, LeafSystem):
         self._right_port = self.DeclareVectorInputPort("detection_right", DETECTION_SIZE)
         self._estimate_index = self.DeclareDiscreteState(BasicVector(initial))
         self._valid_index = self.DeclareDiscreteState(BasicVector([0.0]))
-        self._frame_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 1.0, 0.0]))
+        self._frame_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 1.0, 0.0, -1.0]))
         self.DeclareStateOutputPort("p_CO_estimated", self._estimate_index)
         self.DeclareStateOutputPort("valid", self._valid_index)
         ticket = {self.discrete_state_ticket(self._frame_index)}
-        for name, entry in (("frame_index", 0), ("ray_gap", 1), ("status", 2)):
+        for name, entry in (("frame_index", 0), ("ray_gap", 1), ("status", 2), ("fill", 4)):
             self.DeclareVectorOutputPort(name, 1, lambda context, output, entry=entry: output.SetFromVector(
                 context.get_discrete_state(self._frame_index).value()[entry:entry + 1]), prerequisites_of_calc=ticket)
         self.DeclareInitializationDiscreteUpdateEvent(update=self._take_frame)
@@ -326,33 +348,48 @@ class StereoTriangulator(PortAccessors, LeafSystem):
     def triangulate(self, left, right) -> tuple[np.ndarray | None, float, int]:
         """(p_CO or None, ray_gap (-1 if not computed), status) of one pair of detection vectors
         (a pure function of them; what each frame does)."""
+        p, gap, status, _ = self._triangulate(left, right)
+        return p, gap, status
+
+    def _triangulate(self, left, right):
         cfg = self._config
         if not (math.isfinite(left[0] + left[1] + left[2] + right[0] + right[1] + right[2])
                 and left[2] > 0.5 and right[2] > 0.5):
-            return None, -1.0, TRIANGULATION_STATUS["no_detection"]
+            return None, -1.0, TRIANGULATION_STATUS["no_detection"], -1.0
         try:
             result = self._rig.triangulate(left[:2], right[:2])
         except ValueError:  # parallel rays or a point behind a camera: no consistent depth
-            return None, -1.0, TRIANGULATION_STATUS["geometry"]
+            return None, -1.0, TRIANGULATION_STATUS["geometry"], -1.0
         gap = float(result.ray_gap)
         if gap > cfg.max_ray_gap:
-            return None, gap, TRIANGULATION_STATUS["ray_gap"]
+            return None, gap, TRIANGULATION_STATUS["ray_gap"], -1.0
         depths = (float(result.depth_left), float(result.depth_right))
         if min(depths) < cfg.min_depth or max(depths) > cfg.max_depth:
-            return None, gap, TRIANGULATION_STATUS["depth"]
-        return result.p_CO, gap, TRIANGULATION_STATUS["ok"]
+            return None, gap, TRIANGULATION_STATUS["depth"], -1.0
+        fill = -1.0
+        if cfg.object_radius > 0:
+            try:
+                fill = min(float(detection[3]) / float(stereo.sphere_image_area(camera, result.p_CO, cfg.object_radius))
+                           for detection, camera in ((left, self._rig.left), (right, self._rig.right)))
+            except ValueError:  # the estimate is inside the object's radius of a camera
+                return None, gap, TRIANGULATION_STATUS["geometry"], -1.0
+            if not math.isfinite(fill):
+                fill = -1.0
+            if fill < cfg.min_fill:
+                return None, gap, TRIANGULATION_STATUS["occluded"], fill
+        return result.p_CO, gap, TRIANGULATION_STATUS["ok"], fill
 
     def _take_frame(self, context, discrete_state):
         left = self._left_port.Eval(context)
         right = self._right_port.Eval(context)
-        p, gap, status = self.triangulate(left, right)
-        frame_index, _, _, n_valid = context.get_discrete_state(self._frame_index).value()
+        p, gap, status, fill = self._triangulate(left, right)
+        frame_index, _, _, n_valid, _ = context.get_discrete_state(self._frame_index).value()
         valid = p is not None
         if valid:
             discrete_state.get_mutable_vector(self._estimate_index).SetFromVector(p)
         discrete_state.get_mutable_vector(self._valid_index).SetFromVector([1.0 if valid else 0.0])
         discrete_state.get_mutable_vector(self._frame_index).SetFromVector(
-            [frame_index + 1.0, gap, float(status), n_valid + (1.0 if valid else 0.0)])
+            [frame_index + 1.0, gap, float(status), n_valid + (1.0 if valid else 0.0), fill])
 
 
 class PositionedGeometry(PortAccessors, LeafSystem):
