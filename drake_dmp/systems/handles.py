@@ -276,6 +276,8 @@ class LimbHandles:
     measured_positions: OutputPort
     measured_velocities: OutputPort
     num_joints: int
+    sim_plant: object = None  # in a station: the simulated plant and the arm's instance in it (see ArmHandles)
+    sim_model_instance: object = None
 
     @property
     def time_step(self) -> float:

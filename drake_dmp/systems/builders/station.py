@@ -97,10 +97,12 @@ class ObjectConfig:
 @dataclasses.dataclass
 class TableConfig:
     """A pedestal table: a box from the floor (z = 0) to ``top_z``, centred at ``center_xy``,
-    ``size_xy`` wide (m); mu ``friction``."""
+    ``size_xy`` wide (m); mu ``friction``. Small by default: the iiwa reaches the object (centre
+    0.25 m above its base) from the side with the forearm low, and over a 0.4 x 0.6 m table top
+    link 5 struck the table's edge (450 N for one step) on a side approach."""
 
     center_xy: list[float] = _l(0.55, 0.0)
-    size_xy: list[float] = _l(0.40, 0.60)
+    size_xy: list[float] = _l(0.16, 0.16)
     top_z: float = 0.19
     friction: float = 0.5
 
@@ -322,7 +324,7 @@ class GraspStationHandles:
         """Puts the object at ``X_WO`` (at rest) in ``root_context``."""
         context = self.plant.GetMyMutableContextFromRoot(root_context)
         self.plant.SetFreeBodyPose(context, self.object_body, X_WO)
-        self.plant.SetFreeBodySpatialVelocity(self.object_body, _zero_velocity(), context)
+        self.plant.SetFreeBodySpatialVelocity(context, self.object_body, _zero_velocity())
 
     def object_pose(self, root_context) -> RigidTransform:
         return self.plant.GetFreeBodyPose(self.plant.GetMyContextFromRoot(root_context), self.object_body)
