@@ -5,7 +5,7 @@ randomized pushes, and write the report section "3.3" with its figures.
     python scenarios/iiwa_switching.py [--full] [--out results/paper] [--config FILE]
         [--no-push] [--same-side] [--cross-side] [--two-pushes] [--final-approach]
         [--batch N] [--processes P] [--no-baseline]
-        [--scheduler ADDRESS | --workers N] [--report-only DIR]
+        [--scheduler ADDRESS | --workers N] [--report-only DIR] [--lcm memq://]
 
 Without a scenario flag every scenario runs; with flags, only those. ``--batch N`` sets the
 number of randomized pushes (quick default 12, ``--full`` 60; 0 for none). The closed-loop
@@ -61,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
                          help="run the closed-loop jobs on a local Dask cluster of N worker processes")
     parser.add_argument("--report-only", type=Path, default=None, metavar="DIR",
                         help="write the 3.3 section of DIR's report again from the result saved there")
+    parser.add_argument("--lcm", default=None, metavar="URL",
+                        help="(issue 17) run the chosen scenarios (default: --no-push and --cross-side) directly and "
+                             "through the two halves talking Drake's iiwa LCM messages, in this process (URL must be "
+                             "memq://), and print them side by side; writes <out>/logs/3.3_lcm/comparison.json. "
+                             "docs/LCM.md: the controller half alone against a robot")
     return parser
 
 
@@ -90,6 +95,30 @@ def _summary_line(numbers: dict) -> str:
     return "iiwa_switching: " + ("; ".join(parts) if parts else "nothing ran")
 
 
+def _run_over_lcm(parser, args, config, out: Path) -> dict:
+    """--lcm URL: the chosen scenario families (no-push and cross-side by default), run 0 of each, directly and through
+    the LCM halves (drake_dmp.experiments.iiwa_switching.over_lcm), side by side."""
+    import json
+
+    if not args.lcm.startswith("memq://"):
+        parser.error(f"--lcm {args.lcm}: both halves run in this process, so the URL must be memq:// (for another "
+                     "process run scenarios/iiwa_controller.py --lcm-url URL)")
+    from drake_dmp.experiments.iiwa_switching import train
+    from drake_dmp.experiments.iiwa_switching.over_lcm import compare_over_lcm
+
+    families = [name for name in ("no_push", "same_side", "cross_side") if getattr(args, name, False)]
+    start = time.perf_counter()
+    training = train(config, progress=lambda line: print(line, flush=True))
+    rows = compare_over_lcm(training.scene, training.model, families=families or ["no_push", "cross_side"],
+                            lcm_url=args.lcm, progress=lambda line: print(line, flush=True))
+    path = out / "logs" / "3.3_lcm" / "comparison.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"lcm_url": args.lcm, "rows": rows}, indent=1, default=float))
+    print(f"iiwa_switching --lcm: {len(rows)} scenario(s) direct and over LCM in {time.perf_counter() - start:.1f} s; "
+          f"{path}", flush=True)
+    return {"lcm": rows}
+
+
 def main(argv=None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
     from drake_dmp._cli import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
@@ -113,6 +142,8 @@ def main(argv=None) -> dict:
     path = args.config if args.config is not None else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
     config = load_config_or_exit(parser, iiwa_switching.load_config, path, full=args.full,
                                  what=str(path or "the built-in config"))
+    if args.lcm is not None:  # the scenario flags choose the families; the campaign options are not used
+        return _run_over_lcm(parser, args, config, out)
     chosen = [name for name in SCENARIO_FLAGS if getattr(args, name)]
     changes = {}
     if chosen:
