@@ -165,6 +165,12 @@ def test_station_ports_and_handles():
     assert interaction.observer.get_name() == "observer"
     with pytest.raises(ValueError, match="gains are only used"):
         add_grasp_station(DiagramBuilder(), constant_gains=False, gains=object())
+    # Without the arm controller (an LCM driver drives the arm): nothing drives the arm's actuation.
+    builder = DiagramBuilder()
+    bare = add_grasp_station(builder, arm_controller=False)
+    assert bare.arm.controller is None and bare.arm.stiffness_source is None
+    assert not builder.HasSubsystemNamed("controller") and bare.arm.actuation_input_port.size() == 7
+    assert not builder.IsConnectedOrExported(bare.arm.actuation_input_port)
 
 
 def test_monitor_rejects_a_non_finite_object_state():

@@ -420,7 +420,8 @@ def _add_object(plant, config: GraspStationConfig):
 
 
 def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | None = None, q_start=None,
-                      constant_gains: bool = True, gains: JointGains | None = None) -> GraspStationHandles:
+                      constant_gains: bool = True, gains: JointGains | None = None,
+                      arm_controller: bool = True) -> GraspStationHandles:
     """Adds the simulation plant (arm + gripper + table + free object), the arm's impedance
     controller on the control plant, the gripper's controller, the torque measurement (with
     noise) and the outcome monitor; returns a :class:`GraspStationHandles`.
@@ -437,6 +438,9 @@ def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | N
         q_start: the arm's start (default positions of the simulated arm; None: zeros).
         constant_gains: constant impedance gains (``gains``, default: the iiwa's HIGH gains);
             False leaves them to ``add_interaction_control``.
+        arm_controller: False adds no impedance controller (``arm.controller`` is None) and leaves
+            the simulated arm's actuation input (``arm.actuation_input_port``) for the caller, e.g. an
+            LCM driver; ``constant_gains`` and ``gains`` are then not used.
     """
     config = GraspStationConfig() if config is None else copy.deepcopy(config)
     config.validate()
@@ -464,10 +468,13 @@ def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | N
     control_plant = robots.make_iiwa_control_plant(
         time_step=config.time_step, link_mass_factors=factors,
         gripper_mass_factor=1.0 if config.model_error.gripper_mass_known else 0.0)
-    controller = builder.AddNamedSystem("controller", VariableImpedanceController(control_plant))
-    state = plant.get_state_output_port(arm_instance)
-    builder.Connect(state, controller.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(arm_instance))
+    state, controller = plant.get_state_output_port(arm_instance), None
+    if arm_controller:
+        controller = builder.AddNamedSystem("controller", VariableImpedanceController(control_plant))
+        builder.Connect(state, controller.GetInputPort("state"))
+        builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(arm_instance))
+    elif gains is not None:
+        raise ValueError("add_grasp_station: gains need the arm controller (arm_controller=True)")
     n = robots.IIWA_NUM_JOINTS
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([n, n]))
     builder.Connect(state, demux.get_input_port(0))
@@ -484,7 +491,7 @@ def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | N
     arm = ArmHandles(robot="iiwa", plant=control_plant, scene_graph=scene_graph,
                      model_instance=control_plant.GetModelInstanceByName("iiwa"), controller=controller,
                      state_demux=demux, sim_plant=plant, sim_model_instance=arm_instance, measured_torque=measured)
-    if constant_gains:
+    if constant_gains and arm_controller:
         values = default_joint_gains(control_plant, robot="iiwa") if gains is None else gains
         for name in ("stiffness", "damping"):
             value = np.asarray(getattr(values, name), dtype=float)
@@ -493,7 +500,7 @@ def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | N
             source = builder.AddNamedSystem(f"{name}_source", ConstantVectorSource(value))
             builder.Connect(source.get_output_port(), controller.GetInputPort(name))
             setattr(arm, f"{name}_source", source)
-    elif gains is not None:
+    elif gains is not None and arm_controller:
         raise ValueError("add_grasp_station: gains are only used with constant_gains=True")
     if q_start is not None:
         from drake_dmp.systems.builders.closed_loop import start_plant_at
