@@ -257,7 +257,9 @@ def test_image_noise_is_a_function_of_the_frame_key(scene):
     scene.only(np.array([0.2, -0.12, 0.0]))
     image = scene.head.color_images(scene.context)[0]
     clean = scene.head.detections(scene.context)[0]
-    detector = BlobDetector(BlobDetectorConfig(noise_std=20.0, noise_seed=3))
+    with pytest.raises(ValueError, match="image_size"):
+        BlobDetector(BlobDetectorConfig(noise_std=20.0))
+    detector = BlobDetector(BlobDetectorConfig(noise_std=20.0, noise_seed=3), image_size=(320, 240))
     context = detector.CreateDefaultContext()
     detector.GetInputPort("color_image").FixValue(context, image)
     results = {}

@@ -16,9 +16,13 @@ objects placed by a port (the geometry is in :mod:`drake_dmp.stereo`; wiring in
   parameter write, moving it at 30 Hz is a connected source.
 
 Image noise: per-channel Gaussian noise of ``BlobDetectorConfig.noise_std`` (intensity units)
-added before segmentation, drawn from ``numpy.random.default_rng((noise_seed, camera_id,
-key))`` where ``key`` is the ``noise_key`` input (wired to the triangulator's ``frame_index``
-state output): a pure function of the context, the same frame always gets the same noise.
+added before segmentation (rounded to integer levels). Each detector draws one noise field of
+(height + 64) x (width + 64) x 3 normals at construction from ``numpy.random.default_rng((noise_seed, camera_id))``;
+frame ``key`` (the ``noise_key`` input, wired to the triangulator's ``frame_index`` state
+output) uses the crop of it at an offset in [0, 64)^2 drawn from ``default_rng((noise_seed,
+camera_id, key))``. A pure function of the context (the same frame always gets the same noise),
+4096 different fields, and a crop costs a slice instead of 230,400 normal draws per image
+(2.7 ms at 320 x 240, more than detection itself).
 """
 
 import copy
@@ -171,12 +175,15 @@ class BlobDetector(PortAccessors, LeafSystem):
     (1): read only when ``config.noise_std > 0``; any finite number, the frame's key of the image
     noise (see the module docstring; :func:`~drake_dmp.systems.builders.add_stereo_head` wires the
     triangulator's ``frame_index``). ``detection`` (5): [u, v, valid, n_pixels, n_blobs], u = v =
-    -1 when no blob was found (valid 0); a non-finite ``noise_key`` is a NonFiniteInputError. No state: the detection is computed from the image when
-    evaluated (a reader at the camera rate renders and detects once per frame; do not log this
-    port at the plant's rate, log the triangulator's).
+    -1 when no blob was found (valid 0); a non-finite ``noise_key`` is a NonFiniteInputError.
+    No state: the detection is computed from the image when evaluated (a reader at the camera
+    rate renders and detects once per frame; do not log this port at the plant's rate, log the
+    triangulator's). ``image_size`` (width, height) is needed with image noise (its noise field).
     """
 
-    def __init__(self, config: BlobDetectorConfig | None = None, *, camera_id: int = 0):
+    _NOISE_MARGIN = 64
+
+    def __init__(self, config: BlobDetectorConfig | None = None, *, camera_id: int = 0, image_size=None):
         super().__init__()
         config = BlobDetectorConfig() if config is None else config
         if not isinstance(config, BlobDetectorConfig):
@@ -184,6 +191,16 @@ class BlobDetector(PortAccessors, LeafSystem):
         config.validate()
         self._config = copy.deepcopy(config)
         self._camera_id = int(camera_id)
+        self._noise_field = None
+        if config.noise_std > 0:
+            if image_size is None:
+                raise ValueError("BlobDetector: image noise (noise_std > 0) needs image_size=(width, height)")
+            width, height = (int(n) for n in image_size)
+            rng = np.random.default_rng((int(config.noise_seed), self._camera_id))
+            field = rng.standard_normal((height + self._NOISE_MARGIN, width + self._NOISE_MARGIN, 3), dtype=np.float32)
+            field = np.rint(field * np.float32(config.noise_std)).astype(np.int16)  # a camera's integer levels
+            field.setflags(write=False)
+            self._noise_field = field  # a parameter fixed at construction, like the config
         self._image_port = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
         self._key_port = self.DeclareVectorInputPort("noise_key", 1)
         prerequisites = {self._image_port.ticket()}
@@ -197,14 +214,21 @@ class BlobDetector(PortAccessors, LeafSystem):
         return copy.deepcopy(self._config)
 
     def noisy_rgb(self, rgb: np.ndarray, key: float) -> np.ndarray:
-        """``rgb`` with this detector's image noise for frame ``key`` (float array, clipped to 0-255)."""
+        """``rgb`` with this detector's image noise for frame ``key`` (int16 levels clipped to 0-255)."""
         if not math.isfinite(key):
             raise ValueError(f"BlobDetector.noisy_rgb: key must be finite, got {key!r}")
-        rng = np.random.default_rng((int(self._config.noise_seed), self._camera_id, int(key)))
-        noise = rng.standard_normal(rgb.shape, dtype=np.float32)
-        noise *= np.float32(self._config.noise_std)
-        noise += rgb
-        return np.clip(noise, 0.0, 255.0, out=noise)
+        if self._noise_field is None:
+            return rgb.astype(np.int16)
+        height, width = rgb.shape[:2]
+        field = self._noise_field
+        if field.shape[0] < height + self._NOISE_MARGIN or field.shape[1] < width + self._NOISE_MARGIN:
+            raise ValueError(f"BlobDetector: the image is {width} x {height}, larger than the image_size the "
+                             f"detector was built for ({field.shape[1] - self._NOISE_MARGIN} x "
+                             f"{field.shape[0] - self._NOISE_MARGIN})")
+        dy, dx = np.random.default_rng((int(self._config.noise_seed), self._camera_id, int(key))).integers(
+            0, self._NOISE_MARGIN, size=2)
+        noisy = field[dy:dy + height, dx:dx + width] + rgb.astype(np.int16)
+        return np.clip(noisy, 0, 255, out=noisy)
 
     def _calc_detection(self, context, output):
         image = self._image_port.Eval(context)

@@ -216,7 +216,8 @@ def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: Ster
         sensor = builder.AddNamedSystem(f"{config.name}_camera_{side}", RgbdSensor(head_id, X_HK, color, depth))
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         detector = builder.AddNamedSystem(f"{config.name}_detector_{side}",
-                                          BlobDetector(config.detector, camera_id=camera_id))
+                                          BlobDetector(config.detector, camera_id=camera_id,
+                                                       image_size=(config.width, config.height)))
         builder.Connect(sensor.color_image_output_port(), detector.GetInputPort("color_image"))
         builder.Connect(triangulator.GetOutputPort("frame_index"), detector.GetInputPort("noise_key"))
         builder.Connect(detector.GetOutputPort("detection"), triangulator.GetInputPort(f"detection_{side}"))
