@@ -11,6 +11,8 @@ The numerical core (this package's top level) is pure numpy/scipy::
     params, var = mpg.query(q, return_var=True)
 
 The Drake systems live in :mod:`drake_dmp.systems`, the robot models in :mod:`drake_dmp.robots`.
+The stereo camera geometry (projection, triangulation, calibration errors) is pure numpy too:
+:mod:`drake_dmp.stereo`.
 """
 
 from drake_dmp._io import FormatError
