@@ -202,7 +202,7 @@ def main(argv=None):
     print("Systematic error over the 1 cm grid (geometry, perfect detector), default CalibrationErrorConfig:")
     print()
     seeds = acc["systematic_error_by_seed_1cm_grid"]
-    print(markdown_table(["calibration seed", "mean mm", "max mm"], [[s["seed"], s["mean_mm"], s["max_mm"]]
+    print(markdown_table(["calibration seed", "mean mm", "max mm"], [[str(s["seed"]), s["mean_mm"], s["max_mm"]]
                                                                       for s in seeds]))
     print(f"\nmean over seeds: {np.mean([s['mean_mm'] for s in seeds]):.1f} mm (grid mean), "
           f"{np.mean([s['max_mm'] for s in seeds]):.1f} mm (grid max)")
