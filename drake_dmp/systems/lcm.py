@@ -241,12 +241,14 @@ class StatusWatchdog(PortAccessors, LeafSystem):
     * ``hold`` (1) becomes 1 with ``stale`` -- ``q_hold`` (n) is then latched to the last
       measured position and ``loss_count`` (1) counts the event, with a warning on the
       ``drake_dmp.lcm`` logger -- and returns to 0 once ``recovery_periods`` consecutive
-      periods each brought a new message (an info message is logged).
+      periods were not stale (an info message is logged). A period without a new message but
+      within the timeout (a late message, jitter) neither holds nor restarts the count.
 
     Discrete state (one group): [t_message, t_fresh, seen, stale, hold, fresh_streak,
     loss_count, t_lost, q_hold (n)]: the last message time seen, the time it was seen, whether
     any message was seen, the flags, the count of consecutive periods with a new message, the
-    losses, the time of the last loss and the held position. Initialized from the inputs (the time of a message already received counts
+    losses, the time of the last loss and the held position (fresh_streak: consecutive periods
+    that were not stale). Initialized from the inputs (the time of a message already received counts
     as fresh at the initial time). The update returns DidNothing when nothing changed.
 
     Args:
@@ -321,8 +323,10 @@ class StatusWatchdog(PortAccessors, LeafSystem):
             t = float(eval_finite(self, self._time, context)[0])
             if t != t_message or seen == 0.0:
                 new_message, t_message, t_fresh, seen = True, t, now, 1.0
-        streak = streak + 1.0 if new_message else 0.0
         stale = 1.0 if (not received or now - t_fresh > self._timeout + 1e-9) else 0.0
+        # Periods in a row that were not stale (a message within the timeout): a period without a
+        # new message (jitter, a late message) does not restart the count.
+        streak = 0.0 if stale == 1.0 else min(streak + 1.0, float(self._recovery))  # capped: steady = no change
         q_hold = None
         if hold == 0.0 and stale == 1.0:
             hold, losses, t_lost = 1.0, losses + 1.0, now

@@ -76,7 +76,7 @@ class IiwaLcmConfig:
             at the same t would use the previous status). One plant step.
         timeout_periods: the watchdog holds after more than this many status periods without
             a new status message.
-        recovery_periods: consecutive status periods with a new message that end the hold (20:
+        recovery_periods: consecutive status periods without staleness that end the hold (20:
             0.1 s of the stiff hold on fresh measurements stops an arm that coasted while the
             messages were away, before the DMP restarts from rest where the arm is).
         wait_for_status: s of wall-clock time ``Simulator.Initialize()`` waits for the first

@@ -1,0 +1,186 @@
+"""The cost of the LCM boundary (issue 17): the Sec. 3.3 loop as one direct diagram against the two halves talking
+Drake's iiwa LCM messages over DrakeLcm("memq://") in one diagram, and the status period the switching needs.
+
+    python bench/bench_lcm.py [--seconds 2] [--repeats 3] [--no-grasp] [--no-periods]
+                              [--out bench/results/lcm.json]
+
+Scene: the small two-MPG iiwa scene of tests/test_lcm.py (12 minimum-jerk reaches per side, 6 basis functions),
+push-free, loggers every 10 ms in both (so that logging is not what is measured). Rows:
+
+* ``direct``: ``add_arm_with_impedance_control`` + ``add_switching_primitives`` (the impedance law every 1 ms step).
+* ``lcm``: ``add_iiwa_lcm_loop``: station half (plant, SimIiwaDriver, observer, status sender + publisher,
+  command subscriber + check + receiver) and controller half (status subscriber + check + receiver, watchdog,
+  switcher, selector, GPR, DMP, hold reference, impedance law + gravity term, command sender + publisher), the
+  impedance law once per 5 ms status period.
+* ``direct grasp`` / ``lcm grasp``: the same on the grasp station of issue 12 (SAP contact, gripper, object; the
+  LCM one with the WSG messages and the grasp sequence; the direct one with the grasp sequence too).
+
+For each: process CPU microseconds per simulated millisecond (per 1 ms control step; the best of ``--repeats``
+runs of ``--seconds``), the simulator steps taken per simulated second (LCM adds a zero-length step whenever a
+message arrives) and the difference to the direct row: the LCM boundary per control step.
+
+Then the status period sweep: the cross-side push (30 N across for 0.5 s) through the LCM halves at 1, 2, 5, 10 ms
+status periods: the stiffness switches, the primitive switches and the final error to the left goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import environment_info, markdown_table, print_header, write_json
+
+
+
+def _scene():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_dmp import robots
+    from drake_dmp.database import Example, TrajectoryDatabase
+    from drake_dmp.gpr import GprHyperparams
+    from drake_dmp.kinematics import SerialChainKinematics
+    from drake_dmp.minjerk import minimum_jerk
+    from drake_dmp.mpg import MPG
+
+    nominal = np.array(robots.IIWA_NOMINAL_POSITIONS)
+    goals = [nominal + [-0.4, 0, 0, 0, 0, 0, 0], nominal + [0.4, 0, 0, 0, 0, 0, 0]]
+    q_start = nominal + [-0.1, 0, 0, 0, 0, 0, 0]
+    plant = MultibodyPlant(0.0)
+    robots.add_iiwa(plant)
+    plant.Finalize()
+    kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
+    t = np.linspace(0.0, 1.5, 151)
+    mpgs = []
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        examples = []
+        for j1 in (0.05, 0.15, 0.25):
+            for d2 in (-0.1, 0.1):
+                for d4 in (-0.1, 0.1):
+                    q0 = nominal + [sign * j1, d2, 0, d4, 0, 0, 0]
+                    y, yd, ydd = minimum_jerk(q0, goals[side], duration=1.5, t=t)
+                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
+        mpgs.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
+            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    args = dict(mpgs=mpgs, p_WO=np.array([0.74, 0.0, 0.42]), frame_name=robots.IIWA_GRASP_FRAME,
+                initial_query=kin.fk(q_start), q_start=q_start)
+    return args, goals
+
+
+def _push():
+    from drake_dmp.systems import PushConfig
+
+    return PushConfig(body_name="iiwa_link_7", t_start=0.3, duration=0.5, force_W=[0.0, 30.0, 0.0],
+                      p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
+
+
+def _grasp_configs():
+    from drake_dmp.systems.builders.station import GraspStationConfig
+    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
+
+    station = GraspStationConfig()
+    return station, GraspSequenceConfig(open_command=station.gripper.open_width, closed_command=0.0)
+
+
+def build(kind: str, args: dict, *, pushes=(), config=None, log_period=0.01):
+    """(simulator, loop handles) of ``kind``: direct / lcm / direct grasp / lcm grasp."""
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_dmp.systems import add_arm_with_impedance_control, add_switching_primitives, make_simulator, \
+        set_arm_state
+    from drake_dmp.systems.builders.lcm import add_iiwa_lcm_loop
+
+    builder = DiagramBuilder()
+    grasp = kind.endswith("grasp")
+    station_config, sequence = _grasp_configs() if grasp else (None, None)
+    if kind.startswith("direct"):
+        if grasp:
+            from drake_dmp.systems.builders.station import add_grasp_station
+
+            station = add_grasp_station(builder, config=station_config, q_start=args["q_start"],
+                                        constant_gains=False)
+            arm = station.arm
+        else:
+            arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.001, constant_gains=False)
+        loop = add_switching_primitives(builder, arm=arm, pushes=pushes, log_period=log_period,
+                                        grasp_sequence=sequence, **args)
+        if grasp:
+            builder.Connect(loop.gripper_command_port, station.gripper_command_input)
+        simulator = make_simulator(builder.Build())
+        set_arm_state(loop.arm, simulator.get_mutable_context(), q=args["q_start"])
+        return simulator, loop
+    loop = add_iiwa_lcm_loop(builder, lcm=DrakeLcm("memq://"), pushes=pushes, config=config,
+                             station_config=station_config, grasp_sequence=sequence, log_period=log_period,
+                             station_log_period=log_period, **args)
+    simulator = make_simulator(builder.Build())
+    loop.prime(simulator.get_mutable_context())
+    return simulator, loop
+
+
+def cost(kind: str, args: dict, *, seconds: float, repeats: int) -> dict:
+    best, steps = np.inf, 0
+    for _ in range(repeats):
+        simulator, _ = build(kind, args)
+        simulator.Initialize()
+        start = time.process_time()
+        simulator.AdvanceTo(seconds)
+        cpu = time.process_time() - start
+        if cpu < best:
+            best, steps = cpu, simulator.get_num_steps_taken()
+    return {"loop": kind, "cpu_us_per_ms": 1e3 * best / seconds, "steps_per_s": steps / seconds}
+
+
+def period_sweep(args: dict, goals, periods=(0.001, 0.002, 0.005, 0.01), t_final: float = 3.0) -> list:
+    from drake_dmp.analysis import switch_times
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+
+    rows = []
+    for period in periods:
+        config = IiwaLcmConfig(status_period=period, command_offset=min(0.001, 0.5 * period) if period > 0.001
+                               else 0.0)
+        simulator, loop = build("lcm", args, pushes=[_push()], config=config, log_period=0.001)
+        simulator.AdvanceTo(t_final)
+        context = simulator.get_context()
+        c, s = loop.controller.logs(context), loop.station.logs(context)
+        mode = switch_times(c["mode"].sample_times(), c["mode"].data()[0])
+        primitive = switch_times(c["primitive"].sample_times(), c["primitive"].data()[0])
+        x = s["state"].data()[:7, -1]
+        rows.append({"status_period_ms": 1e3 * period, "stiffness_switches": len(mode),
+                     "t_low_s": mode[0][0] if mode else float("nan"),
+                     "primitive_switches": len(primitive), "final_error_left_mrad": 1e3 * np.abs(x - goals[1]).max()})
+    return rows
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=2.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-grasp", action="store_true", help="skip the grasp-station rows")
+    parser.add_argument("--no-periods", action="store_true", help="skip the status period sweep")
+    parser.add_argument("--out", default="bench/results/lcm.json")
+    a = parser.parse_args(argv)
+    print_header("LCM boundary (issue 17)", environment_info())
+    args, goals = _scene()
+    kinds = ["direct", "lcm"] + ([] if a.no_grasp else ["direct grasp", "lcm grasp"])
+    rows = [cost(kind, args, seconds=a.seconds, repeats=a.repeats) for kind in kinds]
+    for row in rows:
+        base = next(r for r in rows if r["loop"] == ("direct grasp" if row["loop"].endswith("grasp") else "direct"))
+        row["lcm_boundary_us_per_ms"] = row["cpu_us_per_ms"] - base["cpu_us_per_ms"]
+    print(markdown_table(["loop", "CPU us per 1 ms step", "simulator steps per s", "LCM boundary us per step"],
+                         [[r["loop"], f"{r['cpu_us_per_ms']:.0f}", f"{r['steps_per_s']:.0f}",
+                           f"{r['lcm_boundary_us_per_ms']:+.0f}"] for r in rows]))
+    sweep = [] if a.no_periods else period_sweep(args, goals)
+    if sweep:
+        print()
+        print(markdown_table(["status period ms", "stiffness switches", "first LOW s", "primitive switches",
+                              "final error to the left goal mrad"],
+                             [[f"{r['status_period_ms']:g}", r["stiffness_switches"], f"{r['t_low_s']:.3f}",
+                               r["primitive_switches"], f"{r['final_error_left_mrad']:.2f}"] for r in sweep]))
+    result = {"cost": rows, "periods": sweep, "seconds": a.seconds, "repeats": a.repeats}
+    write_json(a.out, result)
+    return result
+
+
+if __name__ == "__main__":
+    main()
