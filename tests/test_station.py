@@ -95,8 +95,8 @@ def at(log, t):
 
 def test_the_object_falls_on_the_table_and_rests():
     """Dropped from 3 cm above its rest pose with the arm away: 0.5 s later it stands on the table.
-    Measured: centre 0.07 mm below table top + half height (the rim spheres' penetration), speed
-    < 1e-5 m/s, no tilt; the fingers stay open."""
+    Measured: centre 0.054 mm below table top + half height (the rim spheres' penetration), speed
+    1.3e-4 m/s (still settling at 0.5 s), no tilt; the fingers stay open."""
     q = np.array(robots.IIWA_NOMINAL_POSITIONS)
     path = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q, q]))
     logs, station, context = simulate(path, q, grip_times=[0.0], grip_widths=[0.10], t_end=0.5,

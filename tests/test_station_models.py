@@ -18,6 +18,7 @@ from drake_dmp.systems._ports import NonFiniteInputError
 from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, ObjectConfig, TableConfig,
                                                 TorqueNoiseConfig, add_grasp_station)
 
+CONFIG_RIM = GraspStationConfig().object.rim_spheres
 URLS = [robots.IIWA_URL, robots.IIWA_GRIPPER_URL, "package://drake_dmp/scene/table.sdf",
         "package://drake_dmp/scene/grasp_object.sdf"]
 
@@ -95,8 +96,8 @@ def test_collision_geometry_and_self_filtering_in_the_station():
         assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"iiwa_link_{i}", station.arm_instance))
     for name in (robots.IIWA_PALM_LINK, *robots.IIWA_FINGER_LINKS):
         assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, station.gripper_instance))
-    # Object: the cylinder and eight rim spheres.
-    assert len(plant.GetCollisionGeometriesForBody(station.object_body)) == 9
+    # Object: the cylinder and the rim spheres it stands on.
+    assert len(plant.GetCollisionGeometriesForBody(station.object_body)) == 1 + CONFIG_RIM
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     inspector = scene_graph.model_inspector()

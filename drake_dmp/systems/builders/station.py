@@ -29,8 +29,9 @@ measured to work (DRAKE_FACTS: two box fingers squeeze and lift a free cylinder)
 contact would resolve the pads' and the table's flat faces better, but costs more per step and
 needs compliant-hydroelastic properties on every robot link to report arm contacts. Point contact
 gives one point for a flat face on a box, which lets a standing cylinder rock (measured: a 0.3 kg
-cylinder kept rotating at 0.06 rad/s on the table); the object therefore stands on eight 1 mm
-spheres on its bottom rim (it rests within 0.1 mm, at rest). ``contact_model`` may be set to
+cylinder kept rotating at 0.06 rad/s on the table); the object therefore stands on four 1 mm
+spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, at rest; eight cost 24 us more
+per step and rest the same). ``contact_model`` may be set to
 ``"hydroelastic_with_fallback"`` (rigid-rigid pairs then fall back to point contact; the monitor
 reads both kinds of contact).
 
@@ -84,7 +85,9 @@ class ObjectConfig:
     """The object: a solid vertical cylinder standing on the table (m, kg).
 
     ``position_xy``: its axis in world x, y. ``color``: RGBA. ``friction``: mu of its surface
-    (Drake combines two surfaces' mu as 2 mu1 mu2 / (mu1 + mu2): 1.0 against the pads)."""
+    (Drake combines two surfaces' mu as 2 mu1 mu2 / (mu1 + mu2): 1.0 against the pads).
+    ``rim_spheres``: how many 1 mm spheres on the bottom rim it stands on (>= 3; see the module
+    docstring; each is a contact pair of every step while it stands)."""
 
     position_xy: list[float] = _l(0.55, 0.0)
     radius: float = 0.03
@@ -92,6 +95,7 @@ class ObjectConfig:
     mass: float = 0.3
     color: list[float] = _l(0.85, 0.1, 0.1, 1.0)
     friction: float = 1.0
+    rim_spheres: int = 4
 
 
 @dataclasses.dataclass
@@ -213,6 +217,8 @@ class GraspStationConfig:
         for name in ("radius", "height", "mass", "friction"):
             positive(self.object, name, "object.")
         vector(self.object, "position_xy", 2, "object.")
+        if not (isinstance(self.object.rim_spheres, int) and self.object.rim_spheres >= 3):
+            raise ValueError(f"{where}.object.rim_spheres must be an integer >= 3, got {self.object.rim_spheres!r}")
         color = vector(self.object, "color", 4, "object.")
         if np.any(color < 0) or np.any(color > 1):
             raise ValueError(f"{where}.object.color must be RGBA in [0, 1], got {self.object.color}")
@@ -376,8 +382,8 @@ def _add_table(plant, config: GraspStationConfig):
     return instance
 
 
-#: Spheres on the object's bottom rim that it stands on (see the module docstring).
-_RIM_SPHERES, _RIM_RADIUS = 8, 0.001
+#: Radius of the spheres on the object's bottom rim that it stands on (see the module docstring), m.
+_RIM_RADIUS = 0.001
 
 
 def _add_object(plant, config: GraspStationConfig):
@@ -400,10 +406,10 @@ def _add_object(plant, config: GraspStationConfig):
     _set_text(collision, "geometry/cylinder/radius", repr(r))
     _set_text(collision, "geometry/cylinder/length", repr(h - lift))
     _proximity(collision, friction=o.friction, stiffness=config.point_stiffness)
-    for k in range(_RIM_SPHERES):
+    for k in range(o.rim_spheres):
         sphere = copy.deepcopy(collision)
         sphere.set("name", f"object_rim_{k}")
-        angle = 2 * math.pi * k / _RIM_SPHERES
+        angle = 2 * math.pi * k / o.rim_spheres
         rho = r - _RIM_RADIUS
         _set_text(sphere, "pose", f"{rho * math.cos(angle)!r} {rho * math.sin(angle)!r} "
                                   f"{-0.5 * h + _RIM_RADIUS!r} 0 0 0")
