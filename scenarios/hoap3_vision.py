@@ -10,6 +10,8 @@ then runs the behaviours
     walking   the object is outside the workspace: walk, then reach
     left_arm  the right arm's database with the joint signs changed drives the left arm
     faults    dropped frames and outliers of the vision
+    camera    the same with a rendered stereo camera (VTK): demonstrations' queries, accuracy map,
+              static / moving / walking / left arm, occlusion and a second object of the same colour
 
 and adds sections "3.2a" .. "3.2g" to the report in --out (other sections are kept):
 
@@ -34,7 +36,7 @@ if str(_REPO) not in sys.path:  # running from a checkout without installing
     sys.path.insert(0, str(_REPO))
 
 DEFAULT_CONFIG = _REPO / "scenarios" / "configs" / "hoap3_vision.yaml"
-BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
+BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults", "camera")
 
 
 def load_config(path: Path | None = None, *, full: bool = False):

@@ -19,7 +19,11 @@ quick:
   loo_n_basis: [6, 10, 14, 18, 22, 27, 33, 40]
   accuracy_spacing: 0.01            # the paper's 1 cm test grid (2527 points; cheap)
   goal_filter_time_constant: 0.1
-  behaviours: [static, accuracy, moving, walking, left_arm, faults]
+  behaviours: [static, accuracy, moving, walking, left_arm, faults, camera]
+  camera:                           # the rendered stereo head (VTK): detection + triangulation in the loop
+    recalibration_seed: 1           # a new draw of the calibration error (head.calibration_seed is 0)
+    accuracy_spacing: 0.02          # rendered accuracy map: 2 cm grid at the quick size (400 renders)
+    query_filter_time_constant: 0.05
 
 full:
   box_lo: [0.175, -0.22, -0.09]
@@ -36,4 +40,8 @@ full:
   loo_n_basis: [6, 9, 12, 15, 18, 21, 24, 27, 30, 33, 36, 39]
   accuracy_spacing: 0.01
   goal_filter_time_constant: 0.1
-  behaviours: [static, accuracy, moving, walking, left_arm, faults]
+  behaviours: [static, accuracy, moving, walking, left_arm, faults, camera]
+  camera:
+    recalibration_seed: 1
+    accuracy_spacing: 0.01          # the paper's 1 cm grid, rendered (2527 stereo pairs)
+    query_filter_time_constant: 0.05

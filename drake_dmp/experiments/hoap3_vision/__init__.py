@@ -11,7 +11,7 @@ builds the diagrams with :mod:`drake_dmp.systems.builders`, :mod:`.metrics` comp
 the logs, :mod:`.report` and :mod:`.figures` read only the result::
 
     result = hoap3_vision.run(config, progress=print)   # ExperimentResult, section "3.2"
-    hoap3_vision.write_report(report, result)          # 3.2a .. 3.2g and the notes, from result only
+    hoap3_vision.write_report(report, result)          # 3.2a .. 3.2h and the notes, from result only
 """
 
 import dataclasses
@@ -21,6 +21,7 @@ from typing import Callable
 from drake_dmp.results import ExperimentResult
 from drake_dmp.experiments.hoap3_vision.behaviours import (accuracy_map, left_arm, moving_object, static_object,
                                                            training_and_loo, vision_faults, walk_and_reach)
+from drake_dmp.experiments.hoap3_vision.camera import camera_behaviour
 from drake_dmp.experiments.hoap3_vision.config import (BEHAVIOURS, DEFAULT_CONFIG, HYPERPARAMS_FROM, FaultConfig,
                                                        Hoap3VisionConfig, SmoothnessLimits, WalkingConfig,
                                                        config_from_dict, load_config)
@@ -33,7 +34,7 @@ __all__ = ["SECTION", "BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3
            "FaultConfig", "SmoothnessLimits", "load_config", "config_from_dict", "Setup", "Demo", "prepare", "run", "write_report",
            "make_demonstrations", "training_and_loo", "static_object", "accuracy_map", "moving_object",
            "walk_and_reach", "left_arm", "vision_faults", "simulate_arm", "simulate_walking", "ArmRun", "WalkRun",
-           "reach_metrics", "fk_right", "fk_left", "MIRROR"]
+           "reach_metrics", "fk_right", "fk_left", "MIRROR", "camera_behaviour"]
 
 #: The report key of this experiment (sections "3.2a" .. "3.2g", "3.2-notes").
 SECTION = "3.2"
@@ -44,7 +45,8 @@ _STEPS = (("static", "3.2b", "static object", static_object),
           ("moving", "3.2d", "moving object", moving_object),
           ("walking", "3.2e", "walking towards an object outside the workspace", walk_and_reach),
           ("left_arm", "3.2f", "left arm from the right arm's database", left_arm),
-          ("faults", "3.2g", "vision faults", vision_faults))
+          ("faults", "3.2g", "vision faults", vision_faults),
+          ("camera", "3.2h", "rendered stereo camera", lambda setup: camera_behaviour(setup, progress=setup.progress)))
 
 
 def run(config: Hoap3VisionConfig | None = None, *, progress: Callable[[str], None] | None = None) -> ExperimentResult:
@@ -78,7 +80,7 @@ def run(config: Hoap3VisionConfig | None = None, *, progress: Callable[[str], No
 
 
 def write_report(report, result: ExperimentResult) -> None:
-    """Adds sections 3.2a .. 3.2g and the notes from ``result`` only (:func:`run` or ``load_result``)."""
+    """Adds sections 3.2a .. 3.2h and the notes from ``result`` only (:func:`run` or ``load_result``)."""
     from drake_dmp.experiments.hoap3_vision.report import write_sections
 
     if result.section != SECTION:

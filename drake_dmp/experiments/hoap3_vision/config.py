@@ -9,14 +9,17 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._validate import check_fields
+from drake_dmp.systems.builders.stereo import StereoHeadConfig
 from drake_dmp.systems.sources import ObjectMotionConfig
 from drake_dmp.systems.vision import VisionConfig
 
 __all__ = ["BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig", "FaultConfig",
-           "SmoothnessLimits",
+           "SmoothnessLimits", "CameraConfig", "CAMERA_BEHAVIOURS",
            "load_config", "config_from_dict"]
 
-BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults")
+BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults", "camera")
+#: The parts of the "camera" behaviour (:mod:`.camera`).
+CAMERA_BEHAVIOURS = ("accuracy", "static", "moving", "walking", "left_arm", "faults")
 HYPERPARAMS_FROM = ("goal_only", "goal", "all")
 #: The default config file (quick and full entries) in a source checkout.
 DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "hoap3_vision.yaml"
@@ -53,6 +56,59 @@ class FaultConfig:
     dropout_probability: float = 0.1  # random dropouts on top of the burst (the same for outliers below)
     outlier_probability: float = 0.02
     compare_without_gate: bool = True  # also run with the outlier gate off
+
+
+def _default_head() -> StereoHeadConfig:
+    """The head of the camera behaviour: 160 x 120 images (at 320 x 240 the two renders alone
+    cost about 27 ms of CPU per frame here, more than the 33 ms of a 30 Hz frame with the rest of
+    the loop: ``bench/bench_closed_loop.py``), the principal-point error halved with the pixel
+    size (0.75 pixel: the same angle as the default 1.5 pixels at 320 x 240) and image noise of
+    5 (of 255) per channel."""
+    head = StereoHeadConfig(width=160, height=120)
+    head.calibration_error.principal_point_std = 0.75
+    head.detector.noise_std = 5.0
+    return head
+
+
+@dataclass
+class CameraConfig:
+    """The rendered stereo camera (:mod:`.camera`): the HOAP-3 head's two RgbdSensors, blob
+    detection and triangulation with the believed calibration ``head`` (its
+    ``calibration_error`` and ``calibration_seed``). World = CHEST frame for the arm loops."""
+
+    head: StereoHeadConfig = field(default_factory=_default_head)
+    recalibration_seed: int = 1  # the calibration drawn again, as after the head was bumped
+    left_gaze_deg: list[float] = _l(27.0, 31.0)  # the head's gaze (pan, tilt) for the left arm's box
+    object_radius: float = 0.015
+    accuracy_spacing: float = 0.02  # the rendered accuracy map's grid (full: the paper's 1 cm)
+    behaviours: list[str] = _l(*CAMERA_BEHAVIOURS)
+    query_filter_time_constant: float = 0.05  # the camera loops' design: goal filter + query low-pass (3.2b)
+    self_occlusion_radius: float = 0.05  # hold the estimate while the hand is this close (hand 2.5 + object 1.5 + 1 cm)
+    compare_without_gate: bool = True  # the static camera loop also without the self-occlusion gate
+    compare_no_filter: bool = True  # the static and moving camera loops also without any filter (baseline)
+    occluder_size: list[float] = _l(0.03, 0.03, 0.03)
+    occluder_time: float = 0.7  # the occluder hides the moving object's position at this time ...
+    occluder_fraction: float = 0.5  # ... placed this fraction of the way from the cameras to it
+    distractor_offset: list[float] = _l(0.0, 0.05, 0.03)  # from the moving object's end point (m)
+    distractor_times: list[float] = _l(0.45, 0.95)  # visible from / until (s)
+    compare_largest_blob: bool = True  # the distractor run also with a detector that takes the largest blob
+
+    def validate(self) -> None:
+        check_fields(self, vectors={"left_gaze_deg": 2, "occluder_size": 3, "distractor_offset": 3,
+                                    "distractor_times": 2},
+                     positive=("object_radius", "accuracy_spacing", "occluder_time", "occluder_fraction"),
+                     non_negative=("query_filter_time_constant", "self_occlusion_radius"))
+        self.head.validate()
+        bad = [b for b in self.behaviours if b not in CAMERA_BEHAVIOURS]
+        if bad:
+            raise ValueError(f"CameraConfig.behaviours must be a subset of {CAMERA_BEHAVIOURS}, got {bad}")
+        if not self.occluder_fraction < 1:
+            raise ValueError(f"CameraConfig.occluder_fraction must be in (0, 1), got {self.occluder_fraction!r}")
+        if not self.distractor_times[0] < self.distractor_times[1]:
+            raise ValueError(f"CameraConfig.distractor_times must be increasing, got {self.distractor_times!r}")
+        if self.recalibration_seed == self.head.calibration_seed:
+            raise ValueError(f"CameraConfig.recalibration_seed must differ from head.calibration_seed "
+                             f"({self.head.calibration_seed}): a recalibration is a new draw")
 
 
 @dataclass
@@ -118,6 +174,7 @@ class Hoap3VisionConfig:
     compare_query_filter_time_constant: float = 0.05
     compare_filters: bool = True  # static and moving also without the goal filter and with the query low-pass
     smoothness: SmoothnessLimits = field(default_factory=SmoothnessLimits)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     gpr_sampled: bool = False  # False: GprQuerySystem (recomputed at every camera frame); True: SampledGprQuerySystem
     settle_time: float = 1.0  # simulated beyond the generalized duration (s)
     vision_seed: int = 7  # of the vision noise in the closed loops
@@ -132,7 +189,7 @@ class Hoap3VisionConfig:
 
     @classmethod
     def full(cls) -> "Hoap3VisionConfig":
-        return cls(loo_n_basis=list(range(6, 42, 3)))
+        return cls(loo_n_basis=list(range(6, 42, 3)), camera=CameraConfig(accuracy_spacing=0.01))
 
     def validate(self) -> None:
         check_fields(self, vectors={"box_lo": 3, "box_hi": 3, "start_point": 3, "static_object": 3,
@@ -143,6 +200,7 @@ class Hoap3VisionConfig:
                                    "along_fraction", "joint_noise_std", "goal_filter_time_constant",
                                    "query_filter_time_constant", "compare_query_filter_time_constant"),
                      at_least={"deviation_modes": 1})
+        self.camera.validate()
         check_fields(self.smoothness, positive=("velocity_step_over_peak", "acceleration_step_over_peak",
                                                 "rms_jerk_over_baseline"))
         check_fields(self.walking, vectors={"object_W": 3, "base_stiffness": 3},

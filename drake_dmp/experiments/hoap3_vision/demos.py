@@ -145,6 +145,7 @@ class Setup:
         self.hyperparams_true = self.estimate_hyperparams(self.db_true)
         self.loo, self.n_basis = None, int(c.n_basis) if c.n_basis else None
         self._mpg, self.runs = {}, {}
+        self.camera = None  # the rendered camera's CameraSetup (.camera.camera_setup, made on first use)
 
     def estimate_hyperparams(self, db: TrajectoryDatabase, which: str | None = None) -> GprHyperparams | None:
         """The shared kernel's hyperparameters by marginal likelihood on the outputs ``which``

@@ -1,4 +1,4 @@
-"""The Sec. 3.2 report sections (3.2a .. 3.2g and the notes), written from an ExperimentResult
+"""The Sec. 3.2 report sections (3.2a .. 3.2h and the notes), written from an ExperimentResult
 only (numbers, log groups, config). The numbers are in tables; each sentence stating a finding
 is printed only when the numbers support it (the condition is next to it)."""
 
@@ -50,7 +50,8 @@ def _runs_table(columns: dict, rows=_REACH_ROWS) -> str:
 
 _STEP_KEYS = ("final_error_mm", "velocity_step_over_peak", "acceleration_step_over_peak", "max_q_desired_step_mrad")
 _DESIGNS = {"goal_filter": "goal filter (default)", "no_filter": "no filter (baseline)",
-            "goal_and_query_filter": "goal filter + query low-pass"}
+            "goal_and_query_filter": "goal filter + query low-pass",
+            "no_self_occlusion_gate": "goal filter + query low-pass, no self-occlusion gate"}
 
 
 def smoothness_text(smoothness: dict, limits) -> str:
@@ -379,7 +380,7 @@ def _notes_section(report, numbers: dict) -> None:
 
 
 def write_sections(report, result) -> None:
-    """Adds sections 3.2a .. 3.2g (those whose behaviour ran), their figures, comparison rows and
+    """Adds sections 3.2a .. 3.2h (those whose behaviour ran), their figures, comparison rows and
     results, and the notes, from ``result`` (numbers, logs, config) only."""
     numbers, logs = result.numbers, result.logs
     c = config_from_dict(result.config) if isinstance(result.config, dict) else result.config
@@ -395,4 +396,8 @@ def write_sections(report, result) -> None:
     for name, section in sections.items():
         if name in numbers:
             section(numbers[name])
+    if "camera" in numbers:
+        from drake_dmp.experiments.hoap3_vision.report_camera import write_camera_section
+
+        write_camera_section(report, c, numbers["camera"], logs, box)
     _notes_section(report, numbers)
