@@ -59,11 +59,12 @@ def joint_path(points, times):
     return PiecewisePolynomial.CubicHermite(times, Q, np.zeros_like(Q)), Q[:, 0]
 
 
-def simulate(path, q_start, *, grip_times, grip_widths, t_end, config=CONFIG, object_pose=None):
-    """The station with constant HIGH gains following ``path``; logs at 10 ms. Returns the logs
-    (name -> (t, data)), the station and the final root context."""
+def simulate(path, q_start, *, grip_times, grip_widths, t_end, config=CONFIG, object_pose=None, interaction=False):
+    """The station following ``path`` with constant HIGH gains (or, with ``interaction``, the observer
+    and the iiwa's stiffness switcher, whose mode and estimate are logged too); logs at 10 ms. Returns
+    the logs (name -> (t, data)), the station and the final root context."""
     builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=config, q_start=q_start)
+    station = add_grasp_station(builder, config=config, q_start=q_start, constant_gains=not interaction)
     source = builder.AddSystem(TrajectorySource(path, output_derivative_order=1, zero_derivatives_beyond_limits=True))
     demux = builder.AddSystem(Demultiplexer([7, 7]))
     builder.Connect(source.get_output_port(), demux.get_input_port())
@@ -73,10 +74,14 @@ def simulate(path, q_start, *, grip_times, grip_widths, t_end, config=CONFIG, ob
         list(grip_times) + [t_end + 1.0], np.array([list(grip_widths) + [grip_widths[-1]]]))))
     builder.Connect(grip.get_output_port(), station.gripper_command_input)
     ports = {**station.extra_log_ports(), "arm_state": station.arm.state_port}
+    if interaction:
+        loop = add_interaction_control(builder, arm=station.arm)
+        ports.update(mode=loop.mode_port, tau_external=loop.observer.GetOutputPort("tau_external"))
     sinks = {name: LogVectorOutput(port, builder, 0.01) for name, port in ports.items()}
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
+    station.seed_noise(context)
     if object_pose is not None:
         station.set_object_pose(context, object_pose)
     simulator.AdvanceTo(t_end)
@@ -118,13 +123,21 @@ def test_the_object_falls_on_the_table_and_rests():
 # A grasp and a lift.
 
 
+#: The inexact control model: link masses x U(0.95, 1.05) (seed 3), the gripper's 0.14 kg unknown, 0.5 N m
+#: of white noise on each measured joint torque.
+INEXACT = GraspStationConfig(model_error=ControlModelError(link_mass_error=0.05, gripper_mass_known=False, seed=3),
+                             torque_noise=TorqueNoiseConfig(std=0.5, seed=4))
+
+
 @pytest.fixture(scope="module")
 def grasp_run():
     """Above the pre-grasp point -> pre-grasp (10 cm before the object along +y) -> grasp -> close at
-    2.1 s -> lift 10 cm from 2.6 to 3.6 s -> hold until 5 s."""
+    2.1 s -> lift 10 cm from 2.6 to 3.6 s -> hold until 5 s; on the INEXACT control model, with the
+    observer and the stiffness switcher driving the gains (HIGH throughout: nothing pushes)."""
     points = [[0, -0.12, 0.05], [0, -0.10, 0], [0, -0.05, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0.05], [0, 0, 0.10]]
     path, q0 = joint_path(points, [0.0, 1.0, 1.5, 2.0, 2.6, 3.1, 3.6])
-    return simulate(path, q0, grip_times=[0.0, 2.1], grip_widths=[0.10, 0.0], t_end=5.0)
+    return simulate(path, q0, grip_times=[0.0, 2.1], grip_widths=[0.10, 0.0], t_end=5.0, config=INEXACT,
+                    interaction=True)
 
 
 def grasp_positions(station, logs):
@@ -143,8 +156,8 @@ def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     assert o["displacement_before_close"] < 1e-3 and o["tilt_before_close"] < 1e-2
     assert o["closing_time"] == pytest.approx(2.1, abs=0.011)
     assert o["forbidden_contact"] == 0 and o["palm_contact"] == 0
-    # Between both pads at the end, 10 cm up (measured 0.0981 m: the arm sags 2 mm under the object's
-    # weight, which the control model does not know), held since about 3.1 s (measured 1.88 s).
+    # Between both pads at the end, 10 cm up (measured 0.098 m: the arm sags 2 mm under the object's
+    # weight, which the control model does not know), held since about 3.1 s (measured 1.9 s).
     assert o["left_finger_contact"] == 1 and o["right_finger_contact"] == 1
     assert 0.09 < o["height"] < 0.105 and o["max_height"] == pytest.approx(0.10, abs=2e-3)
     assert o["max_held_time"] > 1.5
@@ -161,6 +174,18 @@ def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     # Before closing the object rests: every sample until 2.1 s within 0.1 mm of its start.
     z = logs["object_state"][1][6]
     assert np.all(np.abs(z[times < 2.1] - z[0]) < 1e-4)
+
+
+def test_holding_the_object_does_not_switch_the_inexact_observer(grasp_run):
+    """The object (0.3 kg, unknown to the control model) and the model error load the estimate while
+    held (measured max ||tau_ext|| 3.5 N m during the lift, 0.01 N m before closing with the exact
+    model, 1.6 N m with this one), below the 8 N m switching threshold: the switcher stays HIGH."""
+    logs, _, _ = grasp_run
+    times, tau = logs["tau_external"]
+    norm = np.linalg.norm(tau, axis=0)
+    assert np.all(logs["mode"][1][0] == StiffnessMode.HIGH)
+    assert norm[times > 2.6].max() < robots.default_iiwa_switcher_config().threshold_high
+    assert norm[times > 2.6].mean() > norm[times < 2.1].mean() + 0.5  # the held object shows in the estimate
 
 
 def test_driving_the_gripper_through_the_object_is_a_failure():
@@ -193,10 +218,6 @@ def test_a_robot_link_touching_the_object_is_latched_as_forbidden():
 
 # ---------------------------------------------------------------------------------------------
 # The switcher on the inexact observer.
-
-INEXACT = GraspStationConfig(model_error=ControlModelError(link_mass_error=0.05, gripper_mass_known=False, seed=3),
-                             torque_noise=TorqueNoiseConfig(std=0.5, seed=4))
-
 
 def switching_run(path, q0, *, pushes, t_end):
     builder = DiagramBuilder()
