@@ -157,11 +157,17 @@ def run_controller(args, *, lcm, mpgs, meta) -> dict:
           f"{np.round(p_start, 3).tolist()} m); running {args.duration} s at realtime rate {args.realtime_rate}",
           flush=True)
     start, interrupted = time.perf_counter(), False
-    simulator.Initialize()  # waits (--wait s) for the next status
+    stopped = SystemExit(f"iiwa_controller: the status stopped after the first message ({args.wait} s without "
+                         "another): nothing was commanded")
+    try:
+        simulator.Initialize()  # waits (--wait s) for the next status; Drake raises on the timeout
+    except RuntimeError as error:
+        if "Timed out" not in str(error):
+            raise
+        raise stopped from error
     check = handles.status_check
     if check.GetOutputPort("received").Eval(check.GetMyContextFromRoot(context))[0] < 0.5:
-        raise SystemExit(f"iiwa_controller: the status stopped after the first message ({args.wait} s without "
-                         "another): nothing was commanded")
+        raise stopped
     try:
         simulator.AdvanceTo(args.duration)
     except KeyboardInterrupt:

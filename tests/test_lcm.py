@@ -224,3 +224,83 @@ def test_the_message_checks_pass_good_messages_and_name_what_is_wrong():
     bad.utime, bad.num_joints, bad.joint_position, bad.num_torques, bad.joint_torque = 1000, 7, [0.0] * 7, 0, []
     with pytest.raises(LcmMessageError, match=r"IIWA_COMMAND .*num_torques = 0, expected 7.*joint_torque"):
         check.GetOutputPort("lcmt_iiwa_command").EvalAbstract(_check_context(check, bad, command))
+
+
+def _saved_model(loop_args, directory):
+    import dataclasses
+    import json
+
+    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
+
+    for mpg, name in zip(loop_args["mpgs"], ("mpg_right.npz", "mpg_left.npz")):
+        mpg.save(directory / name)
+    box = [[[-10.0, -10.0, -10.0], [10.0, 10.0, 10.0]]] * 2
+    (directory / "model.json").write_text(json.dumps({
+        "p_WO": P_WO.tolist(), "query_bounds": box, "query_period": 0.03, "hysteresis": 0.03,
+        "grasp_sequence": dataclasses.asdict(GraspSequenceConfig())}))
+    return directory
+
+
+def test_the_controller_command_line_waits_for_the_robot_and_says_what_is_missing(loop_args, load_scenario, tmp_path,
+                                                                                   capsys):
+    cli = load_scenario("iiwa_controller")
+    with pytest.raises(SystemExit):  # usage errors before any work
+        cli.main(["--lcm-url", "memq://"])
+    assert "give --model DIR" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["--lcm-url", "memq://", "--model", str(tmp_path)])
+    assert "missing ['mpg_right.npz', 'mpg_left.npz', 'model.json']" in capsys.readouterr().err
+    model = _saved_model(loop_args, tmp_path)
+    argv = ["--lcm-url", "memq://", "--model", str(model), "--wait", "0.05", "--realtime-rate", "0", "--duration",
+            "0.1"]
+    with pytest.raises(SystemExit, match=r"no lcmt_iiwa_status on IIWA_STATUS at memq:// within 0.05 s"):
+        cli.main(argv, lcm=DrakeLcm("memq://"))
+    # One status, then silence: the controller starts from it, waits for the next one and stops without commanding.
+    lcm, commands = DrakeLcm("memq://"), []
+    subscription = lcm.Subscribe(channel="IIWA_COMMAND", handler=commands.append)
+    queued = lcm.Subscribe(channel="IIWA_STATUS", handler=lambda data: None)  # memq queues for subscribed channels
+    status = lcmt_iiwa_status()
+    status.utime, status.num_joints = 1, 7
+    for field in ("joint_position_measured", "joint_position_commanded", "joint_position_ipo",
+                  "joint_velocity_estimated", "joint_torque_measured", "joint_torque_commanded",
+                  "joint_torque_external"):
+        setattr(status, field, [0.0] * 7)
+    status.joint_position_measured = Q_START.tolist()
+    lcm.Publish(channel="IIWA_STATUS", buffer=status.encode())
+    with pytest.raises(SystemExit, match="the status stopped after the first message"):
+        cli.main(argv, lcm=lcm)
+    lcm.HandleSubscriptions(0)
+    assert commands == []  # nothing was commanded
+    del subscription, queued
+
+
+def test_on_the_grasp_station_the_arm_and_the_gripper_talk_lcm(loop_args):
+    """The station half on the grasp station of issue 12 (its arm controller left out: SimIiwaDriver drives the arm)
+    and the gripper on Drake's WSG messages: after 0.2 s the controller has the gripper's status (open: the
+    station's open width), the sequencer commands it open (REACH) and the arm follows the controller's reference.
+    (The grasp itself, direct against LCM on the campaign's scene: scenarios/iiwa_switching.py --lcm memq://.)"""
+    from drake_dmp.systems.builders.station import GraspStationConfig
+    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
+
+    station_config = GraspStationConfig()
+    lcm = DrakeLcm("memq://")
+    builder = DiagramBuilder()
+    loop = add_iiwa_lcm_loop(builder, lcm=lcm, station_config=station_config, log_period=0.005,
+                             grasp_sequence=GraspSequenceConfig(open_command=station_config.gripper.open_width,
+                                                                closed_command=0.0), **loop_args)
+    diagram = builder.Build()
+    for name in ("iiwa_driver", "wsg_command_subscriber", "wsg_status_publisher", "wsg_command_publisher",
+                 "wsg_status_subscriber", "grasp_sequencer", "outcome_monitor"):
+        assert diagram.HasSubsystemNamed(name), name
+    assert not diagram.HasSubsystemNamed("controller") or loop.station.grasp_station.arm.controller is None
+    simulator = make_simulator(diagram)
+    loop.prime(simulator.get_mutable_context())
+    simulator.AdvanceTo(0.2)
+    c, s = loop.controller.logs(simulator.get_context()), loop.station.logs(simulator.get_context())
+    width = c["wsg_state"].data()[0]
+    assert width[0] == 0.0 and abs(width[-1] - station_config.gripper.open_width) < 1e-3  # the WSG status came
+    assert c["gripper_command"].data()[0, -1] == station_config.gripper.open_width  # REACH: open
+    # The arm follows the reference the controller sends (the station logs every 1 ms, the controller every 5 ms):
+    # 2.0 mrad at most while it has moved 4.7 mrad.
+    x, q_desired = s["state"].data(), c["q_desired"].data()
+    assert np.abs(x[:7, ::5] - q_desired).max() < 2.5e-3 and np.abs(x[:7, -1] - Q_START).max() > 4e-3

@@ -434,17 +434,12 @@ def _arm_only(builder, *, robot, time_step, q_start, where):
 
 
 def _grasp_station(builder, *, station_config, q_start):
-    """The grasp station of issue 12 (``add_grasp_station``) with its arm controller taken out:
-    the arm's actuation is the LCM driver's. (plant, scene_graph, arm instance, control plant,
+    """The grasp station of issue 12 (``add_grasp_station(arm_controller=False)``: the arm's
+    actuation is left for the LCM driver). (plant, scene_graph, arm instance, control plant,
     the GraspStationHandles.)"""
     from drake_dmp.systems.builders.station import add_grasp_station
 
-    station = add_grasp_station(builder, config=station_config, q_start=q_start, constant_gains=True)
-    # add_grasp_station drives the arm with its own VariableImpedanceController ("controller",
-    # with constant gain sources); here the commands come over LCM instead.
-    for name in ("controller", "stiffness_source", "damping_source"):
-        builder.RemoveSystem(builder.GetSubsystemByName(name))
-    station.arm.controller = None
+    station = add_grasp_station(builder, config=station_config, q_start=q_start, arm_controller=False)
     return station.plant, station.scene_graph, station.arm_instance, station.control_plant, station
 
 
