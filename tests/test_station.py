@@ -171,6 +171,13 @@ def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     p_WG = grasp_positions(station, logs)
     relative = logs["object_state"][1][6] - p_WG[:, 2]
     assert np.ptp(relative[lifting]) < 1e-3, np.ptp(relative[lifting])
+    # The pads squeeze with the configured 20 N each: |f| measured 21.0 and 22.1 N (the normal force plus
+    # the friction that holds the object up).
+    forces = logs["contact_forces"][1]
+    held = times > 3.7
+    assert np.all(np.abs(forces[0, held] - CONFIG.gripper.squeeze_force) < 3.0), forces[:2, held].min()
+    assert np.all(np.abs(forces[1, held] - CONFIG.gripper.squeeze_force) < 3.0)
+    assert np.all(forces[2:, :] == 0.0) and np.all(forces[:2, times < 2.1] == 0.0)
     # Before closing the object rests: every sample until 2.1 s within 0.1 mm of its start.
     z = logs["object_state"][1][6]
     assert np.all(np.abs(z[times < 2.1] - z[0]) < 1e-4)

@@ -161,7 +161,9 @@ def test_station_ports_and_handles():
     assert arm.net_actuation_port.get_system().get_name() == "measured_torque"
     assert station.outcome_port.size() == len(OUTCOME_FIELDS) and station.object_state_port.size() == 13
     assert station.gripper_state_port.size() == 4 and station.gripper_command_input.size() == 1
-    assert set(station.extra_log_ports()) == {"outcome", "object_state", "gripper_state", "grip_force"}
+    assert set(station.extra_log_ports()) == {"outcome", "object_state", "gripper_state", "grip_force",
+                                              "contact_forces"}
+    assert station.contact_forces_port.size() == 4
     interaction = add_interaction_control(builder, arm=arm)
     assert interaction.observer.get_name() == "observer"
     with pytest.raises(ValueError, match="gains are only used"):

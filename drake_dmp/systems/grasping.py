@@ -32,6 +32,7 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
         - gripper_command
         output_ports:
         - outcome
+        - contact_forces
 
     * ``contact_results`` (abstract ``ContactResults``): the simulation plant's
       ``get_contact_results_output_port()``; point pairs and (with hydroelastic contact)
@@ -41,9 +42,12 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
     * ``gripper_command`` (1): the commanded width between the pads, m (the station's
       ``gripper_command``).
     * ``outcome`` (:data:`~drake_dmp.grasp_outcome.OUTCOME_FIELDS`): the discrete state below.
+    * ``contact_forces`` (4, N): at the last sample, the magnitudes of the contact forces on the
+      object from the left finger, the right finger, the palm and every other robot body
+      together (for plots; sums of |f| over contact points).
     * Discrete state: group 0 the outcome vector (updated every ``config.period`` from t = 0);
       group 1 the object's position at initialization, p_WO(0), the reference of the
-      displacement and of the height (its z is the rest height).
+      displacement and of the height (its z is the rest height); group 2 the contact forces.
 
     Each update reads the inputs once: closing starts at the first sample with
     ``gripper_command < open_width - closing_margin``; until then the displacement |p_WO -
@@ -104,9 +108,11 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
         initial[_I["closing_time"]] = initial[_I["forbidden_contact_time"]] = -1.0
         self._xo = self.DeclareDiscreteState(initial)
         self._xr = self.DeclareDiscreteState(3)
+        self._xf = self.DeclareDiscreteState(4)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._period, offset_sec=0.0, update=self._update)
         self.DeclareStateOutputPort("outcome", self._xo)
+        self.DeclareStateOutputPort("contact_forces", self._xf)
 
     @property
     def config(self) -> GraspOutcomeConfig:
@@ -117,12 +123,16 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
         discrete_state.get_mutable_vector(self._xr).SetFromVector(x[4:7])
 
     def _pairs(self, results):
+        """(body A, body B, |f|) of every contact point or surface."""
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            yield int(info.bodyA_index()), int(info.bodyB_index())
+            f = info.contact_force()
+            yield int(info.bodyA_index()), int(info.bodyB_index()), math.sqrt(float(f @ f))
         for i in range(results.num_hydroelastic_contacts()):
-            surface = results.hydroelastic_contact_info(i).contact_surface()
-            yield self._body_of_geometry.get(surface.id_M(), -1), self._body_of_geometry.get(surface.id_N(), -1)
+            info = results.hydroelastic_contact_info(i)
+            surface, f = info.contact_surface(), info.F_Ac_W().translational()
+            yield (self._body_of_geometry.get(surface.id_M(), -1), self._body_of_geometry.get(surface.id_N(), -1),
+                   math.sqrt(float(f @ f)))
 
     def _update(self, context, discrete_state):
         o = context.get_discrete_state(self._xo).get_value().tolist()
@@ -143,17 +153,20 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
                 o[_I["tilt_before_close"]] = max(o[_I["tilt_before_close"]], tilt)
         left = right = False
         obj, robot, forbidden = self._object, self._robot, self._forbidden
-        for a, b in self._pairs(self._contacts.Eval(context)):
+        forces = [0.0, 0.0, 0.0, 0.0]  # left finger, right finger, palm, other robot bodies
+        for a, b, f in self._pairs(self._contacts.Eval(context)):
             if a == obj or b == obj:
                 other = b if a == obj else a
                 if other == self._left:
-                    left = True
+                    left, forces[0] = True, forces[0] + f
                 elif other == self._right:
-                    right = True
+                    right, forces[1] = True, forces[1] + f
                 elif other == self._palm:
-                    o[_I["palm_contact"]] = 1.0
-                elif other in forbidden and o[_I["forbidden_contact"]] == 0.0:
-                    o[_I["forbidden_contact"]], o[_I["forbidden_contact_time"]] = 1.0, t
+                    o[_I["palm_contact"]], forces[2] = 1.0, forces[2] + f
+                elif other in forbidden:
+                    forces[3] += f
+                    if o[_I["forbidden_contact"]] == 0.0:
+                        o[_I["forbidden_contact"]], o[_I["forbidden_contact_time"]] = 1.0, t
             elif self._table is not None and ((a == self._table and b in robot) or (b == self._table and a in robot)):
                 o[_I["table_contact"]] = 1.0
         o[_I["left_finger_contact"]], o[_I["right_finger_contact"]] = float(left), float(right)
@@ -163,3 +176,4 @@ class GraspOutcomeMonitor(PortAccessors, LeafSystem):
         o[_I["held_time"]] = held
         o[_I["max_held_time"]] = max(o[_I["max_held_time"]], held)
         discrete_state.get_mutable_vector(self._xo).SetFromVector(o)
+        discrete_state.get_mutable_vector(self._xf).SetFromVector(forces)

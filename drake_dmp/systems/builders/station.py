@@ -7,12 +7,13 @@ plant, as in Drake's manipulation station.
     builder = DiagramBuilder()
     station = add_grasp_station(builder, config=GraspStationConfig(), q_start=q0, constant_gains=False)
     loop = add_switching_primitives(builder, arm=station.arm, ...)      # or add_dmp_chain(arm=station.arm)
-    builder.Connect(loop.gripper_command_port, station.gripper_command_input)
+    builder.Connect(loop.gripper_command_port, station.gripper_command_input)   # a width, m
     diagram = builder.Build()
     simulator = make_simulator(diagram)
     station.seed_noise(simulator.get_mutable_context())                  # the torque noise's seed
     simulator.AdvanceTo(t_end)
-    cause = classify_grasp(station.monitor_log ..., config=station.config.outcome)
+    outcome = station.outcome_port.Eval(station.monitor.GetMyContextFromRoot(simulator.get_context()))
+    cause = classify_grasp(outcome, config=station.config.outcome)      # drake_dmp.grasp_outcome
 
 Wiring (names of the systems in quotes)::
 
@@ -34,6 +35,10 @@ spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, a
 per step and rest the same). ``contact_model`` may be set to
 ``"hydroelastic_with_fallback"`` (rigid-rigid pairs then fall back to point contact; the monitor
 reads both kinds of contact).
+
+Collisions among the robot's own bodies (arm and gripper) are all filtered, as ``iiwa14.urdf`` does
+for the arm: with Drake's default (only bodies joined by a joint) link 6's sphere overlaps the palm by
+5 mm in every posture. The robot collides with the object and the table.
 
 The control plant (:func:`drake_dmp.robots.make_iiwa_control_plant`) is the 7-joint arm with the
 rigid gripper of :func:`drake_dmp.robots.add_iiwa` (the gripper lumped at its open width): the
@@ -311,11 +316,18 @@ class GraspStationHandles:
         """The gripper controller's |f0 - f1| (twice the squeeze when saturated), N."""
         return self.gripper_controller.GetOutputPort("grip_force")
 
+    @property
+    def contact_forces_port(self):
+        """The monitor's ``contact_forces`` (4, N): |f| on the object from the left finger, the right
+        finger, the palm, the other robot bodies, at its last sample."""
+        return self.monitor.GetOutputPort("contact_forces")
+
     def extra_log_ports(self) -> dict:
         """Signals to log with ``add_loggers(..., extra=...)``: ``outcome``, ``object_state``,
-        ``gripper_state``, ``grip_force``."""
+        ``gripper_state``, ``grip_force``, ``contact_forces``."""
         return {"outcome": self.outcome_port, "object_state": self.object_state_port,
-                "gripper_state": self.gripper_state_port, "grip_force": self.grip_force_port}
+                "gripper_state": self.gripper_state_port, "grip_force": self.grip_force_port,
+                "contact_forces": self.contact_forces_port}
 
     def seed_noise(self, root_context, *, seed: int | None = None) -> None:
         """Seeds the torque noise (``config.torque_noise.seed`` by default) in ``root_context``,
