@@ -1,7 +1,7 @@
 """Benchmark of the closed loops of drake_dmp.systems.builders: real-time factor and profile.
 
     python bench/bench_closed_loop.py [--seconds 5] [--repeats 3] [--no-profile]
-                                      [--loops iiwa,iiwa_push,hoap3,switching]
+                                      [--loops iiwa,iiwa_push,hoap3,switching,hoap3_camera]
                                       [--out bench/results/closed_loop.json]
 
 Four loops, all on a 1 ms discrete MultibodyPlant (SAP). The first three are built with
@@ -25,6 +25,14 @@ every 1 ms):
   Its scenarios ``no_push`` (3.5 s, the reach and the grasp) and ``cross_side`` (5 s, a
   25 N push across the object) are timed, ``--repeats`` runs each; ``--seconds`` does not
   apply. The target (10x) is for this loop.
+
+* ``hoap3_camera``: the HOAP-3 right arm with the rendered stereo camera of Sec. 3.2 in the
+  diagram (``builders.camera_loop``: two VTK RgbdSensors on the head, BlobDetectors with image
+  noise, the StereoTriangulator, the self-occlusion gate, query low-pass, GprQuerySystem every
+  frame, DmpSystem, loggers; the ``hoap3`` MPG, a static object at ``HOAP3_QUERY`` with the
+  head turned to it), at the experiment's 160 x 120 images and at 320 x 240; the camera's cost
+  per frame is the difference to the same diagram without rendering (the object's true
+  position as the query), over the frames taken. Its target: faster than real time (1x).
 
 The Python floor of a callback (an output port whose Calc reads one input, and a periodic
 discrete update that reads one input and does nothing, in a loop of the plant under Drake's
@@ -87,8 +95,9 @@ from drake_dmp.systems.builders import (  # noqa: E402
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source  # noqa: E402
 
 N_BASIS = 27
-TARGET_RTF = {"iiwa": 5.0, "switching": 10.0}
-LOOPS = ("iiwa", "iiwa_push", "hoap3", "switching")
+TARGET_RTF = {"iiwa": 5.0, "switching": 10.0, "hoap3_camera": 1.0}
+LOOPS = ("iiwa", "iiwa_push", "hoap3", "switching", "hoap3_camera")
+CAMERA_SIZES = ((160, 120), (320, 240))
 SWITCHING_SCENARIOS = ("no_push", "cross_side")
 IIWA_QUERY = np.array([0.55, 0.0, 0.35])  # a start point inside the 4 x 6 x 6 grid
 HOAP3_QUERY = np.array([0.125, -0.12, 0.15])  # a target inside the 3 x 5 x 5 grid
@@ -623,6 +632,81 @@ def print_switching(r) -> None:
     sys.stdout.flush()
 
 
+def _camera_loop(mpg, *, width: int, height: int, render: bool):
+    """(diagram, arm, camera) of the ``hoap3_camera`` loop (module docstring); ``render`` False:
+    the same diagram with the object's true position as the query (no camera)."""
+    import dataclasses
+
+    from drake_dmp.experiments.hoap3_vision.config import CameraConfig
+    from drake_dmp.systems.builders.camera_loop import add_camera, add_camera_dmp_chain
+
+    from drake_dmp.stereo import HOAP3_HEAD
+
+    cam = CameraConfig()
+    d = HOAP3_QUERY - np.asarray(HOAP3_HEAD.p_C_eye_left) * [1.0, 0.0, 1.0]  # from the eyes' midpoint
+    head = dataclasses.replace(cam.head, width=width, height=height, pan_deg=float(np.degrees(np.arctan2(d[1], d[0]))),
+                               tilt_deg=float(np.degrees(np.arctan2(-d[2], np.hypot(d[0], d[1])))))
+    head.calibration_error = dataclasses.replace(head.calibration_error,
+                                                 principal_point_std=0.75 * width / 160)
+    builder = DiagramBuilder()
+    arm = builders.add_arm_with_impedance_control(builder, robot="hoap3_right_arm", time_step=0.001)
+    source = builder.AddSystem(ConstantVectorSource(HOAP3_QUERY))
+    options = dict(initial_query=HOAP3_QUERY, sampled=False, period=head.triangulator.period,
+                   goal_filter_time_constant=0.1)
+    if render:
+        camera = add_camera(builder, plant=arm.plant, scene_graph=arm.scene_graph, head_config=head,
+                            p_WO_port=source.get_output_port(), hand_body="right_hand",
+                            self_occlusion_radius=cam.self_occlusion_radius)
+        _, chain = add_camera_dmp_chain(builder, arm=arm, mpg=mpg, camera=camera,
+                                        query_filter_time_constant=cam.query_filter_time_constant, **options)
+    else:
+        camera, chain = None, builders.add_dmp_chain(builder, arm=arm, mpg=mpg, query_port=source.get_output_port(),
+                                                     **options)
+    builders.add_loggers(builder, arm=arm, chain=chain)
+    return builder.Build(), arm, camera
+
+
+def bench_camera_loop(mpg, *, seconds: float, repeats: int) -> dict:
+    """The ``hoap3_camera`` loop at each of :data:`CAMERA_SIZES` and without rendering."""
+    q0 = mpg.query(HOAP3_QUERY).y0
+    out = {}
+    for label, size, render in [("no camera", CAMERA_SIZES[0], False)] + [
+            (f"camera {w}x{h}", (w, h), True) for w, h in CAMERA_SIZES]:
+        diagram, arm, camera = _camera_loop(mpg, width=size[0], height=size[1], render=render)
+        runs, frames = [], None
+        for _ in range(repeats):
+            simulator, timing = run_once(diagram, arm.plant, q0, seconds)
+            if camera is not None:
+                tri = camera.head.triangulator
+                frames = int(tri.GetOutputPort("frame_index").Eval(tri.GetMyContextFromRoot(simulator.get_context()))[0])
+            runs.append(timing)
+        wall = sorted(r["wall"] for r in runs)
+        cpu = sorted(r["cpu"] for r in runs)
+        out[label] = {"rtf_best": seconds / wall[0], "rtf_median": seconds / wall[len(wall) // 2],
+                      "rtf_cpu_best": seconds / cpu[0], "wall_s": wall, "cpu_s": cpu, "frames": frames,
+                      "machine_busy": [r["machine_busy"] for r in runs]}
+    base = out["no camera"]
+    for label, r in out.items():
+        if r["frames"]:
+            r["camera_ms_per_frame_cpu"] = 1e3 * (r["cpu_s"][0] - base["cpu_s"][0]) / r["frames"]
+            r["camera_ms_per_frame_wall"] = 1e3 * (r["wall_s"][0] - base["wall_s"][0]) / r["frames"]
+    return {"seconds": seconds, "repeats": repeats, "query": HOAP3_QUERY.tolist(), "runs": out,
+            "target_rtf": TARGET_RTF["hoap3_camera"]}
+
+
+def print_camera_loop(r) -> None:
+    print(f"## hoap3_camera: HOAP-3 arm with the rendered stereo camera in the loop ({r['seconds']:g} s simulated, "
+          f"{r['repeats']} runs; target {r['target_rtf']:g}x)")
+    print()
+    rows = [[label, v["rtf_best"], v["rtf_median"], v["rtf_cpu_best"], v["frames"] or "-",
+             v.get("camera_ms_per_frame_cpu"), v.get("camera_ms_per_frame_wall"),
+             ", ".join(fmt(b) for b in v["machine_busy"] if b is not None)] for label, v in r["runs"].items()]
+    print(markdown_table(["diagram", "RTF best", "RTF median", "RTF per CPU s", "frames",
+                          "camera ms/frame (CPU)", "camera ms/frame (wall)", "machine busy"], rows))
+    print()
+    sys.stdout.flush()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
@@ -644,6 +728,16 @@ def main(argv=None):
             result = bench_switching(repeats=args.repeats, profile=not args.no_profile)
             payload["results"][name] = result
             print_switching(result)
+            continue
+        if name == "hoap3_camera":
+            if "hoap3" not in mpgs:
+                db = hoap3_reach_database()
+                mpg, fit_s = time_once(dd.MPG.fit, db, n_basis=N_BASIS, n_restarts=0)
+                mpgs["hoap3"] = mpg, (f"MPG {len(db)} examples x {db.dof} DOF x {N_BASIS} basis "
+                                      f"(p = {mpg.param_size}), fit {fit_s:.1f} s")
+            result = bench_camera_loop(mpgs["hoap3"][0], seconds=min(args.seconds, 3.0), repeats=args.repeats)
+            payload["results"][name] = result
+            print_camera_loop(result)
             continue
         robot = "iiwa" if name.startswith("iiwa") else "hoap3"
         if robot not in mpgs:

@@ -357,3 +357,77 @@ def test_scenario_writes_the_report_sections_figures_and_logs(tmp_path):
     assert again["hoap3_vision"]["static"]["final_error_mm"] == result["hoap3_vision"]["static"]["final_error_mm"]
     assert (out / "report.md").read_text() == md
     assert [s["key"] for s in json.loads((out / "summary.json").read_text())["report"]["sections"]] == keys
+
+
+# ------------------------------------------------------------------------------ the rendered camera (3.2h)
+
+
+@pytest.fixture(scope="module")
+def camera_run(setup):
+    """The camera behaviour at the small size: 30 rendered demonstration queries, a 4 cm
+    rendered accuracy map (2 x 5 x 5 points), the static reach with and without the
+    self-occlusion gate (renders at 30 Hz in the loop)."""
+    cam = dataclasses.replace(setup.config.camera, accuracy_spacing=0.04, behaviours=["accuracy", "static"],
+                              compare_no_filter=False)
+    setup.config.camera, saved = cam, setup.config.camera
+    try:
+        out, logs = hv.camera_behaviour(setup)
+    finally:
+        setup.config.camera = saved
+    return out, logs, cam
+
+
+def test_camera_loop_reaches_a_static_object(camera_run):
+    out, logs, cam = camera_run
+    s = out["static"]
+    # Measured 3.0 mm (final goal error 2.8 mm): the learned accuracy of this small database
+    # (4.9 mm mean over the box, GPR alone 4.0 mm) at this point, where the camera's estimate is
+    # 4.3 mm off; the bound is 1.2 x. Without the self-occlusion gate the hand's own sphere
+    # covers part of the object in the last valid frames, the blob's centroid moves and the reach
+    # ends measured 8.7 mm off: the gate is what makes the camera loop end on the object.
+    assert s["final_error_mm"] < 3.6
+    no_gate = s["variants"]["no_self_occlusion_gate"]
+    assert no_gate["final_error_mm"] > 2.4 * s["final_error_mm"]  # measured 2.9 x
+    # The hand hides the object at the end: invalid frames from 1.13 s on (39 of 71, measured),
+    # the gate holding from 0.90 s (hand within 5 cm), the query held (measured ptp 2e-7 m).
+    assert s["ends_invalid"] and s["frames_invalid"] >= 30 and s["first_invalid_s"] > 0.9
+    run = logs["camera_static"]
+    assert 0.7 < run["t"][np.argmax(run["hand_near"] > 0.5)] < s["first_invalid_s"]
+    held = run["t"] > s["first_invalid_s"] + 0.1
+    assert np.ptp(run["query"][held], axis=0).max() < 1e-4
+    assert s["smoothness"] == {}  # no baseline in this run: no verdict
+
+
+def test_camera_accuracy_rows_and_summary_keys(camera_run, tmp_path):
+    from drake_dmp.experiments.hoap3_vision.report_camera import camera_summary, write_camera_section
+    from drake_dmp.report import Report
+
+    out, logs, cam = camera_run
+    a = out["accuracy_mm"]
+    assert set(a) == {"learned", "not_learned", "recalibrated", "gpr_alone"}
+    assert set(out["systematic_error_mm"]) == {"mean", "max"} and out["ms_per_frame"] > 0
+    # Measured (4 cm grid, 50 points, 30 demonstrations): learned 4.9, not learned 8.5,
+    # recalibrated 16.7, GPR alone 4.0 mm; systematic error 7.2 mm mean, 19.6 mm max (seed 0).
+    assert a["gpr_alone"] < a["learned"] < 0.75 * a["not_learned"]
+    assert a["recalibrated"] > a["not_learned"]  # the learned correction is the old calibration's
+    assert 5.0 < out["systematic_error_mm"]["mean"] < 12.0 and out["systematic_error_mm"]["max"] > 10.0
+    # Rendered vs the exact geometry (sphere image centre, believed rig): pixels only.
+    assert out["training"]["rendered_vs_geometry_mm"]["mean"] < 1.3  # measured 1.08 mm at 160 x 120
+    report = Report(tmp_path, title="t")
+    c = dataclasses.replace(hv.Hoap3VisionConfig(), camera=cam)
+    write_camera_section(report, c, out, logs, {"box_lo": np.zeros(3), "box_hi": np.ones(3)})
+    assert report.results["3.2"]["camera"] == camera_summary(out)
+    assert set(report.results["3.2"]["camera"]) >= {"accuracy_mm", "systematic_error_mm", "ms_per_frame",
+                                                    "static_final_error_mm", "static_realtime_factor"}
+    assert report.results["3.2h"]["accuracy_mm"] == a
+
+
+def test_camera_config_is_checked():
+    with pytest.raises(ValueError, match="recalibration_seed"):
+        small_config(camera=hv.CameraConfig(recalibration_seed=0)).validate()
+    with pytest.raises(ValueError, match="behaviours"):
+        small_config(camera=hv.CameraConfig(behaviours=["static", "juggle"])).validate()
+    with pytest.raises(ValueError, match="distractor_times"):
+        small_config(camera=hv.CameraConfig(distractor_times=[0.9, 0.5])).validate()
+    full = hv.load_config(full=True)
+    assert full.camera.accuracy_spacing == 0.01 and hv.load_config().camera.accuracy_spacing == 0.02

@@ -462,3 +462,57 @@ def test_set_estimate_sets_the_held_estimate_in_the_context():
         vision.set_estimate(context, [0.1, np.nan, 0.0])
     with pytest.raises(ValueError, match="set_estimate"):
         vision.set_estimate(context, [0.1, 0.2])
+
+
+# ---------------------------------------------------------------- self-occlusion gate
+
+
+def _gate_diagram(p_est_source):
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.primitives import TrajectorySource
+
+    from drake_dmp import robots
+    from drake_dmp.systems.vision import SelfOcclusionGate
+
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(0.0))
+    robots.add_hoap3_arm(plant, side="right")
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])  # the arm stays where it is put
+    plant.Finalize()
+    source = builder.AddSystem(TrajectorySource(p_est_source))
+    gate = builder.AddSystem(SelfOcclusionGate(plant, hand_body="right_hand", frame_body="chest", radius=0.05,
+                                               period=0.1, offset=0.01, initial_estimate=[0.3, 0.0, 0.0]))
+    builder.Connect(source.get_output_port(), gate.GetInputPort("p_CO_estimated"))
+    builder.Connect(plant.get_body_poses_output_port(), gate.GetInputPort("body_poses"))
+    log = LogVectorOutput(gate.GetOutputPort("p_CO_gated"), builder, publish_period=0.01)
+    near = LogVectorOutput(gate.GetOutputPort("hand_near"), builder, publish_period=0.01)
+    return builder.Build(), plant, gate, log, near
+
+
+def test_self_occlusion_gate_holds_estimates_near_the_hand_and_passes_far_ones():
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drake_dmp.robots import hoap3_arm_fk
+
+    q = np.array([0.6, -0.4, -0.5, -1.2])
+    p_hand = hoap3_arm_fk(q, side="right")
+    # The estimate: 3 cm from the hand until 0.25 s (hidden by the hand: held), then 20 cm away
+    # (the object seen elsewhere: passes, as after it reappears from behind an occluder).
+    near, far = p_hand + [0.03, 0.0, 0.0], p_hand + [0.0, 0.2, 0.0]
+    steps = PiecewisePolynomial.ZeroOrderHold([0.0, 0.25, 1.0], np.column_stack([near, far, far]))
+    diagram, plant, gate, log, near_log = _gate_diagram(steps)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
+    np.testing.assert_allclose(gate.hand_in_frame(gate.GetMyContextFromRoot(context)), p_hand, atol=1e-12)
+    simulator.AdvanceTo(0.5)
+    t = log.FindLog(context).sample_times()
+    p = log.FindLog(context).data().T
+    flag = near_log.FindLog(context).data()[0]
+    before, after = t < 0.3, t > 0.32  # the first update after 0.25 s is at 0.31 s (period 0.1, offset 0.01)
+    np.testing.assert_allclose(p[before], np.tile([0.3, 0.0, 0.0], (before.sum(), 1)))  # held at the initial value
+    assert np.all(flag[before] == 1.0) and np.all(flag[after] == 0.0)
+    np.testing.assert_allclose(p[after], np.tile(far, (after.sum(), 1)))
+    with pytest.raises(ValueError, match="no body named"):
+        from drake_dmp.systems.vision import SelfOcclusionGate
+        SelfOcclusionGate(plant, hand_body="claw", frame_body="chest", radius=0.05, period=0.1, offset=0.0)

@@ -24,14 +24,14 @@ from drake_dmp.experiments.hoap3_vision.behaviours import (accuracy_map, left_ar
 from drake_dmp.experiments.hoap3_vision.camera import camera_behaviour
 from drake_dmp.experiments.hoap3_vision.config import (BEHAVIOURS, DEFAULT_CONFIG, HYPERPARAMS_FROM, FaultConfig,
                                                        Hoap3VisionConfig, SmoothnessLimits, WalkingConfig,
-                                                       config_from_dict, load_config)
+                                                       CameraConfig, config_from_dict, load_config)
 from drake_dmp.experiments.hoap3_vision.demos import Demo, Setup, fk_left, fk_right, make_demonstrations, prepare
 from drake_dmp.experiments.hoap3_vision.loop import ArmRun, WalkRun, simulate_arm, simulate_walking
 from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics
 from drake_dmp.robots import HOAP3_MIRROR as MIRROR
 
 __all__ = ["SECTION", "BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig",
-           "FaultConfig", "SmoothnessLimits", "load_config", "config_from_dict", "Setup", "Demo", "prepare", "run", "write_report",
+           "FaultConfig", "SmoothnessLimits", "CameraConfig", "load_config", "config_from_dict", "Setup", "Demo", "prepare", "run", "write_report",
            "make_demonstrations", "training_and_loo", "static_object", "accuracy_map", "moving_object",
            "walk_and_reach", "left_arm", "vision_faults", "simulate_arm", "simulate_walking", "ArmRun", "WalkRun",
            "reach_metrics", "fk_right", "fk_left", "MIRROR", "camera_behaviour"]

@@ -133,7 +133,7 @@ def _accuracy(cs: CameraSetup) -> tuple[dict, dict]:
            "camera_error_mm": _stats(np.linalg.norm(m["p"] - grid, axis=1)),
            "recalibrated_camera_error_mm": _stats(np.linalg.norm(m["p_recalibrated"] - grid, axis=1)),
            "geometry_systematic_error_mm": _stats(np.linalg.norm(cs.right.predicted(grid) - grid, axis=1)),
-           "ms_per_frame": 1e3 * m["seconds"] / len(grid)}
+           "ms_per_frame": 1e3 * m["frame_seconds"] / len(grid), "ms_per_point_all": 1e3 * m["seconds"] / len(grid)}
     return out, {"grid": grid, "estimate": m["p"], "estimate_clean": m["p_clean"],
                  "estimate_recalibrated": m["p_recalibrated"], **{f"error_{k}": e for k, e in errors.items()}}
 
@@ -274,7 +274,7 @@ def camera_behaviour(setup: Setup, *, progress=None) -> tuple[dict, dict]:
         numbers["ms_per_frame"] = a["ms_per_frame"]
     else:
         numbers["systematic_error_mm"] = {k: numbers["training"]["systematic_error_mm"][k] for k in ("mean", "max")}
-        numbers["ms_per_frame"] = 1e3 * cs.demos["seconds"] / len(setup.targets)
+        numbers["ms_per_frame"] = 1e3 * cs.demos["frame_seconds"] / len(setup.targets)
     t0 = time.perf_counter()
     loops, more = _loops(cs, [p for p in parts if p != "accuracy"])
     numbers.update(loops)

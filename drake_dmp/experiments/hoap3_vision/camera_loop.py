@@ -72,23 +72,26 @@ class CameraModel:
         arrays: ``p`` (the estimate with the image noise of frame key ``key_offset + i``, NaN if
         the frame is invalid), ``p_clean`` (the same images without noise: the systematic part),
         ``p_recalibrated`` (the noisy detections triangulated with the recalibrated rig),
-        ``status`` (the triangulator's), ``n_pixels`` (left, right) and ``seconds`` (render +
-        detect + triangulate, wall)."""
+        ``status`` (the triangulator's), ``n_pixels`` (left, right), ``seconds`` (all of it,
+        wall) and ``frame_seconds`` (what a loop's frame does: render both images, detect with
+        noise, triangulate; wall)."""
         from drake_dmp.systems.camera import detect_blob
 
         camera, out = self.scene.camera, {"p": [], "p_clean": [], "p_recalibrated": [], "status": [], "n_pixels": []}
         detectors, triangulator = camera.head.detectors, camera.head.triangulator
         configs = [d.config for d in detectors]
         nan3 = np.full(3, np.nan)
-        start = time.perf_counter()
+        start, frame_seconds = time.perf_counter(), 0.0
         for i, p in enumerate(np.asarray(points, dtype=float)):
             camera.place(self.context, "object", p)
+            t0 = time.perf_counter()  # what a frame of the loop does: render, detect (with noise), triangulate
             images = camera.head.color_images(self.context)
             rgb = [image.data[..., :3] for image in images]
             noisy = [detect_blob(d.noisy_rgb(x, key_offset + i), c).to_vector() if c.noise_std > 0 else
                      detect_blob(x, c).to_vector() for d, x, c in zip(detectors, rgb, configs)]
-            clean = [detect_blob(x, c).to_vector() for x, c in zip(rgb, configs)]
             p_noisy, _, status = triangulator.triangulate(*noisy)
+            frame_seconds += time.perf_counter() - t0
+            clean = [detect_blob(x, c).to_vector() for x, c in zip(rgb, configs)]
             p_clean, _, _ = triangulator.triangulate(*clean)
             p_recal, _, _ = self.recalibrated.triangulate(*noisy)
             for key, value in (("p", p_noisy), ("p_clean", p_clean), ("p_recalibrated", p_recal)):
@@ -98,7 +101,8 @@ class CameraModel:
         seconds = time.perf_counter() - start
         self.render_seconds, self.renders = self.render_seconds + seconds, self.renders + len(out["p"])
         camera.place(self.context, "object", HIDDEN_W)
-        return {**{k: np.asarray(v, dtype=float) for k, v in out.items()}, "seconds": seconds}
+        return {**{k: np.asarray(v, dtype=float) for k, v in out.items()}, "seconds": seconds,
+                "frame_seconds": frame_seconds}
 
     def images(self, p_CO) -> tuple:
         """The (left, right) RGB images (height, width, 3) of the object at ``p_CO``, with the
