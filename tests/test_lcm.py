@@ -304,3 +304,36 @@ def test_on_the_grasp_station_the_arm_and_the_gripper_talk_lcm(loop_args):
     # 2.0 mrad at most while it has moved 4.7 mrad.
     x, q_desired = s["state"].data(), c["q_desired"].data()
     assert np.abs(x[:7, ::5] - q_desired).max() < 2.5e-3 and np.abs(x[:7, -1] - Q_START).max() > 4e-3
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+def test_the_watchdog_and_the_hold_follow_the_non_finite_rule():
+    """A NaN on any input port of StatusWatchdog / HoldReference is a NonFiniteInputError naming the port, once the
+    port is read: the planner's references and gains while not holding, the held position and the staleness while
+    holding (the other ones are then not read: documented)."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_dmp.systems._ports import NonFiniteInputError
+    from drake_dmp.systems.lcm import HoldReference, StatusWatchdog
+
+    nominal = {"time_measured": [0.0], "position_measured": np.zeros(7), "received": [1.0], "q_desired": np.zeros(7),
+               "v_desired": np.zeros(7), "stiffness": np.ones(7), "damping": np.ones(7), "stale": [1.0],
+               "q_hold": np.zeros(7)}
+    holding = {"hold": [1.0], "stale": [1.0], "q_hold": [1.0]}  # the ports read while holding
+    for make in (lambda: StatusWatchdog(num_joints=7), lambda: HoldReference(stiffness_hold=np.ones(7),
+                                                                             damping_hold=np.ones(7))):
+        names = [make().get_input_port(i).get_name() for i in range(make().num_input_ports())]
+        for bad_port in names:
+            system = make()
+            context = system.CreateDefaultContext()
+            for name in names:
+                value = np.array(nominal.get(name, holding.get(bad_port, [0.0])), dtype=float)
+                if name == "hold":
+                    value = np.array(holding.get(bad_port, [0.0]))
+                if name == bad_port:
+                    value[-1] = np.nan
+                system.GetInputPort(name).FixValue(context, value)
+            with pytest.raises(NonFiniteInputError, match=f"'{bad_port}'"):
+                Simulator(system, context).AdvanceTo(0.03)  # the watchdog holds after 15 ms: reads q then
+                for i in range(system.num_output_ports()):
+                    system.get_output_port(i).Eval(context)

@@ -249,7 +249,8 @@ class StatusWatchdog(PortAccessors, LeafSystem):
     any message was seen, the flags, the count of consecutive periods with a new message, the
     losses, the time of the last loss and the held position (fresh_streak: consecutive periods
     that were not stale). Initialized from the inputs (the time of a message already received counts
-    as fresh at the initial time). The update returns DidNothing when nothing changed.
+    as fresh at the initial time). The update returns DidNothing when nothing changed. A
+    non-finite input is a ``NonFiniteInputError`` naming the port.
 
     Args:
         num_joints: n.
@@ -302,7 +303,7 @@ class StatusWatchdog(PortAccessors, LeafSystem):
 
     def _initialize(self, context, discrete_state):
         x = self._x(context).copy()
-        if self._received.Eval(context)[0] > 0.5:
+        if eval_finite(self, self._received, context)[0] > 0.5:
             x[self.T_MESSAGE] = float(eval_finite(self, self._time, context)[0])
             x[self.T_FRESH], x[self.SEEN] = context.get_time(), 1.0
             x[self.STALE] = x[self.HOLD] = 0.0
@@ -317,7 +318,7 @@ class StatusWatchdog(PortAccessors, LeafSystem):
         ns = self._NS
         t_message, t_fresh, seen, stale, hold, streak, losses, t_lost = old[:ns].tolist()
         now = context.get_time()
-        received = self._received.Eval(context)[0] > 0.5
+        received = eval_finite(self, self._received, context)[0] > 0.5
         new_message = False
         if received:
             t = float(eval_finite(self, self._time, context)[0])
@@ -372,7 +373,8 @@ class HoldReference(PortAccessors, LeafSystem):
     for as long as the messages stay away; the stiffness term is K (q_hold - q) with q the last
     measured position, i.e. zero, so the arm gets the gravity compensation of the robot (and,
     on a robot whose joint impedance is stiff, the held position as the command). When the
-    messages return the stiff law acts on the fresh measurements at once. No state.
+    messages return the stiff law acts on the fresh measurements at once. No state. Every
+    input is read with the non-finite rule (a NaN is a ``NonFiniteInputError`` naming the port).
 
     Args:
         stiffness_hold, damping_hold: the gains of the hold (n each).
@@ -405,7 +407,7 @@ class HoldReference(PortAccessors, LeafSystem):
 
     def _selector(self, port, held):
         def calc(context, output):
-            if self._hold.Eval(context)[0] > 0.5:
+            if eval_finite(self, self._hold, context)[0] > 0.5:
                 output.SetFromVector(held(context))
             else:
                 output.SetFromVector(eval_finite(self, port, context))
@@ -415,7 +417,7 @@ class HoldReference(PortAccessors, LeafSystem):
         return eval_finite(self, self._q_hold, context)
 
     def _held_damping(self, context):
-        return self._zero if self._stale.Eval(context)[0] > 0.5 else self._d
+        return self._zero if eval_finite(self, self._stale, context)[0] > 0.5 else self._d
 
 
 class LcmChannelRelay:
