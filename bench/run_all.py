@@ -1,6 +1,6 @@
 """Run every benchmark, each in its own process, and print all their tables.
 
-    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak,batch]
+    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak,batch,camera]
 
 Quick mode (default, about 2 minutes on 2 shared cores):
 
@@ -42,6 +42,7 @@ BENCHMARKS = {
     "scaling": ("bench_scaling.py", [], ["--full"], "scaling.json"),
     "soak": ("soak.py", [], ["--full"], "soak.json"),
     "batch": ("bench_batch.py", ["--quick"], [], "batch.json"),
+    "camera": ("bench_camera.py", ["--quick"], [], "camera.json"),
 }
 
 
