@@ -319,11 +319,10 @@ class StatusWatchdog(PortAccessors, LeafSystem):
         t_message, t_fresh, seen, stale, hold, streak, losses, t_lost = old[:ns].tolist()
         now = context.get_time()
         received = eval_finite(self, self._received, context)[0] > 0.5
-        new_message = False
         if received:
             t = float(eval_finite(self, self._time, context)[0])
-            if t != t_message or seen == 0.0:
-                new_message, t_message, t_fresh, seen = True, t, now, 1.0
+            if t != t_message or seen == 0.0:  # a new message
+                t_message, t_fresh, seen = t, now, 1.0
         stale = 1.0 if (not received or now - t_fresh > self._timeout + 1e-9) else 0.0
         # Periods in a row that were not stale (a message within the timeout): a period without a
         # new message (jitter, a late message) does not restart the count.
