@@ -1,6 +1,6 @@
 """Run every benchmark, each in its own process, and print all their tables.
 
-    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak,batch,camera]
+    python bench/run_all.py [--full] [--only core,closed_loop,peers,scaling,soak,batch,camera,lcm]
 
 Quick mode (default, about 2 minutes on 2 shared cores):
 
@@ -43,6 +43,7 @@ BENCHMARKS = {
     "soak": ("soak.py", [], ["--full"], "soak.json"),
     "batch": ("bench_batch.py", ["--quick"], [], "batch.json"),
     "camera": ("bench_camera.py", ["--quick"], [], "camera.json"),
+    "lcm": ("bench_lcm.py", ["--seconds", "1", "--repeats", "1"], [], "lcm.json"),
 }
 
 
