@@ -28,7 +28,7 @@ every 1 ms):
 
 * ``hoap3_camera``: the HOAP-3 right arm with the rendered stereo camera of Sec. 3.2 in the
   diagram (``builders.camera_loop``: two VTK RgbdSensors on the head, BlobDetectors with image
-  noise, the StereoTriangulator, the self-occlusion gate, query low-pass, GprQuerySystem every
+  noise, the StereoTriangulator with its fill check, query low-pass, GprQuerySystem every
   frame, DmpSystem, loggers; the ``hoap3`` MPG, a static object at ``HOAP3_QUERY`` with the
   head turned to it), at the experiment's 160 x 120 images and at 320 x 240; the camera's cost
   per frame is the difference to the same diagram without rendering (the object's true
@@ -655,8 +655,7 @@ def _camera_loop(mpg, *, width: int, height: int, render: bool):
                    goal_filter_time_constant=0.1)
     if render:
         camera = add_camera(builder, plant=arm.plant, scene_graph=arm.scene_graph, head_config=head,
-                            p_WO_port=source.get_output_port(), hand_body="right_hand",
-                            self_occlusion_radius=cam.self_occlusion_radius)
+                            p_WO_port=source.get_output_port())
         _, chain = add_camera_dmp_chain(builder, arm=arm, mpg=mpg, camera=camera,
                                         query_filter_time_constant=cam.query_filter_time_constant, **options)
     else:

@@ -366,7 +366,7 @@ def test_scenario_writes_the_report_sections_figures_and_logs(tmp_path):
 def camera_run(setup):
     """The camera behaviour at the small size: 30 rendered demonstration queries, a 4 cm
     rendered accuracy map (2 x 5 x 5 points), the static reach with and without the
-    self-occlusion gate (renders at 30 Hz in the loop)."""
+    fill check (renders at 30 Hz in the loop)."""
     cam = dataclasses.replace(setup.config.camera, accuracy_spacing=0.04, behaviours=["accuracy", "static"],
                               compare_no_filter=False)
     setup.config.camera, saved = cam, setup.config.camera
@@ -380,21 +380,20 @@ def camera_run(setup):
 def test_camera_loop_reaches_a_static_object(camera_run):
     out, logs, cam = camera_run
     s = out["static"]
-    # Measured 3.0 mm (final goal error 2.8 mm): the learned accuracy of this small database
-    # (4.9 mm mean over the box, GPR alone 4.0 mm) at this point, where the camera's estimate is
-    # 4.3 mm off; the bound is 1.2 x. Without the self-occlusion gate the hand's own sphere
-    # covers part of the object in the last valid frames, the blob's centroid moves and the reach
-    # ends measured 8.7 mm off: the gate is what makes the camera loop end on the object.
-    assert s["final_error_mm"] < 3.6
-    no_gate = s["variants"]["no_self_occlusion_gate"]
-    assert no_gate["final_error_mm"] > 2.4 * s["final_error_mm"]  # measured 2.9 x
-    # The hand hides the object at the end: invalid frames from 1.13 s on (39 of 71, measured),
-    # the gate holding from 0.90 s (hand within 5 cm), the query held (measured ptp 2e-7 m).
+    # Measured 4.1 mm: the learned accuracy of this small database (4.9 mm mean over the box, GPR
+    # alone 4.0 mm) at this point, where the camera's estimate is 8.5 mm off; the bound is 1.2 x.
+    # Without the triangulator's fill check the hand, covering part of the object in the last
+    # frames before it hides it, moves the blob's centroid, and the reach ends measured 8.7 mm
+    # off (2.1 x): the fill check is what keeps the held estimate clean.
+    assert s["final_error_mm"] < 5.0
+    no_check = s["variants"]["no_fill_check"]
+    assert no_check["final_error_mm"] > 1.8 * s["final_error_mm"]
+    # The hand hides the object at the end: invalid frames from 1.10 s on (40 of 71, measured),
+    # the query then held (measured peak-to-peak 0.2 mm: the tail of the 50 ms low-pass).
     assert s["ends_invalid"] and s["frames_invalid"] >= 30 and s["first_invalid_s"] > 0.9
     run = logs["camera_static"]
-    assert 0.7 < run["t"][np.argmax(run["hand_near"] > 0.5)] < s["first_invalid_s"]
     held = run["t"] > s["first_invalid_s"] + 0.1
-    assert np.ptp(run["query"][held], axis=0).max() < 1e-4
+    assert np.ptp(run["query"][held], axis=0).max() < 5e-4
     assert s["smoothness"] == {}  # no baseline in this run: no verdict
 
 

@@ -12,8 +12,6 @@ models that sensor:
   through input ports (``noise``, ``uniform``) fed by Drake's ``RandomSource``; no Calc draws
   random numbers.
 * :class:`BodyPositionExtractor` -- takes a body's position out of the plant's ``body_poses``.
-* :class:`SelfOcclusionGate` -- holds a camera's estimate while the robot's own hand is near
-  the object (where the hand hides it and biases the blob's centroid).
 * :func:`add_noisy_vision` wires NoisyVision with its two RandomSources (and, with
   :class:`VisionFaults`, a :class:`~drake_dmp.systems.supervision.VisionFaultSchedule` that
   forces dropped and outlier frames); :func:`seed_vision_noise` seeds them deterministically in
@@ -38,7 +36,6 @@ __all__ = [
     "SystematicVisionError",
     "NoisyVision",
     "BodyPositionExtractor",
-    "SelfOcclusionGate",
     "add_noisy_vision",
     "seed_vision_noise",
 ]
@@ -430,81 +427,6 @@ class BodyPositionExtractor(PortAccessors, LeafSystem):
         output.SetFromVector(poses[self._body_index].translation())
 
 
-
-class SelfOcclusionGate(PortAccessors, LeafSystem):
-    """Holds a camera estimate while the robot's own hand is within ``radius`` of it.
-
-    .. pydrake_system::
-
-        name: SelfOcclusionGate
-        input_ports:
-        - p_CO_estimated
-        - body_poses
-        output_ports:
-        - p_CO_gated
-        - hand_near
-
-    ``p_CO_estimated`` (3): a camera's estimate of the object in the frame C of body
-    ``frame_body`` (e.g. a StereoTriangulator's, in the CHEST frame); ``body_poses``: the
-    plant's. Near the end of a reach the hand covers the object in the images: first partly
-    (the blob's centroid moves towards the uncovered part, a biased but valid frame), then
-    wholly (invalid frames). The robot knows where its hand is: an estimate within ``radius``
-    of the hand body's origin p_CH (e.g. the hand's radius + the object's + a margin) is
-    ignored and the last one farther away is held; an estimate farther away passes (also
-    after an object, hidden by something else, reappears away from where the hand went).
-
-    Discrete state, copied to the outputs (no direct feedthrough): ``p_CO_gated`` (3) and
-    ``hand_near`` (1: 1 while holding). A periodic update at ``period`` with ``offset`` (one
-    plant step after the camera frame, so it reads the estimate of that frame) and an
-    initialization event take the input unless the hand is near. :meth:`set_estimate` sets
-    the held value in a context (what readers see before the first update).
-    """
-
-    def __init__(self, plant, *, hand_body: str, frame_body: str, radius: float, period: float, offset: float,
-                 initial_estimate=(0.0, 0.0, 0.0)):
-        super().__init__()
-        for name, value in (("radius", radius), ("period", period)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"SelfOcclusionGate: {name} must be finite and > 0, got {value!r}")
-        if not (np.isfinite(offset) and 0 <= offset < period):
-            raise ValueError(f"SelfOcclusionGate: offset must be in [0, period), got {offset!r}")
-        for name in (hand_body, frame_body):
-            if not plant.HasBodyNamed(name):
-                raise ValueError(f"SelfOcclusionGate: the plant has no body named {name!r}")
-        self._hand = int(plant.GetBodyByName(hand_body).index())
-        self._frame = int(plant.GetBodyByName(frame_body).index())
-        self._radius = float(radius)
-        self._estimate_port = self.DeclareVectorInputPort("p_CO_estimated", 3)
-        self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        initial = np.asarray(initial_estimate, dtype=float).reshape(-1)
-        if initial.shape != (3,) or not np.all(np.isfinite(initial)):
-            raise ValueError(f"SelfOcclusionGate: initial_estimate must be 3 finite numbers, got {initial_estimate!r}")
-        self._gated_index = self.DeclareDiscreteState(BasicVector(initial))
-        self._near_index = self.DeclareDiscreteState(BasicVector([0.0]))
-        self.DeclareStateOutputPort("p_CO_gated", self._gated_index)
-        self.DeclareStateOutputPort("hand_near", self._near_index)
-        self.DeclareInitializationDiscreteUpdateEvent(update=self._update)
-        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=offset, update=self._update)
-
-    def set_estimate(self, context, p_CO) -> None:
-        """Sets the gated estimate (3, m) in this system's ``context``."""
-        self.ValidateContext(context)
-        p = np.asarray(p_CO, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"SelfOcclusionGate.set_estimate: p_CO must be 3 finite numbers, got {p_CO!r}")
-        context.SetDiscreteState(int(self._gated_index), p)
-
-    def hand_in_frame(self, context) -> np.ndarray:
-        """p_CH, the hand body's origin in the frame body's frame C."""
-        poses = self._poses_port.Eval(context)
-        return poses[self._frame].inverse().multiply(poses[self._hand].translation())
-
-    def _update(self, context, discrete_state):
-        estimate = eval_finite(self, self._estimate_port, context)
-        near = float(np.linalg.norm(self.hand_in_frame(context) - estimate)) < self._radius
-        if not near:
-            discrete_state.get_mutable_vector(self._gated_index).SetFromVector(estimate)
-        discrete_state.get_mutable_vector(self._near_index).SetFromVector([1.0 if near else 0.0])
 
 def add_noisy_vision(builder: DiagramBuilder, *, config: VisionConfig, seed: int,
                      p_WO_true_port: OutputPort, name: str = "noisy_vision",

@@ -56,9 +56,10 @@ class CameraSetup:
         self.demos = self.right.measure(setup.targets, key_offset=_DEMO_KEYS)
         bad = np.flatnonzero(~np.all(np.isfinite(self.demos["p"]), axis=1))
         if bad.size:
-            raise ValueError(f"3.2 camera: the camera does not see the object at the end points of demonstrations "
-                             f"{bad.tolist()} (status {self.demos['status'][bad].tolist()}); change the gaze "
-                             f"(camera.head pan_deg / tilt_deg) or the workspace")
+            raise ValueError(f"3.2 camera: no valid estimate of the object at the end points of demonstrations "
+                             f"{bad.tolist()} (triangulator status {self.demos['status'][bad].tolist()}: 1 no blob, 2 "
+                             f"ray gap, 3 depth, 5 fill below camera.head.triangulator.min_fill); change the gaze "
+                             f"(camera.head pan_deg / tilt_deg), the fill threshold or the workspace")
         self.db = setup._database(self.demos["p"])
         self.hyperparams = setup.estimate_hyperparams(self.db)
         self.mpg = MPG.fit(self.db, n_basis=setup.chosen_n_basis(), hyperparams=self.hyperparams,
@@ -100,6 +101,7 @@ def _training(cs: CameraSetup) -> tuple[dict, dict]:
     out = {"n_demos": int(len(e)), "query_error_mm": _stats(e), "systematic_error_mm": _stats(e_sys),
            "geometry_prediction_error_mm": _stats(e_geo), "rendered_vs_geometry_mm": _stats(e_render),
            "n_pixels": [float(d["n_pixels"].min()), float(d["n_pixels"].max())],
+           "fill": [float(np.nanmin(d["fill"])), float(np.nanmean(d["fill"])), float(np.nanmax(d["fill"]))],
            "hyperparams_length_scales_m": np.asarray(cs.hyperparams.length_scales).tolist()
            if cs.hyperparams is not None else None, "seconds": cs.seconds}
     return out, {"queries": d["p"], "queries_clean": d["p_clean"], "targets": s.targets}
@@ -130,6 +132,7 @@ def _accuracy(cs: CameraSetup) -> tuple[dict, dict]:
            "status_counts": {str(int(k)): int(n) for k, n in zip(*np.unique(m["status"], return_counts=True))},
            "cases_mm": {name: _stats(e) for name, e in errors.items()},
            "systematic_error_mm": _stats(sys_err),
+           "fill": [float(np.nanmin(m["fill"])), float(np.nanmean(m["fill"])), float(np.nanmax(m["fill"]))],
            "camera_error_mm": _stats(np.linalg.norm(m["p"] - grid, axis=1)),
            "recalibrated_camera_error_mm": _stats(np.linalg.norm(m["p_recalibrated"] - grid, axis=1)),
            "geometry_systematic_error_mm": _stats(np.linalg.norm(cs.right.predicted(grid) - grid, axis=1)),
@@ -173,8 +176,7 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
         if part not in parts and not (part == "moving" and "faults" in parts):
             continue
         metrics = {}
-        extra = {"no_self_occlusion_gate": dict(self_occlusion_radius=0.0)} if (
-            part == "static" and cam.compare_without_gate) else {}
+        extra = {"no_fill_check": dict(min_fill=0.0)} if (part == "static" and cam.compare_without_fill_check) else {}
         for design, kw in {**designs, **extra}.items():
             if part == "moving" and design != "camera_design" and "moving" not in parts:
                 continue

@@ -24,10 +24,13 @@ __all__ = ["CameraModel", "head_config", "simulate_arm_camera", "simulate_walkin
 HIDDEN_W = (0.0, 0.0, -10.0)
 
 
-def head_config(cam: CameraConfig, *, side: str = "right", calibration_seed: int | None = None, multiple_blobs=None):
+def head_config(cam: CameraConfig, *, side: str = "right", calibration_seed: int | None = None, multiple_blobs=None,
+                min_fill: float | None = None):
     """The ``StereoHeadConfig`` of ``cam`` for the arm ``side`` (the left arm: ``left_gaze_deg``),
-    with another calibration draw or blob policy if given."""
+    with another calibration draw, blob policy or fill threshold if given."""
     head = dataclasses.replace(cam.head)
+    if min_fill is not None:
+        head.triangulator = dataclasses.replace(head.triangulator, min_fill=float(min_fill))
     if side == "left":
         head.pan_deg, head.tilt_deg = (float(a) for a in cam.left_gaze_deg)
     if calibration_seed is not None:
@@ -72,12 +75,14 @@ class CameraModel:
         arrays: ``p`` (the estimate with the image noise of frame key ``key_offset + i``, NaN if
         the frame is invalid), ``p_clean`` (the same images without noise: the systematic part),
         ``p_recalibrated`` (the noisy detections triangulated with the recalibrated rig),
-        ``status`` (the triangulator's), ``n_pixels`` (left, right), ``seconds`` (all of it,
+        ``status`` (the triangulator's), ``n_pixels`` (left, right), ``fill`` (of the noise-free
+        blobs, :meth:`fill`), ``seconds`` (all of it,
         wall) and ``frame_seconds`` (what a loop's frame does: render both images, detect with
         noise, triangulate; wall)."""
         from drake_dmp.systems.camera import detect_blob
 
-        camera, out = self.scene.camera, {"p": [], "p_clean": [], "p_recalibrated": [], "status": [], "n_pixels": []}
+        camera = self.scene.camera
+        out = {"p": [], "p_clean": [], "p_recalibrated": [], "status": [], "n_pixels": [], "fill": []}
         detectors, triangulator = camera.head.detectors, camera.head.triangulator
         configs = [d.config for d in detectors]
         nan3 = np.full(3, np.nan)
@@ -98,11 +103,22 @@ class CameraModel:
                 out[key].append(nan3 if value is None else value)
             out["status"].append(status)
             out["n_pixels"].append((noisy[0][3], noisy[1][3]))
+            out["fill"].append(self.fill(clean, p_clean))
         seconds = time.perf_counter() - start
         self.render_seconds, self.renders = self.render_seconds + seconds, self.renders + len(out["p"])
         camera.place(self.context, "object", HIDDEN_W)
         return {**{k: np.asarray(v, dtype=float) for k, v in out.items()}, "seconds": seconds,
                 "frame_seconds": frame_seconds}
+
+    def fill(self, detections, p_CO) -> float:
+        """The smaller of the two blobs' pixel counts over the pixels of the object's expected image
+        at ``p_CO`` (believed cameras; :func:`drake_dmp.stereo.sphere_image_area`); NaN without an
+        estimate. What the triangulator's fill check compares with ``min_fill``."""
+        if p_CO is None:
+            return float("nan")
+        rig, r = self.believed_rig, self.config.object_radius
+        return min(float(d[3]) / float(stereo.sphere_image_area(camera, p_CO, r))
+                   for d, camera in zip(detections, (rig.left, rig.right)))
 
     def images(self, p_CO) -> tuple:
         """The (left, right) RGB images (height, width, 3) of the object at ``p_CO``, with the
@@ -126,12 +142,13 @@ def _static(p) -> ObjectMotionConfig:
 def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: ObjectMotionConfig, side: str = "right",
                         goal_filter_time_constant: float | None = None, query_filter_time_constant: float | None = None,
                         occluder_W=None, distractor=None, multiple_blobs: str | None = None,
-                        self_occlusion_radius: float | None = None, t_final: float | None = None) -> ArmRun:
+                        min_fill: float | None = None, t_final: float | None = None) -> ArmRun:
     """One arm closed loop with the camera in the diagram: ObjectMotionSource -> the object's
     geometry -> two RgbdSensors -> BlobDetectors -> StereoTriangulator (believed calibration)
     -> [query low-pass] -> GPR -> DmpSystem -> impedance controller -> HOAP-3 arm (chest
     welded: world = CHEST). ``occluder_W``: the grey box's position (static); ``distractor``:
-    (times (2,), p_W (3,)), a second red sphere visible between the two times. The filters
+    (times (2,), p_W (3,)), a second red sphere visible between the two times; ``min_fill``:
+    another threshold of the triangulator's fill check (0: off). The filters
     default to the config's goal filter and the camera's query low-pass. Simulated to
     ``t_final`` (default: as :func:`~.loop.simulate_arm`). The log ``valid`` is the
     triangulator's, ``status`` its reason code."""
@@ -145,8 +162,7 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
     c, cam = setup.config, model.config
     t_g = c.goal_filter_time_constant if goal_filter_time_constant is None else goal_filter_time_constant
     t_q = cam.query_filter_time_constant if query_filter_time_constant is None else query_filter_time_constant
-    r_gate = cam.self_occlusion_radius if self_occlusion_radius is None else self_occlusion_radius
-    head = head_config(cam, side=side, multiple_blobs=multiple_blobs)
+    head = head_config(cam, side=side, multiple_blobs=multiple_blobs, min_fill=min_fill)
     q0 = (1.0 if side == "right" else -1.0) * setup.theta_start
     seen0 = model.predicted(np.asarray(motion.waypoints[0], dtype=float))
     builder = DiagramBuilder()
@@ -165,7 +181,7 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
     camera = add_camera(builder, plant=arm.plant, scene_graph=arm.scene_graph, head_config=head,
                         object_radius=cam.object_radius, occluder_size=cam.occluder_size if occluder_W is not None
                         else None, distractor=distractor is not None, p_WO_port=source.GetOutputPort("p_WO"),
-                        distractor_port=distractor_port, hand_body=f"{side}_hand", self_occlusion_radius=r_gate)
+                        distractor_port=distractor_port)
     query_filter, chain = add_camera_dmp_chain(
         builder, arm=arm, mpg=mpg, camera=camera, query_filter_time_constant=t_q, initial_query=seen0,
         sampled=c.gpr_sampled, period=head.triangulator.period, goal_filter_time_constant=t_g)
@@ -175,8 +191,8 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
              "status": triangulator.GetOutputPort("status"), "a_desired": chain.dmp.GetOutputPort("ydd_desired")}
     if t_g > 0:
         extra["filtered_goal"] = chain.dmp.GetOutputPort("filtered_goal")
-    if camera.gate is not None:
-        extra["hand_near"] = camera.gate.GetOutputPort("hand_near")
+    if triangulator.HasOutputPort("fill"):
+        extra["fill"] = triangulator.GetOutputPort("fill")
     handles.loggers.update(add_loggers(builder, handles, extra=extra))
     diagram = builder.Build()
 
@@ -203,7 +219,8 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
     return ArmRun(side=side, t=logs["state"].sample_times()[:n], q=q, v=data["state"][:, nj:],
                   q_desired=data["q_desired"], v_desired=data["v_desired"], a_desired=data["a_desired"],
                   query=data["query"], valid=data["valid"][:, 0], status=data["status"][:, 0], p_true=data["p_true"],
-                  estimate=data["estimate"], hand_near=data["hand_near"][:, 0] if "hand_near" in data else None,
+                  estimate=data["estimate"],
+                  fill=data["fill"][:, 0] if "fill" in data else None,
                   goal=params[:, 1:1 + nj], tau=params[:, 0], variance=data["variance"][:, 0],
                   actuation=data["actuation"], hand=hoap3_arm_fk(q, side=side), q0=q0, initial_params=initial_params,
                   wall_seconds=advanced.wall_seconds, filtered_goal=data.get("filtered_goal", params[:, 1:1 + nj]))
@@ -232,8 +249,7 @@ def simulate_walking_camera(setup: Setup, model: CameraModel, *, mpg) -> WalkRun
     builder.Connect(plant.get_body_poses_output_port(), in_chest.GetInputPort("body_poses"))
     builder.Connect(obj.get_output_port(), in_chest.GetInputPort("p_WO"))
     camera = add_camera(builder, plant=plant, scene_graph=robot.body.scene_graph, head_config=model.head,
-                        object_radius=cam.object_radius, p_WO_port=obj.get_output_port(), hand_body="right_hand",
-                        self_occlusion_radius=cam.self_occlusion_radius)
+                        object_radius=cam.object_radius, p_WO_port=obj.get_output_port())
     estimate, query_filter = add_query_filter(builder, camera.p_CO_estimated, cam.query_filter_time_constant)
     supervisor, stepper, chain = add_walk_then_reach(
         builder, robot=robot, mpg=mpg, estimate_port=estimate,

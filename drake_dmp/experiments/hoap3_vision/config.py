@@ -63,10 +63,16 @@ def _default_head() -> StereoHeadConfig:
     cost about 27 ms of CPU per frame here, more than the 33 ms of a 30 Hz frame with the rest of
     the loop: ``bench/bench_closed_loop.py``), the principal-point error halved with the pixel
     size (0.75 pixel: the same angle as the default 1.5 pixels at 320 x 240) and image noise of
-    5 (of 255) per channel."""
+    5 (of 255) per channel. The triangulator's fill check (a blob with fewer than ``min_fill``
+    of the pixels of the object's expected image is "occluded": the hand covering the object at
+    the end of a reach moves the centroid of what is left) with 0.6: unoccluded blobs fill
+    0.70-0.97 of the expected image at this size with the image noise (measured at the 140
+    demonstrations' end points; coarser pixels than at 320 x 240, where they fill 0.89-0.95)."""
     head = StereoHeadConfig(width=160, height=120)
     head.calibration_error.principal_point_std = 0.75
     head.detector.noise_std = 5.0
+    head.triangulator.object_radius = 0.015
+    head.triangulator.min_fill = 0.6
     return head
 
 
@@ -83,8 +89,7 @@ class CameraConfig:
     accuracy_spacing: float = 0.02  # the rendered accuracy map's grid (full: the paper's 1 cm)
     behaviours: list[str] = _l(*CAMERA_BEHAVIOURS)
     query_filter_time_constant: float = 0.05  # the camera loops' design: goal filter + query low-pass (3.2b)
-    self_occlusion_radius: float = 0.05  # hold the estimate while the hand is this close (hand 2.5 + object 1.5 + 1 cm)
-    compare_without_gate: bool = True  # the static camera loop also without the self-occlusion gate
+    compare_without_fill_check: bool = True  # the static camera loop also without the triangulator's fill check
     compare_no_filter: bool = True  # the static and moving camera loops also without any filter (baseline)
     occluder_size: list[float] = _l(0.03, 0.03, 0.03)
     occluder_time: float = 0.7  # the occluder hides the moving object's position at this time ...
@@ -97,7 +102,7 @@ class CameraConfig:
         check_fields(self, vectors={"left_gaze_deg": 2, "occluder_size": 3, "distractor_offset": 3,
                                     "distractor_times": 2},
                      positive=("object_radius", "accuracy_spacing", "occluder_time", "occluder_fraction"),
-                     non_negative=("query_filter_time_constant", "self_occlusion_radius"))
+                     non_negative=("query_filter_time_constant",))
         self.head.validate()
         bad = [b for b in self.behaviours if b not in CAMERA_BEHAVIOURS]
         if bad:
@@ -106,6 +111,10 @@ class CameraConfig:
             raise ValueError(f"CameraConfig.occluder_fraction must be in (0, 1), got {self.occluder_fraction!r}")
         if not self.distractor_times[0] < self.distractor_times[1]:
             raise ValueError(f"CameraConfig.distractor_times must be increasing, got {self.distractor_times!r}")
+        r = self.head.triangulator.object_radius
+        if r != 0 and abs(r - self.object_radius) > 1e-12:
+            raise ValueError(f"CameraConfig.head.triangulator.object_radius ({r!r}) must be 0 (no fill check) or the "
+                             f"object's radius object_radius ({self.object_radius!r})")
         if self.recalibration_seed == self.head.calibration_seed:
             raise ValueError(f"CameraConfig.recalibration_seed must differ from head.calibration_seed "
                              f"({self.head.calibration_seed}): a recalibration is a new draw")

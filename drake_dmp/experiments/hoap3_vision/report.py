@@ -51,7 +51,7 @@ def _runs_table(columns: dict, rows=_REACH_ROWS) -> str:
 _STEP_KEYS = ("final_error_mm", "velocity_step_over_peak", "acceleration_step_over_peak", "max_q_desired_step_mrad")
 _DESIGNS = {"goal_filter": "goal filter (default)", "no_filter": "no filter (baseline)",
             "goal_and_query_filter": "goal filter + query low-pass",
-            "no_self_occlusion_gate": "goal filter + query low-pass, no self-occlusion gate"}
+            "no_fill_check": "goal filter + query low-pass, no fill check"}
 
 
 def smoothness_text(smoothness: dict, limits) -> str:

@@ -8,8 +8,7 @@ Wiring::
     p_WO source --> object.p_WO            (PositionedGeometry; SceneGraph renders it)
     [distractor source --> distractor.p_WO]
     scene_graph.query --> stereo head (two RgbdSensors, BlobDetectors, StereoTriangulator)
-    stereo head p_CO_estimated --> [SelfOcclusionGate] --> [FirstOrderLowPassFilter "query_filter"]
-        --> add_dmp_chain
+    stereo head p_CO_estimated --> [FirstOrderLowPassFilter "query_filter"] --> add_dmp_chain
 
 The estimate is in the CHEST frame (the head is fixed on the chest), whatever the base does;
 ``p_WO`` is in the plant's world (the CHEST frame for a one-arm plant, whose chest is welded at
@@ -33,20 +32,17 @@ class CameraHandles:
 
     head: object
     objects: dict
-    gate: object = None
 
     @property
     def p_CO_estimated(self) -> OutputPort:
-        """The estimate in the CHEST frame: the self-occlusion gate's if there is one, else the
-        triangulator's."""
-        return self.head.p_CO_estimated if self.gate is None else self.gate.GetOutputPort("p_CO_gated")
+        """The estimate in the CHEST frame (the triangulator's, held over invalid frames)."""
+        return self.head.p_CO_estimated
 
     def set_estimate(self, root_context, p_CO) -> None:
-        """The held estimate (3, CHEST) of the triangulator (and the gate) in ``root_context``,
-        before the simulator initializes (what the GPR reads at t = 0)."""
-        for system in (self.head.triangulator, self.gate):
-            if system is not None:
-                system.set_estimate(system.GetMyMutableContextFromRoot(root_context), p_CO)
+        """The triangulator's held estimate (3, CHEST) in ``root_context``, before the simulator
+        initializes (what the GPR reads at t = 0)."""
+        triangulator = self.head.triangulator
+        triangulator.set_estimate(triangulator.GetMyMutableContextFromRoot(root_context), p_CO)
 
     @property
     def valid(self) -> OutputPort:
@@ -63,20 +59,14 @@ class CameraHandles:
 
 def add_camera(builder: DiagramBuilder, *, plant, scene_graph, head_config, object_radius: float = 0.015,
                occluder_size=None, distractor: bool = False, p_WO_port: OutputPort | None = None,
-               distractor_port: OutputPort | None = None, hand_body: str | None = None,
-               self_occlusion_radius: float = 0.0) -> CameraHandles:
+               distractor_port: OutputPort | None = None) -> CameraHandles:
     """Adds the stereo head on ``plant``'s HOAP-3 (its ``head`` body; ``head_config`` a
     ``StereoHeadConfig``) and the scene: a red sphere ``"object"`` of ``object_radius``, a grey
     box ``"occluder"`` of ``occluder_size`` (3 lengths, m; None: none) and a second red sphere
     ``"distractor"`` (with ``distractor``). ``p_WO_port`` / ``distractor_port`` (3, world) drive
     the object / distractor when given; otherwise place them with :meth:`CameraHandles.place`
-    (unplaced objects are out of view, under the floor). With ``self_occlusion_radius`` > 0 a
-    :class:`~drake_dmp.systems.vision.SelfOcclusionGate` "self_occlusion_gate" (the body
-    ``hand_body``, one plant step after each camera frame) holds the estimate while that hand is
-    within the radius of it."""
-    from drake_dmp.robots import HOAP3_CHEST_FRAME
+    (unplaced objects are out of view, under the floor)."""
     from drake_dmp.systems.builders.stereo import add_scene_objects, add_stereo_head
-    from drake_dmp.systems.vision import SelfOcclusionGate
 
     if distractor_port is not None and not distractor:
         raise ValueError("add_camera: distractor_port given without distractor=True")
@@ -87,17 +77,7 @@ def add_camera(builder: DiagramBuilder, *, plant, scene_graph, head_config, obje
     for port, name in ((p_WO_port, "object"), (distractor_port, "distractor")):
         if port is not None:
             builder.Connect(port, objects[name].GetInputPort("p_WO"))
-    gate = None
-    if self_occlusion_radius > 0:
-        if hand_body is None:
-            raise ValueError("add_camera: self_occlusion_radius > 0 needs hand_body (e.g. 'right_hand')")
-        period = head_config.triangulator.period
-        gate = builder.AddNamedSystem("self_occlusion_gate", SelfOcclusionGate(
-            plant, hand_body=hand_body, frame_body=HOAP3_CHEST_FRAME, radius=self_occlusion_radius, period=period,
-            offset=min(plant.time_step() or 1e-3, 0.5 * period)))
-        builder.Connect(head.p_CO_estimated, gate.GetInputPort("p_CO_estimated"))
-        builder.Connect(plant.get_body_poses_output_port(), gate.GetInputPort("body_poses"))
-    return CameraHandles(head=head, objects=objects, gate=gate)
+    return CameraHandles(head=head, objects=objects)
 
 
 def add_camera_dmp_chain(builder: DiagramBuilder, *, arm, mpg, camera: CameraHandles,
