@@ -3,7 +3,8 @@
 The station (simulation plant with arm + gripper + table + free object, SAP point contact, the
 impedance controller on the control plant, the WSG gripper controller, the outcome monitor) holds the
 arm still over the standing object with constant gains and the gripper open; each variant changes
-one thing. CPU time (``time.process_time``) of ``AdvanceTo`` over ``--seconds`` simulated seconds,
+one thing. Simulated with ``make_simulator`` (explicit Euler at 1 ms, as the closed loops). CPU time
+(``time.process_time``) of ``AdvanceTo`` over ``--seconds`` simulated seconds,
 after 0.05 s of warm-up, median of ``--repeats`` rounds run interleaved (the variants see the same
 machine load). Prints a markdown table: us per step and real-time factor per CPU second.
 
@@ -21,12 +22,12 @@ from _common import environment_info, loadavg, markdown_table, print_header
 
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_dmp import robots
 from drake_dmp.systems.builders.station import GraspStationConfig, TorqueNoiseConfig, add_grasp_station
+from drake_dmp.systems.simulation import make_simulator
 
 
 def station_simulator(config, *, object_in_air=False, loggers=False):
@@ -43,7 +44,7 @@ def station_simulator(config, *, object_in_air=False, loggers=False):
 
         for port in station.extra_log_ports().values():
             LogVectorOutput(port, builder, 0.01)
-    simulator = Simulator(builder.Build())
+    simulator = make_simulator(builder.Build())  # explicit Euler at 1 ms, as the closed loops
     if object_in_air:  # 5 m up: it falls for 1 s without touching anything
         station.set_object_pose(simulator.get_mutable_context(), RigidTransform(config.object_rest_position + [0, 0, 5]))
     station.seed_noise(simulator.get_mutable_context())
@@ -60,7 +61,7 @@ def arm_only_simulator(config):
     for name, value in (("q_desired", q0), ("v_desired", np.zeros(7))):
         source = builder.AddSystem(ConstantVectorSource(value))
         builder.Connect(source.get_output_port(), arm.controller.GetInputPort(name))
-    simulator = Simulator(builder.Build())
+    simulator = make_simulator(builder.Build())
     arm.plant.SetPositions(arm.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
     return simulator
 
@@ -91,7 +92,7 @@ def plant_only_simulator(config):
     for instance, value in ((arm, u), (gripper, np.zeros(2))):
         source = builder.AddSystem(ConstantVectorSource(value))
         builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
-    return Simulator(builder.Build())
+    return make_simulator(builder.Build())
 
 
 def cpu_per_step(make, seconds, time_step):
@@ -123,11 +124,13 @@ def main():
         return config
 
     cases = {
-        "station (default: point contact, 4 rim spheres, coupler, monitor 10 ms)": lambda: station_simulator(base),
+        "station (default: point contact, 4 rim spheres, coupler, C++ controller, monitor 10 ms)": lambda: station_simulator(base),
         "  + loggers of extra_log_ports() at 10 ms": lambda: station_simulator(base, loggers=True),
         "  object in the air (no contact)": lambda: station_simulator(base, object_in_air=True),
         "  object in the air, no coupler (no SAP constraint at all)":
             lambda: station_simulator(variant(gripper__coupler=False), object_in_air=True),
+        "  Python impedance controller (VariableImpedanceController)":
+            lambda: station_simulator(variant(impedance_controller="python")),
         "  8 rim spheres": lambda: station_simulator(variant(object__rim_spheres=8)),
         "  monitor every 1 ms": lambda: station_simulator(variant(outcome__period=0.001)),
         "  torque noise (RandomSource + gain + adder)":

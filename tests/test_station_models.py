@@ -190,3 +190,66 @@ def test_monitor_rejects_a_non_finite_object_state():
     monitor.get_object_state_input_port().FixValue(context, state)
     with pytest.raises(NonFiniteInputError, match="object_state"):
         monitor.EvalUniquePeriodicDiscreteUpdate(context)  # the periodic sample
+
+
+def test_cpp_impedance_controller_is_the_python_law():
+    """CppImpedanceController (Drake C++ systems) against VariableImpedanceController on random states,
+    references and gains, including saturated torques: equal to round-off."""
+    from drake_dmp.systems.control import VariableImpedanceController
+    from drake_dmp.systems.impedance import CppImpedanceController
+
+    plant = robots.make_iiwa_control_plant()
+    cpp, python = CppImpedanceController(plant), VariableImpedanceController(plant)
+    contexts = cpp.CreateDefaultContext(), python.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    saturated = 0
+    for _ in range(20):
+        values = dict(state=rng.uniform(-2, 2, 14), q_desired=rng.uniform(-2, 2, 7), v_desired=rng.uniform(-2, 2, 7),
+                      stiffness=rng.uniform(0, 800, 7), damping=rng.uniform(0, 100, 7))
+        for system, context in zip((cpp, python), contexts):
+            for name, value in values.items():
+                system.GetInputPort(name).FixValue(context, value)
+        for port in ("actuation", "actuation_unclamped"):
+            a, b = (s.GetOutputPort(port).Eval(c) for s, c in zip((cpp, python), contexts))
+            np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-10)
+        saturated += int(np.any(np.abs(cpp.GetOutputPort("actuation_unclamped").Eval(contexts[0]))
+                                > cpp.effort_limits))
+    assert saturated > 5  # the clamp was exercised
+    np.testing.assert_array_equal(cpp.effort_limits, python.effort_limits)
+
+
+def test_station_diagram_outlives_its_handles_and_rejects_a_nan_reference():
+    """The control plant lives in the diagram (the observer's InverseDynamics only points to it): the
+    station's handles can be dropped. A NaN reference through the C++ controller is stopped by the plant."""
+    import gc
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
+
+    def build(q_desired):
+        builder = DiagramBuilder()
+        station = add_grasp_station(builder, q_start=np.array(robots.IIWA_NOMINAL_POSITIONS))
+        arm = station.arm
+        add_inverse_dynamics_torque_estimator(builder, plant=station.control_plant, gain=50.0, state_port=arm.state_port,
+                                              acceleration_port=arm.generalized_acceleration_port,
+                                              net_actuation_port=arm.net_actuation_port)
+        for name, value in (("q_desired", q_desired), ("v_desired", np.zeros(7))):
+            source = builder.AddSystem(ConstantVectorSource(value))
+            builder.Connect(source.get_output_port(), arm.controller.GetInputPort(name))
+        grip = builder.AddSystem(ConstantVectorSource([0.1]))
+        builder.Connect(grip.get_output_port(), station.gripper_command_input)
+        return builder.Build()
+
+    diagram = build(np.array(robots.IIWA_NOMINAL_POSITIONS))
+    gc.collect()  # the station's handles and its control plant's Python object are gone
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.02)
+    observer = diagram.GetSubsystemByName("observer")
+    tau = observer.GetOutputPort("tau_external").Eval(observer.GetMyContextFromRoot(simulator.get_context()))
+    assert np.all(np.isfinite(tau)) and np.linalg.norm(tau) < 1.0
+    bad = np.array(robots.IIWA_NOMINAL_POSITIONS)
+    bad[2] = np.nan
+    with pytest.raises(RuntimeError, match="(?i)nan"):
+        Simulator(build(bad)).AdvanceTo(0.002)

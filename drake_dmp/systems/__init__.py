@@ -31,6 +31,7 @@ from drake_dmp.systems.control import (
     VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
+from drake_dmp.systems.impedance import CppImpedanceController
 from drake_dmp.systems.gains import ROBOTS, JointGains, default_joint_gains, user_arm_gains
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
@@ -68,7 +69,7 @@ __all__ = [
     "detect_blob", "SceneObjectConfig", "StereoHeadConfig", "StereoHeadHandles", "add_positioned_geometry",
     "add_scene_objects", "add_stereo_head",
     # The grasp station (issue 12).
-    "ControlModelError", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
+    "ControlModelError", "CppImpedanceController", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
     "ObjectConfig", "TableConfig", "TorqueNoiseConfig", "add_grasp_station",
     # The iiwa LCM interface (issue 17).
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",

@@ -417,6 +417,7 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
                 "port reports the next step, not the last one")
         self._K = np.broadcast_to(gain, (nv,)).copy()
         self._time_step = time_step
+        self._plant = plant  # InverseDynamics only points to it: a control plant in no diagram lives on here
 
         builder = DiagramBuilder()
         inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(plant))

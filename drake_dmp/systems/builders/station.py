@@ -17,24 +17,31 @@ plant, as in Drake's manipulation station.
 
 Wiring (names of the systems in quotes)::
 
-    plant (arm instance).state ----------> "controller".state, "state_demux", [observer]
+    plant (arm instance).state ----------> "controller".state (CppImpedanceController), "state_demux", [observer]
     "controller".actuation --------------> plant (arm instance).actuation
     plant (gripper instance).state ------> "gripper_controller".state
     "gripper_command" (PassThrough, m) --> "gripper_controller".desired_position, "outcome_monitor"
     "gripper_controller".generalized_force -> plant (gripper instance).actuation
     plant (arm).net_actuation + "torque_noise_gain"("torque_noise_source") -> "measured_torque" -> observer
-    plant.contact_results, plant (object instance).state -> "outcome_monitor".outcome
+    plant.contact_results, plant (object instance).state -> "outcome_monitor".outcome, .contact_forces
 
 Contact: discrete SAP at 1 ms with POINT contact. Point contact is what the grasp needs and is
-measured to work (DRAKE_FACTS: two box fingers squeeze and lift a free cylinder); hydroelastic
-contact would resolve the pads' and the table's flat faces better, but costs more per step and
-needs compliant-hydroelastic properties on every robot link to report arm contacts. Point contact
-gives one point for a flat face on a box, which lets a standing cylinder rock (measured: a 0.3 kg
+measured to work (DRAKE_FACTS, and tests/test_station.py: the pads squeeze 20 N each, the object
+slips 0.06 mm relative to the grasp frame in a 10 cm lift). Compliant hydroelastic contact would
+resolve the pads' and the table's flat faces better, but needs hydroelastic properties (modulus,
+mesh resolution) on every geometry that may touch and was not tried here; with the models as they
+are, ``contact_model="hydroelastic_with_fallback"`` falls back to point contact for every pair
+(same cost, bench/bench_station.py; the monitor reads contact surfaces too). Point contact gives
+one point for a flat face on a box, which lets a standing cylinder rock (measured: a 0.3 kg
 cylinder kept rotating at 0.06 rad/s on the table); the object therefore stands on four 1 mm
-spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, at rest; eight cost 24 us more
-per step and rest the same). ``contact_model`` may be set to
-``"hydroelastic_with_fallback"`` (rigid-rigid pairs then fall back to point contact; the monitor
-reads both kinds of contact).
+spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, at rest; eight
+cost 24 us more per step and rest the same). SAP's near-rigid regularization makes the pad
+contact softer than its 1e5 N/m: each pad sinks about 1.8 mm into the object at 20 N.
+
+Cost (bench/bench_station.py, explicit Euler at 1 ms, load 2.2): SAP has a fixed overhead of about
+100 us per step as soon as any contact or constraint is active (the standing object always touches
+the table; the finger coupler is a constraint): the simulation plant alone takes 204 us per step,
+the whole station 299 us (3.3x real time per CPU second), 150 us with nothing in contact.
 
 Collisions among the robot's own bodies (arm and gripper) are all filtered, as ``iiwa14.urdf`` does
 for the arm: with Drake's default (only bodies joined by a joint) link 6's sphere overlaps the palm by
@@ -63,20 +70,26 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, PassThrough, RandomSource
+from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplexer, MatrixGain, PassThrough, RandomSource,
+                                        SharedPointerSystem)
 
 from drake_dmp import robots
 from drake_dmp.grasp_outcome import GraspOutcomeConfig
 from drake_dmp.systems.control import VariableImpedanceController
 from drake_dmp.systems.gains import JointGains, default_joint_gains
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
+from drake_dmp.systems.impedance import CppImpedanceController
 from drake_dmp.systems.handles import ArmHandles
 
-__all__ = ["CONTACT_MODELS", "ObjectConfig", "TableConfig", "GripperConfig", "ControlModelError",
+__all__ = ["CONTACT_MODELS", "IMPEDANCE_CONTROLLERS", "ObjectConfig", "TableConfig", "GripperConfig", "ControlModelError",
            "TorqueNoiseConfig", "GraspStationConfig", "GraspStationHandles", "add_grasp_station"]
 
 #: The contact models :class:`GraspStationConfig` accepts (Drake's names).
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
+#: The arm's impedance controllers: ``"cpp"`` (:class:`~drake_dmp.systems.impedance.CppImpedanceController`,
+#: Drake's C++ systems) or ``"python"`` (:class:`~drake_dmp.systems.control.VariableImpedanceController`); the
+#: same law and ports.
+IMPEDANCE_CONTROLLERS = ("cpp", "python")
 
 _DRAKE = "{http://drake.mit.edu}"
 
@@ -189,11 +202,14 @@ class GraspStationConfig:
         point_stiffness: N/m, the point-contact stiffness of the object and the table (the pads'
             is 1e5 in ``gripper.urdf``; two surfaces combine in series); the arm links use
             Drake's default from the penetration allowance.
+        impedance_controller: one of :data:`IMPEDANCE_CONTROLLERS` (the C++ one saves about 37 us
+            per step: 299 against 336 us, bench/bench_station.py).
     """
 
     time_step: float = 0.001
     contact_model: str = "point"
     point_stiffness: float = 1.0e5
+    impedance_controller: str = "cpp"
     object: ObjectConfig = dataclasses.field(default_factory=ObjectConfig)
     table: TableConfig = dataclasses.field(default_factory=TableConfig)
     gripper: GripperConfig = dataclasses.field(default_factory=GripperConfig)
@@ -219,6 +235,9 @@ class GraspStationConfig:
             positive(self, name, "")
         if self.contact_model not in CONTACT_MODELS:
             raise ValueError(f"{where}.contact_model must be one of {CONTACT_MODELS}, got {self.contact_model!r}")
+        if self.impedance_controller not in IMPEDANCE_CONTROLLERS:
+            raise ValueError(f"{where}.impedance_controller must be one of {IMPEDANCE_CONTROLLERS}, got "
+                             f"{self.impedance_controller!r}")
         for name in ("radius", "height", "mass", "friction"):
             positive(self.object, name, "object.")
         vector(self.object, "position_xy", 2, "object.")
@@ -486,9 +505,13 @@ def add_grasp_station(builder: DiagramBuilder, *, config: GraspStationConfig | N
     control_plant = robots.make_iiwa_control_plant(
         time_step=config.time_step, link_mass_factors=factors,
         gripper_mass_factor=1.0 if config.model_error.gripper_mass_known else 0.0)
+    # The control plant is in no diagram; the C++ systems built on it (the observer's InverseDynamics)
+    # keep only a pointer to it: the diagram holds it, so it lives as long as the diagram does.
+    SharedPointerSystem.AddToBuilder(builder, control_plant)
     state, controller = plant.get_state_output_port(arm_instance), None
     if arm_controller:
-        controller = builder.AddNamedSystem("controller", VariableImpedanceController(control_plant))
+        kind = CppImpedanceController if config.impedance_controller == "cpp" else VariableImpedanceController
+        controller = builder.AddNamedSystem("controller", kind(control_plant))
         builder.Connect(state, controller.GetInputPort("state"))
         builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(arm_instance))
     elif gains is not None:
