@@ -368,7 +368,7 @@ def camera_run(setup):
     rendered accuracy map (2 x 5 x 5 points), the static reach with and without the
     fill check (renders at 30 Hz in the loop)."""
     cam = dataclasses.replace(setup.config.camera, accuracy_spacing=0.04, behaviours=["accuracy", "static"],
-                              compare_no_filter=False)
+                              compare_no_filter=[])
     setup.config.camera, saved = cam, setup.config.camera
     try:
         out, logs = hv.camera_behaviour(setup)
@@ -428,5 +428,7 @@ def test_camera_config_is_checked():
         small_config(camera=hv.CameraConfig(behaviours=["static", "juggle"])).validate()
     with pytest.raises(ValueError, match="distractor_times"):
         small_config(camera=hv.CameraConfig(distractor_times=[0.9, 0.5])).validate()
-    full = hv.load_config(full=True)
-    assert full.camera.accuracy_spacing == 0.01 and hv.load_config().camera.accuracy_spacing == 0.02
+    with pytest.raises(ValueError, match="compare_no_filter"):
+        small_config(camera=hv.CameraConfig(compare_no_filter=["walking"])).validate()
+    full, quick = hv.load_config(full=True), hv.load_config()
+    assert full.camera.accuracy_spacing == 0.01 and quick.camera.accuracy_spacing == 0.02

@@ -24,6 +24,8 @@ quick:
     recalibration_seed: 1           # a new draw of the calibration error (head.calibration_seed is 0)
     accuracy_spacing: 0.02          # rendered accuracy map: 2 cm grid at the quick size (400 renders)
     query_filter_time_constant: 0.05
+    compare_no_filter: [static]     # the no-filter baseline of the camera loops (full: static and moving)
+    compare_largest_blob: false     # full: the distractor also with a detector that takes the largest blob
 
 full:
   box_lo: [0.175, -0.22, -0.09]
@@ -45,3 +47,5 @@ full:
     recalibration_seed: 1
     accuracy_spacing: 0.01          # the paper's 1 cm grid, rendered (2527 stereo pairs)
     query_filter_time_constant: 0.05
+    compare_no_filter: [static, moving]
+    compare_largest_blob: true

@@ -170,14 +170,16 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
         runs[name] = simulate_arm_camera(s, kw.pop("model", cs.right), mpg=kw.pop("mpg", cs.mpg), **kw)
         return runs[name]
 
-    designs = {"camera_design": {}, **({"no_filter": dict(goal_filter_time_constant=0.0, query_filter_time_constant=0.0)}
-                                      if cam.compare_no_filter else {})}
     for part, motion in (("static", _static(c.static_object)), ("moving", c.moving)):
         if part not in parts and not (part == "moving" and "faults" in parts):
             continue
         metrics = {}
-        extra = {"no_fill_check": dict(min_fill=0.0)} if (part == "static" and cam.compare_without_fill_check) else {}
-        for design, kw in {**designs, **extra}.items():
+        designs = {"camera_design": {}}
+        if part in cam.compare_no_filter:
+            designs["no_filter"] = dict(goal_filter_time_constant=0.0, query_filter_time_constant=0.0)
+        if part == "static" and cam.compare_without_fill_check:
+            designs["no_fill_check"] = dict(min_fill=0.0)
+        for design, kw in designs.items():
             if part == "moving" and design != "camera_design" and "moving" not in parts:
                 continue
             metrics[design] = _arm_numbers(arm(f"{part}_{design}", motion=motion, **kw), c, period)

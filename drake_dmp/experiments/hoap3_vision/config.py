@@ -90,13 +90,14 @@ class CameraConfig:
     behaviours: list[str] = _l(*CAMERA_BEHAVIOURS)
     query_filter_time_constant: float = 0.05  # the camera loops' design: goal filter + query low-pass (3.2b)
     compare_without_fill_check: bool = True  # the static camera loop also without the triangulator's fill check
-    compare_no_filter: bool = True  # the static and moving camera loops also without any filter (baseline)
-    occluder_size: list[float] = _l(0.03, 0.03, 0.03)
+    compare_no_filter: list[str] = _l("static")  # these camera loops also without any filter (full: and moving)
+    occluder_size: list[float] = _l(0.04, 0.04, 0.04)
     occluder_time: float = 0.7  # the occluder hides the moving object's position at this time ...
-    occluder_fraction: float = 0.5  # ... placed this fraction of the way from the cameras to it
+    occluder_fraction: float = 0.8  # ... placed this fraction of the way from the cameras to it (closer to the
+    # cameras it hides the start of the path too: at 0.5 the object was partly hidden from t = 0)
     distractor_offset: list[float] = _l(0.0, 0.05, 0.03)  # from the moving object's end point (m)
     distractor_times: list[float] = _l(0.45, 0.95)  # visible from / until (s)
-    compare_largest_blob: bool = True  # the distractor run also with a detector that takes the largest blob
+    compare_largest_blob: bool = False  # the distractor run also with a detector taking the largest blob (full)
 
     def validate(self) -> None:
         check_fields(self, vectors={"left_gaze_deg": 2, "occluder_size": 3, "distractor_offset": 3,
@@ -104,6 +105,9 @@ class CameraConfig:
                      positive=("object_radius", "accuracy_spacing", "occluder_time", "occluder_fraction"),
                      non_negative=("query_filter_time_constant",))
         self.head.validate()
+        bad = [b for b in self.compare_no_filter if b not in ("static", "moving")]
+        if bad:
+            raise ValueError(f"CameraConfig.compare_no_filter must be a subset of ['static', 'moving'], got {bad}")
         bad = [b for b in self.behaviours if b not in CAMERA_BEHAVIOURS]
         if bad:
             raise ValueError(f"CameraConfig.behaviours must be a subset of {CAMERA_BEHAVIOURS}, got {bad}")
@@ -198,7 +202,8 @@ class Hoap3VisionConfig:
 
     @classmethod
     def full(cls) -> "Hoap3VisionConfig":
-        return cls(loo_n_basis=list(range(6, 42, 3)), camera=CameraConfig(accuracy_spacing=0.01))
+        return cls(loo_n_basis=list(range(6, 42, 3)), camera=CameraConfig(
+            accuracy_spacing=0.01, compare_no_filter=["static", "moving"], compare_largest_blob=True))
 
     def validate(self) -> None:
         check_fields(self, vectors={"box_lo": 3, "box_hi": 3, "start_point": 3, "static_object": 3,
