@@ -156,18 +156,23 @@ def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     assert o["displacement_before_close"] < 1e-3 and o["tilt_before_close"] < 1e-2
     assert o["closing_time"] == pytest.approx(2.1, abs=0.011)
     assert o["forbidden_contact"] == 0 and o["palm_contact"] == 0
-    # Between both pads at the end, 10 cm up (measured 0.098 m: the arm sags 2 mm under the object's
-    # weight, which the control model does not know), held since about 3.1 s (measured 1.9 s).
+    # Between both pads at the end, 10 cm up (measured 0.0986 m: the arm sags under the object's
+    # weight, which the control model does not know), held since about 3.1 s (measured 1.93 s).
     assert o["left_finger_contact"] == 1 and o["right_finger_contact"] == 1
     assert 0.09 < o["height"] < 0.105 and o["max_height"] == pytest.approx(0.10, abs=2e-3)
     assert o["max_held_time"] > 1.5
-    # The pads stop on the 0.06 m cylinder: width a little under its diameter (each pad sinks into it;
-    # measured 0.0561 m), the same during the whole lift.
+    # The pads stop on the 0.06 m cylinder: width a little under its diameter (each pad sinks about
+    # 0.6 mm into it; measured 0.0587-0.0588 m), the same during the whole lift.
     widths = logs["gripper_state"][1][1] - logs["gripper_state"][1][0]
     lifting = (times > 2.6) & (times < 5.0)
-    assert np.all(np.abs(widths[lifting] - 0.0561) < 2e-3), widths[lifting].min()
+    assert np.all(np.abs(widths[lifting] - 0.0587) < 1e-3), widths[lifting].min()
+    # The fingers close at 0.2 m/s each (the joints' 100 N s/m damping against the 20 N squeeze): from
+    # 0.10 m to the object in about 0.1 s, not in one step.
+    closing = (times > 2.1) & (times < 2.25)
+    assert np.all(np.abs(logs["gripper_state"][1][3][closing]) < 0.21)
+    assert widths[np.searchsorted(times, 2.15)] > 0.075
     # Slip: the object's height relative to the grasp frame changes by less than 1 mm from the start
-    # of the lift to the end (measured about 0.1 mm).
+    # of the lift to the end (measured 0.03 mm).
     p_WG = grasp_positions(station, logs)
     relative = logs["object_state"][1][6] - p_WG[:, 2]
     assert np.ptp(relative[lifting]) < 1e-3, np.ptp(relative[lifting])

@@ -11,7 +11,9 @@
     the conventions of Drake's Schunk WSG controllers: q0 = q1 = 0 is the two pads touching at the
     centre, open means q0 < 0 < q1, and the width between the pads is q1 - q0 (the left pad's face is
     at y_P = -q0, the right pad's at y_P = -q1). Limits: q0 in [-0.055, 0], q1 in [0, 0.055]
-    (widths up to 0.11 m; the station opens to 0.10 m). Effort limit 80 N each.
+    (widths up to 0.11 m; the station opens to 0.10 m). Effort limit 80 N each. Joint damping
+    100 N s/m (SAP treats it implicitly): against the 20 N squeeze a finger closes at 0.2 m/s, as a
+    real parallel gripper does; without it the light fingers struck the object at about 4 m/s.
   * each finger: a bar 0.02 x 0.012 x 0.11 m from the palm face to z_P = 0.125, and on its inner
     side a pad 0.024 x 0.004 x 0.04 m centred at z_P = 0.085 (the contact surface); 0.02 kg each, so
     the gripper weighs 0.14 kg like the rigid gripper of iiwa14.urdf (the lumped model the
@@ -85,7 +87,7 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="-0.055" upper="0" effort="80" velocity="0.5"/>
-    <dynamics damping="0"/>
+    <dynamics damping="100"/>
   </joint>
   <link name="gripper_right_finger">
     <inertial>
@@ -127,7 +129,7 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="0" upper="0.055" effort="80" velocity="0.5"/>
-    <dynamics damping="0"/>
+    <dynamics damping="100"/>
   </joint>
   <!-- Midway between the pads' centres (massless). -->
   <link name="grasp_frame"/>

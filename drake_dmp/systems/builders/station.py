@@ -27,7 +27,7 @@ Wiring (names of the systems in quotes)::
 
 Contact: discrete SAP at 1 ms with POINT contact. Point contact is what the grasp needs and is
 measured to work (DRAKE_FACTS, and tests/test_station.py: the pads squeeze 20 N each, the object
-slips 0.06 mm relative to the grasp frame in a 10 cm lift). Compliant hydroelastic contact would
+slips 0.03 mm relative to the grasp frame in a 10 cm lift). Compliant hydroelastic contact would
 resolve the pads' and the table's flat faces better, but needs hydroelastic properties (modulus,
 mesh resolution) on every geometry that may touch and was not tried here; with the models as they
 are, ``contact_model="hydroelastic_with_fallback"`` falls back to point contact for every pair
@@ -36,7 +36,8 @@ one point for a flat face on a box, which lets a standing cylinder rock (measure
 cylinder kept rotating at 0.06 rad/s on the table); the object therefore stands on four 1 mm
 spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, at rest; eight
 cost 24 us more per step and rest the same). SAP's near-rigid regularization makes the pad
-contact softer than its 1e5 N/m: each pad sinks about 1.8 mm into the object at 20 N.
+contact softer than its 1e5 N/m: each pad sinks about 0.6 mm into the object at 20 N (1.8 mm
+without the finger joints' damping, which adds to the fingers' effective inertia in SAP).
 
 Cost (bench/bench_station.py, explicit Euler at 1 ms, load 2.2): SAP has a fixed overhead of about
 100 us per step as soon as any contact or constraint is active (the standing object always touches
@@ -139,7 +140,10 @@ class GripperConfig:
         squeeze_force: N, the normal force on each pad when closed on an object: the WSG
             controller's force limit bounds -f0 + f1 (the two fingers' forces), i.e. twice this.
         kp_command, kd_command: the width PD gains (N/m, N s/m); the force saturates at the
-            limit once the width error exceeds 2 squeeze_force / kp_command.
+            limit once the width error exceeds 2 squeeze_force / kp_command. The closing speed is
+            set by the finger joints' damping in ``gripper.urdf`` (100 N s/m: 0.2 m/s per finger at
+            20 N), which SAP treats implicitly; a large kd_command would be explicit and unstable on
+            the 0.02 kg fingers.
         kp_constraint, kd_constraint: the PD that keeps the fingers centred (redundant with the
             coupler; Drake's defaults).
         command_period: s, the controller's sampling of the command (a discrete derivative gives
