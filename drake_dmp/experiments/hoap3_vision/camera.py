@@ -127,6 +127,7 @@ def _accuracy(cs: CameraSetup) -> tuple[dict, dict]:
               "error_field_learned": goal_error(s.mpg("vision"), field),
               "error_field_not_learned": goal_error(s.mpg("true"), field)}
     sys_err = np.linalg.norm(m["p_clean"] - grid, axis=1)
+    draws = _draws(cs, grid)
     out = {"n_points": int(len(grid)), "n_valid": int(ok.sum()), "spacing_m": cs.config.accuracy_spacing,
            "grid_shape": [int(np.unique(grid[:, i]).size) for i in range(3)],
            "status_counts": {str(int(k)): int(n) for k, n in zip(*np.unique(m["status"], return_counts=True))},
@@ -136,9 +137,26 @@ def _accuracy(cs: CameraSetup) -> tuple[dict, dict]:
            "camera_error_mm": _stats(np.linalg.norm(m["p"] - grid, axis=1)),
            "recalibrated_camera_error_mm": _stats(np.linalg.norm(m["p_recalibrated"] - grid, axis=1)),
            "geometry_systematic_error_mm": _stats(np.linalg.norm(cs.right.predicted(grid) - grid, axis=1)),
+           "systematic_error_over_draws_mm": draws,
            "ms_per_frame": 1e3 * m["frame_seconds"] / len(grid), "ms_per_point_all": 1e3 * m["seconds"] / len(grid)}
     return out, {"grid": grid, "estimate": m["p"], "estimate_clean": m["p_clean"],
                  "estimate_recalibrated": m["p_recalibrated"], **{f"error_{k}": e for k, e in errors.items()}}
+
+
+def _draws(cs: CameraSetup, grid, n: int = 10) -> dict:
+    """The systematic error over the grid (exact geometry, no rendering) for calibration draws
+    0 .. n - 1: how much it depends on the draw."""
+    from drake_dmp import stereo
+    from drake_dmp.experiments.hoap3_vision.camera_loop import head_config
+    from drake_dmp.systems.builders.stereo import hoap3_head_rigs
+
+    means, maxima = [], []
+    for seed in range(n):
+        true_rig, believed = hoap3_head_rigs(head_config(cs.config, calibration_seed=seed))
+        e = np.linalg.norm(stereo.systematic_errors(true_rig, believed, grid, radius=cs.config.object_radius), axis=1)
+        means.append(1e3 * float(e.mean()))
+        maxima.append(1e3 * float(e.max()))
+    return {"seeds": list(range(n)), "mean": means, "max": maxima}
 
 
 def invalid_bursts(valid_at_frames) -> dict:
@@ -189,11 +207,15 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
                      "smoothness": smoothness_by_design(verdict, c.smoothness),
                      "log": log_path(f"camera_{part}")}
         logs[f"camera_{part}"] = runs[f"{part}_camera_design"].arrays()
+        if f"{part}_no_filter" in runs:
+            logs[f"camera_{part}_no_filter"] = runs[f"{part}_no_filter"].arrays()
     if "walking" in parts:
         run = simulate_walking_camera(s, cs.right, mpg=cs.mpg)
         fr = frame_indices(run.t, period)
         out["walking"] = {**walking_metrics(run, box_lo=s.box_lo, box_hi=s.box_hi, theta_start=s.theta_start),
-                          **invalid_bursts(run.valid[fr]), "log": log_path("camera_walking")}
+                          **invalid_bursts(run.valid[fr]), "ends_invalid": bool(run.valid[fr][-1] < 0.5),
+                          "final_vision_error_mm": 1e3 * float(np.linalg.norm(run.p_CO_estimated[-1] - run.p_CO_true[-1])),
+                          "log": log_path("camera_walking")}
         logs["camera_walking"] = run.arrays()
     if "left_arm" in parts:
         model, mpg = cs.left()

@@ -44,6 +44,15 @@ def camera_accuracy_figure(logs: dict):
                       colorbar_label="||FK(g) - p|| (mm), rendered camera", figsize=(2.6 * len(xs) + 1, 8.5))
 
 
+def frame_steps(run, period):
+    """(sample index of each camera frame k >= 1, the largest step of a_desired over the joints into
+    the samples within one of it, over the run's peak |a_desired|)."""
+    k = frame_indices(run.t, period)[1:]
+    k = k[(k >= 2) & (k < len(run.t) - 1)]
+    step = np.abs(np.diff(run.a_desired, axis=0)).max(axis=1)
+    return k, np.max(np.stack([step[k - 2], step[k - 1], step[k]]), axis=0) / np.abs(run.a_desired).max()
+
+
 def _frames(run, period):
     fr = frame_indices(run.t, period)
     return fr, run.valid[fr] < 0.5
@@ -62,8 +71,8 @@ def _distance_panel(ax, cases, title):
 
 def camera_loops_figure(numbers: dict, logs: dict, *, period: float, acceleration_limit: float):
     """Static and moving object with the camera in the loop: the estimate against the truth with
-    the invalid frames shaded, the hand-object distance, and the commanded acceleration of the
-    design against the no-filter baseline."""
+    the invalid frames shaded, the hand-object distance, and the steps of the commanded
+    acceleration at the camera frames of the design and of the no-filter baseline."""
     fig = figure(figsize=(14, 8.5))
     for row, part in enumerate(("static", "moving")):
         if f"camera_{part}" not in logs:
@@ -82,16 +91,19 @@ def camera_loops_figure(numbers: dict, logs: dict, *, period: float, acceleratio
         _distance_panel(fig.add_subplot(2, 3, 3 * row + 2), [("camera design", run, "tab:green")],
                         f"({'be'[row]}) {part}: ends {m['final_error_mm']:.1f} mm from the object")
         ax = fig.add_subplot(2, 3, 3 * row + 3)
-        peak = np.abs(run.a_desired).max()
-        ax.plot(run.t, run.a_desired[:, 1], color="tab:green", lw=1.0, label="goal filter + query low-pass")
-        ax.axhspan(-acceleration_limit * peak, acceleration_limit * peak, color="tab:green", alpha=0.06)
+        cases = [("goal filter + query low-pass", run, "tab:green")]
+        if f"camera_{part}_no_filter" in logs:
+            cases.append(("no filter (baseline)", SimpleNamespace(**logs[f"camera_{part}_no_filter"]), "tab:red"))
+        for label, r, color in cases:
+            k, steps = frame_steps(r, period)
+            ax.semilogy(r.t[k], np.maximum(steps, 1e-6), ".", color=color, ms=4, label=label)
+        ax.axhline(acceleration_limit, color="k", ls=":", lw=0.8, label=f"limit {acceleration_limit:g}")
         smooth = m.get("smoothness", {})
-        ax.set_title(f"({'cf'[row]}) {part}: commanded shoulder-roll acceleration; a run fails if a_desired steps "
-                     f"by > {acceleration_limit:g} x its peak at a frame"
-                     + (f" (design {'passes' if smooth['goal_and_query_filter']['smooth'] else 'FAILS'}, no filter "
-                        f"{'passes' if smooth['no_filter']['smooth'] else 'fails'})" if smooth else ""), fontsize=8)
+        verdict = (f": design {'passes' if smooth['goal_and_query_filter']['smooth'] else 'FAILS'}, no filter "
+                   f"{'passes' if smooth['no_filter']['smooth'] else 'fails'}") if "no_filter" in smooth else ""
+        ax.set_title(f"({'cf'[row]}) {part}: a_desired step at each frame / peak; fails above the limit{verdict}",
+                     fontsize=8)
         ax.set_xlabel("t (s)")
-        ax.set_ylabel("rad/s^2")
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig

@@ -375,6 +375,18 @@ def _notes_section(report, numbers: dict) -> None:
         "(no legs, no balance), aimed by vision at each step.",
         "**Left arm.** An exact mirror in our model, with a mirror-symmetric vision assumed; otherwise the right "
         "side's learned correction does not apply (3.2f)."]
+    if numbers.get("camera", {}).get("accuracy_mm"):
+        cam = numbers["camera"]
+        draws = cam["accuracy"]["systematic_error_over_draws_mm"]["mean"]
+        spread = (f"; over {len(draws)} draws {min(draws):.0f} to {max(draws):.0f} mm"
+                  + (", the paper's 18 mm inside" if min(draws) <= 18.0 <= max(draws) else ""))
+        items.append(
+            f"**Rendered camera (3.2h).** The error-field rows (3.2c) are a model; 3.2h measures a rendered stereo "
+            f"chain: systematic error {cam['systematic_error_mm']['mean']:.1f} mm mean for calibration draw A"
+            f"{spread}. It is learned to "
+            f"{cam['accuracy_mm']['learned']:.1f} mm because the rendered chain repeats itself exactly; a recalibration "
+            f"undoes the learning ({cam['accuracy_mm']['recalibrated']:.1f} mm). The images are 160 x 120 so that the "
+            f"30 Hz loop can run near real time here.")
     report.add_section("3.2 Differences from the paper and their reasons", key="3.2-notes",
                        markdown="\n".join(f"* {item}" for item in items))
 

@@ -73,8 +73,8 @@ def _accuracy_text(c, out) -> str:
                  "not learning at all, so the demonstrations' queries must be measured again. ")
     if cases["learned"]["mean"] < 7.3:
         text += ("Our learned error is below the paper's 7.3 mm: the rendered chain is deterministic up to the image "
-                 "noise (no lighting changes, no segmentation failures, the same calibration for months), so the "
-                 "GPR learns nearly all of it. ")
+                 "noise (no lighting changes, no segmentation failures, the same calibration for the demonstrations "
+                 "and the queries), so the GPR learns nearly all of it. ")
     return text + "\n\n"
 
 
@@ -96,6 +96,13 @@ def _loops_text(out) -> str:
             "baseline in the same run): a run **fails** if the hand ends more than "
             f"{_ON:g} mm from the object, or (smoothness) if its command steps beyond the limits of 3.2b.\n\n"
             + _table(("", *(label for _, label in parts)), rows))
+    if "left_arm" in out:
+        la = out["left_arm"]
+        text += (f"The left arm's MPG is the right camera database mirrored, but the head turned to the left box sees it "
+                 f"with another systematic error ({la['systematic_error_left_box_geometry_mm']['mean']:.1f} mm mean "
+                 f"there, exact geometry): the mirrored correction does not fit it, the left box's goal error is "
+                 f"{la['accuracy_left_box_geometry_mm']['mean']:.1f} mm mean (noise-free estimates). The paper's "
+                 f"sign change assumes a symmetric vision; a camera needs the left side's own queries. ")
     late = [(label, out[name]["first_invalid_s"]) for name, label in parts if out[name].get("ends_invalid")]
     if late:  # the frames are invalid until the end: the hand covers the object
         text += ("The hand hides the object at the end of the reach (invalid frames from "
