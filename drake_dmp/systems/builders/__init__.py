@@ -5,6 +5,8 @@ Modules:
 
 - :mod:`.stereo`: the HOAP-3 stereo head (VTK renderer, two RgbdSensors, blob detectors, the
   triangulator) and the coloured scene objects it looks at.
+- :mod:`.camera_loop`: the rendered stereo head in the Sec. 3.2 loops (head + scene objects, the
+  camera -> GPR -> DMP chain, a render-only scene for maps over many object positions).
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
   interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
   vision chain, the HOAP-3 base, loggers and the Meshcat replay.
@@ -32,10 +34,13 @@ from drake_dmp.systems.builders.switching import (  # noqa: F401  (the Sec. 3.3 
 from drake_dmp.systems.builders.stereo import *  # noqa: F401,F403  (the HOAP-3 stereo head, issue 13)
 from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
 
+from drake_dmp.systems.builders.camera_loop import *  # noqa: F401,F403  (the camera in the 3.2 loops, issue 13)
+from drake_dmp.systems.builders.camera_loop import __all__ as _camera_loop_all
+
 from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station, issue 12)
 from drake_dmp.systems.builders.station import __all__ as _station_all
 
 from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM halves, issue 17)
 from drake_dmp.systems.builders.lcm import __all__ as _lcm_all
 
-__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all)
+__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all) + list(_camera_loop_all)
