@@ -1,15 +1,16 @@
 """Switching between two movement primitives under physical perturbation on the iiwa (the
-paper's Sec. 3.3): train the two MPGs, run the scenarios, the single-DMP baselines and the
-randomized pushes, and write the report section "3.3" with its figures.
+paper's Sec. 3.3) as a physical grasp on the grasp station: train the two MPGs, check the
+demonstrations against the station, run the campaign (the paper's scheme and the single-DMP and
+goal-only baselines on the same pushes) and write the report section "3.3" with its figures.
 
     python scenarios/iiwa_switching.py [--full] [--out results/paper] [--config FILE]
-        [--no-push] [--same-side] [--cross-side] [--two-pushes] [--final-approach]
-        [--batch N] [--processes P] [--no-baseline]
+        [--no-push] [--same-side] [--cross-side] [--runs N] [--variants V,...]
+        [--processes P] [--no-baseline]
         [--scheduler ADDRESS | --workers N] [--report-only DIR] [--lcm memq://]
 
-Without a scenario flag every scenario runs; with flags, only those. ``--batch N`` sets the
-number of randomized pushes (quick default 12, ``--full`` 60; 0 for none). The closed-loop
-runs go to ``--processes`` local worker processes, or to a Dask cluster: ``--scheduler
+Without a family flag every kind of run (cross-side, same-side, no push) runs; with flags, only
+those. ``--runs N`` sets the number of cross-side runs per variant (quick 8, ``--full`` 100).
+The closed-loop runs go to ``--processes`` local worker processes, or to a Dask cluster: ``--scheduler
 tcp://host:8786`` (a running scheduler) or ``--workers N`` (a local cluster of N workers;
 both need ``dask[distributed]``). The report in ``--out`` is extended: sections other
 programs wrote there are kept, this one is replaced; what ``run()`` returned is saved under
@@ -32,28 +33,31 @@ if str(_REPO) not in sys.path:  # running from a checkout without installing
 DEFAULT_CONFIG = _REPO / "scenarios" / "configs" / "iiwa_switching.yaml"
 
 #: command-line flag -> scenario name
-SCENARIO_FLAGS = {"no_push": "--no-push", "same_side": "--same-side", "cross_side": "--cross-side",
-                  "two_pushes": "--two-pushes", "final_approach": "--final-approach"}
+SCENARIO_FLAGS = {"no_push": "--no-push", "same_side": "--same-side", "cross_side": "--cross-side"}
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true",
-                        help="the full size (more N, 60 pushes; roughly 2 minutes more than the quick size's "
-                             "60-90 s on 2 cores, at the measured ~2 CPU s per pushed run)")
+                        help="the full size (more N, 100 cross-side + 25 same-side + 10 push-free runs per variant, "
+                             "all 144 demonstrations replayed: about 540 runs at ~3 CPU s each, some 15 minutes on "
+                             "2 cores; the quick size about 2 minutes)")
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="results directory")
     parser.add_argument("--config", type=Path, default=None,
                         help=f"YAML config (default {DEFAULT_CONFIG.relative_to(_REPO)})")
     for name, flag in SCENARIO_FLAGS.items():
         parser.add_argument(flag, dest=name, action="store_true",
-                            help=f"run the {name} scenario (one scenario alone: about 40 s, mostly the training)")
-    parser.add_argument("--batch", type=int, default=None,
-                        help="number of randomized pushes (about 1 s each on 2 processes; quick 12, full 60)")
+                            help=f"run the {name} runs of the campaign (with other flags: only those kinds)")
+    parser.add_argument("--runs", type=int, default=None,
+                        help="cross-side runs per variant (quick 8, full 100; about 3 CPU s each)")
+    parser.add_argument("--variants", default=None,
+                        help="comma-separated variants (default all: generalized, single_restart, single_continue, "
+                             "goal_only)")
     parser.add_argument("--processes", type=int, default=None,
                         help="worker processes (0: run in this process)")
     parser.add_argument("--no-baseline", action="store_true",
-                        help="skip the single-DMP baselines (6 runs, about 6 s)")
+                        help="the paper's scheme only (no single-DMP and goal-only baselines)")
     cluster = parser.add_mutually_exclusive_group()
     cluster.add_argument("--scheduler", default=None, metavar="ADDRESS",
                          help="run the closed-loop jobs on the Dask scheduler at ADDRESS (tcp://host:port)")
@@ -84,15 +88,40 @@ def _client(args):
 
 
 def _summary_line(numbers: dict) -> str:
-    """What ran and what it gave: the scenarios, the baselines, the random pushes."""
+    """What ran and what it gave: per variant the successes of each kind of run (of the triggered pushed runs, of
+    all push-free runs)."""
     parts = []
-    for name, m in numbers["scenarios"].items():
-        parts.append(f"{name}: " + (f"grasped at {m['t_grasp']:.2f} s" if m["grasped"] else "not grasped")
-                     + f", modes {'-'.join('HL'[int(v)] for v in m['mode_sequence'])}")
-    b = numbers["batch"]
-    if b["runs"]:
-        parts.append(f"random pushes: grasped {b['grasped']}/{b['runs']}")
+    for variant, e in numbers["campaign"].items():
+        kinds = [("cross", e), ("same", e["same_side"]), ("no push", e["no_push"])]
+        runs = [f"{name} {k['n_success']}/{k['n_triggered'] if name != 'no push' else k['n_runs']}"
+                for name, k in kinds if k["n_runs"]]
+        if runs:
+            parts.append(f"{variant}: " + ", ".join(runs))
     return "iiwa_switching: " + ("; ".join(parts) if parts else "nothing ran")
+
+
+def _with_options(config, args):
+    """The config with the command line's family flags, --runs, --variants, --processes, --no-baseline."""
+    k = config.campaign
+    changes = {}
+    chosen = [name for name in SCENARIO_FLAGS if getattr(args, name)]
+    if args.runs is not None:
+        changes["cross_side_runs"] = args.runs
+    if chosen:
+        for name, key in (("cross_side", "cross_side_runs"), ("same_side", "same_side_runs"),
+                          ("no_push", "no_push_runs")):
+            if name not in chosen:
+                changes[key] = 0
+    if args.variants is not None:
+        changes["variants"] = [v.strip() for v in args.variants.split(",") if v.strip()]
+    if args.no_baseline:
+        changes["variants"] = ["generalized"]
+    top = {"campaign": dataclasses.replace(k, **changes)}
+    if args.processes is not None:
+        top["processes"] = args.processes
+    out = dataclasses.replace(config, **top)
+    out.validate()
+    return out
 
 
 def _run_over_lcm(parser, args, config, out: Path) -> dict:
@@ -144,18 +173,7 @@ def main(argv=None) -> dict:
                                  what=str(path or "the built-in config"))
     if args.lcm is not None:  # the scenario flags choose the families; the campaign options are not used
         return _run_over_lcm(parser, args, config, out)
-    chosen = [name for name in SCENARIO_FLAGS if getattr(args, name)]
-    changes = {}
-    if chosen:
-        changes["scenarios"] = chosen
-    if args.batch is not None:
-        changes["batch_runs"] = args.batch
-    if args.processes is not None:
-        changes["processes"] = args.processes
-    if args.no_baseline:
-        changes["baseline"] = False
-    config = load_config_or_exit(parser, lambda: dataclasses.replace(config, **changes),
-                                 what="the command-line options")
+    config = load_config_or_exit(parser, lambda: _with_options(config, args), what="the command-line options")
     report = load_report_or_exit(parser, out)
 
     def progress(line: str) -> None:
@@ -166,8 +184,9 @@ def main(argv=None) -> dict:
     where = (f"the Dask scheduler {args.scheduler}" if args.scheduler else
              f"a local Dask cluster of {args.workers} workers" if args.workers else
              f"{config.processes} local processes")
-    progress(f"iiwa_switching: {size} size, scenarios {config.scenarios}, {config.batch_runs} "
-             f"random pushes, on {where}, results in {out}")
+    k = config.campaign
+    progress(f"iiwa_switching: {size} size, {k.cross_side_runs} cross-side, {k.same_side_runs} same-side, "
+             f"{k.no_push_runs} push-free runs x variants {k.variants}, on {where}, results in {out}")
     with _client(args) as client:
         result = iiwa_switching.run(config, progress=progress, client=client)
     report.meta["iiwa_switching"] = {"size": size, "seconds": result.numbers["seconds"],

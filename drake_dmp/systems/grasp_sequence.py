@@ -99,17 +99,20 @@ class GraspSequencer(PortAccessors, LeafSystem):
     Inputs: the DMP's references ``q_dmp``, ``v_dmp``, ``a_dmp`` (n; ``a_dmp`` optional, unconnected = 0), its
     ``phase`` (1), the grasp point's velocity ``v_WE`` (3, m/s) and the stiffness ``mode`` (1, 0 HIGH / 1 LOW).
 
-    Outputs: ``q_desired`` / ``v_desired`` / ``a_desired`` (n) for the arm controller: the DMP's while REACH and
-    CLOSING; q(t), v(t), a(t) of the minimum-jerk move from q_lift_start to q_lift_end while LIFTING; q_lift_end
-    and zeros while HOLDING. ``gripper_command`` (1): ``open_command`` while REACH, else ``closed_command``.
+    Outputs: ``q_desired`` / ``v_desired`` / ``a_desired`` (n) for the arm controller: the DMP's while REACH;
+    q_lift_start (the DMP's reference when the gripper was commanded to close) and zeros while CLOSING (so a DMP
+    restarted by a stiffness switch, e.g. from the squeeze's torques, does not move the closing hand); q(t), v(t),
+    a(t) of the minimum-jerk move from q_lift_start to q_lift_end while LIFTING; q_lift_end and zeros while
+    HOLDING. ``gripper_command`` (1): ``open_command`` while REACH, else ``closed_command``.
     ``stage`` (1): the :class:`GraspStage`.
 
     Discrete state (one vector, 2 + 2n): [stage, t_stage (s, when the stage began; NaN at REACH),
-    q_lift_start (n), q_lift_end (n)] (NaN until the lift starts). A periodic update every ``config.period``:
+    q_lift_start (n; NaN until the gripper closes), q_lift_end (n; NaN until the lift starts)]. A periodic update
+    every ``config.period``:
 
     * REACH -> CLOSING when ``phase < phase_end``, ``||v_WE|| < speed`` and ``mode <= 0.5`` (once; the gripper then
-      stays closed);
-    * CLOSING -> LIFTING ``close_duration`` later: q_lift_start = ``q_dmp`` now, q_lift_end = the IK of the grasp
+      stays closed): q_lift_start = ``q_dmp`` now;
+    * CLOSING -> LIFTING ``close_duration`` later: q_lift_end = the IK of the grasp
       point at fk(q_lift_start) + ``lift_W`` (``kin``: the arm's :class:`~drake_dmp.kinematics.SerialChainKinematics`
       of the grasp point; joints outside the IK's reach (``fixed_joints``) keep their value). An unreachable lift
       is an ``IKError`` naming the time;
@@ -164,12 +167,13 @@ class GraspSequencer(PortAccessors, LeafSystem):
                     or eval_finite(self, self._mode, context)[0] > 0.5
                     or np.linalg.norm(eval_finite(self, self._v_WE, context)) >= c.speed):
                 return EventStatus.DidNothing()
-            new = x.copy()
+            new = x.copy()  # the reference freezes at the DMP's now: a restart of the DMP no longer moves the arm
             new[:2] = [GraspStage.CLOSING, t]
+            new[2:2 + self._n] = eval_finite(self, self._q, context)
         elif stage == GraspStage.CLOSING:
             if t < x[1] + c.close_duration - 1e-9:
                 return EventStatus.DidNothing()
-            q0 = np.array(eval_finite(self, self._q, context), dtype=float)
+            q0 = x[2:2 + self._n].copy()
             new = np.concatenate([[GraspStage.LIFTING, t], q0, self._lift_end(q0, t)])
         elif stage == GraspStage.LIFTING:
             if t < x[1] + c.lift_duration - 1e-9:
@@ -199,12 +203,14 @@ class GraspSequencer(PortAccessors, LeafSystem):
         x = context.get_discrete_state(self._xd).get_value()
         n, t0 = self._n, x[1]
         q0, q1 = x[2:2 + n], x[2 + n:]
+        if x[0] == GraspStage.CLOSING:
+            return q0 if k == 0 else np.zeros(n)
         if x[0] == GraspStage.HOLDING:
             return q1 if k == 0 else np.zeros(n)
         return minimum_jerk(q0, q1, duration=self._config.lift_duration, t=context.get_time() - t0)[k][0]
 
     def _pass_through(self, context) -> bool:
-        return context.get_discrete_state(self._xd)[0] < GraspStage.LIFTING
+        return context.get_discrete_state(self._xd)[0] == GraspStage.REACH
 
     def _calc_q(self, context, output):
         output.SetFromVector(self._q.Eval(context) if self._pass_through(context) else self._lift_sample(context, 0))

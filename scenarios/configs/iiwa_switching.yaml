@@ -1,82 +1,78 @@
-# Configuration of the paper's switching experiment (Forte et al. 2012, Sec. 3.3) on our iiwa 14,
-# drake_dmp.experiments.iiwa_switching.IiwaSwitchingConfig. Loaded with pydrake's yaml_load_typed
-# (unknown keys are errors): "quick" by default, "full" with --full. Lengths in metres, angles in
-# degrees, times in seconds; points "in O" are in the object frame (origin p_WO, world axes).
-# Both sizes use the paper's 144 demonstrations; they differ in the N swept by leave-one-out and
-# in the number of randomized pushes.
+# Configuration of the paper's switching experiment (Forte et al. 2012, Sec. 3.3) on our iiwa 14 as a physical
+# grasp on the grasp station, drake_dmp.experiments.iiwa_switching.IiwaSwitchingConfig. Loaded with pydrake's
+# yaml_load_typed (unknown keys are errors): "quick" by default, "full" with --full. Lengths in metres, angles in
+# degrees, times in seconds; points "in O" are in the object frame (origin p_WO, world axes). Keys not given keep
+# the dataclass defaults (the station: drake_dmp.systems.builders.station.GraspStationConfig; its object and table
+# are set from p_WO and object_*). Both sizes use the paper's 144 demonstrations; they differ in the N swept by
+# leave-one-out, the campaign's size and the number of demonstrations replayed in the contact simulation.
 
 quick:
-  p_WO: [0.55, 0.0, 0.25]           # the object's centre = the grasp point
+  p_WO: [0.55, 0.0, 0.25]           # the object's centre = the grasp point; the table's top 6 cm lower
+  object_radius: 0.03               # a free cylinder standing on the table (the gripper opens to 10 cm)
+  object_height: 0.12
+  object_mass: 0.3
   approach_angle_deg: 45.0          # approach axis within 45 deg of +y (right) / -y (left)
   pregrasp_distance: 0.10           # straight final approach
-  side_waypoint: [0.0, 0.20, 0.15]  # in O, y mirrored per side: the path goes around the object
+  side_waypoint: [0.0, 0.20, 0.0]   # in O, y mirrored per side: beside the object, at its height
   grid_shape: [4, 6, 3]             # 72 start points per side
-  region_lo: [-0.15, 0.05, 0.15]    # start region in O (x, |y|, z)
-  region_hi: [0.15, 0.40, 0.35]
-  duration_offset: 1.6              # T = (1.6 s + 2.5 s/m x path length)(1 +- 3 %)
-  duration_per_metre: 2.5
-  duration_jitter: 0.03
-  deviation: 0.005                  # smooth random deviation of each demonstrated path (m)
-  sample_rate: 500.0
-  ik_rate: 100.0
-  seed: 0
+  region_lo: [-0.10, 0.15, 0.0]     # start region in O (x, |y|, z): beside the object, 0-10 cm above its centre
+  region_hi: [0.10, 0.40, 0.10]
   n_basis: [10, 18, 27]             # leave-one-out candidates
-  loo_tolerance: 0.05
   query_period: 0.03                # the paper's 0.03 s
-  selector_hysteresis: 0.03
-  query_margin: 0.05
-  grasp_tolerance: 0.01
-  grasp_speed: 0.02
-  settle_time: 1.0
+  grasp:                            # close at the end of the reach, lift 10 cm, hold
+    phase_end: 0.1
+    speed: 0.02
+    close_duration: 0.5
+    lift_W: [0.0, 0.0, 0.10]
+    lift_duration: 1.5
+  hold_time: 1.0                    # success: lifted >= 5 cm and between both fingers for 1 s
   max_time: 12.0
-  log_period: 0.002
-  scenarios: [no_push, same_side, cross_side, two_pushes, final_approach]
-  baseline: true
-  batch_runs: 12                    # randomized pushes
   processes: 2
-  batch_seed: 1
-  random_push:
-    force_n: [15.0, 30.0]
-    duration_s: [0.3, 0.8]
-    t_start_s: [0.2, 1.6]
-    elevation_deg: 20.0
-    ramp_s: 0.05
-    start_inset: 0.03
+  campaign:
+    variants: [generalized, single_restart, single_continue, goal_only]
+    cross_side_runs: 8
+    same_side_runs: 3
+    no_push_runs: 2
+    seed: 1
+    threshold_margin: 1.5           # every push makes >= 1.5 x the switching threshold at the planned configuration
+    cross_side:                     # a guided push: up, across, down on the other side
+      force_n: [30.0, 40.0]
+      duration_s: [0.5, 0.8]
+      t_start_s: [0.2, 0.8]
+      azimuth_deg: [-20.0, 20.0]
+      elevation_deg: [0.0, 10.0]
+      up_s: [0.25, 0.35]
+      down_s: [0.4, 0.55]
+    same_side:                      # one push away from the object's x-z plane
+      force_n: [15.0, 30.0]
+      duration_s: [0.3, 0.6]
+      t_start_s: [0.2, 0.8]
+      azimuth_deg: [-45.0, 45.0]
+      elevation_deg: [0.0, 30.0]
+      up_s: [0.0, 0.0]
+      down_s: [0.0, 0.0]
+    demo_replays: 4                 # demonstrations replayed in the contact simulation (all are checked on the geometry)
 
 full:
   p_WO: [0.55, 0.0, 0.25]
+  object_radius: 0.03
+  object_height: 0.12
+  object_mass: 0.3
   approach_angle_deg: 45.0
   pregrasp_distance: 0.10
-  side_waypoint: [0.0, 0.20, 0.15]
+  side_waypoint: [0.0, 0.20, 0.0]
   grid_shape: [4, 6, 3]
-  region_lo: [-0.15, 0.05, 0.15]
-  region_hi: [0.15, 0.40, 0.35]
-  duration_offset: 1.6
-  duration_per_metre: 2.5
-  duration_jitter: 0.03
-  deviation: 0.005
-  sample_rate: 500.0
-  ik_rate: 100.0
-  seed: 0
+  region_lo: [-0.10, 0.15, 0.0]
+  region_hi: [0.10, 0.40, 0.10]
   n_basis: [6, 10, 14, 18, 22, 27, 34]
-  loo_tolerance: 0.05
   query_period: 0.03
-  selector_hysteresis: 0.03
-  query_margin: 0.05
-  grasp_tolerance: 0.01
-  grasp_speed: 0.02
-  settle_time: 1.0
+  hold_time: 1.0
   max_time: 12.0
-  log_period: 0.002
-  scenarios: [no_push, same_side, cross_side, two_pushes, final_approach]
-  baseline: true
-  batch_runs: 60
   processes: 2
-  batch_seed: 1
-  random_push:
-    force_n: [15.0, 30.0]
-    duration_s: [0.3, 0.8]
-    t_start_s: [0.2, 1.6]
-    elevation_deg: 20.0
-    ramp_s: 0.05
-    start_inset: 0.03
+  campaign:
+    variants: [generalized, single_restart, single_continue, goal_only]
+    cross_side_runs: 100
+    same_side_runs: 25
+    no_push_runs: 10
+    seed: 1
+    demo_replays: 144

@@ -56,10 +56,10 @@ def push_torque_nm(scene: Scene, q, push, *, weights=None) -> float:
 
 def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> CampaignRun:
     """Run ``index`` of ``family`` (one of :data:`~.config.FAMILIES`), seeded by (campaign seed, family, index): a
-    start uniform in a random side's region (``start_inset`` inside) and, unless no_push, one push at a point of the
-    last link (:data:`~.scene.PUSH_BODY`). cross_side: towards the other side (azimuth within ``azimuth_deg`` of
-    +-y), upwards (``elevation_deg``: over the object); same_side: away from the object's x-z plane. The force is
-    drawn from ``force_n`` and then scaled up, if needed, so that the push makes ``threshold_margin`` x the
+    start uniform in a random side's region (``start_inset`` inside) and, unless no_push, one push (a guided one:
+    up, the push, down, with the family's ``up_s`` / ``down_s``) at a point of the last link (:data:`~.scene.PUSH_BODY`). cross_side: towards the other side (azimuth in ``azimuth_deg`` from
+    +-y, positive towards +x); same_side: away from the object's x-z plane. The force is
+    drawn from ``force_n`` and then scaled up, if needed, so that the (first leg of the) push makes ``threshold_margin`` x the
     switcher's ``threshold_high`` of external torque at the configuration the plan has at the push's start
     (:func:`push_torque_nm`): every pushed run crosses the threshold unless the arm is far from its plan."""
     from drake_dmp.experiments.iiwa_switching.scene import make_push
@@ -79,23 +79,28 @@ def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> Cam
         return run
     r = getattr(c, family)
     towards = -side_sign(side) if family == "cross_side" else side_sign(side)  # the push's y direction
-    azimuth = math.radians(rng.uniform(-r.azimuth_deg, r.azimuth_deg))
+    azimuth = math.radians(rng.uniform(*r.azimuth_deg))
     elevation = math.radians(rng.uniform(*r.elevation_deg))
     direction = np.array([math.cos(elevation) * math.sin(azimuth), towards * math.cos(elevation) * math.cos(azimuth),
                           math.sin(elevation)])
     force, duration, t_start = rng.uniform(*r.force_n), rng.uniform(*r.duration_s), rng.uniform(*r.t_start_s)
     point = (0.0, 0.0, float(rng.uniform(*r.point_z)))
-    push = make_push(t_start=t_start, duration=duration, force_W=force * direction, ramp=r.ramp_s, point=point)
+    up, down = rng.uniform(*r.up_s), rng.uniform(*r.down_s)
+    # The legs (direction, duration): [up], the push, [down]; each starts one ramp before the previous one ends.
+    legs = [(np.array([0.0, 0.0, 1.0]), up)] * (up > 0) + [(direction, duration)] + [
+        (np.array([0.0, 0.0, -1.0]), down)] * (down > 0)
     q_push = planned_configuration(model, scene, p_start=p_start, q_start=q_start, t=t_start)
-    weights = switcher.torque_weights
-    torque = push_torque_nm(scene, q_push, push, weights=weights)
+    first = make_push(t_start=t_start, duration=legs[0][1], force_W=force * legs[0][0], ramp=r.ramp_s, point=point)
+    torque = push_torque_nm(scene, q_push, first, weights=switcher.torque_weights)
     scale = max(1.0, c.threshold_margin * switcher.threshold_high / torque) if torque > 0 else float("inf")
     if not math.isfinite(scale):
         raise ValueError(f"sample_run: {family} {index}: the push makes no joint torque at the planned configuration")
-    if scale > 1.0:
-        push = make_push(t_start=t_start, duration=duration, force_W=scale * force * direction, ramp=r.ramp_s,
-                         point=point)
-    run.pushes, run.planned_torque_nm, run.force_scale = [push], [torque * scale], [scale]
+    t = t_start
+    for leg_direction, leg_duration in legs:
+        run.pushes.append(make_push(t_start=t, duration=leg_duration, force_W=scale * force * leg_direction,
+                                    ramp=r.ramp_s, point=point))
+        t += leg_duration - r.ramp_s
+    run.planned_torque_nm, run.force_scale = [torque * scale], [scale]
     return run
 
 

@@ -42,17 +42,20 @@ def _l(*values):
 class PushRanges:
     """Random pushes of one family, uniform in each range: ``force_n`` (N; scaled up where needed so that the push
     crosses the switching threshold, see ``CampaignConfig.threshold_margin``), ``duration_s``, ``t_start_s``,
-    the direction's azimuth within ``azimuth_deg`` of the family's direction (cross_side: towards the other side,
-    same_side: away from the object's x-z plane) and its elevation in ``elevation_deg``, the point on the last link
+    the direction's azimuth in ``azimuth_deg`` from the family's direction (cross_side: towards the other side,
+    same_side: away from the object's x-z plane; positive towards +x, away from the robot) and its elevation in
+    ``elevation_deg``, the point on the last link
     ``point_z`` m along its axis (0.08: the palm), ramps ``ramp_s``."""
 
-    force_n: list[float] = _l(20.0, 35.0)
-    duration_s: list[float] = _l(0.45, 0.8)
+    force_n: list[float] = _l(30.0, 40.0)
+    duration_s: list[float] = _l(0.5, 0.8)
     t_start_s: list[float] = _l(0.2, 0.8)
-    azimuth_deg: float = 30.0
-    elevation_deg: list[float] = _l(5.0, 25.0)
+    azimuth_deg: list[float] = _l(-20.0, 20.0)
+    elevation_deg: list[float] = _l(0.0, 10.0)
     point_z: list[float] = _l(0.0, 0.08)
     ramp_s: float = 0.05
+    up_s: list[float] = _l(0.25, 0.35)  # a guided push: first straight up this long, then the push above,
+    down_s: list[float] = _l(0.4, 0.55)  # then straight down this long (the legs overlap by a ramp; 0: no leg)
 
 
 @dataclass
@@ -70,8 +73,9 @@ class CampaignConfig:
     start_inset: float = 0.03
     threshold_margin: float = 1.5
     cross_side: PushRanges = field(default_factory=PushRanges)
-    same_side: PushRanges = field(default_factory=lambda: PushRanges(force_n=[15.0, 30.0], duration_s=[0.3, 0.6],
-                                                                    azimuth_deg=45.0, elevation_deg=[0.0, 30.0]))
+    same_side: PushRanges = field(default_factory=lambda: PushRanges(
+        force_n=[15.0, 30.0], duration_s=[0.3, 0.6], azimuth_deg=[-45.0, 45.0], elevation_deg=[0.0, 30.0],
+        up_s=[0.0, 0.0], down_s=[0.0, 0.0]))
     figure_run: int = 0
     demo_replays: int = 4  # demonstrations replayed in the contact simulation (the others: geometry check only)
 
@@ -88,12 +92,12 @@ class IiwaSwitchingConfig:
     object_mass: float = 0.3
     approach_angle_deg: float = 45.0  # gripper approach axis within this of +y (right) / -y (left) at the grasp
     pregrasp_distance: float = 0.10  # length of the straight final approach along that axis
-    side_waypoint: list[float] = _l(0.0, 0.20, 0.15)  # in O, y mirrored per side: shapes the path around the object
+    side_waypoint: list[float] = _l(0.0, 0.20, 0.0)  # in O, y mirrored per side: beside the object, at its height
     approach_blend: float = 0.08
     # ---- demonstrations
     grid_shape: list[int] = _l(4, 6, 3)  # start points per side (x, |y|, z) in region_lo .. region_hi (in O)
-    region_lo: list[float] = _l(-0.15, 0.05, 0.15)
-    region_hi: list[float] = _l(0.15, 0.40, 0.35)
+    region_lo: list[float] = _l(-0.10, 0.15, 0.0)  # beside the object, from its centre's height to 10 cm above
+    region_hi: list[float] = _l(0.10, 0.40, 0.10)
     duration_offset: float = 1.6  # T = (offset + per_metre * path length)(1 + U(-jitter, jitter))
     duration_per_metre: float = 2.5
     duration_jitter: float = 0.03
@@ -154,13 +158,15 @@ class IiwaSwitchingConfig:
                                "demo_replays": 0})
         for family in ("cross_side", "same_side"):
             r = getattr(c, family)
-            for name in ("force_n", "duration_s", "t_start_s", "elevation_deg", "point_z"):
+            for name in ("force_n", "duration_s", "t_start_s", "azimuth_deg", "elevation_deg", "point_z", "up_s",
+                         "down_s"):
                 lo_hi = getattr(r, name)
-                if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1] or (name != "elevation_deg" and lo_hi[0] < 0):
+                if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1] or (name not in ("azimuth_deg", "elevation_deg") and lo_hi[0] < 0):
                     raise ValueError(f"CampaignConfig.{family}.{name} must be [lo, hi] with lo <= hi (>= 0), "
                                      f"got {lo_hi}")
-            if 2 * r.ramp_s > r.duration_s[0]:
-                raise ValueError(f"CampaignConfig.{family}.ramp_s must be at most half the shortest duration")
+            shortest = min([r.duration_s[0]] + [leg[0] for leg in (r.up_s, r.down_s) if leg[1] > 0])
+            if 2 * r.ramp_s > shortest:
+                raise ValueError(f"CampaignConfig.{family}.ramp_s must be at most half the shortest duration (of a leg)")
 
 
 def config_from_dict(data: dict) -> IiwaSwitchingConfig:

@@ -1,45 +1,45 @@
-"""The figures of Sec. 3.3 (Figs. 14-17 analogs), from an ExperimentResult's logs and numbers only."""
+"""The figures of Sec. 3.3, from an ExperimentResult's logs and numbers only: the demonstrations (Fig. 14 analog),
+the campaign's outcomes per variant and cause, the figure runs' paths, rendered key moments, and their contact
+force, external torque and object height."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, SCENARIO_TITLES, SCENARIOS, SIDES, VARIANTS
+from drake_dmp.experiments.iiwa_switching.config import FAMILIES, FAMILY_TITLES, LEFT, RIGHT, SIDES
 from drake_dmp.experiments.iiwa_switching.metrics import pieces, run_log_group
 from drake_dmp.plotting import figure, set_equal_3d, shade_intervals
 
-__all__ = ["figure_training", "figure_scenarios_3d", "figure_joints", "figure_baseline", "figure_batch"]
+__all__ = ["VARIANT_STYLE", "CAUSE_COLORS", "figure_training", "figure_campaign", "figure_paths", "figure_frames",
+           "figure_signals"]
 
 SIDE_COLORS = ("tab:blue", "tab:orange")
-VARIANT_STYLE = {"generalized": ("tab:green", "MPG, new movement from where it is pushed (paper)"),
-                 "single_restart": ("tab:purple", "single DMP, the original plan restarted"),
-                 "single_continue": ("tab:brown", "single DMP, the original plan continued")}
+VARIANT_STYLE = {"generalized": ("tab:green", "the paper's scheme: MPG of the hand's side, new movement while pushed"),
+                 "single_restart": ("tab:purple", "single DMP, restarted from where it is on release"),
+                 "single_continue": ("tab:brown", "single DMP, running on while pushed"),
+                 "goal_only": ("tab:gray", "goal-only DMP (zero weights), restarted on release")}
+CAUSE_COLORS = {"success": "tab:green", "knocked": "tab:red", "collided": "tab:purple", "missed": "tab:orange",
+                "timeout": "tab:gray"}
 
 
-def _finish_3d(ax, c, points, view=(30, -120)):
-    """Draws the object's cylinder, sets equal axes around ``points`` (2 cm margin) and the view."""
-    points = np.asarray(points).reshape(-1, 3)
-    set_equal_3d(ax, np.vstack([points.min(0) - 0.02, points.max(0) + 0.02]))
-    ax.view_init(elev=view[0], azim=view[1])
-    u = np.linspace(0, 2 * np.pi, 25)
+def _cylinder(ax, c, *, top_view=False):
+    u = np.linspace(0, 2 * np.pi, 40)
     x, y = c.p_WO[0] + c.object_radius * np.cos(u), c.p_WO[1] + c.object_radius * np.sin(u)
+    if top_view:
+        ax.fill(x, y, color="tab:red", alpha=0.5, lw=0)
+        return
     for dz in (-0.5 * c.object_height, 0.5 * c.object_height):
-        ax.plot(x, y, np.full_like(u, c.p_WO[2] + dz), color="k", lw=0.8)
-    for k in range(0, 25, 6):
-        ax.plot([x[k], x[k]], [y[k], y[k]], c.p_WO[2] + 0.5 * c.object_height * np.array([-1, 1]), color="k", lw=0.8)
-
-
-def _demos(logs):
-    return pieces(logs["demos"], "path"), np.asarray(logs["demos"]["start"]), np.asarray(logs["demos"]["side"])
+        ax.plot(x, y, np.full_like(u, c.p_WO[2] + dz), color="tab:red", lw=0.8)
+    for k in range(0, 40, 8):
+        ax.plot([x[k]] * 2, [y[k]] * 2, c.p_WO[2] + 0.5 * c.object_height * np.array([-1, 1]), color="tab:red", lw=0.8)
 
 
 def figure_training(c, logs: dict):
-    """Fig. 14 analog: the demonstrations' grasp-point paths, starts and the grasp point."""
-    paths, starts, sides = _demos(logs)
+    """Fig. 14 analog: the demonstrations' grasp-point paths, starts and the object."""
+    paths = pieces(logs["demos"], "path")
+    starts, sides = np.asarray(logs["demos"]["start"]), np.asarray(logs["demos"]["side"])
     fig = figure(figsize=(11, 5.5))
-    for k, (elev, azim) in enumerate(((25, -60), (89, -90))):
+    for k, (elev, azim) in enumerate(((20, -60), (89, -90))):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
         for side in (RIGHT, LEFT):
             index = np.flatnonzero(sides == side)
@@ -47,175 +47,125 @@ def figure_training(c, logs: dict):
                 ax.plot(*paths[i].T, color=SIDE_COLORS[side], lw=0.5, alpha=0.6,
                         label=f"{SIDES[side]} side ({len(index)})" if n == 0 else None)
             ax.scatter(*starts[index].T, s=5, color="tab:green")
-        ax.scatter(*c.p_WO, s=25, color="tab:red", label="grasp point")
-        _finish_3d(ax, c, np.vstack(paths), (elev, azim))
+        _cylinder(ax, c)
+        pts = np.vstack(paths)
+        set_equal_3d(ax, np.vstack([pts.min(0) - 0.02, pts.max(0) + 0.02]))
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_title("(a) perspective" if k == 0 else "(b) from above")
         if k == 0:
             ax.legend(fontsize=8, loc="upper left")
-        else:
-            ax.set_zticks([])
-            ax.set_zlabel("")
-        ax.set_title("(a) perspective" if k == 0 else "(b) from above")
     fig.tight_layout()
     return fig
 
 
-def _plot_run_3d(ax, c, logs, run: dict, *, reference: dict | None, legend: bool):
-    """Pushed (red), each generalized movement (green) with its 3 nearest demonstrations (blue), unpushed (grey)."""
-    t, p, p_plan, mode = run["t"], run["p"].T, run["p_plan"].T, run["mode"]
-    paths, starts, sides = _demos(logs)
-    pts, labels = [p], set()
+def figure_campaign(numbers: dict, variants):
+    """Per family (cross-side, same-side, no push) and variant: the runs by cause, stacked (the population of the
+    success rate: triggered runs for pushes, all runs without), with the success rate on top."""
+    from drake_dmp.grasp_outcome import GRASP_CAUSES
 
-    def lab(name):
-        if legend and name not in labels:
-            labels.add(name)
-            return name
-        return None
+    fig = figure(figsize=(12, 4.2))
+    for j, family in enumerate(FAMILIES):
+        ax = fig.add_subplot(1, 3, j + 1)
+        for i, variant in enumerate(variants):
+            entry = numbers["campaign"][variant]
+            e = entry if family == "cross_side" else entry[family]
+            counts = {"success": e["n_success"], **e["failure_causes"]}
+            bottom = 0
+            for cause in GRASP_CAUSES:
+                n = counts.get(cause, 0)
+                if n:
+                    ax.bar(i, n, bottom=bottom, color=CAUSE_COLORS[cause],
+                           label=cause if (i, j) == (0, 0) or cause not in ax.get_legend_handles_labels()[1] else None)
+                    bottom += n
+            rate = e["success_rate"]
+            finite = rate is not None and np.isfinite(rate)  # NaN (no runs) is null in a loaded result
+            ax.text(i, bottom + 0.2, f"{100 * rate:.0f}%" if finite else "n/a", ha="center", fontsize=8)
+        ax.set_xticks(range(len(variants)))
+        ax.set_xticklabels([v.replace("_", "\n") for v in variants], fontsize=8)
+        ax.set_title(FAMILY_TITLES[family], fontsize=9)
+        ax.set_ylabel("runs (triggered)" if family != "no_push" else "runs")
+        handles, labels = ax.get_legend_handles_labels()
+        if handles:
+            ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return fig
 
-    if reference is not None:
-        ax.plot(*reference["p"], color="0.75", lw=5.0, alpha=0.7, label=lab("without the push"))
-    bounds = np.concatenate(([0], np.flatnonzero(np.diff(mode) != 0) + 1, [len(t)]))
-    for k0, k1 in zip(bounds[:-1], bounds[1:]):
-        if mode[k0] > 0.5:
-            ax.plot(*p[max(0, k0 - 1):k1].T, color="tab:red", lw=2.0, label=lab("pushed (LOW stiffness)"))
+
+def figure_paths(c, logs: dict, variants):
+    """The figure run of every variant from above and from the side: the grasp-point path (LOW shaded red), the
+    object, where the run ended."""
+    fig = figure(figsize=(12, 5.5))
+    axes = [fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)]
+    for variant in variants:
+        group = logs.get(run_log_group(variant))
+        if group is None:
             continue
-        index = np.flatnonzero(sides == int(run["active"][k0]))
-        for i in index[np.argsort(np.linalg.norm(starts[index] - p[k0], axis=1))[:3]]:
-            ax.plot(*paths[i].T, color="tab:blue", lw=0.7, alpha=0.7, label=lab("nearby demonstrations"))
-            pts.append(paths[i])
-        ax.plot(*p_plan[k0:k1].T, color="tab:green", lw=2.0, label=lab("generalized movement"))
-    ax.scatter(*p[0], color="k", s=15)
-    _finish_3d(ax, c, np.vstack(pts))
-    if legend:
-        ax.legend(fontsize=7, loc="upper left")
-
-
-def figure_scenarios_3d(c, logs: dict, numbers: dict):
-    """Fig. 15 / 17 analog: every scenario (the paper's scheme) in 3-D."""
-    names = [n for n in SCENARIOS if run_log_group(n, "generalized") in logs]
-    cols = min(3, len(names))
-    rows = int(math.ceil(len(names) / cols))
-    fig = figure(figsize=(5.2 * cols, 5.0 * rows))
-    reference = logs.get(run_log_group("no_push", "generalized"))
-    for i, name in enumerate(names):
-        ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
-        _plot_run_3d(ax, c, logs, logs[run_log_group(name, "generalized")],
-                     reference=reference if name != "no_push" else None,
-                     legend=i == 0 or (i == 1 and names[0] == "no_push"))
-        m = numbers["scenarios"][name]
-        t_grasp = m["t_grasp"] if m["t_grasp"] is not None else float("nan")
-        ax.set_title(f"({'abcdef'[i]}) {SCENARIO_TITLES[name]}\nprimitive {SIDES[m['start_side']]} -> "
-                     f"{SIDES[m['final_active']]}, grasp at {t_grasp:.2f} s", fontsize=9)
+        color, label = VARIANT_STYLE[variant]
+        p, low = group["p"], group["mode"] > 0.5
+        for ax, (a, b) in zip(axes, ((0, 1), (1, 2))):
+            ax.plot(p[a], p[b], color=color, lw=1.4, label=label if ax is axes[0] else None)
+            ax.plot(np.where(low, p[a], np.nan), np.where(low, p[b], np.nan), color="tab:red", lw=3.0, alpha=0.35)
+            ax.plot(p[a, -1], p[b, -1], "o", color=color)
+    _cylinder(axes[0], c, top_view=True)
+    z0 = c.p_WO[2] - 0.5 * c.object_height
+    axes[1].add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
+        (c.p_WO[1] - c.object_radius, z0), 2 * c.object_radius, c.object_height, color="tab:red", alpha=0.5))
+    axes[1].axhline(z0, color="k", lw=0.8)
+    for ax, (xl, yl) in zip(axes, (("x (m)", "y (m)"), ("y (m)", "z (m)"))):
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].set_title("from above (red band: pushed, LOW)")
+    axes[1].set_title("from the front (table top: black line)")
+    axes[0].legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
 
 
-def figure_joints(c, logs: dict, name: str, *, title: str = ""):
-    """Fig. 16 analog: joints (measured, desired), the grasp point's y, the external torque estimate with the
-    thresholds and the applied force, mode, primitive and gripper; the pushed (LOW) spans shaded."""
-    run, switcher = logs[run_log_group(name, "generalized")], logs["switcher"]
-    t, low = run["t"], run["mode"] > 0.5
-    fig = figure(figsize=(12, 11))
-    grid = fig.add_gridspec(6, 2, height_ratios=[1, 1, 1, 1, 1.1, 0.9])
-    axes = [fig.add_subplot(grid[j // 2, j % 2]) for j in range(8)] + [fig.add_subplot(grid[k, :]) for k in (4, 5)]
-    for j, ax in enumerate(axes[:7]):
-        ax.plot(t, np.rad2deg(run["q"][j]), color="tab:red", lw=1.2, label="measured")
-        ax.plot(t, np.rad2deg(run["q_desired"][j]), color="tab:green", lw=1.0, ls="--", label="desired (DMP)")
-        ax.set_ylabel(f"joint {j + 1} (deg)", fontsize=8)
-    axes[0].legend(fontsize=7)
-    axes[7].plot(t, 100 * (run["p"][1] - c.p_WO[1]), color="k", lw=1.2)
-    axes[7].axhline(0.0, color="0.6", lw=0.8)
-    axes[7].set_ylabel("y in O (cm)", fontsize=8)
-    ax = axes[8]
-    ax.plot(t, run["tau_external_norm"], color="tab:purple", lw=1.2, label="||tau_ext|| estimated (N m)")
-    ax.plot(t, run["force_norm"], color="0.4", lw=1.0, ls=":", label="applied push |F| (N)")
-    for k, key in enumerate(("threshold_high", "threshold_low")):
-        ax.axhline(float(switcher[key]), color="tab:red", lw=0.8, ls="--", label=None if k else "thresholds")
-    ax.legend(fontsize=7, ncol=3)
-    ax = axes[9]
-    ax.step(t, run["mode"], where="post", color="tab:red", label="stiffness mode (1 = LOW)")
-    ax.step(t, run["primitive"] + 0.03, where="post", color="tab:blue", label="active primitive (0 right, 1 left)")
-    ax.step(t, run["gripper_closed"] - 0.03, where="post", color="k", label="gripper closed")
-    ax.set_ylim(-0.2, 1.3)
-    ax.set_xlabel("t (s)")
-    ax.legend(fontsize=7, ncol=3, loc="center right")
-    for ax in axes:
-        shade_intervals(ax, t, low, color="tab:red", alpha=0.12)
-        ax.tick_params(labelsize=7)
-        ax.set_xlim(t[0], t[-1])
-    if title:
-        fig.suptitle(title, fontsize=10)
+def figure_frames(logs: dict, variant: str, *, cause: str):
+    """The rendered key moments of one variant's figure run (a Drake VTK camera on the station)."""
+    group = logs[run_log_group(variant)]
+    frames, labels, index = group["frames"], group["frame_labels"], group["frame_index"]
+    n = len(frames)
+    cols = min(n, 4)
+    rows = int(np.ceil(n / cols))
+    fig = figure(figsize=(3.2 * cols, 2.6 * rows + 0.4))
+    for k in range(n):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        ax.imshow(frames[k])
+        ax.set_title(f"{labels[k]} (t = {group['t'][int(index[k])]:.2f} s)", fontsize=8)
+        ax.axis("off")
+    fig.suptitle(f"{variant}: {VARIANT_STYLE[variant][1]} -> {cause}", fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def figure_baseline(c, logs: dict, numbers: dict, *, scenario: str):
-    """Generalization against a single DMP: 3-D paths, and y(t) and two joints over time."""
-    variants = [v for v in VARIANTS if run_log_group(scenario, v) in logs]
-    fig = figure(figsize=(13, 6))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    pts = []
-    ref = logs.get(run_log_group("no_push", "generalized"))
-    if ref is not None:
-        ax.plot(*ref["p"], color="0.75", lw=5.0, alpha=0.7, label="without the push")
-        pts.append(ref["p"].T)
-    for v in variants:
-        run = logs[run_log_group(scenario, v)]
-        p = run["p"].T
-        ax.plot(*p.T, color=VARIANT_STYLE[v][0], lw=1.6, label=VARIANT_STYLE[v][1])
-        ax.plot(*p[run["mode"] > 0.5].T, ".", color="tab:red", ms=1.5)
-        pts.append(p)
-    _, starts, sides = _demos(logs)
-    for side in (RIGHT, LEFT):
-        ax.scatter(*starts[sides == side].T, s=2, color=SIDE_COLORS[side], alpha=0.4)
-    _finish_3d(ax, c, np.vstack(pts))
-    ax.legend(fontsize=7, loc="upper left")
-    ax.set_title(f"(a) {SCENARIO_TITLES[scenario]}: grasp-point paths (red dots: pushed)", fontsize=9)
-    for k, (key, ylabel) in enumerate((("y", "y in O (cm)"), (0, "joint 1 (deg)"), (4, "joint 5 (deg)"))):
-        axk = fig.add_subplot(3, 2, 2 * k + 2)
-        for v in variants:
-            run = logs[run_log_group(scenario, v)]
-            axk.plot(run["t"], 100 * (run["p"][1] - c.p_WO[1]) if key == "y" else np.rad2deg(run["q"][key]),
-                     color=VARIANT_STYLE[v][0], lw=1.2)
-            tg = numbers["baseline"][scenario][v]["t_grasp"]
-            if tg is not None and np.isfinite(tg):
-                axk.axvline(tg, color=VARIANT_STYLE[v][0], lw=0.7, ls=":")
-        axk.set_ylabel(ylabel, fontsize=8)
-        axk.tick_params(labelsize=7)
-        if k == 0:
-            axk.axhline(0.0, color="0.6", lw=0.8)
-            axk.set_title("(b) over time (dotted: grasp)", fontsize=9)
-    axk.set_xlabel("t (s)")
-    fig.tight_layout()
-    return fig
-
-
-def figure_batch(c, logs: dict):
-    """The randomized pushes: the paths (green: grasped) and histograms of the outcomes."""
-    group = logs["random"]
-    paths = pieces(group, "path")
-    grasped, switched = np.asarray(group["grasped"]) > 0.5, np.asarray(group["switched"], dtype=bool)
-    fig = figure(figsize=(13, 8))
-    ax = fig.add_subplot(2, 3, 1, projection="3d")
-    for path, ok in zip(paths, grasped):
-        ax.plot(*path.T, lw=0.6, color="tab:green" if ok else "tab:red", alpha=0.7)
-    _finish_3d(ax, c, np.vstack(paths) if paths else np.zeros((1, 3)), (30, -60))
-    ax.set_title(f"(a) {len(paths)} runs: {int(grasped.sum())} grasped", fontsize=9)
-    for k, (key, title, scale) in enumerate((
-            ("release_to_grasp_s", "(b) release -> grasp (s)", 1.0),
-            ("grasp_error_m", "(c) grasp-position error at closing (mm)", 1e3),
-            ("peak_force_estimated_n", "(d) peak interaction force, estimated (N)", 1.0),
-            ("push_displacement_m", "(e) displacement by the push (m)", 1.0),
-            ("peak_speed_ratio", "(f) peak joint speed / limit", 1.0))):
-        ax = fig.add_subplot(2, 3, k + 2)
-        values = np.asarray(group[key], dtype=float)
-        finite = np.isfinite(values)
-        if finite.any():
-            ax.hist([scale * values[switched & finite], scale * values[~switched & finite]],
-                    bins=min(20, max(5, int(finite.sum()) // 3)), stacked=True, color=["tab:orange", "tab:blue"],
-                    label=["primitive switched", "same primitive"])
-        ax.set_title(title, fontsize=9)
-        ax.tick_params(labelsize=7)
-        if k == 0:
-            ax.legend(fontsize=7)
+def figure_signals(c, logs: dict, variants, *, switcher: dict):
+    """Per variant's figure run: ||tau_ext|| (observer) with the thresholds, the applied push, the grip force
+    (the gripper controller's squeeze) and the object's height; LOW shaded."""
+    fig = figure(figsize=(12, 2.4 * len(variants) + 0.5))
+    for i, variant in enumerate(variants):
+        group = logs.get(run_log_group(variant))
+        if group is None:
+            continue
+        t = group["t"]
+        ax = fig.add_subplot(len(variants), 2, 2 * i + 1)
+        ax.plot(t, group["tau_external_norm"], color="k", lw=1.0, label="||tau_ext|| estimate (N m)")
+        ax.plot(t, group["force_norm"], color="tab:red", lw=1.0, label="push |F| (N)")
+        for name, style in (("threshold_high", "--"), ("threshold_low", ":")):
+            ax.axhline(switcher[name], color="0.4", ls=style, lw=0.8)
+        shade_intervals(ax, t, group["mode"] > 0.5, color="tab:red", alpha=0.1)
+        ax.set_ylabel(variant, fontsize=8)
+        ax.legend(fontsize=7, loc="upper right")
+        ax2 = fig.add_subplot(len(variants), 2, 2 * i + 2)
+        ax2.plot(t, group["grip_force"], color="tab:blue", lw=1.0, label="grip force (N)")
+        height = group["object_state"][6] - group["object_state"][6, 0]
+        ax2.plot(t, 100 * height, color="tab:green", lw=1.0, label="object lifted (cm)")
+        shade_intervals(ax2, t, group["stage"] >= 1, color="tab:blue", alpha=0.08)
+        ax2.legend(fontsize=7, loc="upper left")
+        if i == len(variants) - 1:
+            ax.set_xlabel("t (s)")
+            ax2.set_xlabel("t (s)")
     fig.tight_layout()
     return fig

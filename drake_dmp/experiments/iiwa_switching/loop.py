@@ -49,13 +49,11 @@ def grasp_config(config: IiwaSwitchingConfig):
     return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)
 
 
-def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
-                      camera=None, meshcat=None):
+def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized"):
     """(diagram, loop handles, station handles, extra loggers): the grasp station (SAP plant with the arm, gripper,
     table and object; controller and observer on the control plant) under ``builders.add_switching_primitives``
-    (``variant``: :data:`~.config.VARIANTS`) with the grasp sequence; the outcome and the object's state logged.
-    ``camera``: a :class:`~.render.CameraSpec` (a VTK camera whose frames are recorded); ``meshcat``: a Meshcat to
-    record a replay into (``builders.add_meshcat_replay``)."""
+    (``variant``: :data:`~.config.VARIANTS`) with the grasp sequence; the outcome, the object's and the fingers'
+    states and the grip force logged (pictures and replays are made from these logs: :mod:`.render`)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
@@ -74,17 +72,10 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
         grasp_sequence=grasp_config(c), log_period=c.log_period)
     builder.Connect(loop.gripper_command_port, station.gripper_command_input)
     extra = {"outcome": LogVectorOutput(station.outcome_port, builder, station.config.outcome.period),
-             "object_state": LogVectorOutput(station.object_state_port, builder, c.log_period)}
-    recorders = {}
-    if camera is not None:
-        from drake_dmp.experiments.iiwa_switching.render import add_camera
-
-        recorders["camera"] = add_camera(builder, station, camera)
-    if meshcat is not None:
-        from drake_dmp.systems.builders import add_meshcat_replay
-
-        recorders["meshcat"] = add_meshcat_replay(builder, scene_graph=station.scene_graph, meshcat=meshcat)
-    return builder.Build(), loop, station, extra, recorders
+             **{name: LogVectorOutput(port, builder, c.log_period) for name, port in (
+                 ("object_state", station.object_state_port), ("gripper_state", station.gripper_state_port),
+                 ("grip_force", station.grip_force_port))}}
+    return builder.Build(), loop, station, extra
 
 
 @dataclass
@@ -100,8 +91,7 @@ class RunResult:
 
 
 def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
-             name: str = "", max_time: float | None = None, keep_logs: bool = True, camera=None,
-             meshcat=None) -> RunResult:
+             name: str = "", max_time: float | None = None, keep_logs: bool = True) -> RunResult:
     """Builds the closed loop on the station, starts the arm at rest at ``q_start`` (at ``p_start``) and simulates
     until the outcome is decided: the object knocked or touched by an arm link (latched by the outcome monitor: the
     cause cannot change), held lifted for ``hold_time``, the lifted configuration held ``hold_time`` + 0.2 s without
@@ -113,9 +103,8 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     from drake_dmp.systems.grasp_sequence import GraspStage
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
-    diagram, loop, station, extra, recorders = build_closed_loop(
-        scene, model, p_start=p_start, q_start=q_start, pushes=pushes, variant=variant, camera=camera,
-        meshcat=meshcat)
+    diagram, loop, station, extra = build_closed_loop(scene, model, p_start=p_start, q_start=q_start, pushes=pushes,
+                                                      variant=variant)
     timer = SampleTimer(loop.gpr_query)
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
@@ -156,10 +145,6 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
            if k in ("mean", "median", "max")},
         "query_ns": timing.tolist(), "query_mpg_ns": [float(v) for v in timer.mpg_ns],
         "query_cpu_ns": [float(v) for v in timer.sample_cpu_ns]})
-    if "camera" in recorders:
-        logs["frames"], logs["frame_times"] = recorders["camera"].frames(), recorders["camera"].times()
-    if "meshcat" in recorders:
-        recorders["meshcat"].publish(context)
     return RunResult(name=name, variant=variant, p_start=p_start, pushes=list(pushes),
                      logs=logs if keep_logs else {}, metrics=metrics)
 

@@ -26,8 +26,8 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     releases = [tt for tt, _, v in changes if v == 0.0]
     p = logs["query"][1].T
     h, y = c.selector_hysteresis, p[:, 1] - c.p_WO[1]
-    k_release = min(int(np.searchsorted(t, releases[-1])), len(t) - 1) if releases else None
-    # Where the hand was when the (last) push ended: beyond the hysteresis on the other side = pushed across.
+    k_release = min(int(np.searchsorted(t, releases[0])), len(t) - 1) if releases else None
+    # Where the hand was when the first push was released: beyond the hysteresis on the other side = pushed across.
     crossed = bool(k_release is not None and (y[k_release] > h if start_side == 0 else y[k_release] < -h))
     stage = logs["stage"][1][0]
     stages = switch_times(t, stage)
@@ -187,9 +187,8 @@ def figure_logs(training, figure_runs: dict, records: list, *, switcher) -> dict
                  **{k: L[k][1][0] for k in ("mode", "active", "primitive", "stage", "gripper_command")},
                  "tau_external_norm": np.linalg.norm(L["tau_external"][1], axis=0),
                  "force_norm": np.linalg.norm(L["force_W"][1], axis=0)}
-        for key in ("object_position", "contact_force", "frames", "frame_times"):
-            if key in L:
-                group[key] = L[key][1] if isinstance(L[key], tuple) else L[key]
+        group.update(object_state=L["object_state"][1], q_gripper=L["gripper_state"][1][:2],
+                     grip_force=L["grip_force"][1][0], outcome=L["outcome"][1], outcome_t=L["outcome"][0])
         logs[run_log_group(variant)] = group
     ok = [r for r in records if r is not None]
     logs["campaign"] = {
