@@ -25,7 +25,7 @@ quick:
     accuracy_spacing: 0.02          # rendered accuracy map: 2 cm grid at the quick size (400 renders)
     query_filter_time_constant: 0.05
     compare_no_filter: [static]     # the no-filter baseline of the camera loops (full: static and moving)
-    compare_largest_blob: false     # full: the distractor also with a detector that takes the largest blob
+    compare_largest_blob: true      # the distractor also with a detector that takes the largest blob (fails)
 
 full:
   box_lo: [0.175, -0.22, -0.09]

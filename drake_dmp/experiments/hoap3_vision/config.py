@@ -97,7 +97,7 @@ class CameraConfig:
     # cameras it hides the start of the path too: at 0.5 the object was partly hidden from t = 0)
     distractor_offset: list[float] = _l(0.0, 0.05, 0.03)  # from the moving object's end point (m)
     distractor_times: list[float] = _l(0.45, 0.95)  # visible from / until (s)
-    compare_largest_blob: bool = False  # the distractor run also with a detector taking the largest blob (full)
+    compare_largest_blob: bool = True  # the distractor run also with a detector taking the largest blob (baseline)
 
     def validate(self) -> None:
         check_fields(self, vectors={"left_gaze_deg": 2, "occluder_size": 3, "distractor_offset": 3,
@@ -203,7 +203,7 @@ class Hoap3VisionConfig:
     @classmethod
     def full(cls) -> "Hoap3VisionConfig":
         return cls(loo_n_basis=list(range(6, 42, 3)), camera=CameraConfig(
-            accuracy_spacing=0.01, compare_no_filter=["static", "moving"], compare_largest_blob=True))
+            accuracy_spacing=0.01, compare_no_filter=["static", "moving"]))
 
     def validate(self) -> None:
         check_fields(self, vectors={"box_lo": 3, "box_hi": 3, "start_point": 3, "static_object": 3,
