@@ -119,6 +119,8 @@ def _faults_text(out) -> str:
     rows = [row("final hand-object distance", lambda m: _ends(m["final_error_mm"])),
             row("invalid frames (longest run)", lambda m: f"{m['frames_invalid']} ({m['longest_invalid_burst']})"),
             row("largest query jump between samples (mm)", lambda m: f"{m['max_query_jump_mm']:.1f}"),
+            row("largest query distance to the fault-free reach (mm)",
+                lambda m: f"{m.get('max_query_vs_reference_mm', 0.0):.0f}"),
             row("largest hand distance to the fault-free reach (mm)",
                 lambda m: f"{m.get('max_hand_vs_reference_mm', 0.0):.1f}")]
     text = (f"Vision faults during the moving reach: a grey box of {100 * np.asarray(f['occluder_size'])[0]:.0f} cm "
@@ -128,9 +130,13 @@ def _faults_text(out) -> str:
     if "distractor" in f and f["distractor"]["frames_invalid"] > f["reference"]["frames_invalid"]:
         text += ("With the 'reject' rule the two blobs make the frames invalid and the estimate is held, never "
                  "averaged between the objects. ")
-    if "distractor_largest_blob" in f and f["distractor_largest_blob"]["max_query_jump_mm"] > 2 * max(
-            f["distractor"]["max_query_jump_mm"], 1e-9):
-        text += "Taking the largest blob instead lets the estimate jump to the other object. "
+    if "distractor_largest_blob" in f:
+        lb, rj = f["distractor_largest_blob"], f["distractor"]
+        if lb["max_query_vs_reference_mm"] > 2 * rj["max_query_vs_reference_mm"]:  # it follows the other object
+            text += (f"Taking the largest blob instead (the baseline) lets the estimate go to the other object: "
+                     f"{lb['max_query_vs_reference_mm']:.0f} mm from the fault-free estimate at most, against "
+                     f"{rj['max_query_vs_reference_mm']:.0f} mm with 'reject'"
+                     + (", and the reach ends off the object. " if lb["final_error_mm"] >= _ON else ". "))
     return text + "\n\n"
 
 
