@@ -391,6 +391,10 @@ def test_camera_loop_reaches_a_static_object(camera_run):
     # The hand hides the object at the end: invalid frames from 1.10 s on (40 of 71, measured),
     # the query then held (measured peak-to-peak 0.2 mm: the tail of the 50 ms low-pass).
     assert s["ends_invalid"] and s["frames_invalid"] >= 30 and s["first_invalid_s"] > 0.9
+    assert s["hidden_at_end_from_s"] == s["first_invalid_s"]  # one run of invalid frames, to the end
+    from drake_dmp.experiments.hoap3_vision.camera import invalid_bursts
+    assert invalid_bursts([1, 0, 0, 1, 0, 0, 0], [0, 1, 2, 3, 4, 5, 6]) == {
+        "frames": 7, "frames_invalid": 5, "longest_invalid_burst": 3, "ends_invalid": True, "hidden_at_end_from_s": 4.0}
     run = logs["camera_static"]
     held = run["t"] > s["first_invalid_s"] + 0.1
     assert np.ptp(run["query"][held], axis=0).max() < 5e-4

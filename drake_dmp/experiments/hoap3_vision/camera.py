@@ -159,21 +159,23 @@ def _draws(cs: CameraSetup, grid, n: int = 10) -> dict:
     return {"seeds": list(range(n)), "mean": means, "max": maxima}
 
 
-def invalid_bursts(valid_at_frames) -> dict:
-    """Counts of invalid frames and the longest run of them (frames)."""
+def invalid_bursts(valid_at_frames, t_frames) -> dict:
+    """Counts of invalid frames, the longest run of them (frames), whether the run ends with
+    invalid frames and when that last run began (``hidden_at_end_from_s``, nan if it does not)."""
     bad = np.asarray(valid_at_frames) < 0.5
     longest = run = 0
     for b in bad:
         run = run + 1 if b else 0
         longest = max(longest, run)
-    return {"frames": int(bad.size), "frames_invalid": int(bad.sum()), "longest_invalid_burst": int(longest)}
+    start = float(np.asarray(t_frames)[len(bad) - run]) if run else float("nan")
+    return {"frames": int(bad.size), "frames_invalid": int(bad.sum()), "longest_invalid_burst": int(longest),
+            "ends_invalid": bool(run > 0), "hidden_at_end_from_s": start}
 
 
 def _arm_numbers(run, c, period) -> dict:
     fr = frame_indices(run.t, period)
     status = run.status[fr]
-    return {**round_floats(reach_metrics(run, c.time_step, period=period)), **invalid_bursts(run.valid[fr]),
-            "ends_invalid": bool(run.valid[fr][-1] < 0.5),
+    return {**round_floats(reach_metrics(run, c.time_step, period=period)), **invalid_bursts(run.valid[fr], run.t[fr]),
             "first_invalid_s": float(run.t[fr][np.argmax(status > 0)]) if np.any(status > 0) else float("nan"),
             "status_counts": {str(int(k)): int(n) for k, n in zip(*np.unique(status, return_counts=True))},
             "max_query_jump_mm": 1e3 * float(np.max(np.linalg.norm(np.diff(run.query, axis=0), axis=1)))}
@@ -213,7 +215,7 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
         run = simulate_walking_camera(s, cs.right, mpg=cs.mpg)
         fr = frame_indices(run.t, period)
         out["walking"] = {**walking_metrics(run, box_lo=s.box_lo, box_hi=s.box_hi, theta_start=s.theta_start),
-                          **invalid_bursts(run.valid[fr]), "ends_invalid": bool(run.valid[fr][-1] < 0.5),
+                          **invalid_bursts(run.valid[fr], run.t[fr]),
                           "final_vision_error_mm": 1e3 * float(np.linalg.norm(run.p_CO_estimated[-1] - run.p_CO_true[-1])),
                           "log": log_path("camera_walking")}
         logs["camera_walking"] = run.arrays()

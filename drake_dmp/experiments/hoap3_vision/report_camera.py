@@ -103,7 +103,7 @@ def _loops_text(out) -> str:
                  f"there, exact geometry): the mirrored correction does not fit it, the left box's goal error is "
                  f"{la['accuracy_left_box_geometry_mm']['mean']:.1f} mm mean (noise-free estimates). The paper's "
                  f"sign change assumes a symmetric vision; a camera needs the left side's own queries. ")
-    late = [(label, out[name]["first_invalid_s"]) for name, label in parts if out[name].get("ends_invalid")]
+    late = [(label, out[name]["hidden_at_end_from_s"]) for name, label in parts if out[name].get("ends_invalid")]
     if late:  # the frames are invalid until the end: the hand covers the object
         text += ("The hand hides the object at the end of the reach (invalid frames from "
                  + ", ".join(f"t = {t:.2f} s ({label})" for label, t in late) + " on; the estimate is held). ")
