@@ -254,7 +254,8 @@ def _faults(cs: CameraSetup, ref, arm, period) -> tuple[dict, dict]:
         runs["distractor_largest_blob"] = arm("distractor_largest_blob", motion=motion, distractor=distractor,
                                               multiple_blobs="largest")
     out = {"occluder_W": occluder.tolist(), "occluder_size": list(cam.occluder_size), "hidden_point": p_hidden.tolist(),
-           "distractor_W": p_d.tolist(), "distractor_times": list(cam.distractor_times),
+           "distractor_W": p_d.tolist(), "distractor_offset": list(cam.distractor_offset),
+           "distractor_times": list(cam.distractor_times),
            "reference": _arm_numbers(ref, c, period)}
     for name, run in runs.items():
         out[name] = {**_arm_numbers(run, c, period),

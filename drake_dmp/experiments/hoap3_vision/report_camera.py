@@ -110,6 +110,11 @@ def _loops_text(out) -> str:
     return text + "\n\n"
 
 
+def c_end(f) -> list:
+    """The moving object's end point of the faults' numbers (the distractor is placed relative to it)."""
+    return (np.asarray(f["distractor_W"]) - np.asarray(f["distractor_offset"])).tolist()
+
+
 def _faults_text(out) -> str:
     f = out.get("faults")
     if not f:
@@ -132,11 +137,11 @@ def _faults_text(out) -> str:
                  "averaged between the objects. ")
     if "distractor_largest_blob" in f:
         lb, rj = f["distractor_largest_blob"], f["distractor"]
-        if lb["max_query_vs_reference_mm"] > 2 * rj["max_query_vs_reference_mm"]:  # it follows the other object
-            text += (f"Taking the largest blob instead (the baseline) lets the estimate go to the other object: "
-                     f"{lb['max_query_vs_reference_mm']:.0f} mm from the fault-free estimate at most, against "
-                     f"{rj['max_query_vs_reference_mm']:.0f} mm with 'reject'"
-                     + (", and the reach ends off the object. " if lb["final_error_mm"] >= _ON else ". "))
+        p_d = np.asarray(f["distractor_W"])
+        if lb["final_error_mm"] >= _ON > rj["final_error_mm"]:  # the baseline fails where 'reject' does not
+            text += (f"Taking the largest blob instead (the baseline) fails: the estimate goes to the other object, "
+                     f"the hand follows it and hides the real one, and the reach ends {lb['final_error_mm']:.0f} mm "
+                     f"off (the second object is {1e3 * np.linalg.norm(p_d - np.asarray(c_end(f))):.0f} mm from it). ")
     return text + "\n\n"
 
 
