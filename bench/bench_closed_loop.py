@@ -18,13 +18,16 @@ every 1 ms):
 * ``hoap3``: HOAP-3 right arm, MPG of 75 examples x 4 DOF x 27 basis functions (minimum-jerk
   joint-space reaches inside the joint limits, goals a smooth function of a target on the
   paper's 3 x 5 x 5 grid), SampledGprQuerySystem at 30 Hz, DmpSystem, constant gains, loggers.
-* ``switching``: the diagram of the Sec. 3.3 scenario itself
+* ``switching``: the diagram of the Sec. 3.3 campaign itself
   (``drake_dmp.experiments.iiwa_switching.simulate``, the quick config of
-  ``scenarios/configs/iiwa_switching.yaml``, trained here): iiwa, observer, switcher, two
-  MPGs with the primitive selector, DMP, grasp monitor, push source, 16 loggers every 2 ms.
-  Its scenarios ``no_push`` (3.5 s, the reach and the grasp) and ``cross_side`` (5 s, a
-  25 N push across the object) are timed, ``--repeats`` runs each; ``--seconds`` does not
-  apply. The target (10x) is for this loop.
+  ``scenarios/configs/iiwa_switching.yaml``, trained here): the grasp station (one SAP plant
+  with the arm, the gripper, the table and the free object, point contact; controller and
+  observer on the control plant; gripper controller; outcome monitor) under
+  ``add_switching_primitives`` (switcher, two MPGs with the primitive selector, DMP, grasp
+  sequencer, push source), loggers every 2 ms. The campaign's push-free run 0 and cross-side
+  run 0 (the paper's scheme: reach, grasp, lift, hold) are timed, ``--repeats`` runs each;
+  ``--seconds`` does not apply. The target (4x per CPU second, issue 12) is for this loop;
+  the station alone (its plant and controllers holding the start, no loop) is its floor.
 
 * ``hoap3_camera``: the HOAP-3 right arm with the rendered stereo camera of Sec. 3.2 in the
   diagram (``builders.camera_loop``: two VTK RgbdSensors on the head, BlobDetectors with image
@@ -95,10 +98,10 @@ from drake_dmp.systems.builders import (  # noqa: E402
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source  # noqa: E402
 
 N_BASIS = 27
-TARGET_RTF = {"iiwa": 5.0, "switching": 10.0, "hoap3_camera": 1.0}
+TARGET_RTF = {"iiwa": 5.0, "switching": 4.0, "hoap3_camera": 1.0}
 LOOPS = ("iiwa", "iiwa_push", "hoap3", "switching", "hoap3_camera")
 CAMERA_SIZES = ((160, 120), (320, 240))
-SWITCHING_SCENARIOS = ("no_push", "cross_side")
+SWITCHING_SCENARIOS = ("no_push", "cross_side")  # the campaign's run 0 of each family
 IIWA_QUERY = np.array([0.55, 0.0, 0.35])  # a start point inside the 4 x 6 x 6 grid
 HOAP3_QUERY = np.array([0.125, -0.12, 0.15])  # a target inside the 3 x 5 x 5 grid
 IIWA_PUSH = PushConfig(body_name="iiwa_link_7", t_start=1.0, duration=1.0,
@@ -318,13 +321,15 @@ CALLBACKS = {
 
 def switching_callbacks():
     """CALLBACKS plus the systems of the Sec. 3.3 diagram."""
-    from drake_dmp.systems import points, supervision
+    from drake_dmp.systems import grasp_sequence, grasping, points, supervision
     callbacks = dict(CALLBACKS)
     callbacks.update({
         "end effector": (points.EndEffectorPoint, ("_calc_context", "_calc_p", "_calc_v")),
         "primitive selector": (supervision.PrimitiveSelector, ("_update",)),
         "GPR query": (gpr_query.SampledGprQuerySystem, ("_on_period", "_on_initialize", "_sample", "_predict")),
-        "grasp monitor": (supervision.GraspMonitor, ("_update",)),
+        "grasp sequencer": (grasp_sequence.GraspSequencer, ("_update", "_calc_q", "_calc_v", "_calc_a",
+                                                            "_calc_gripper")),
+        "outcome monitor": (grasping.GraspOutcomeMonitor, ("_update",)),
     })
     return callbacks
 
@@ -552,16 +557,46 @@ def _switching_setup():
     return isw, training, fit_s
 
 
+def _campaign_run(isw, training, family):
+    from drake_dmp.robots import default_iiwa_switcher_config
+
+    return isw.sample_run(training.scene, training.model, family, 0, switcher=default_iiwa_switcher_config())
+
+
+def _station_floor(config, q0, seconds, repeats):
+    """CPU us per step of the grasp station alone: its plant (contact), controllers and monitor holding q0."""
+    from drake_dmp.experiments.iiwa_switching.loop import station_config
+    from drake_dmp.systems.builders.station import add_grasp_station
+
+    best = float("inf")
+    for _ in range(repeats):
+        builder = DiagramBuilder()
+        station = add_grasp_station(builder, config=station_config(config), q_start=q0)
+        for port, value in (("q_desired", q0), ("v_desired", np.zeros(len(q0)))):
+            source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
+            builder.Connect(source.get_output_port(), station.arm.controller.GetInputPort(port))
+        width = builder.AddSystem(ConstantVectorSource([station.config.gripper.open_width]))
+        builder.Connect(width.get_output_port(), station.gripper_command_input)
+        simulator = make_simulator(builder.Build())
+        builders.set_arm_state(station.arm, simulator.get_mutable_context(), q=q0)
+        simulator.Initialize()
+        c0 = time.process_time()
+        simulator.AdvanceTo(seconds)
+        best = min(best, time.process_time() - c0)
+    return 1e6 * best / (seconds / 0.001)
+
+
 def bench_switching(*, repeats, profile) -> dict:
-    """Timing of the Sec. 3.3 scenarios: simulate()'s own wall and CPU clocks around
+    """Timing of the Sec. 3.3 campaign's diagram: simulate()'s own wall and CPU clocks around
     Initialize and AdvanceTo (diagram building and metrics excluded)."""
     isw, training, fit_s = _switching_setup()
     scene, model = training.scene, training.model
     result = {"training_s": fit_s, "n_basis": training.n_basis, "scenarios": {},
               "log_period": scene.config.log_period, "query_period": scene.config.query_period}
     for name in SWITCHING_SCENARIOS:
-        runs = [isw.run_scenario(scene, model, name, keep_logs=False).metrics
-                for _ in range(repeats)]
+        run = _campaign_run(isw, training, name)
+        runs = [isw.simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
+                             keep_logs=False).metrics for _ in range(repeats)]
         sim = runs[0]["sim_time_s"]
         walls = [m["wall_s"] for m in runs]
         cpus = [m["cpu_s"] for m in runs]
@@ -571,16 +606,19 @@ def bench_switching(*, repeats, profile) -> dict:
             "rtf_cpu_best": sim / min(cpus), "rtf_cpu_median": sim / float(np.median(cpus)),
             "us_per_step_median": 1e6 * float(np.median(walls)) / (sim / 0.001),
             "cpu_us_per_step_best": 1e6 * min(cpus) / (sim / 0.001),
-            "grasped": [bool(m.get("grasped", False)) for m in runs],
+            "causes": [m["cause"] for m in runs],
         }
-    q0 = isw.start_configuration(scene, isw.scenario_start(scene))
+    q0 = _campaign_run(isw, training, "no_push").q_start
     floor_plant, floor_diagram = build_floor("iiwa", q0)
     floor = [run_once(floor_diagram, floor_plant, q0, 2.0)[1]["cpu"] for _ in range(repeats)]
     result["floor_cpu_us_per_step_best"] = 1e6 * min(floor) / 2000
+    result["station_floor_cpu_us_per_step_best"] = _station_floor(scene.config, q0, 2.0, repeats)
     result["callback_floor"] = callback_floor(repeats=repeats)
     if profile:
+        run = _campaign_run(isw, training, "cross_side")
         with timed_callbacks(switching_callbacks()) as (exclusive, calls):
-            metrics = isw.run_scenario(scene, model, "cross_side", keep_logs=False).metrics
+            metrics = isw.simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
+                                   keep_logs=False).metrics
         steps = metrics["sim_time_s"] / 0.001
         rows = [[group, callback, calls[(group, callback)] / steps, 1e-3 * ns / steps]
                 for (group, callback), ns in sorted(exclusive.items(), key=lambda kv: -kv[1])]
@@ -595,7 +633,8 @@ def bench_switching(*, repeats, profile) -> dict:
 
 
 def print_switching(r) -> None:
-    print(f"## switching: the Sec. 3.3 diagram (quick config, N = {r['n_basis']}, trained in "
+    print(f"## switching: the Sec. 3.3 campaign's diagram on the grasp station (quick config, N = {r['n_basis']}, "
+          f"trained in "
           f"{fmt(r['training_s'])} s)")
     print()
     target = TARGET_RTF["switching"]
@@ -604,9 +643,12 @@ def print_switching(r) -> None:
         verdict = f"{target:g}x: {'met' if s['rtf_cpu_best'] >= target else 'NOT met'} (CPU best)"
         rows.append([name, fmt(s["sim_time_s"]), fmt(s["rtf_best"]), fmt(s["rtf_median"]),
                      fmt(s["rtf_cpu_best"]), fmt(s["cpu_us_per_step_best"]), verdict])
-    rows.append(["plant + C++ JointStiffnessController (floor)", "2", "-", "-",
+    rows.append(["arm plant (no contact) + C++ JointStiffnessController (floor)", "2", "-", "-",
                  fmt(1e3 / r["floor_cpu_us_per_step_best"]),
                  fmt(r["floor_cpu_us_per_step_best"]), "-"])
+    rows.append(["grasp station alone (contact plant, its controllers, monitor)", "2", "-", "-",
+                 fmt(1e3 / r["station_floor_cpu_us_per_step_best"]),
+                 fmt(r["station_floor_cpu_us_per_step_best"]), "-"])
     print(markdown_table(["scenario", "simulated s", "RTF best (wall)", "RTF median (wall)",
                           "RTF best (CPU)", "CPU us/step (best)", "target"], rows))
     print()

@@ -26,7 +26,7 @@ from drake_dmp.gpr import GprHyperparams
 from drake_dmp.kinematics import SerialChainKinematics
 from drake_dmp.minjerk import minimum_jerk
 from drake_dmp.mpg import MPG
-from drake_dmp.systems.grasp_sequence import GraspSequenceConfig, GraspStage
+from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 from drake_dmp.systems import (PushConfig, SwitchingHandles, add_arm_with_impedance_control, add_switching_primitives,
                                make_simulator, set_arm_state)
 

@@ -52,7 +52,7 @@ class GraspSequenceConfig:
     speed: float = 0.02
     close_duration: float = 0.5
     lift_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.10])
-    lift_duration: float = 1.5
+    lift_duration: float = 1.0
     open_command: float = 0.0
     closed_command: float = 1.0
     period: float = 0.01

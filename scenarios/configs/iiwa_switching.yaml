@@ -24,15 +24,15 @@ quick:
     speed: 0.02
     close_duration: 0.5
     lift_W: [0.0, 0.0, 0.10]
-    lift_duration: 1.5
+    lift_duration: 1.0
   hold_time: 1.0                    # success: lifted >= 5 cm and between both fingers for 1 s
   max_time: 12.0
   processes: 2
   campaign:
     variants: [generalized, single_restart, single_continue, goal_only]
-    cross_side_runs: 8
-    same_side_runs: 3
-    no_push_runs: 2
+    cross_side_runs: 6
+    same_side_runs: 2
+    no_push_runs: 1
     seed: 1
     threshold_margin: 1.5           # every push makes >= 1.5 x the switching threshold at the planned configuration
     cross_side:                     # a guided push: up, across, down on the other side
@@ -51,7 +51,7 @@ quick:
       elevation_deg: [0.0, 30.0]
       up_s: [0.0, 0.0]
       down_s: [0.0, 0.0]
-    demo_replays: 4                 # demonstrations replayed in the contact simulation (all are checked on the geometry)
+    demo_replays: 2                 # demonstrations replayed in the contact simulation (all are checked on the geometry)
 
 full:
   p_WO: [0.55, 0.0, 0.25]

@@ -66,9 +66,9 @@ class CampaignConfig:
     cross-side index whose runs keep their full logs (figures, Meshcat replay)."""
 
     variants: list[str] = _l(*VARIANTS)
-    cross_side_runs: int = 8
-    same_side_runs: int = 3
-    no_push_runs: int = 2
+    cross_side_runs: int = 6
+    same_side_runs: int = 2
+    no_push_runs: int = 1
     seed: int = 1
     start_inset: float = 0.03
     threshold_margin: float = 1.5
@@ -77,7 +77,7 @@ class CampaignConfig:
         force_n=[15.0, 30.0], duration_s=[0.3, 0.6], azimuth_deg=[-45.0, 45.0], elevation_deg=[0.0, 30.0],
         up_s=[0.0, 0.0], down_s=[0.0, 0.0]))
     figure_run: int = 0
-    demo_replays: int = 4  # demonstrations replayed in the contact simulation (the others: geometry check only)
+    demo_replays: int = 2  # demonstrations replayed in the contact simulation (the others: geometry check only)
 
 
 @dataclass

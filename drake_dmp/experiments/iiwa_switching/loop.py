@@ -17,6 +17,10 @@ __all__ = ["RunResult", "SampleTimer", "station_config", "grasp_config", "build_
            "run_jobs"]
 
 
+#: The log period of a run whose logs are not kept (its metrics need the mode, stage and path at 10 ms only).
+_BRIEF_LOG_PERIOD = 0.01
+
+
 class SampleTimer:
     """Wall and CPU time (ns) of every sample of a ``SampledGprQuerySystem`` (``sample_ns``, ``sample_cpu_ns``), wall
     time of its MPG calls (``mpg_ns``): ``analysis.MethodTimer`` on ``_sample``, ``_predict`` (before initializing)."""
@@ -49,11 +53,13 @@ def grasp_config(config: IiwaSwitchingConfig):
     return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)
 
 
-def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized"):
+def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
+                      log_period: float | None = None):
     """(diagram, loop handles, station handles, extra loggers): the grasp station (SAP plant with the arm, gripper,
     table and object; controller and observer on the control plant) under ``builders.add_switching_primitives``
     (``variant``: :data:`~.config.VARIANTS`) with the grasp sequence; the outcome, the object's and the fingers'
-    states and the grip force logged (pictures and replays are made from these logs: :mod:`.render`)."""
+    states and the grip force logged every ``log_period`` (default ``config.log_period``; pictures and replays are
+    made from these logs: :mod:`.render`)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
@@ -64,15 +70,16 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     c, builder = scene.config, DiagramBuilder()
+    log_period = c.log_period if log_period is None else float(log_period)
     station = add_grasp_station(builder, config=station_config(c), q_start=q_start, constant_gains=False)
     loop = add_switching_primitives(
         builder, arm=station.arm, mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO,
         frame_name=robots.IIWA_GRASP_FRAME, initial_query=p_start, q_start=q_start,
         query_period=c.query_period, hysteresis=c.selector_hysteresis, pushes=pushes, variant=variant,
-        grasp_sequence=grasp_config(c), log_period=c.log_period)
+        grasp_sequence=grasp_config(c), log_period=log_period)
     builder.Connect(loop.gripper_command_port, station.gripper_command_input)
     extra = {"outcome": LogVectorOutput(station.outcome_port, builder, station.config.outcome.period),
-             **{name: LogVectorOutput(port, builder, c.log_period) for name, port in (
+             **{name: LogVectorOutput(port, builder, log_period) for name, port in (
                  ("object_state", station.object_state_port), ("gripper_state", station.gripper_state_port),
                  ("grip_force", station.grip_force_port))}}
     return builder.Build(), loop, station, extra
@@ -95,16 +102,18 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     """Builds the closed loop on the station, starts the arm at rest at ``q_start`` (at ``p_start``) and simulates
     until the outcome is decided: the object knocked or touched by an arm link (latched by the outcome monitor: the
     cause cannot change), held lifted for ``hold_time``, the lifted configuration held ``hold_time`` + 0.2 s without
-    success, or ``max_time``. The metrics: :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp``
-    of the monitor's outcome, the run's clocks and the query timing."""
+    success, or ``max_time``. Logs every ``config.log_period`` (every 10 ms without ``keep_logs``). The metrics:
+    :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp`` of the monitor's outcome, the run's
+    clocks and the query timing."""
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator, set_arm_state
     from drake_dmp.systems.grasp_sequence import GraspStage
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
-    diagram, loop, station, extra = build_closed_loop(scene, model, p_start=p_start, q_start=q_start, pushes=pushes,
-                                                      variant=variant)
+    diagram, loop, station, extra = build_closed_loop(
+        scene, model, p_start=p_start, q_start=q_start, pushes=pushes, variant=variant,
+        log_period=c.log_period if keep_logs else _BRIEF_LOG_PERIOD)
     timer = SampleTimer(loop.gpr_query)
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()

@@ -14,7 +14,7 @@ class StationRenderer:
     ``camera_W``) and optionally a Meshcat visualizer; :meth:`image` renders one state, :meth:`replay_html` records
     a whole run."""
 
-    def __init__(self, config, *, width: int = 480, height: int = 360, camera_W=(1.25, -0.55, 0.75),
+    def __init__(self, config, *, width: int = 480, height: int = 360, camera_W=(1.55, -1.05, 1.05),
                  meshcat=None):
         from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                                       MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
@@ -28,13 +28,13 @@ class StationRenderer:
         builder = DiagramBuilder()
         self.station = st = add_grasp_station(builder, config=station_config(config))
         st.scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
-        target = np.asarray(config.p_WO, dtype=float) + [0.0, 0.0, 0.05]
+        target = np.asarray(config.p_WO, dtype=float) + [-0.15, 0.0, 0.15]  # the object and the arm over it
         eye = np.asarray(camera_W, dtype=float)
         z = (target - eye) / np.linalg.norm(target - eye)  # camera +z forward, +x right, +y down
         x = np.cross(z, [0.0, 0.0, 1.0])
         x /= np.linalg.norm(x)
         X_WC = RigidTransform(RotationMatrix(np.column_stack([x, np.cross(z, x), z])), eye)
-        core = RenderCameraCore("vtk", CameraInfo(width, height, np.radians(45.0)), ClippingRange(0.05, 10.0),
+        core = RenderCameraCore("vtk", CameraInfo(width, height, np.radians(50.0)), ClippingRange(0.05, 10.0),
                                 RigidTransform())
         self._camera = builder.AddSystem(RgbdSensor(st.scene_graph.world_frame_id(), X_WC,
                                                     ColorRenderCamera(core, False),
@@ -106,4 +106,9 @@ def key_moments(group: dict) -> list:
     if closing.size:
         out.append(("gripper closes", int(closing[0])))
     out.append(("end", len(t) - 1))
-    return out
+    seen, unique = set(), []
+    for label, k in out:  # a run that ends early: one picture per moment
+        if k not in seen:
+            seen.add(k)
+            unique.append((label, k))
+    return unique
