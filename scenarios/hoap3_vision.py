@@ -49,8 +49,9 @@ def load_config(path: Path | None = None, *, full: bool = False):
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true",
-                        help="the full leave-one-out sweep over N (the quick size takes about 65 s on 2 cores: "
-                             "demonstrations 16 s, leave-one-out 31 s, each behaviour 1-4 s)")
+                        help="the full leave-one-out sweep over N and the rendered 1 cm accuracy map (the quick "
+                             "size takes about 110 s on 2 cores: demonstrations 16 s, leave-one-out 31 s, each "
+                             "behaviour 1-4 s, the rendered camera 36 s, report 14 s)")
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="results directory")
     parser.add_argument("--config", type=Path, default=None,
                         help=f"YAML config (default {DEFAULT_CONFIG.relative_to(_REPO)})")
