@@ -6,7 +6,9 @@ N = 27 by leave-one-out; goal error 7.3 mm. Here (CHEST frame C of :mod:`drake_d
 workspace is scaled by 0.6 (our arm's reach), the demonstrations are synthetic (:mod:`.demos`),
 the vision error a :class:`~drake_dmp.systems.vision.SystematicVisionError`. :data:`BEHAVIOURS`
 (:mod:`.behaviours`): static and moving objects (Fig. 10), the accuracy map, walking towards an
-object outside the workspace, the left arm from the mirrored database, vision faults. :mod:`.loop`
+object outside the workspace, the left arm from the mirrored database, vision faults, and all of it
+again with a rendered stereo camera in the diagram ("camera", 3.2h: :mod:`.camera`, :mod:`.camera_loop`,
+queries of the demonstrations from the camera, a rendered accuracy map, the measured systematic error). :mod:`.loop`
 builds the diagrams with :mod:`drake_dmp.systems.builders`, :mod:`.metrics` computes numbers from
 the logs, :mod:`.report` and :mod:`.figures` read only the result::
 
@@ -31,7 +33,8 @@ from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics
 from drake_dmp.robots import HOAP3_MIRROR as MIRROR
 
 __all__ = ["SECTION", "BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig",
-           "FaultConfig", "SmoothnessLimits", "CameraConfig", "load_config", "config_from_dict", "Setup", "Demo", "prepare", "run", "write_report",
+           "FaultConfig", "SmoothnessLimits", "CameraConfig", "load_config", "config_from_dict", "Setup", "Demo",
+           "prepare", "run", "write_report",
            "make_demonstrations", "training_and_loo", "static_object", "accuracy_map", "moving_object",
            "walk_and_reach", "left_arm", "vision_faults", "simulate_arm", "simulate_walking", "ArmRun", "WalkRun",
            "reach_metrics", "fk_right", "fk_left", "MIRROR", "camera_behaviour"]

@@ -20,7 +20,8 @@ from drake_dmp.mpg import encode_database
 from drake_dmp.robots import HOAP3_MIRROR, hoap3_arm_limits
 from drake_dmp.systems.sources import ObjectMotionConfig
 
-__all__ = ["smoothness_by_design", "training_and_loo", "static_object", "accuracy_map", "moving_object", "walk_and_reach", "left_arm",
+__all__ = ["smoothness_by_design", "training_and_loo", "static_object", "accuracy_map", "moving_object",
+           "walk_and_reach", "left_arm",
            "vision_faults", "log_path"]
 
 

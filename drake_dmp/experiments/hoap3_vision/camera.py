@@ -216,7 +216,8 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
         fr = frame_indices(run.t, period)
         out["walking"] = {**walking_metrics(run, box_lo=s.box_lo, box_hi=s.box_hi, theta_start=s.theta_start),
                           **invalid_bursts(run.valid[fr], run.t[fr]),
-                          "final_vision_error_mm": 1e3 * float(np.linalg.norm(run.p_CO_estimated[-1] - run.p_CO_true[-1])),
+                          "final_vision_error_mm": 1e3 * float(np.linalg.norm(
+                              run.p_CO_estimated[-1] - run.p_CO_true[-1])),
                           "log": log_path("camera_walking")}
         logs["camera_walking"] = run.arrays()
     if "left_arm" in parts:

@@ -273,7 +273,8 @@ def simulate_walking_camera(setup: Setup, model: CameraModel, *, mpg) -> WalkRun
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
     robot.set_state(context, right_arm=setup.theta_start, left_arm=-setup.theta_start)
-    p_CO0 = np.asarray(w.object_W) - np.array([HOAP3_P_WAIST_CHEST[0], 0.0, HOAP3_WAIST_HEIGHT + HOAP3_P_WAIST_CHEST[2]])
+    p_CO0 = np.asarray(w.object_W) - np.array([HOAP3_P_WAIST_CHEST[0], 0.0,
+                                               HOAP3_WAIST_HEIGHT + HOAP3_P_WAIST_CHEST[2]])
     seen0 = model.predicted(p_CO0)
     camera.set_estimate(context, seen0)
     if query_filter is not None:
