@@ -107,10 +107,16 @@ def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(traine
 
 
 def test_a_push_free_run_grasps(result):
+    """With the inexact observer model (link masses +-10 %, the gripper's mass unknown, 0.5 N m torque noise) the
+    switcher never switches without a push (the peak ||tau_ext|| estimate, the lifted object's weight included, stays
+    below the 4 N m release threshold: measured 2.5 N m) and switches on the push (next test)."""
     res = result[0]
+    assert SMALL.station.model_error.link_mass_error == 0.1 and not SMALL.station.model_error.gripper_mass_known
+    assert SMALL.station.torque_noise.std == 0.5
     for variant in ("generalized", "single_restart"):
         r = _record(res, "no_push", variant)
         assert r["cause"] == "success" and not r["triggered"]  # no false switch
+        assert r["peak_tau_ext_nm"] < 4.0
         o = r["outcome"]
         assert o["max_height"] > 0.09 and o["max_held_time"] >= 1.0 - 0.005  # lifted 9.9 cm, held 1 s
         assert o["forbidden_contact"] == 0.0 and o["displacement_before_close"] < 1e-3

@@ -19,6 +19,9 @@ quick:
   region_hi: [0.10, 0.40, 0.10]
   n_basis: [10, 18, 27]             # leave-one-out candidates
   query_period: 0.03                # the paper's 0.03 s
+  station:                          # the controller's and observer's model is not exact:
+    model_error: {link_mass_error: 0.1, gripper_mass_known: false, seed: 0}   # link masses +-10 %, gripper unknown
+    torque_noise: {std: 0.5, seed: 0}                                         # N m on the measured joint torques
   grasp:                            # close at the end of the reach, lift 10 cm, hold
     phase_end: 0.1
     speed: 0.02
@@ -66,6 +69,9 @@ full:
   region_hi: [0.10, 0.40, 0.10]
   n_basis: [6, 10, 14, 18, 22, 27, 34]
   query_period: 0.03
+  station:
+    model_error: {link_mass_error: 0.1, gripper_mass_known: false, seed: 0}
+    torque_noise: {std: 0.5, seed: 0}
   hold_time: 1.0
   max_time: 12.0
   processes: 2

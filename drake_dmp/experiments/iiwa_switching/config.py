@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._validate import check_fields, is_integer
-from drake_dmp.systems.builders.station import GraspStationConfig
+from drake_dmp.systems.builders.station import ControlModelError, GraspStationConfig, TorqueNoiseConfig
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
 __all__ = ["SIDES", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "FAMILY_TITLES", "PushRanges", "CampaignConfig",
@@ -115,7 +115,11 @@ class IiwaSwitchingConfig:
     query_period: float = 0.03
     selector_hysteresis: float = 0.03  # the side changes this far past the object's x-z plane
     query_margin: float = 0.05  # queries are clamped to the side's region grown by this
-    station: GraspStationConfig = field(default_factory=GraspStationConfig)  # (its object and table: from above)
+    # The station (its object and table: from above); the controller's and observer's model is not exact: link
+    # masses off by up to 10 %, the gripper's mass unknown, 0.5 N m of joint-torque noise.
+    station: GraspStationConfig = field(default_factory=lambda: GraspStationConfig(
+        model_error=ControlModelError(link_mass_error=0.1, gripper_mass_known=False, seed=0),
+        torque_noise=TorqueNoiseConfig(std=0.5, seed=0)))
     grasp: GraspSequenceConfig = field(default_factory=GraspSequenceConfig)  # close at the end of the reach, lift
     hold_time: float = 1.0  # success: lifted >= 5 cm and between the fingers this long (the outcome monitor)
     max_time: float = 12.0  # a run without an outcome by then: timeout

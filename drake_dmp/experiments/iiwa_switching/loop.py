@@ -98,11 +98,13 @@ class RunResult:
 
 
 def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
-             name: str = "", max_time: float | None = None, keep_logs: bool = True) -> RunResult:
+             name: str = "", max_time: float | None = None, keep_logs: bool = True,
+             noise_seed: int | None = None) -> RunResult:
     """Builds the closed loop on the station, starts the arm at rest at ``q_start`` (at ``p_start``) and simulates
     until the outcome is decided: the object knocked or touched by an arm link (latched by the outcome monitor: the
     cause cannot change), held lifted for ``hold_time``, the lifted configuration held ``hold_time`` + 0.2 s without
-    success, or ``max_time``. Logs every ``config.log_period`` (every 10 ms without ``keep_logs``). The metrics:
+    success, or ``max_time``. Logs every ``config.log_period`` (every 10 ms without ``keep_logs``); ``noise_seed``:
+    of the station's torque noise (default its config's). The metrics:
     :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp`` of the monitor's outcome, the run's
     clocks and the query timing."""
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
@@ -118,7 +120,7 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
     set_arm_state(loop.arm, context, q=q_start)
-    station.seed_noise(context)
+    station.seed_noise(context, seed=noise_seed)  # the torque noise's seed (default the station config's)
     monitor_context = station.monitor.GetMyContextFromRoot(context)
     sequencer_context = loop.sequencer.GetMyContextFromRoot(context)
     outcome_config = station.config.outcome
@@ -176,7 +178,16 @@ def _batch_job(spec: dict, seed: int):
         return replay_demonstration(scene, spec["side"], spec["index"])
     run = sample_run(scene, model, spec["family"], spec["index"], switcher=default_iiwa_switcher_config())
     return simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
-                    variant=spec["variant"], name=f"{spec['family']} {spec['index']}", keep_logs=spec["keep_logs"])
+                    variant=spec["variant"], name=f"{spec['family']} {spec['index']}", keep_logs=spec["keep_logs"],
+                    noise_seed=noise_seed(scene.config, spec["family"], spec["index"]))
+
+
+def noise_seed(config: IiwaSwitchingConfig, family: str, index: int) -> int:
+    """The torque noise's seed of run (family, index): the same for every variant, different per run."""
+    from drake_dmp.experiments.iiwa_switching.campaign import FAMILY_CODES
+
+    return int(np.random.SeedSequence([config.station.torque_noise.seed, config.campaign.seed, FAMILY_CODES[family],
+                                       index]).generate_state(1)[0] % (2 ** 31))
 
 
 def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processes: int | None = None,
