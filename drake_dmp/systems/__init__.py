@@ -31,6 +31,7 @@ from drake_dmp.systems.control import (
     VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
+from drake_dmp.systems.grasp_sequence import GraspSequenceConfig, GraspSequencer, GraspStage, add_grasp_sequencer
 from drake_dmp.systems.impedance import CppImpedanceController
 from drake_dmp.systems.gains import ROBOTS, JointGains, default_joint_gains, user_arm_gains
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
@@ -71,6 +72,7 @@ __all__ = [
     # The grasp station (issue 12).
     "ControlModelError", "CppImpedanceController", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
     "ObjectConfig", "TableConfig", "TorqueNoiseConfig", "add_grasp_station",
+    "GraspSequenceConfig", "GraspSequencer", "GraspStage", "add_grasp_sequencer",
     # The iiwa LCM interface (issue 17).
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",
     "StatusWatchdog", "add_iiwa_controller_lcm", "add_iiwa_lcm_loop", "add_iiwa_station_lcm",
