@@ -19,7 +19,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, InputPortIndex, LeafSystem
 
 from drake_dmp.kinematics import IKError, solve_position_ik
 from drake_dmp.minjerk import minimum_jerk
@@ -95,6 +96,7 @@ class GraspSequencer(PortAccessors, LeafSystem):
         - a_desired
         - gripper_command
         - stage
+        - <span style="color:gray">reference_selector</span>
 
     Inputs: the DMP's references ``q_dmp``, ``v_dmp``, ``a_dmp`` (n; ``a_dmp`` optional, unconnected = 0), its
     ``phase`` (1), the grasp point's velocity ``v_WE`` (3, m/s) and the stiffness ``mode`` (1, 0 HIGH / 1 LOW).
@@ -104,7 +106,11 @@ class GraspSequencer(PortAccessors, LeafSystem):
     restarted by a stiffness switch, e.g. from the squeeze's torques, does not move the closing hand); q(t), v(t),
     a(t) of the minimum-jerk move from q_lift_start to q_lift_end while LIFTING; q_lift_end and zeros while
     HOLDING. ``gripper_command`` (1): ``open_command`` while REACH, else ``closed_command``.
-    ``stage`` (1): the :class:`GraspStage`.
+    ``stage`` (1): the :class:`GraspStage`. ``reference_selector`` (abstract ``InputPortIndex``, only with
+    ``selector_indices`` = (i_dmp, i_sequence)): i_dmp while REACH, i_sequence after -- the selector of Drake
+    ``PortSwitch``es that pass the DMP's references to the controller in C++ while reaching (the reference outputs
+    here are then evaluated only after the gripper closes, and by loggers; it changes only with the stage, so it is
+    computed once per stage).
 
     Discrete state (one vector, 2 + 2n): [stage, t_stage (s, when the stage began; NaN at REACH),
     q_lift_start (n; NaN until the gripper closes), q_lift_end (n; NaN until the lift starts)]. A periodic update
@@ -122,7 +128,7 @@ class GraspSequencer(PortAccessors, LeafSystem):
     them), the stored lift after.
     """
 
-    def __init__(self, *, kin, config: GraspSequenceConfig | None = None, fixed_joints=()):
+    def __init__(self, *, kin, config: GraspSequenceConfig | None = None, fixed_joints=(), selector_indices=None):
         super().__init__()
         config = dataclasses.replace(config) if config is not None else GraspSequenceConfig()
         config.validate()
@@ -150,6 +156,12 @@ class GraspSequencer(PortAccessors, LeafSystem):
         self.DeclareVectorOutputPort("gripper_command", 1, self._calc_gripper, prerequisites_of_calc={self.xd_ticket()})
         self.DeclareVectorOutputPort("stage", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd)[0]),
                                      prerequisites_of_calc={self.xd_ticket()})
+        if selector_indices is not None:
+            reach, sequence = (InputPortIndex(int(i)) for i in selector_indices)
+            self.DeclareAbstractOutputPort(
+                "reference_selector", lambda: AbstractValue.Make(InputPortIndex(0)),
+                lambda c, o: o.set_value(reach if c.get_discrete_state(self._xd)[0] == GraspStage.REACH else sequence),
+                prerequisites_of_calc={self.xd_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=config.period, offset_sec=0.0, update=self._update)
 
     @property

@@ -67,42 +67,57 @@ class GraspingSwitchingHandles(SwitchingHandles):
 
 
 def sequencer_arm(builder, *, arm, kin, config: GraspSequenceConfig, fixed_joints) -> tuple:
-    """Adds a :class:`GraspSequencer` ("grasp_sequencer") feeding ``arm``'s controller; returns the arm as the DMP
-    chain must see it (a copy of the ArmHandles whose controller is the sequencer's reference inputs: the chain's
-    references go through it) and the sequencer."""
-    sequencer = builder.AddNamedSystem("grasp_sequencer", GraspSequencer(kin=kin, config=config,
-                                                                         fixed_joints=fixed_joints))
-    controller = arm.controller
-    for port in ("q_desired", "v_desired", "a_desired"):
-        if controller.HasInputPort(port):
-            builder.Connect(sequencer.GetOutputPort(port), controller.GetInputPort(port))
-    return dataclasses.replace(arm, controller=_ReferenceInputs(sequencer)), sequencer
+    """Adds a :class:`GraspSequencer` ("grasp_sequencer") and, per reference input of ``arm``'s controller
+    (``q_desired``, ``v_desired``, [``a_desired``]), a Drake ``PortSwitch`` ("<name>_switch") between the DMP's
+    reference (its input "dmp") and the sequencer's (its input "sequencer"), selected by the sequencer's
+    ``reference_selector``: while reaching the DMP drives the controller through C++ only. Returns the arm as the
+    DMP chain must see it (a copy of the ArmHandles whose controller is the switches' "dmp" inputs) and the
+    sequencer."""
+    from pydrake.systems.primitives import PortSwitch
+
+    controller, n = arm.controller, arm.num_joints
+    names = [port for port in ("q_desired", "v_desired", "a_desired") if controller.HasInputPort(port)]
+    switches = {}
+    for port in names:
+        switch = builder.AddNamedSystem(f"{port}_switch", PortSwitch(n))
+        switches[port] = (switch, switch.DeclareInputPort("dmp"), switch.DeclareInputPort("sequencer"))
+    _, dmp_in, sequence_in = switches[names[0]]
+    sequencer = builder.AddNamedSystem("grasp_sequencer", GraspSequencer(
+        kin=kin, config=config, fixed_joints=fixed_joints,
+        selector_indices=(dmp_in.get_index(), sequence_in.get_index())))
+    for port, (switch, _, sequence_in) in switches.items():
+        builder.Connect(sequencer.GetOutputPort("reference_selector"), switch.get_port_selector_input_port())
+        builder.Connect(sequencer.GetOutputPort(port), sequence_in)
+        builder.Connect(switch.get_output_port(), controller.GetInputPort(port))
+    inputs = {port: dmp_in for port, (_, dmp_in, _) in switches.items()}
+    return dataclasses.replace(arm, controller=_ReferenceInputs(inputs)), sequencer
 
 
 class _ReferenceInputs:
-    """The sequencer seen as a controller by ``add_dmp_chain``: its ``q_dmp``, ``v_dmp``, ``a_dmp`` inputs under the
-    controller's names ``q_desired``, ``v_desired``, ``a_desired``."""
+    """The switches' "dmp" inputs seen as a controller by ``add_dmp_chain`` (under the controller's port names)."""
 
-    _NAMES = {"q_desired": "q_dmp", "v_desired": "v_dmp", "a_desired": "a_dmp"}
-
-    def __init__(self, sequencer):
-        self._sequencer = sequencer
+    def __init__(self, inputs: dict):
+        self._inputs = inputs
 
     def HasInputPort(self, name):
-        return name in self._NAMES
+        return name in self._inputs
 
     def GetInputPort(self, name):
-        return self._sequencer.GetInputPort(self._NAMES[name])
+        return self._inputs[name]
 
 
 def add_grasp_sequence_between(builder, *, sequencer, dmp, point, mode_port) -> dict:
-    """Connects the sequencer's decision inputs: the DMP's ``phase``, the grasp point's ``v_WE``, the ``mode``;
-    returns the sequencer's signals to log: ``gripper_command``, ``stage`` and ``q_command`` (its ``q_desired``)."""
-    builder.Connect(dmp.GetOutputPort("phase"), sequencer.GetInputPort("phase"))
+    """Connects the sequencer's inputs: the DMP's references (``q_dmp``, ``v_dmp``, ``a_dmp``: it holds q at the
+    close, and passes them on when evaluated while reaching), ``phase``, the grasp point's ``v_WE``, the ``mode``;
+    returns the sequencer's signals to log: ``gripper_command``, ``stage`` and ``q_command`` (the controller's
+    q_desired: the q switch's output)."""
+    for name, port in (("q_dmp", "y_desired"), ("v_dmp", "yd_desired"), ("a_dmp", "ydd_desired"), ("phase", "phase")):
+        builder.Connect(dmp.GetOutputPort(port), sequencer.GetInputPort(name))
     builder.Connect(point.GetOutputPort("v_WE"), sequencer.GetInputPort("v_WE"))
     builder.Connect(mode_port, sequencer.GetInputPort("mode"))
+    q_switch = builder.GetSubsystemByName("q_desired_switch")
     return {"gripper_command": sequencer.GetOutputPort("gripper_command"), "stage": sequencer.GetOutputPort("stage"),
-            "q_command": sequencer.GetOutputPort("q_desired")}
+            "q_command": q_switch.get_output_port()}
 
 
 def fixed_joints_of(kin, q) -> np.ndarray:
