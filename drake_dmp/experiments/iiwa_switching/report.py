@@ -18,17 +18,21 @@ CLAIM_SUCCESS_RATE = 0.95
 #: What made the single-DMP baselines fail (measured while building the scene, 2 x 24 demonstrations, N = 10, the
 #: same campaign seeds; see the note in the report).
 SCENE_HISTORY = (
-    "**What made the difference (the scene).** With the first scene (starts 15-35 cm above the object's centre, the "
-    "side waypoints 15 cm above it, one straight push across) the restarted single DMP grasped after 4 of 4 and 6 of "
-    "6 cross-side pushes (waypoints lowered to the object's height): a restarted joint-space DMP first returns to its "
-    "own start along roughly the chord from where it was released, and after a straight push that chord is the push's "
-    "own path reversed, which had cleared the object (measured clearance of the gripper on the way back 1.4-6 cm). "
-    "What made it fail: (1) pushes as a person guides a hand over an obstacle -- up, across, down on the other side "
-    "(three overlapping legs of one force) -- so the chord back to the old start cuts the corner through the object; "
-    "(2) starts beside the object at its height (0-10 cm above its centre) and side waypoints at its height, so "
-    "that the chord runs low. With both, the restarted single DMP failed 5 of 5 pushes that the paper's scheme "
-    "grasped 5 of 5 (before the campaign below). A down leg that was too long made the pushes themselves hit the "
-    "object with the forearm (all variants: 'collided' before any release), one too short left the chord above it.")
+    "**What made the difference (the scene).** Measured while building the scene (2 x 24 demonstrations, N = 10, "
+    "the campaign's seeds, the paper's scheme against the restarted single DMP on the first cross-side pushes): with "
+    "the first scene (starts 15-35 cm above the object's centre, side waypoints 15 cm above it, one straight push "
+    "across) the single DMP grasped after 2 of 2 pushes, with the waypoints lowered to the object's height after 4 "
+    "of 4, with starts beside a taller object and steeper pushes after 4 of 4, with starts in front of the object "
+    "after 6 of 6 and 5 of 6. A restarted joint-space DMP first returns to its own start along roughly the chord from "
+    "where it is released, and after a straight push that chord is the push's own path reversed, which had cleared "
+    "the object (the gripper passed it at 1.4-6 cm on the way back). What made it fail: (1) pushes as a person "
+    "guides a hand over an obstacle -- up, across, then down on the other side (three overlapping legs of one "
+    "force) -- so that the chord back cuts the corner through the object; (2) starts beside the object at its "
+    "height (0-10 cm above its centre) and side waypoints at its height, so that the chord runs low. With both (the "
+    "config here) the single DMP failed 8 of 12 pushes that the paper's scheme grasped 12 of 12. The down leg's "
+    "length matters: 0.35-0.5 s left the chord above the object more often (the single DMP failed 5 of 12), "
+    "0.45-0.6 s made one push in 8 hit the object with the forearm for every variant (pushed down onto it), and "
+    "with too short an up leg 4 of 8 pushes hit it on the way across.")
 
 
 def _fmt(x, digits=2, scale=1.0):
@@ -184,7 +188,8 @@ def _claim(camp, variants) -> list:
                     + (": most, as the paper's argument says" if most else ": not most") + ".")
         if v == "single_continue" and e["n_crossed"] < e["n_triggered"] / 2:
             said.append(f"The continued single DMP was pushed across in only {e['n_crossed']} of "
-                        f"{e['n_triggered']} runs: its plan runs on while the arm is compliant and pulls it back.")
+                        f"{e['n_triggered']} runs: its plan runs on while the arm is pushed and pulls the hand back "
+                        "towards its own grasp, so the push's way down ends on the object.")
     return said
 
 
