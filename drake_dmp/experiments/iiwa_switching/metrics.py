@@ -17,7 +17,7 @@ _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in qu
 
 def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int) -> dict:
     """The numbers of one run. ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
-    ``primitive``, ``active``, ``tau_external``, ``stage``; ``outcome``: the monitor's final vector as a dict
+    ``primitive``, ``active``, ``tau_external``, ``stage``, ``force_W``; ``outcome``: the monitor's final vector as a dict
     (``grasp_outcome.outcome_dict``); ``cause``: ``classify_grasp`` of it."""
     c = config
     t, mode = logs["mode"][0], logs["mode"][1][0]
@@ -33,8 +33,14 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     stages = switch_times(t, stage)
     t_close = next((tt for tt, _, v in stages if v == 1.0), float("nan"))
     primitive, active = logs["primitive"][1][0], logs["active"][1][0]
+    # Triggered: switched to LOW while pushed (up to 0.1 s after the push; not by a contact before it). Without a
+    # push any switch counts (a false switch of the observer, or a collision's torque).
+    pushed = np.flatnonzero(np.linalg.norm(logs["force_W"][1], axis=0) > 0.0)
+    window = (logs["force_W"][0][pushed[0]], logs["force_W"][0][pushed[-1]] + 0.1) if pushed.size else None
+    triggered = bool(lows) if window is None else any(window[0] <= tt <= window[1] for tt in lows)
     return {
-        "cause": cause, "success": cause == "success", "triggered": bool(lows), "n_perturbations": len(lows),
+        "cause": cause, "success": cause == "success", "triggered": triggered, "n_perturbations": len(lows),
+        "switched_before_push": bool(window is not None and any(tt < window[0] for tt in lows)),
         "t_low": lows, "t_release": releases, "crossed": crossed, "start_side": int(start_side),
         "mode_sequence": [float(mode[0])] + [v for _, _, v in changes],
         "final_active": int(active[-1]), "primitive_switches": int(np.count_nonzero(np.diff(primitive))),

@@ -155,8 +155,10 @@ def _campaign(report, c, numbers, logs, variants) -> None:
                          f"{e['n_success']} / {e['n_triggered'] if family != 'no_push' else e['n_runs']} "
                          f"({_pct(e['success_rate'])})", _causes(e["failure_causes"])
                          + (f"; untriggered: {_causes(e['untriggered_causes'])}" if e["untriggered_causes"] else "")])
-    report.add_text("**Outcomes** (success among the runs whose push crossed the threshold; without a push among all "
-                    "runs, and 'triggered' counts false switches):\n\n" + _table(header, rows))
+    report.add_text("**Outcomes** (success among the runs whose push crossed the threshold, i.e. switched to LOW while "
+                    "pushed; a run that hit the object before its push started and so switched then is not triggered, "
+                    "its cause is under 'untriggered'. Without a push: among all runs, and 'triggered' counts any "
+                    "switch: a false one of the observer, or a collision's torque):\n\n" + _table(header, rows))
     report.add_figure("fig_iiwa_campaign", figure_campaign(numbers, variants), caption=(
         "The campaign per kind of run and variant: runs by outcome (green success; red knocked: the object moved or "
         "tipped before the fingers closed; purple collided: an arm link touched it; orange missed; grey timeout), "
