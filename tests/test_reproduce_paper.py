@@ -36,14 +36,12 @@ behaviours: [static]
 """
 
 
-# Section 3.3 at a tiny size (2 x 24 demonstrations), the no-push scenario in this process.
+# Section 3.3 at a tiny size (2 x 24 demonstrations), one push-free run of the paper's scheme in this process.
 TINY_SWITCHING_YAML = """
 grid_shape: [2, 4, 3]
 n_basis: [10]
-scenarios: [no_push]
-baseline: false
-batch_runs: 1
 processes: 0
+campaign: {variants: [generalized], cross_side_runs: 0, same_side_runs: 0, no_push_runs: 1, demo_replays: 0}
 """
 
 
