@@ -145,7 +145,8 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)  # the grasp point, recomputed
     outcome = station.outcome_port.Eval(monitor_context)
     cause = classify_grasp(outcome, config=outcome_config)
-    metrics = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)))
+    metrics = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
+                          pushes=list(pushes))
     timing = np.asarray(timer.sample_ns, dtype=float)
     sim_time, wall, cpu = float(context.get_time()), advanced.wall_seconds, advanced.cpu_seconds
     metrics.update({

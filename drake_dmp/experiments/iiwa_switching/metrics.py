@@ -15,10 +15,13 @@ __all__ = ["run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_l
 _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in query_loop_us
 
 
-def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int) -> dict:
+def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int,
+                pushes=None) -> dict:
     """The numbers of one run. ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
     ``primitive``, ``active``, ``tau_external``, ``stage``, ``force_W``; ``outcome``: the monitor's final vector as a dict
-    (``grasp_outcome.outcome_dict``); ``cause``: ``classify_grasp`` of it."""
+    (``grasp_outcome.outcome_dict``); ``cause``: ``classify_grasp`` of it; ``pushes``: the run's PushConfigs (their
+    window decides "triggered"; None: the window of the logged force, which a run that ended before its push has
+    not)."""
     c = config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
@@ -35,8 +38,12 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     primitive, active = logs["primitive"][1][0], logs["active"][1][0]
     # Triggered: switched to LOW while pushed (up to 0.1 s after the push; not by a contact before it). Without a
     # push any switch counts (a false switch of the observer, or a collision's torque).
-    pushed = np.flatnonzero(np.linalg.norm(logs["force_W"][1], axis=0) > 0.0)
-    window = (logs["force_W"][0][pushed[0]], logs["force_W"][0][pushed[-1]] + 0.1) if pushed.size else None
+    if pushes is not None:
+        window = ((min(p.t_start for p in pushes), max(p.t_start + p.duration for p in pushes) + 0.1)
+                  if len(pushes) else None)
+    else:
+        pushed = np.flatnonzero(np.linalg.norm(logs["force_W"][1], axis=0) > 0.0)
+        window = (logs["force_W"][0][pushed[0]], logs["force_W"][0][pushed[-1]] + 0.1) if pushed.size else None
     triggered = bool(lows) if window is None else any(window[0] <= tt <= window[1] for tt in lows)
     return {
         "cause": cause, "success": cause == "success", "triggered": triggered, "n_perturbations": len(lows),
