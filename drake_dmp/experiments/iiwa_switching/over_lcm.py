@@ -63,10 +63,12 @@ def grasp_error(scene: Scene, logs: dict) -> float:
 
 def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
                       lcm_url: str = "memq://", lcm_config=None, max_time: float | None = None,
-                      status_drop=()) -> dict:
-    """One run of :func:`.loop.simulate`'s kind through the two LCM halves; returns its numbers (the keys of
-    :func:`~.metrics.run_metrics` computed from the controller's and the station's logs, plus ``grasp_error_m``,
-    ``cpu_s``, ``sim_time_s``, ``holds``) and, under ``"logs"``, the logs (name -> (t, data))."""
+                      status_drop=(), noise_seed: int | None = None) -> dict:
+    """One run of :func:`.loop.simulate`'s kind through the two LCM halves, ended by the same rule; returns its
+    numbers (the keys of :func:`~.metrics.run_metrics` computed from the controller's and the station's logs, the
+    run's pushes deciding "triggered", plus ``grasp_error_m``, ``cpu_s``, ``wall_s``, ``sim_time_s``, ``holds``) and,
+    under ``"logs"``, the logs (name -> (t, data)). ``noise_seed``: of the station's torque noise (default its
+    config's), as :func:`.loop.simulate`'s: the same seed gives the same noise samples in both."""
     from pydrake.lcm import DrakeLcm
 
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
@@ -82,8 +84,13 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
                                       pushes=pushes, variant=variant, lcm_config=lcm_config, status_drop=status_drop)
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
-    handles.prime(context)
+    handles.prime(context)  # seeds the noise with the config's seed and publishes the status at t = 0
     grasp = handles.station.grasp_station
+    if noise_seed is not None:  # another seed: the first status again, with this seed's noise
+        grasp.seed_noise(context, seed=noise_seed)
+        publisher = handles.station.status_publisher
+        publisher.ForcedPublish(publisher.GetMyContextFromRoot(context))
+        handles.station.lcm_interface.HandleSubscriptions(0)
     monitor_context = grasp.monitor.GetMyContextFromRoot(context)
     sequencer = handles.controller.sequencer
     sequencer_context = sequencer.GetMyContextFromRoot(context)
@@ -112,7 +119,8 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)
     outcome = grasp.outcome_port.Eval(monitor_context)
     cause = classify_grasp(outcome, config=outcome_config)
-    numbers = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)))
+    numbers = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
+                          pushes=list(pushes))
     hold = logs["hold"][1][0]
     numbers.update(grasp_error_m=grasp_error(scene, logs), cpu_s=advanced.cpu_seconds, wall_s=advanced.wall_seconds,
                    sim_time_s=float(context.get_time()), holds=int(np.count_nonzero(np.diff(hold) > 0.5)),
@@ -121,27 +129,32 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
 
 
 #: The numbers :func:`compare_over_lcm` puts side by side.
-COMPARED = ("cause", "t_low", "t_release", "primitive_switches", "t_close", "grasp_error_m", "cpu_s")
+COMPARED = ("cause", "triggered", "t_low", "t_release", "primitive_switches", "start_side", "final_active", "t_close",
+            "grasp_error_m", "peak_tau_ext_nm", "outcome", "sim_time_s", "cpu_s")
 
 
 def compare_over_lcm(scene: Scene, model: Model, *, families=("no_push", "cross_side"), index: int = 0,
                      variant: str = "generalized", lcm_url: str = "memq://", lcm_config=None,
                      progress: Callable[[str], None] = print) -> list[dict]:
     """Run ``index`` of each campaign family (``campaign.sample_run``: its start and push) directly
-    (:func:`.loop.simulate`) and through the LCM halves (:func:`simulate_over_lcm`); returns one row per family:
-    ``{"family", "direct": {...}, "lcm": {...}}`` with the :data:`COMPARED` numbers, and prints them."""
+    (:func:`.loop.simulate`) and through the LCM halves (:func:`simulate_over_lcm`), both with the campaign's torque
+    noise seed of that run (``loop.noise_seed``); returns one row per family: ``{"family", "index", "variant",
+    "direct": {...}, "lcm": {...}}`` with the :data:`COMPARED` numbers (``lcm`` also ``holds``: the watchdog's holds),
+    and prints them."""
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
+    from drake_dmp.experiments.iiwa_switching.loop import noise_seed
     from drake_dmp.robots import default_iiwa_switcher_config
 
     rows = []
     for family in families:
         run = sample_run(scene, model, family, index, switcher=default_iiwa_switcher_config())
+        seed = noise_seed(scene.config, family, index)
         direct = simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes, variant=variant,
-                          name=f"{family} {index}")
+                          name=f"{family} {index}", noise_seed=seed)
         numbers = dict(direct.metrics)
         numbers["grasp_error_m"] = grasp_error(scene, direct.logs)
         over = simulate_over_lcm(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
-                                 variant=variant, lcm_url=lcm_url, lcm_config=lcm_config)
+                                 variant=variant, lcm_url=lcm_url, lcm_config=lcm_config, noise_seed=seed)
         row = {"family": family, "index": index, "variant": variant,
                "direct": {k: numbers.get(k) for k in COMPARED}, "lcm": {k: over.get(k) for k in COMPARED}}
         row["lcm"]["holds"] = over["holds"]
