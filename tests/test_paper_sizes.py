@@ -3,7 +3,7 @@
 Each test runs one experiment package at its quick size through
 ``drake_dmp.experiments.<name>.run(load_config())`` -- Sec. 3.1 at the paper's own size (75 reaches
 on the 3 cm grid, the goal accuracy on the 1 cm grid) and its Drake run, Sec. 3.2 with the 140
-demonstrations, the Sec. 3.3 campaign of 12 randomized pushes -- writes its report section into a
+demonstrations and the rendered camera, the Sec. 3.3 grasp campaign of four variants -- writes its report section into a
 temporary :class:`~drake_dmp.report.Report` (the path of ``scenarios/reproduce_paper.py``), and
 checks the numbers of the README's headline table against the committed
 ``docs/results/summary.json`` (``["results"][key]``): within 10 %, counts and choices (N chosen,
@@ -137,26 +137,26 @@ def test_3_2_with_140_demonstrations(committed, tmp_path):
     h.exact("3.2g", "faults", "frames_dropped")
     h.exact("3.2g", "faults", "frames_rejected")
     h.close("3.2g", "faults", "final_error_mm")
+    for case in ("learned", "not_learned", "recalibrated", "gpr_alone"):  # the rendered stereo camera
+        h.close("3.2", "camera", "accuracy_mm", case)
+    for stat in ("mean", "max"):
+        h.close("3.2", "camera", "systematic_error_mm", stat)
     h.check()
 
 
 def test_3_3_campaign(committed, tmp_path):
-    """README: pushed across to the other side, the other primitive, then the grasp (right ->
-    left); 12 of 12 grasped under randomized pushes, median grasp error 0.45 mm, release to grasp
-    2.64 s (median); N = 10 by leave-one-out; a single DMP instead crosses back and ends 170 mm
-    from the other side's demonstrations (MPG: 17 mm)."""
+    """README: the grasp campaign on the grasp station (the object in the plant): per variant
+    (the paper's scheme, the restarted and the continued single DMP, the goal-only DMP) the runs,
+    the pushes that crossed the switching threshold and the successes among them, cross-side,
+    same-side and push-free, and the failure causes; N by leave-one-out; every demonstration
+    clear of the object."""
     from drake_dmp.experiments import iiwa_switching as isw
 
     result = isw.run(isw.load_config())
     h = Headline(_report_results(tmp_path, isw, result), committed)
     h.exact("3.3", "loo", "chosen_n_basis")
-    for name in ("grasped", "start_side", "final_primitive", "primitive_switches"):
-        h.exact("3.3", "scenarios", "cross_side", name)
-    h.close("3.3", "scenarios", "cross_side", "deviation_from_release_side_demos_m")
-    h.exact("3.3", "baseline", "cross_side", "single_restart", "crossed_object_after_release")
-    h.close("3.3", "baseline", "cross_side", "single_restart", "deviation_from_release_side_demos_m")
-    for name in ("runs", "grasped", "primitive_switched"):
-        h.exact("3.3", "batch", name)
-    h.close("3.3", "batch", "grasp_error_mm", "median")
-    h.close("3.3", "batch", "release_to_grasp_s", "median")
+    for variant in ("generalized", "single_restart", "single_continue", "goal_only"):
+        for family in ((), ("same_side",), ("no_push",)):
+            for name in ("n_runs", "n_triggered", "n_success", "failure_causes"):
+                h.exact("3.3", "campaign", variant, *family, name)
     h.check()
