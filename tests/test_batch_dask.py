@@ -307,28 +307,36 @@ def test_no_scheduler_at_the_address_is_an_oserror():
 
 @pytest.mark.slow
 def test_the_3_3_quick_campaign_is_the_same_through_dask_and_the_local_pool(client):
-    """The acceptance of issue 16: a few random pushes of the Sec. 3.3 quick config, trained
-    once here, through Dask and through the local pool: the same runs, metric for metric
-    (all but the run's own timings: wall and CPU seconds, real-time factors, the GPR query
-    times), and the same number of GPR queries."""
-    from drake_dmp.experiments.iiwa_switching import job_specs, load_config, run_jobs, train
+    """The acceptance of issue 16: the first campaign runs of the Sec. 3.3 quick config (the
+    cross-side run 0, a guided push, under each of the 4 variants, on the grasp station; their
+    logs kept), trained once here, through Dask and through the local pool: the same runs
+    (RunResult), metric for metric (all but the run's own timings: wall and CPU seconds,
+    real-time factors, the GPR query times; the outcome monitor's vector and the cause
+    included), log for log, and the same number of GPR queries."""
+    from drake_dmp.experiments.iiwa_switching import campaign_specs, load_config, run_jobs, train
 
     config = load_config()
     training = train(config)
-    specs = [s for s in job_specs(config) if s["kind"] == "random"][:4]
-    assert len(specs) == 4
+    specs = campaign_specs(config)[:4]
+    assert [(s["kind"], s["family"], s["index"], s["keep_logs"]) for s in specs] == [
+        ("campaign", "cross_side", 0, True)] * 4
+    assert sorted(s["variant"] for s in specs) == sorted(config.campaign.variants)
     local = run_jobs(config, training.model, specs, processes=2, progress=False)
     on_dask = run_jobs(config, training.model, specs, client=client, progress=False)
     assert local.n_ok == on_dask.n_ok == 4, local.error_summary() + on_dask.error_summary()
-    for a, b in zip(local.values, on_dask.values):
-        assert a.name == b.name
+    assert on_dask.engine == "dask" and local.engine == "local"
+    for spec, a, b in zip(specs, local.values, on_dask.values):
+        assert a.name == b.name == "cross_side 0" and a.variant == b.variant == spec["variant"]
         np.testing.assert_array_equal(a.p_start, b.p_start)
+        assert a.pushes == b.pushes and len(a.pushes) == 3  # up, across, down
         assert a.metrics.keys() == b.metrics.keys()
         timings = {k for k in a.metrics if k in TIMING_METRICS}
         assert timings == TIMING_METRICS  # the names excluded exist (else update them here)
         assert len(a.metrics) > len(timings) + 10
         np.testing.assert_equal({k: v for k, v in a.metrics.items() if k not in timings},
                                 {k: v for k, v in b.metrics.items() if k not in timings})
+        assert a.metrics["query_samples"] == b.metrics["query_samples"] > 0
+        assert a.logs.keys() == b.logs.keys() and {"state", "outcome", "object_state"} <= set(a.logs)
         for group in a.logs:
             for x, y in zip(a.logs[group], b.logs[group]):
                 np.testing.assert_array_equal(x, y)
