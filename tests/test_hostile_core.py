@@ -169,6 +169,17 @@ def _entries(tmp: Path):
                                     {"q": "query"}, {"q": {"mat33"}}),
         "MPG.save": (lambda **k: D("mpg").save(**k), dict(path=lambda: tmp / "m.npz"), {}, {"path": {"str"}}),
         "MPG.load": (dd.MPG.load, dict(path=lambda: D("mpg").save(tmp / "m.npz")), {}, {}),
+        "GoalOnlyMPG": (mpg.GoalOnlyMPG, dict(mpg=lambda: D("mpg")), {}, {}),
+        "GoalOnlyMPG.query": (lambda **k: mpg.GoalOnlyMPG(D("mpg")).query(**k),
+                              dict(q=lambda: D("queries")[0], return_var=False), {"q": "query"},
+                              {"return_var": {"bool"}}),
+        "GoalOnlyMPG.query_vector": (lambda **k: mpg.GoalOnlyMPG(D("mpg")).query_vector(**k),
+                                     dict(q=lambda: D("queries")[0]), {"q": "query"}, {"q": {"mat33"}}),
+        "GoalOnlyMPG.query_vector_with_variance": (
+            lambda **k: mpg.GoalOnlyMPG(D("mpg")).query_vector_with_variance(**k), dict(q=lambda: D("queries")[0]),
+            {"q": "query"}, {"q": {"mat33"}}),
+        "GoalOnlyMPG.query_batch": (lambda **k: mpg.GoalOnlyMPG(D("mpg")).query_batch(**k),
+                                    dict(Q=lambda: D("queries")[:2]), {"Q": "quer"}, {"Q": {"mat33"}}),
         "default_influence_radius": (rtg.default_influence_radius, dict(queries=lambda: D("queries")), {}, {}),
         "RTG.fit": (dd.RTG.fit, dict(db=lambda: D("db"), n_basis=6, config=cfg, influence_radius=None,
                                      solver="lstsq", hyperparams=None, n_restarts=0, seed=0,
@@ -362,8 +373,10 @@ def test_the_matrix_covers_every_public_function_and_method():
                             and f"{public}.{method}" not in covered):
                         missing.append(f"{public}.{method}")
     # Not in the matrix: dmp_time_derivatives is the unchecked inner-loop kernel (documented);
-    # LooResult, ParamsVariance, Section, ComparisonRow are result records built by the code.
-    assert set(missing) <= {"dmp_time_derivatives", "LooResult", "ParamsVariance", "Section", "ComparisonRow"}, missing
+    # LooResult, ParamsVariance, Section, ComparisonRow are result records built by the code;
+    # GoalOnlyMPG.save always refuses (test_goal_only_mpg_refuses_to_save below).
+    assert set(missing) <= {"dmp_time_derivatives", "LooResult", "ParamsVariance", "Section", "ComparisonRow",
+                            "GoalOnlyMPG.save"}, missing
 
 
 HOSTILE_CASES = len(ARGUMENTS) * len(HOSTILE)
@@ -373,7 +386,7 @@ VALID_CASES = sum(len(ok.get(arg, set())) for name, arg in ARGUMENTS
 
 def test_hostile_case_count():
     """The numbers docs/ROBUSTNESS.md reports (update both together)."""
-    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (68, 209, 2508, 2304)
+    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (73, 215, 2580, 2372)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -785,3 +798,15 @@ def test_database_indexing_is_checked():
     with pytest.raises(ValueError, match="RTG: exclude must be an example index in \\[0, 8\\), got True"):
         _d("rtg").weights(_d("queries")[0], exclude=True)  # was example 1
     assert math.isclose(float(db.subset(np.array([2, 0]))[1].duration), db[0].duration)
+
+
+def test_goal_only_mpg_refuses_to_save(tmp_path):
+    """The goal-only baseline is GoalOnlyMPG(mpg) of a saved MPG: saving it is a TypeError that
+    says so, and nothing is written; its queries are the MPG's with every weight zero."""
+    model = mpg.GoalOnlyMPG(_d("mpg"))
+    with pytest.raises(TypeError, match=r"GoalOnlyMPG: save the MPG it was built from"):
+        model.save(tmp_path / "g.npz")
+    assert not (tmp_path / "g.npz").exists()
+    params = model.query(_d("queries")[0])
+    assert np.all(params.w == 0.0)
+    np.testing.assert_array_equal(params.g, _d("mpg").query(_d("queries")[0]).g)
