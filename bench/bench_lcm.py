@@ -37,11 +37,7 @@ def _scene():
     from pydrake.multibody.plant import MultibodyPlant
 
     from drake_dmp import robots
-    from drake_dmp.database import Example, TrajectoryDatabase
-    from drake_dmp.gpr import GprHyperparams
     from drake_dmp.kinematics import SerialChainKinematics
-    from drake_dmp.minjerk import minimum_jerk
-    from drake_dmp.mpg import MPG
 
     nominal = np.array(robots.IIWA_NOMINAL_POSITIONS)
     goals = [nominal + [-0.4, 0, 0, 0, 0, 0, 0], nominal + [0.4, 0, 0, 0, 0, 0, 0]]
@@ -50,18 +46,7 @@ def _scene():
     robots.add_iiwa(plant)
     plant.Finalize()
     kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
-    t = np.linspace(0.0, 1.5, 151)
-    mpgs = []
-    for side, sign in ((0, -1.0), (1, 1.0)):
-        examples = []
-        for j1 in (0.05, 0.15, 0.25):
-            for d2 in (-0.1, 0.1):
-                for d4 in (-0.1, 0.1):
-                    q0 = nominal + [sign * j1, d2, 0, d4, 0, 0, 0]
-                    y, yd, ydd = minimum_jerk(q0, goals[side], duration=1.5, t=t)
-                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
-        mpgs.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
-            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    mpgs = robots.iiwa_two_side_mpgs(kin, goals=goals)
     args = dict(mpgs=mpgs, p_WO=np.array([0.74, 0.0, 0.42]), frame_name=robots.IIWA_GRASP_FRAME,
                 initial_query=kin.fk(q_start), q_start=q_start)
     return args, goals

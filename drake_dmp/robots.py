@@ -89,6 +89,7 @@ __all__ = [
     "IIWA_DAMPING_LOW",
     "IIWA_OBSERVER_GAIN",
     "default_iiwa_switcher_config",
+    "iiwa_two_side_mpgs",
     "add_iiwa",
     "IIWA_GRIPPER_URL",
     "IIWA_PALM_LINK",
@@ -286,6 +287,36 @@ def default_iiwa_switcher_config():
         release_dwell=0.2,
         period=0.001,
         blend_time=0.05)
+
+
+def iiwa_two_side_mpgs(kin, *, goals) -> list:
+    """A small two-MPG database of the iiwa (the one of tests/test_switching_builder.py, tests/test_lcm.py and
+    bench/bench_lcm.py): per side (0 right, joint 1 negative; 1 left) 12 minimum-jerk joint reaches (1.5 s, 151
+    samples) from starts around :data:`IIWA_NOMINAL_POSITIONS` (joint 1 at -+0.05, 0.15, 0.25 rad, joints 2 and
+    4 at +-0.1 rad) to ``goals[side]`` (7 joint positions each), the query the grasp point ``kin.fk`` (a
+    ``SerialChainKinematics``) of the start; each MPG 6 basis functions, GPR length scales 0.15, sigma_f 1,
+    sigma_n 0.01. Returns [MPG right, MPG left]."""
+    from drake_dmp.database import Example, TrajectoryDatabase
+    from drake_dmp.gpr import GprHyperparams
+    from drake_dmp.minjerk import minimum_jerk
+    from drake_dmp.mpg import MPG
+
+    if len(goals) != 2:
+        raise ValueError(f"iiwa_two_side_mpgs: goals must be two joint goals (right, left), got {len(goals)}")
+    nominal = np.array(IIWA_NOMINAL_POSITIONS)
+    t = np.linspace(0.0, 1.5, 151)
+    mpgs = []
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        examples = []
+        for j1 in (0.05, 0.15, 0.25):
+            for d2 in (-0.1, 0.1):
+                for d4 in (-0.1, 0.1):
+                    q0 = nominal + [sign * j1, d2, 0, d4, 0, 0, 0]
+                    y, yd, ydd = minimum_jerk(q0, goals[side], duration=1.5, t=t)
+                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
+        mpgs.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
+            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    return mpgs
 
 
 def add_iiwa(

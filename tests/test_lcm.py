@@ -7,7 +7,7 @@ plant and sees only lcmt_iiwa_status; the station sees only lcmt_iiwa_command. O
 makes the run deterministic (memq is synchronous: a message published at the end of a step is
 handled by the subscribers at that time, after its other updates) at no extra AdvanceTo calls.
 
-The scene is the small one of test_switching_builder (its own copy here): per side 12 minimum-jerk
+The scene is the small one of test_switching_builder (robots.iiwa_two_side_mpgs): per side 12 minimum-jerk
 joint reaches of the iiwa (1.5 s) to that side's goal (joint 1 at -+0.4 rad from the nominal
 posture), the query the grasp point at the start; the plane y = 0; the start on the right (joint 1
 at -0.1 rad); the cross-side push 30 N towards +y at the palm for 0.5 s from 0.3 s. Values
@@ -35,11 +35,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
-from drake_dmp.database import Example, TrajectoryDatabase
-from drake_dmp.gpr import GprHyperparams
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.minjerk import minimum_jerk
-from drake_dmp.mpg import MPG
 from drake_dmp.systems import PushConfig, add_arm_with_impedance_control, add_switching_primitives, make_simulator, \
     set_arm_state
 from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_lcm_loop
@@ -62,18 +58,7 @@ def loop_args():
     robots.add_iiwa(plant)
     plant.Finalize()
     kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
-    t = np.linspace(0.0, 1.5, 151)
-    mpgs = []
-    for side, sign in ((0, -1.0), (1, 1.0)):
-        examples = []
-        for j1 in (0.05, 0.15, 0.25):
-            for d2 in (-0.1, 0.1):
-                for d4 in (-0.1, 0.1):
-                    q0 = NOMINAL + [sign * j1, d2, 0, d4, 0, 0, 0]
-                    y, yd, ydd = minimum_jerk(q0, GOALS[side], duration=1.5, t=t)
-                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
-        mpgs.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
-            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
+    mpgs = robots.iiwa_two_side_mpgs(kin, goals=GOALS)
     return dict(mpgs=mpgs, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME, initial_query=kin.fk(Q_START),
                 q_start=Q_START)
 

@@ -1,5 +1,5 @@
 """drake_dmp.systems.builders.add_switching_primitives: the Sec. 3.3 loop in a user's own diagram,
-with a small two-MPG database made here (no experiment code).
+with a small two-MPG database (robots.iiwa_two_side_mpgs; no experiment code).
 
 The database: per side 12 minimum-jerk joint reaches of the iiwa (1.5 s) from starts around the
 nominal posture (joint 1 at -+0.05 .. 0.25 rad, joints 2 and 4 +-0.1 rad) to that side's goal
@@ -21,11 +21,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
-from drake_dmp.database import Example, TrajectoryDatabase
-from drake_dmp.gpr import GprHyperparams
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.minjerk import minimum_jerk
-from drake_dmp.mpg import MPG
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 from drake_dmp.systems import (PushConfig, SwitchingHandles, add_arm_with_impedance_control, add_switching_primitives,
                                make_simulator, set_arm_state)
@@ -50,19 +46,7 @@ def kin():
 
 @pytest.fixture(scope="module")
 def mpgs(kin):
-    t = np.linspace(0.0, 1.5, 151)
-    out = []
-    for side, sign in ((0, -1.0), (1, 1.0)):
-        examples = []
-        for j1 in (0.05, 0.15, 0.25):
-            for d2 in (-0.1, 0.1):
-                for d4 in (-0.1, 0.1):
-                    q0 = NOMINAL + [sign * j1, d2, 0, d4, 0, 0, 0]
-                    y, yd, ydd = minimum_jerk(q0, GOALS[side], duration=1.5, t=t)
-                    examples.append(Example(query=kin.fk(q0), t=t, y=y, yd=yd, ydd=ydd))
-        out.append(MPG.fit(TrajectoryDatabase(examples), n_basis=6, hyperparams=GprHyperparams(
-            length_scales=np.full(3, 0.15), sigma_f=1.0, sigma_n=0.01)))
-    return out
+    return robots.iiwa_two_side_mpgs(kin, goals=GOALS)
 
 
 def _build(kin, mpgs, **options):

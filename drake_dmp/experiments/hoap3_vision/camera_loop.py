@@ -6,7 +6,6 @@ model of the experiment (:class:`CameraModel`: the rigs, a render-only scene, th
 many object positions)."""
 
 import dataclasses
-import math
 import time
 
 import numpy as np
@@ -14,8 +13,9 @@ import numpy as np
 from drake_dmp import stereo
 from drake_dmp.experiments.hoap3_vision.config import CameraConfig
 from drake_dmp.experiments.hoap3_vision.demos import Setup
-from drake_dmp.experiments.hoap3_vision.loop import ArmRun, WalkRun
-from drake_dmp.robots import HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk, hoap3_chest_and_point_in_world
+from drake_dmp.experiments.hoap3_vision.loop import (ArmRun, WalkRun, add_hoap3_and_object, add_logged_walk_then_reach,
+                                                     initial_p_CO, log_arrays, run_walk)
+from drake_dmp.robots import hoap3_arm_fk
 from drake_dmp.systems.sources import ObjectMotionConfig
 
 __all__ = ["CameraModel", "head_config", "simulate_arm_camera", "simulate_walking_camera", "HIDDEN_W"]
@@ -211,12 +211,10 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
         query_filter.set_initial_output_value(query_filter.GetMyMutableContextFromRoot(context), seen0)
     advanced = advance_until(simulator, t_final=t_final, check_period=max(t_final, 1e-9))
 
-    logs = handles.logs(context)
-    n = min(log.sample_times().size for log in logs.values())
-    data = {name: log.data()[:, :n].T for name, log in logs.items()}
+    t, data = log_arrays(handles, context)
     nj = arm.num_joints
     q, params = data["state"][:, :nj], data["dmp_params"]
-    return ArmRun(side=side, t=logs["state"].sample_times()[:n], q=q, v=data["state"][:, nj:],
+    return ArmRun(side=side, t=t, q=q, v=data["state"][:, nj:],
                   q_desired=data["q_desired"], v_desired=data["v_desired"], a_desired=data["a_desired"],
                   query=data["query"], valid=data["valid"][:, 0], status=data["status"][:, 0], p_true=data["p_true"],
                   estimate=data["estimate"],
@@ -232,74 +230,29 @@ def simulate_walking_camera(setup: Setup, model: CameraModel, *, mpg) -> WalkRun
     the CHEST frame) drives the supervisor, the stepping pattern and the GPR -> DMP chain of the
     right arm (with the camera's query low-pass)."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_dmp import robots
-    from drake_dmp.systems.builders import (ClosedLoopHandles, add_hoap3_with_base_control, add_loggers,
-                                            add_walk_then_reach, advance_until, make_simulator)
+    from drake_dmp.systems.builders import make_simulator
     from drake_dmp.systems.builders.camera_loop import add_camera, add_query_filter
-    from drake_dmp.systems.supervision import PointInBodyFrame, ReachSupervisorConfig, SteppingPatternConfig
 
-    c, cam, w = setup.config, model.config, setup.config.walking
+    cam, w = model.config, setup.config.walking
     builder = DiagramBuilder()
-    robot = add_hoap3_with_base_control(builder, time_step=c.time_step, base_stiffness=w.base_stiffness)
+    robot, obj, in_chest = add_hoap3_and_object(builder, setup=setup, walking=w, source_name="object_position")
     plant = robot.plant
-    obj = builder.AddNamedSystem("object_position", ConstantVectorSource(np.asarray(w.object_W, dtype=float)))
-    in_chest = builder.AddNamedSystem("object_in_chest", PointInBodyFrame(plant, robots.HOAP3_CHEST_FRAME))
-    builder.Connect(plant.get_body_poses_output_port(), in_chest.GetInputPort("body_poses"))
-    builder.Connect(obj.get_output_port(), in_chest.GetInputPort("p_WO"))
     camera = add_camera(builder, plant=plant, scene_graph=robot.body.scene_graph, head_config=model.head,
                         object_radius=cam.object_radius, p_WO_port=obj.get_output_port())
     estimate, query_filter = add_query_filter(builder, camera.p_CO_estimated, cam.query_filter_time_constant)
-    supervisor, stepper, chain = add_walk_then_reach(
-        builder, robot=robot, mpg=mpg, estimate_port=estimate,
-        supervisor_config=ReachSupervisorConfig(box_lo=c.box_lo, box_hi=c.box_hi, inside_margin=w.inside_margin,
-                                                variance_threshold=w.variance_threshold, done_phase=w.done_phase),
-        stepping_config=SteppingPatternConfig(
-            step_duration=w.step_duration, pause_duration=w.pause_duration, step_length=w.step_length,
-            max_turn=np.deg2rad(w.max_turn_deg), target_C=setup.box_center.tolist(),
-            p_CW=(-np.asarray(HOAP3_P_WAIST_CHEST)).tolist()),
-        arm_start=setup.theta_start, sampled=c.gpr_sampled, period=model.head.triangulator.period,
-        goal_filter_time_constant=c.goal_filter_time_constant)
-    dmp = chain.dmp
-    handles = ClosedLoopHandles(arm=robot.body, chain=chain)
-    handles.loggers.update(add_loggers(builder, handles, extra={
-        "q_desired_body": robot.q_desired, "mode": supervisor.GetOutputPort("mode"),
-        "p_CO_true": in_chest.GetOutputPort("p_BO"), "valid": camera.valid,
-        "phase": dmp.GetOutputPort("phase"), "step_count": stepper.GetOutputPort("step_count"),
-        "stepping": stepper.GetOutputPort("stepping")}))
+    supervisor, dmp, handles = add_logged_walk_then_reach(
+        builder, setup=setup, walking=w, robot=robot, mpg=mpg, estimate_port=estimate,
+        period=model.head.triangulator.period, p_CO_true_port=in_chest.GetOutputPort("p_BO"), valid_port=camera.valid)
     diagram = builder.Build()
 
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
     robot.set_state(context, right_arm=setup.theta_start, left_arm=-setup.theta_start)
-    p_CO0 = np.asarray(w.object_W) - np.array([HOAP3_P_WAIST_CHEST[0], 0.0,
-                                               HOAP3_WAIST_HEIGHT + HOAP3_P_WAIST_CHEST[2]])
+    p_CO0 = initial_p_CO(w)
     seen0 = model.predicted(p_CO0)
     camera.set_estimate(context, seen0)
     if query_filter is not None:
         query_filter.set_initial_output_value(query_filter.GetMyMutableContextFromRoot(context), seen0)
     dmp.SetInitialState(dmp.GetMyMutableContextFromRoot(context), y0=setup.theta_start)
-
-    def mode_state(root_context):  # (mode, t_reach, t_done) of the supervisor
-        return supervisor.GetMyContextFromRoot(root_context).get_discrete_state(0).CopyToVector()
-
-    def done(root_context):
-        state = mode_state(root_context)
-        return float(state[2]) if state[0] >= 2 else None
-
-    advanced = advance_until(simulator, t_final=w.max_time, done=done, check_period=0.1, settle_time=w.settle_time)
-    logs = handles.logs(context)
-    n = min(log.sample_times().size for log in logs.values())
-    data = {name: log.data()[:, :n].T for name, log in logs.items()}
-    nq = plant.num_positions()
-    q = robot.to_parts(data["state"][:, :nq])
-    hand_C = hoap3_arm_fk(q[:, 3:7], side="right")
-    chest_W, hand_W = hoap3_chest_and_point_in_world(q, hand_C)
-    return WalkRun(t=logs["state"].sample_times()[:n], q=q, v=robot.to_parts(data["state"][:, nq:]),
-                   q_desired=robot.to_parts(data["q_desired_body"]), mode=data["mode"][:, 0],
-                   p_CO_true=data["p_CO_true"], p_CO_estimated=data["query"], valid=data["valid"][:, 0],
-                   variance=data["variance"][:, 0], phase=data["phase"][:, 0], step_count=data["step_count"][:, 0],
-                   stepping=data["stepping"][:, 0], hand_C=hand_C, hand_W=hand_W, chest_W=chest_W,
-                   object_W=np.asarray(w.object_W, dtype=float), t_reach=float(mode_state(context)[1]),
-                   t_done=advanced.t_done if advanced.stopped else math.nan, wall_seconds=advanced.wall_seconds)
+    return run_walk(simulator, walking=w, robot=robot, supervisor=supervisor, handles=handles)

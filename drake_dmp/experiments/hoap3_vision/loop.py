@@ -112,12 +112,10 @@ def simulate_arm(setup: Setup, *, side: str = "right", motion: ObjectMotionConfi
         query_filter.set_initial_output_value(query_filter.GetMyMutableContextFromRoot(context), seen0)
     advanced = advance_until(simulator, t_final=t_final, check_period=max(t_final, 1e-9))  # no stopping rule
 
-    logs = handles.logs(context)
-    n = min(log.sample_times().size for log in logs.values())
-    data = {name: log.data()[:, :n].T for name, log in logs.items()}
+    t, data = log_arrays(handles, context)
     nj = arm.num_joints
     q, params = data["state"][:, :nj], data["dmp_params"]
-    return ArmRun(side=side, t=logs["state"].sample_times()[:n], q=q, v=data["state"][:, nj:],
+    return ArmRun(side=side, t=t, q=q, v=data["state"][:, nj:],
                   q_desired=data["q_desired"], v_desired=data["v_desired"], a_desired=data["a_desired"],
                   query=data["query"], valid=data["valid"][:, 0], p_true=data["p_true"], goal=params[:, 1:1 + nj],
                   tau=params[:, 0], variance=data["variance"][:, 0], actuation=data["actuation"],
@@ -147,52 +145,104 @@ def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed
     SteppingPattern on the base, the GPR -> DMP chain on the right arm). Simulated until DONE
     + ``settle_time`` (at most ``max_time``)."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_dmp import robots
-    from drake_dmp.systems.builders import (ClosedLoopHandles, add_hoap3_with_base_control, add_loggers,
-                                            add_walk_then_reach, advance_until, make_simulator)
-    from drake_dmp.systems.supervision import (PointInBodyFrame, ReachSupervisorConfig, SteppingPatternConfig)
+    from drake_dmp.systems.builders import make_simulator
     from drake_dmp.systems.vision import add_noisy_vision, seed_vision_noise
 
     c = setup.config
     w = c.walking if walking is None else walking
     builder = DiagramBuilder()
-    robot = add_hoap3_with_base_control(builder, time_step=c.time_step, base_stiffness=w.base_stiffness)
-    plant = robot.plant
-    obj = builder.AddNamedSystem("object", ConstantVectorSource(np.asarray(w.object_W, dtype=float)))
-    in_chest = builder.AddNamedSystem("object_in_chest", PointInBodyFrame(plant, robots.HOAP3_CHEST_FRAME))
-    builder.Connect(plant.get_body_poses_output_port(), in_chest.GetInputPort("body_poses"))
-    builder.Connect(obj.get_output_port(), in_chest.GetInputPort("p_WO"))
+    robot, _, in_chest = add_hoap3_and_object(builder, setup=setup, walking=w, source_name="object")
     vcfg = setup.vision_config
     vision = add_noisy_vision(builder, config=vcfg, seed=c.vision_seed if seed is None else seed,
                               p_WO_true_port=in_chest.GetOutputPort("p_BO"))
-    supervisor, stepper, chain = add_walk_then_reach(
-        builder, robot=robot, mpg=setup.mpg("vision"), estimate_port=vision.GetOutputPort("p_WO_estimated"),
-        supervisor_config=ReachSupervisorConfig(box_lo=c.box_lo, box_hi=c.box_hi, inside_margin=w.inside_margin,
-                                                variance_threshold=w.variance_threshold, done_phase=w.done_phase),
-        stepping_config=SteppingPatternConfig(
-            step_duration=w.step_duration, pause_duration=w.pause_duration, step_length=w.step_length,
-            max_turn=np.deg2rad(w.max_turn_deg), target_C=setup.box_center.tolist(),
-            p_CW=(-np.asarray(HOAP3_P_WAIST_CHEST)).tolist()),
-        arm_start=setup.theta_start, sampled=c.gpr_sampled, period=vcfg.period,
-        goal_filter_time_constant=c.goal_filter_time_constant)
-    dmp = chain.dmp
-    handles = ClosedLoopHandles(arm=robot.body, chain=chain)
-    handles.loggers.update(add_loggers(builder, handles, extra={
-        "q_desired_body": robot.q_desired, "mode": supervisor.GetOutputPort("mode"),
-        "p_CO_true": in_chest.GetOutputPort("p_BO"), "valid": vision.GetOutputPort("valid"),
-        "phase": dmp.GetOutputPort("phase"), "step_count": stepper.GetOutputPort("step_count"),
-        "stepping": stepper.GetOutputPort("stepping")}))
+    supervisor, dmp, handles = add_logged_walk_then_reach(
+        builder, setup=setup, walking=w, robot=robot, mpg=setup.mpg("vision"),
+        estimate_port=vision.GetOutputPort("p_WO_estimated"), period=vcfg.period,
+        p_CO_true_port=in_chest.GetOutputPort("p_BO"), valid_port=vision.GetOutputPort("valid"))
     diagram = builder.Build()
 
     simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
     robot.set_state(context, right_arm=setup.theta_start, left_arm=-setup.theta_start)
     seed_vision_noise(vision, context)
-    p_CO0 = np.asarray(w.object_W) - np.array([HOAP3_P_WAIST_CHEST[0], 0.0, HOAP3_WAIST_HEIGHT + HOAP3_P_WAIST_CHEST[2]])
+    p_CO0 = initial_p_CO(w)
     vision.set_estimate(vision.GetMyMutableContextFromRoot(context), setup.vision_error.estimate(p_CO0))
     dmp.SetInitialState(dmp.GetMyMutableContextFromRoot(context), y0=setup.theta_start)
+    return run_walk(simulator, walking=w, robot=robot, supervisor=supervisor, handles=handles)
+
+
+def log_arrays(handles, context):
+    """The sample times (n,) and the arrays (n, size) by name of ``handles``' loggers in ``context``, cut to
+    the shortest log's n samples."""
+    logs = handles.logs(context)
+    n = min(log.sample_times().size for log in logs.values())
+    return logs["state"].sample_times()[:n], {name: log.data()[:, :n].T for name, log in logs.items()}
+
+
+def initial_p_CO(walking: WalkingConfig):
+    """The object ``walking.object_W`` in the CHEST frame of the robot at its start (base at the origin)."""
+    return np.asarray(walking.object_W) - np.array([HOAP3_P_WAIST_CHEST[0], 0.0,
+                                                    HOAP3_WAIST_HEIGHT + HOAP3_P_WAIST_CHEST[2]])
+
+
+def add_hoap3_and_object(builder, *, setup: Setup, walking: WalkingConfig, source_name: str):
+    """The full HOAP-3 (``add_hoap3_with_base_control``, the base at ``walking.base_stiffness``), the object at
+    ``walking.object_W`` (a ConstantVectorSource named ``source_name``) and the object in the CHEST frame
+    (PointInBodyFrame "object_in_chest" on the plant's body poses); returns (robot, source, in_chest)."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_dmp import robots
+    from drake_dmp.systems.builders import add_hoap3_with_base_control
+    from drake_dmp.systems.supervision import PointInBodyFrame
+
+    c, w = setup.config, walking
+    robot = add_hoap3_with_base_control(builder, time_step=c.time_step, base_stiffness=w.base_stiffness)
+    plant = robot.plant
+    obj = builder.AddNamedSystem(source_name, ConstantVectorSource(np.asarray(w.object_W, dtype=float)))
+    in_chest = builder.AddNamedSystem("object_in_chest", PointInBodyFrame(plant, robots.HOAP3_CHEST_FRAME))
+    builder.Connect(plant.get_body_poses_output_port(), in_chest.GetInputPort("body_poses"))
+    builder.Connect(obj.get_output_port(), in_chest.GetInputPort("p_WO"))
+    return robot, obj, in_chest
+
+
+def add_logged_walk_then_reach(builder, *, setup: Setup, walking: WalkingConfig, robot, mpg, estimate_port, period,
+                               p_CO_true_port, valid_port):
+    """``add_walk_then_reach`` with the ReachSupervisor and SteppingPattern of ``walking`` (the GPR -> DMP chain
+    of the right arm on ``mpg`` from ``estimate_port``, every ``period``) and the loggers of a :class:`WalkRun`
+    (the object in CHEST at ``p_CO_true_port``, the estimate's ``valid_port``); returns (supervisor, dmp,
+    handles)."""
+    from drake_dmp.systems.builders import ClosedLoopHandles, add_loggers, add_walk_then_reach
+    from drake_dmp.systems.supervision import ReachSupervisorConfig, SteppingPatternConfig
+
+    c, w = setup.config, walking
+    supervisor, stepper, chain = add_walk_then_reach(
+        builder, robot=robot, mpg=mpg, estimate_port=estimate_port,
+        supervisor_config=ReachSupervisorConfig(box_lo=c.box_lo, box_hi=c.box_hi, inside_margin=w.inside_margin,
+                                                variance_threshold=w.variance_threshold, done_phase=w.done_phase),
+        stepping_config=SteppingPatternConfig(
+            step_duration=w.step_duration, pause_duration=w.pause_duration, step_length=w.step_length,
+            max_turn=np.deg2rad(w.max_turn_deg), target_C=setup.box_center.tolist(),
+            p_CW=(-np.asarray(HOAP3_P_WAIST_CHEST)).tolist()),
+        arm_start=setup.theta_start, sampled=c.gpr_sampled, period=period,
+        goal_filter_time_constant=c.goal_filter_time_constant)
+    dmp = chain.dmp
+    handles = ClosedLoopHandles(arm=robot.body, chain=chain)
+    handles.loggers.update(add_loggers(builder, handles, extra={
+        "q_desired_body": robot.q_desired, "mode": supervisor.GetOutputPort("mode"),
+        "p_CO_true": p_CO_true_port, "valid": valid_port,
+        "phase": dmp.GetOutputPort("phase"), "step_count": stepper.GetOutputPort("step_count"),
+        "stepping": stepper.GetOutputPort("stepping")}))
+    return supervisor, dmp, handles
+
+
+def run_walk(simulator, *, walking: WalkingConfig, robot, supervisor, handles) -> WalkRun:
+    """Simulates the walk (the context of ``simulator`` set to its start) until the ``supervisor`` is DONE +
+    ``walking.settle_time`` (at most ``walking.max_time``); the :class:`WalkRun` of ``handles``' logs."""
+    from drake_dmp.systems.builders import advance_until
+
+    w = walking
+    context = simulator.get_mutable_context()
 
     def mode_state(root_context):  # (mode, t_reach, t_done) of the supervisor
         return supervisor.GetMyContextFromRoot(root_context).get_discrete_state(0).CopyToVector()
@@ -202,14 +252,12 @@ def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed
         return float(state[2]) if state[0] >= 2 else None
 
     advanced = advance_until(simulator, t_final=w.max_time, done=done, check_period=0.1, settle_time=w.settle_time)
-    logs = handles.logs(context)
-    n = min(log.sample_times().size for log in logs.values())
-    data = {name: log.data()[:, :n].T for name, log in logs.items()}
-    nq = plant.num_positions()
+    t, data = log_arrays(handles, context)
+    nq = robot.plant.num_positions()
     q = robot.to_parts(data["state"][:, :nq])
     hand_C = hoap3_arm_fk(q[:, 3:7], side="right")
     chest_W, hand_W = hoap3_chest_and_point_in_world(q, hand_C)
-    return WalkRun(t=logs["state"].sample_times()[:n], q=q, v=robot.to_parts(data["state"][:, nq:]),
+    return WalkRun(t=t, q=q, v=robot.to_parts(data["state"][:, nq:]),
                    q_desired=robot.to_parts(data["q_desired_body"]), mode=data["mode"][:, 0],
                    p_CO_true=data["p_CO_true"], p_CO_estimated=data["query"], valid=data["valid"][:, 0],
                    variance=data["variance"][:, 0], phase=data["phase"][:, 0], step_count=data["step_count"][:, 0],

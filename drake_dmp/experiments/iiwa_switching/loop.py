@@ -13,8 +13,8 @@ from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingC
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 
-__all__ = ["RunResult", "SampleTimer", "station_config", "grasp_config", "build_closed_loop", "simulate",
-           "run_jobs"]
+__all__ = ["RunResult", "SampleTimer", "station_config", "grasp_config", "build_closed_loop", "end_of_run",
+           "simulate", "run_jobs"]
 
 
 #: The log period of a run whose logs are not kept (its metrics need the mode, stage and path at 10 ms only).
@@ -97,6 +97,33 @@ class RunResult:
     metrics: dict
 
 
+def end_of_run(config: IiwaSwitchingConfig, *, station, monitor_context, sequencer_context,
+               pushes=()) -> Callable:
+    """The end-of-run rule of :func:`simulate` (and of ``over_lcm.simulate_over_lcm``) as the ``done`` of
+    ``advance_until``: True once the object is knocked (``displacement_before_close`` over the outcome's
+    ``knock_distance``), an arm link touched it (``forbidden_contact``) or it is held lifted for the outcome's
+    ``hold_time``, read from the grasp ``station``'s outcome port in ``monitor_context``; or once the grasp
+    sequencer (its state in ``sequencer_context``) is HOLDING for ``config.hold_time`` + 0.2 s without success and
+    the last of ``pushes`` is over."""
+    from drake_dmp.grasp_outcome import OUTCOME_INDEX
+    from drake_dmp.systems.grasp_sequence import GraspStage
+
+    outcome_config = station.config.outcome
+    last_push = max([p.t_start + p.duration for p in pushes], default=0.0)
+    knocked, forbidden, held = (OUTCOME_INDEX[k] for k in ("displacement_before_close", "forbidden_contact",
+                                                           "max_held_time"))
+
+    def done(root_context):
+        o = station.outcome_port.Eval(monitor_context)
+        if o[knocked] > outcome_config.knock_distance or o[forbidden] > 0.5 or o[held] >= outcome_config.hold_time:
+            return True
+        stage, t_stage = sequencer_context.get_discrete_state(0).get_value()[:2]
+        t = root_context.get_time()
+        return bool(stage == GraspStage.HOLDING and t >= t_stage + config.hold_time + 0.2 and t >= last_push)
+
+    return done
+
+
 def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
              name: str = "", max_time: float | None = None, keep_logs: bool = True,
              noise_seed: int | None = None) -> RunResult:
@@ -108,9 +135,8 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp`` of the monitor's outcome, the run's
     clocks and the query timing."""
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
-    from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
+    from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator, set_arm_state
-    from drake_dmp.systems.grasp_sequence import GraspStage
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
     diagram, loop, station, extra = build_closed_loop(
@@ -124,18 +150,8 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     monitor_context = station.monitor.GetMyContextFromRoot(context)
     sequencer_context = loop.sequencer.GetMyContextFromRoot(context)
     outcome_config = station.config.outcome
-    last_push = max([p.t_start + p.duration for p in pushes], default=0.0)
-    knocked, forbidden, held = (OUTCOME_INDEX[k] for k in ("displacement_before_close", "forbidden_contact",
-                                                           "max_held_time"))
-
-    def done(root_context):
-        o = station.outcome_port.Eval(monitor_context)
-        if o[knocked] > outcome_config.knock_distance or o[forbidden] > 0.5 or o[held] >= outcome_config.hold_time:
-            return True
-        stage, t_stage = sequencer_context.get_discrete_state(0).get_value()[:2]
-        t = root_context.get_time()
-        return bool(stage == GraspStage.HOLDING and t >= t_stage + c.hold_time + 0.2 and t >= last_push)
-
+    done = end_of_run(c, station=station, monitor_context=monitor_context, sequencer_context=sequencer_context,
+                      pushes=pushes)
     advanced = advance_until(simulator, t_final=c.max_time if max_time is None else float(max_time), done=done,
                              check_period=0.05)
     logs = {key: (log.sample_times().copy(), log.data().copy()) for key, log in loop.logs(context).items()}

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drake_dmp.experiments.iiwa_switching.loop import grasp_config, simulate, station_config
+from drake_dmp.experiments.iiwa_switching.loop import end_of_run, grasp_config, simulate, station_config
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 
@@ -72,9 +72,8 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     from pydrake.lcm import DrakeLcm
 
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
-    from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
+    from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator
-    from drake_dmp.systems.grasp_sequence import GraspStage
 
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "
@@ -95,18 +94,8 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     sequencer = handles.controller.sequencer
     sequencer_context = sequencer.GetMyContextFromRoot(context)
     outcome_config = grasp.config.outcome
-    last_push = max([p.t_start + p.duration for p in pushes], default=0.0)
-    knocked, forbidden, held = (OUTCOME_INDEX[k] for k in ("displacement_before_close", "forbidden_contact",
-                                                           "max_held_time"))
-
-    def done(root_context):  # as loop.simulate's
-        o = grasp.outcome_port.Eval(monitor_context)
-        if o[knocked] > outcome_config.knock_distance or o[forbidden] > 0.5 or o[held] >= outcome_config.hold_time:
-            return True
-        stage, t_stage = sequencer_context.get_discrete_state(0).get_value()[:2]
-        t = root_context.get_time()
-        return bool(stage == GraspStage.HOLDING and t >= t_stage + c.hold_time + 0.2 and t >= last_push)
-
+    done = end_of_run(c, station=grasp, monitor_context=monitor_context, sequencer_context=sequencer_context,
+                      pushes=pushes)  # loop.simulate's rule
     advanced = advance_until(simulator, t_final=c.max_time if max_time is None else float(max_time), done=done,
                              check_period=0.05)
     logs = {key: (log.sample_times().copy(), log.data().copy())
