@@ -9,7 +9,7 @@ goal-only baselines on the same pushes) and write the report section "3.3" with 
         [--scheduler ADDRESS | --workers N] [--report-only DIR] [--lcm memq://]
 
 Without a family flag every kind of run (cross-side, same-side, no push) runs; with flags, only
-those. ``--runs N`` sets the number of cross-side runs per variant (quick 8, ``--full`` 100).
+those. ``--runs N`` sets the number of cross-side runs per variant (quick 4, ``--full`` 100).
 The closed-loop runs go to ``--processes`` local worker processes, or to a Dask cluster: ``--scheduler
 tcp://host:8786`` (a running scheduler) or ``--workers N`` (a local cluster of N workers;
 both need ``dask[distributed]``). The report in ``--out`` is extended: sections other
@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
         parser.add_argument(flag, dest=name, action="store_true",
                             help=f"run the {name} runs of the campaign (with other flags: only those kinds)")
     parser.add_argument("--runs", type=int, default=None,
-                        help="cross-side runs per variant (quick 8, full 100; about 3 CPU s each)")
+                        help="cross-side runs per variant (quick 4, full 100; about 3 CPU s each)")
     parser.add_argument("--variants", default=None,
                         help="comma-separated variants (default all: generalized, single_restart, single_continue, "
                              "goal_only)")

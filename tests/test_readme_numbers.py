@@ -15,15 +15,18 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SUMMARY = REPO / "docs" / "results" / "summary.json"
+#: The Sec. 3.3 campaign at the full size (``scenarios/iiwa_switching.py --full``), its own table.
+FULL_3_3 = REPO / "docs" / "results" / "iiwa_switching_full_summary.json"
 #: Unit conversions between the summary (SI, or as stored) and the README (mm, us, %, ...).
 SCALES = (1.0, 1e3, 1e-3, 1e6, 100.0)
 _NUMBER = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)(?![\w.]*\d)")
 
 
-def headline_rows(readme: str) -> list[list[str]]:
-    """The cells of the headline table (the first table with a header '| | paper | ours |')."""
+def headline_rows(readme: str, header: str = r"^\|\s*\|\s*paper\s*\|\s*ours\s*\|") -> list[list[str]]:
+    """The cells of the headline table (the first table whose header line matches ``header``:
+    by default '| | paper | ours |')."""
     lines = readme.splitlines()
-    start = next(i for i, line in enumerate(lines) if re.match(r"^\|\s*\|\s*paper\s*\|\s*ours\s*\|", line))
+    start = next(i for i, line in enumerate(lines) if re.match(header, line))
     rows = []
     for line in lines[start + 2:]:
         if not line.startswith("|"):
@@ -108,3 +111,17 @@ def test_the_check_can_fail():
     assert not appears("2000", values)
     assert not appears("2000", [2.0])       # a whole number is never rescaled
     assert numbers_in("12 of 12 (`--full`), 0.45 mm") == ["12", "12", "0.45"]
+
+
+def test_every_number_of_the_full_3_3_campaign_table_is_in_its_committed_results():
+    """The README's table of the full 3.3 campaign (header '| 3.3 at the full size | ...') holds
+    only numbers of ``docs/results/iiwa_switching_full_summary.json`` (the full run's summary)."""
+    data = json.loads(FULL_3_3.read_text(encoding="utf-8"))
+    assert data["format"] == "drake_dmp.Report"
+    assert data["meta"]["iiwa_switching"]["size"] == "full"
+    values = leaves(data["results"]["3.3"])
+    rows = headline_rows((REPO / "README.md").read_text(encoding="utf-8"), header=r"^\|\s*3\.3 at the full size")
+    assert len(rows) == 4, rows  # one row per variant
+    missing = [f"{token!r} in the row {row[0]!r}" for row in rows for cell in row[1:] for token in numbers_in(cell)
+               if not appears(token, values)]
+    assert not missing, "README numbers not in " + FULL_3_3.name + ": " + "; ".join(missing)

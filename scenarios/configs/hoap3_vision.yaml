@@ -16,7 +16,7 @@ quick:
     bias_mean_magnitude: 0.018      # the paper's 1.8 cm systematic error
     noise_std: 0.002
     bias_seed: 0
-  loo_n_basis: [6, 10, 14, 18, 22, 27, 33, 40]
+  loo_n_basis: [6, 10, 18, 27, 40]  # quick (full: 12 values)
   accuracy_spacing: 0.01            # the paper's 1 cm test grid (2527 points; cheap)
   goal_filter_time_constant: 0.1
   behaviours: [static, accuracy, moving, walking, left_arm, faults, camera]

@@ -33,8 +33,8 @@ quick:
   processes: 2
   campaign:
     variants: [generalized, single_restart, single_continue, goal_only]
-    cross_side_runs: 6
-    same_side_runs: 2
+    cross_side_runs: 4               # quick: 4 + 1 + 1 runs per variant (the main job's 5-minute budget)
+    same_side_runs: 1
     no_push_runs: 1
     seed: 1
     threshold_margin: 1.5           # every push makes >= 1.5 x the switching threshold at the planned configuration
