@@ -170,7 +170,7 @@ class Hoap3VisionConfig:
     query_seed: int = 1  # of the vision noise on the training and accuracy-map queries
     # --- GPR and N
     n_basis: int = 0  # 0: the N chosen by leave-one-out
-    loo_n_basis: list[int] = _l(6, 10, 14, 18, 22, 27, 33, 40)
+    loo_n_basis: list[int] = _l(6, 10, 18, 27, 40)
     loo_tolerance: float = 0.05
     loo_select_on: str = "cartesian"
     loo_approximation: bool = True  # also each demonstration's own DMP approximation error for every N

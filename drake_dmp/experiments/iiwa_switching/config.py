@@ -66,8 +66,8 @@ class CampaignConfig:
     cross-side index whose runs keep their full logs (figures, Meshcat replay)."""
 
     variants: list[str] = _l(*VARIANTS)
-    cross_side_runs: int = 6
-    same_side_runs: int = 2
+    cross_side_runs: int = 4
+    same_side_runs: int = 1
     no_push_runs: int = 1
     seed: int = 1
     start_inset: float = 0.03
