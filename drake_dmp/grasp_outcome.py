@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from drake_dmp._validate import check_fields
+
 __all__ = ["GRASP_CAUSES", "OUTCOME_FIELDS", "OUTCOME_INDEX", "GraspOutcomeConfig", "classify_grasp",
            "outcome_dict"]
 
@@ -75,10 +77,8 @@ class GraspOutcomeConfig:
     period: float = 0.01
 
     def validate(self) -> None:
-        for name in ("lift_height", "hold_time", "knock_distance", "knock_tilt_deg", "closing_margin", "period"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"GraspOutcomeConfig.{name} must be a finite number > 0, got {value!r}")
+        check_fields(self, positive=("lift_height", "hold_time", "knock_distance", "knock_tilt_deg", "closing_margin",
+                                     "period"))
 
 
 def _last_sample(outcome) -> np.ndarray:

@@ -22,6 +22,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, InputPortIndex, LeafSystem
 
+from drake_dmp._validate import check_fields
 from drake_dmp.kinematics import IKError, solve_position_ik
 from drake_dmp.minjerk import minimum_jerk
 from drake_dmp.systems._ports import PortAccessors, eval_finite
@@ -61,15 +62,10 @@ class GraspSequenceConfig:
 
     def validate(self) -> None:
         kind = "GraspSequenceConfig"
-        for name in ("phase_end", "speed", "close_duration", "lift_duration", "period"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{kind}.{name} must be > 0, got {value!r}")
+        check_fields(self, positive=("phase_end", "speed", "close_duration", "lift_duration", "period"),
+                     vectors={"lift_W": 3})
         if not self.phase_end < 1.0:
             raise ValueError(f"{kind}.phase_end must be < 1 (the phase starts at 1), got {self.phase_end!r}")
-        lift = np.asarray(self.lift_W, dtype=float)
-        if lift.shape != (3,) or not np.all(np.isfinite(lift)):
-            raise ValueError(f"{kind}.lift_W must be 3 finite numbers, got {self.lift_W!r}")
         for name in ("open_command", "closed_command", "ik_posture_gain"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ValueError(f"{kind}.{name} must be finite, got {getattr(self, name)!r}")

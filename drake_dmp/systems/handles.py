@@ -17,12 +17,20 @@ from drake_dmp.systems.control import (ExternalTorqueObserver, InverseDynamicsTo
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
-__all__ = ["ArmHandles", "ClosedLoopHandles", "DmpChain", "HOAP3_BODY_PARTS", "Hoap3BodyHandles",
+__all__ = ["ArmHandles", "LoggedHandles", "ClosedLoopHandles", "DmpChain", "HOAP3_BODY_PARTS", "Hoap3BodyHandles",
            "InteractionHandles", "LimbHandles", "MeshcatReplay", "SwitchingHandles", "set_arm_state"]
 
 #: The parts of the full-body HOAP-3 (:func:`~drake_dmp.systems.builders.add_hoap3_with_base_control`),
 #: in the order of the parts' vectors: base (x, y, yaw), right arm, left arm (4 joints each).
 HOAP3_BODY_PARTS = ("base", "right_arm", "left_arm")
+
+
+class LoggedHandles:
+    """Mixin of the handles that hold ``loggers`` (name -> VectorLogSink)."""
+
+    def logs(self, root_context) -> dict:
+        """name -> VectorLog of every logger, read from the root context."""
+        return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
 
 @dataclasses.dataclass
@@ -144,7 +152,7 @@ class InteractionHandles:
 
 
 @dataclasses.dataclass
-class ClosedLoopHandles:
+class ClosedLoopHandles(LoggedHandles):
     """The parts of a closed loop and its loggers (name -> VectorLogSink)."""
 
     arm: ArmHandles
@@ -186,9 +194,6 @@ class ClosedLoopHandles:
     def switcher(self) -> StiffnessSwitcher | None:
         return None if self.interaction is None else self.interaction.switcher
 
-    def logs(self, root_context) -> dict:
-        """name -> VectorLog of every logger, read from the root context."""
-        return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
     def signal_names(self) -> dict:
         """logged signal -> the names of its entries: joints by the plant's joint names

@@ -53,6 +53,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 from drake_dmp.mpg import MPG
 from drake_dmp.robots import IIWA_OBSERVER_GAIN, default_iiwa_switcher_config
 from drake_dmp.systems.control import StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController
+from drake_dmp.systems.handles import LoggedHandles
 
 __all__ = ["IiwaLcmConfig", "IiwaControllerLcmHandles", "IiwaStationLcmHandles", "IiwaLcmLoopHandles",
            "add_lcm_interface", "add_iiwa_controller_lcm", "add_iiwa_station_lcm", "add_iiwa_lcm_loop", "prime_status"]
@@ -119,7 +120,7 @@ class IiwaLcmConfig:
 
 
 @dataclasses.dataclass
-class IiwaControllerLcmHandles:
+class IiwaControllerLcmHandles(LoggedHandles):
     """What :func:`add_iiwa_controller_lcm` added (the systems by their role) and its loggers."""
 
     config: IiwaLcmConfig
@@ -143,13 +144,10 @@ class IiwaControllerLcmHandles:
     sequencer: object = None
     loggers: dict = dataclasses.field(default_factory=dict)
 
-    def logs(self, root_context) -> dict:
-        """name -> VectorLog of every logger, read from the root context."""
-        return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
 
 @dataclasses.dataclass
-class IiwaStationLcmHandles:
+class IiwaStationLcmHandles(LoggedHandles):
     """What :func:`add_iiwa_station_lcm` added and its loggers."""
 
     config: IiwaLcmConfig
@@ -169,8 +167,6 @@ class IiwaStationLcmHandles:
     grasp_station: object = None
     loggers: dict = dataclasses.field(default_factory=dict)
 
-    def logs(self, root_context) -> dict:
-        return {name: sink.FindLog(root_context) for name, sink in self.loggers.items()}
 
     @property
     def num_joints(self) -> int:
