@@ -25,6 +25,8 @@ the message's 1 ms delay (7 ms measured); the primitive can then be decided one 
 """
 
 import logging
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -36,17 +38,19 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.systems import PushConfig, add_arm_with_impedance_control, add_switching_primitives, make_simulator, \
-    set_arm_state
+from drake_dmp.systems import (
+    add_arm_with_impedance_control,
+    add_switching_primitives,
+    make_simulator,
+    set_arm_state,
+)
 from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_lcm_loop
 from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmMessageError
 
-NOMINAL = np.array(robots.IIWA_NOMINAL_POSITIONS)
-GOALS = [NOMINAL + [-0.4, 0, 0, 0, 0, 0, 0], NOMINAL + [0.4, 0, 0, 0, 0, 0, 0]]  # right, left
-Q_START = NOMINAL + [-0.1, 0, 0, 0, 0, 0, 0]
-P_WO = np.array([0.74, 0.0, 0.42])
-PUSH = PushConfig(body_name="iiwa_link_7", t_start=0.3, duration=0.5, force_W=[0.0, 30.0, 0.0],
-                  p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+# The arm-only scene of test_switching_builder.py (two goals, one start, the cross-side push).
+from test_switching_builder import GOALS, NOMINAL, P_WO, PUSH, Q_START  # noqa: F401
+
 T_FINAL = 3.0
 PERIOD = IiwaLcmConfig().status_period  # 5 ms
 DROP = (0.6, 0.05)  # the status messages stamped in [0.600, 0.650) s are lost
