@@ -8,6 +8,10 @@ one thing. Simulated with ``make_simulator`` (explicit Euler at 1 ms, as the clo
 after 0.05 s of warm-up, median of ``--repeats`` rounds run interleaved (the variants see the same
 machine load). Prints a markdown table: us per step and real-time factor per CPU second.
 
+The plant rows are the floor of every diagram built on the station: with the object resting on the table (or
+the open fingers at their joint limits) SAP builds and solves a constrained problem at every step, and the
+controllers, the monitor and any Python loop come on top of that.
+
     python bench/bench_station.py [--seconds 1.0] [--repeats 3]
 """
 
@@ -66,30 +70,38 @@ def arm_only_simulator(config):
     return simulator
 
 
-def plant_only_simulator(config):
+def plant_only_simulator(config, *, parts=("gripper", "coupler", "table", "object")):
     """The station's simulation plant with its actuation fixed to gravity compensation (no controller
-    systems): what SAP contact alone costs."""
+    systems): what SAP contact alone costs. ``parts`` leaves pieces out: without the gripper it is the
+    iiwa alone (no constraint: SAP only computes the free motion); the gripper alone already makes SAP
+    solve at every step (its open fingers rest at their joint limits, which are SAP constraints)."""
     from drake_dmp.systems.builders import station as module
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=config.time_step, discrete_contact_approximation="sap",
                                                       contact_model=config.contact_model), builder)
     arm = robots.add_iiwa(plant, with_gripper=False)
-    gripper = robots.add_iiwa_gripper(plant, arm_instance=arm)
-    module._add_table(plant, config)
-    _, body = module._add_object(plant, config)
-    left, right = (plant.GetJointByName(n, gripper) for n in robots.IIWA_FINGER_JOINTS)
-    plant.AddCouplerConstraint(joint0=left, joint1=right, gear_ratio=-1.0, offset=0.0)
+    gripper = robots.add_iiwa_gripper(plant, arm_instance=arm) if "gripper" in parts else None
+    if "table" in parts:
+        module._add_table(plant, config)
+    body = module._add_object(plant, config)[1] if "object" in parts else None
+    if gripper is not None and "coupler" in parts:
+        left, right = (plant.GetJointByName(n, gripper) for n in robots.IIWA_FINGER_JOINTS)
+        plant.AddCouplerConstraint(joint0=left, joint1=right, gear_ratio=-1.0, offset=0.0)
     plant.Finalize()
     q0 = np.array(robots.IIWA_NOMINAL_POSITIONS)
     plant.SetDefaultPositions(arm, q0)
-    plant.SetDefaultPositions(gripper, [-0.05, 0.05])
-    plant.SetDefaultFloatingBaseBodyPose(body, RigidTransform(config.object_rest_position))
+    if gripper is not None:
+        plant.SetDefaultPositions(gripper, [-0.05, 0.05])
+    if body is not None:
+        plant.SetDefaultFloatingBaseBodyPose(body, RigidTransform(config.object_rest_position))
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, arm, q0)
     tau = -plant.CalcGravityGeneralizedForces(context)
     u = np.array([tau[plant.GetJointByName(j, arm).velocity_start()] for j in robots.IIWA_JOINTS])
     for instance, value in ((arm, u), (gripper, np.zeros(2))):
+        if instance is None:
+            continue
         source = builder.AddSystem(ConstantVectorSource(value))
         builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
     return make_simulator(builder.Build())
@@ -127,7 +139,7 @@ def main():
         "station (default: point contact, 4 rim spheres, coupler, C++ controller, monitor 10 ms)": lambda: station_simulator(base),
         "  + loggers of extra_log_ports() at 10 ms": lambda: station_simulator(base, loggers=True),
         "  object in the air (no contact)": lambda: station_simulator(base, object_in_air=True),
-        "  object in the air, no coupler (no SAP constraint at all)":
+        "  object in the air, no coupler (left: the open fingers' joint limits)":
             lambda: station_simulator(variant(gripper__coupler=False), object_in_air=True),
         "  Python impedance controller (VariableImpedanceController)":
             lambda: station_simulator(variant(impedance_controller="python")),
@@ -137,6 +149,10 @@ def main():
             lambda: station_simulator(variant(torque_noise=TorqueNoiseConfig(std=0.5))),
         "  hydroelastic_with_fallback": lambda: station_simulator(variant(contact_model="hydroelastic_with_fallback")),
         "simulation plant alone (constant gravity-compensation actuation)": lambda: plant_only_simulator(base),
+        "  plant: iiwa + gripper only (no table, no object, no coupler; fingers at their limits)":
+            lambda: plant_only_simulator(base, parts=("gripper",)),
+        "  plant: iiwa only (no constraint at all: SAP does not solve)":
+            lambda: plant_only_simulator(base, parts=()),
         "iiwa alone (add_arm_with_impedance_control, no contact)": lambda: arm_only_simulator(base),
     }
     samples = {name: [] for name in cases}
