@@ -29,7 +29,7 @@ import numpy as np
 from drake_dmp._validate import check_fields
 
 __all__ = ["GRASP_CAUSES", "OUTCOME_FIELDS", "OUTCOME_INDEX", "GraspOutcomeConfig", "classify_grasp",
-           "outcome_dict"]
+           "outcome_dict", "failure_time"]
 
 #: The causes :func:`classify_grasp` returns.
 GRASP_CAUSES = ("success", "knocked", "collided", "missed", "timeout")
@@ -128,3 +128,24 @@ def classify_grasp(outcome, *, config: GraspOutcomeConfig | None = None) -> str:
     if o["closing_time"] >= 0.0 and not between:
         return "missed"
     return "timeout"
+
+
+def failure_time(t, outcome_log, *, config: GraspOutcomeConfig | None = None) -> float:
+    """When the run failed for good: the time of the first sample of the monitor's logged ``outcome`` (``t`` (n,),
+    ``outcome_log`` (fields, n)) at which a latched failure holds -- the object moved more than ``knock_distance``
+    or tipped more than ``knock_tilt_deg`` before closing ("knocked"), or an arm link touched it ("collided");
+    NaN when none does. Sampled at the monitor's period (a failure latched between two samples is dated by the
+    later one)."""
+    config = GraspOutcomeConfig() if config is None else config
+    config.validate()
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(outcome_log, dtype=float)
+    n = len(OUTCOME_FIELDS)
+    if x.ndim != 2 or x.shape[0] != n or t.shape != (x.shape[1],):
+        raise ValueError(f"failure_time: outcome_log must be ({n}, samples) with t (samples,), got {x.shape} and "
+                         f"{t.shape}")
+    failed = ((x[OUTCOME_INDEX["displacement_before_close"]] > config.knock_distance)
+              | (x[OUTCOME_INDEX["tilt_before_close"]] > math.radians(config.knock_tilt_deg))
+              | (x[OUTCOME_INDEX["forbidden_contact"]] > 0.5))
+    k = np.flatnonzero(failed)
+    return float(t[k[0]]) if k.size else float("nan")

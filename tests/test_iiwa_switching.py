@@ -167,7 +167,8 @@ def test_the_report_is_written_from_the_result_alone(result, tmp_path):
         assert summary["results"]["3.3"]["campaign"]["generalized"]["n_runs"] == 1
     assert texts[0] == texts[1]
     text = texts[0]
-    assert "| `single_restart` | pushed across to the other side | 1 | 1 | 1 | 0 / 1 (0%) |" in text
+    # runs, triggered, hand across at the push's end (the push reached its plane), success, without pushed_into
+    assert "| `single_restart` | pushed across to the other side | 1 | 1 | 1 (push reached its plane: 1) | 0 / 1 (0%) | same |" in text
     assert "does NOT hold" not in text  # 1 of 1 here
     assert "`single_restart` failed 1 of 1" in text
 

@@ -36,11 +36,12 @@ quick:
     cross_side_runs: 4               # quick: 4 + 1 + 1 runs per variant (the main job's 5-minute budget)
     same_side_runs: 1
     no_push_runs: 1
-    seed: 1
+    seed: 2                         # new with the pushes sized by distance (seed 1 diagnosed the time-sized ones)
     threshold_margin: 1.5           # every push makes >= 1.5 x the switching threshold at the planned configuration
-    cross_side:                     # a guided push: up, across, down on the other side
+    cross_side:                     # a guided push: up, across until the hand is on the other side, down there
       force_n: [30.0, 40.0]
-      duration_s: [0.5, 0.8]
+      duration_s: [1.5, 1.5]        # the across leg's timeout: it ends once the push point is across_m beyond
+      across_m: [0.15, 0.30]        # the object's x-z plane on the other side (checked every 5 ms)
       t_start_s: [0.2, 0.8]
       azimuth_deg: [-20.0, 20.0]
       elevation_deg: [0.0, 10.0]
@@ -80,5 +81,5 @@ full:
     cross_side_runs: 100
     same_side_runs: 25
     no_push_runs: 10
-    seed: 1
+    seed: 2
     demo_replays: 144

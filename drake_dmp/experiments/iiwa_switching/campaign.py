@@ -30,6 +30,7 @@ class CampaignRun:
     pushes: list
     planned_torque_nm: list
     force_scale: list
+    across_m: float = 0.0  # the push ends once its point is this far beyond the object's x-z plane (0: by time)
 
 
 def planned_configuration(model, scene: Scene, *, p_start, q_start, t) -> np.ndarray:
@@ -57,7 +58,9 @@ def push_torque_nm(scene: Scene, q, push, *, weights=None) -> float:
 def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> CampaignRun:
     """Run ``index`` of ``family`` (one of :data:`~.config.FAMILIES`), seeded by (campaign seed, family, index): a
     start uniform in a random side's region (``start_inset`` inside) and, unless no_push, one push (a guided one:
-    up, the push, down, with the family's ``up_s`` / ``down_s``) at a point of the last link (:data:`~.scene.PUSH_BODY`). cross_side: towards the other side (azimuth in ``azimuth_deg`` from
+    up, the push, down, with the family's ``up_s`` / ``down_s``) at a point of the last link (:data:`~.scene.PUSH_BODY`);
+    with the family's ``across_m`` the push (``duration_s``: its timeout) ends once that point is ``across_m`` (drawn)
+    beyond the object's x-z plane on the other side, the down leg following. cross_side: towards the other side (azimuth in ``azimuth_deg`` from
     +-y, positive towards +x); same_side: away from the object's x-z plane. The force is
     drawn from ``force_n`` and then scaled up, if needed, so that the (first leg of the) push makes ``threshold_margin`` x the
     switcher's ``threshold_high`` of external torque at the configuration the plan has at the push's start
@@ -86,21 +89,29 @@ def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> Cam
     force, duration, t_start = rng.uniform(*r.force_n), rng.uniform(*r.duration_s), rng.uniform(*r.t_start_s)
     point = (0.0, 0.0, float(rng.uniform(*r.point_z)))
     up, down = rng.uniform(*r.up_s), rng.uniform(*r.down_s)
+    across = float(rng.uniform(*r.across_m))  # drawn last: a family without across_m draws as before
     # The legs (direction, duration): [up], the push, [down]; each starts one ramp before the previous one ends.
+    # With across_m the push (its duration: the timeout) ends once the push point is ``across`` beyond the object's
+    # x-z plane on the other side, and the down leg follows it (it moves with the push's end).
     legs = [(np.array([0.0, 0.0, 1.0]), up)] * (up > 0) + [(direction, duration)] + [
         (np.array([0.0, 0.0, -1.0]), down)] * (down > 0)
+    plane = {} if across <= 0.0 else {"end_normal_W": (0.0, towards, 0.0),
+                                      "end_offset": towards * float(scene.p_WO[1]) + across}
     q_push = planned_configuration(model, scene, p_start=p_start, q_start=q_start, t=t_start)
     first = make_push(t_start=t_start, duration=legs[0][1], force_W=force * legs[0][0], ramp=r.ramp_s, point=point)
     torque = push_torque_nm(scene, q_push, first, weights=switcher.torque_weights)
     scale = max(1.0, c.threshold_margin * switcher.threshold_high / torque) if torque > 0 else float("inf")
     if not math.isfinite(scale):
         raise ValueError(f"sample_run: {family} {index}: the push makes no joint torque at the planned configuration")
-    t = t_start
-    for leg_direction, leg_duration in legs:
+    t, after_plane = t_start, False
+    for k, (leg_direction, leg_duration) in enumerate(legs):
+        main = k == int(up > 0)  # the push itself (not the up / down leg)
         run.pushes.append(make_push(t_start=t, duration=leg_duration, force_W=scale * force * leg_direction,
-                                    ramp=r.ramp_s, point=point))
+                                    ramp=r.ramp_s, point=point, **(plane if main else {}),
+                                    follows_previous=after_plane))
+        after_plane = after_plane or (main and bool(plane))
         t += leg_duration - r.ramp_s
-    run.planned_torque_nm, run.force_scale = [torque * scale], [scale]
+    run.planned_torque_nm, run.force_scale, run.across_m = [torque * scale], [scale], across
     return run
 
 

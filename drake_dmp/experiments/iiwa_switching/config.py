@@ -45,7 +45,9 @@ class PushRanges:
     the direction's azimuth in ``azimuth_deg`` from the family's direction (cross_side: towards the other side,
     same_side: away from the object's x-z plane; positive towards +x, away from the robot) and its elevation in
     ``elevation_deg``, the point on the last link
-    ``point_z`` m along its axis (0.08: the palm), ramps ``ramp_s``."""
+    ``point_z`` m along its axis (0.08: the palm), ramps ``ramp_s``. With ``across_m`` (> 0) the push is sized by
+    distance, not by time: it ends once its point is that far (drawn from the range) beyond the object's x-z plane on
+    the side it pushes towards, and ``duration_s`` is its timeout; [0, 0]: it ends at its drawn duration."""
 
     force_n: list[float] = _l(30.0, 40.0)
     duration_s: list[float] = _l(0.5, 0.8)
@@ -56,6 +58,7 @@ class PushRanges:
     ramp_s: float = 0.05
     up_s: list[float] = _l(0.25, 0.35)  # a guided push: first straight up this long, then the push above,
     down_s: list[float] = _l(0.4, 0.55)  # then straight down this long (the legs overlap by a ramp; 0: no leg)
+    across_m: list[float] = _l(0.0, 0.0)  # the push ends this far across (m; 0: at its duration)
 
 
 @dataclass
@@ -69,10 +72,10 @@ class CampaignConfig:
     cross_side_runs: int = 4
     same_side_runs: int = 1
     no_push_runs: int = 1
-    seed: int = 1
+    seed: int = 2  # 1 until the pushes were sized by distance (its runs diagnosed the time-sized pushes)
     start_inset: float = 0.03
     threshold_margin: float = 1.5
-    cross_side: PushRanges = field(default_factory=PushRanges)
+    cross_side: PushRanges = field(default_factory=lambda: PushRanges(duration_s=[1.5, 1.5], across_m=[0.15, 0.30]))
     same_side: PushRanges = field(default_factory=lambda: PushRanges(
         force_n=[15.0, 30.0], duration_s=[0.3, 0.6], azimuth_deg=[-45.0, 45.0], elevation_deg=[0.0, 30.0],
         up_s=[0.0, 0.0], down_s=[0.0, 0.0]))
@@ -163,7 +166,7 @@ class IiwaSwitchingConfig:
         for family in ("cross_side", "same_side"):
             r = getattr(c, family)
             for name in ("force_n", "duration_s", "t_start_s", "azimuth_deg", "elevation_deg", "point_z", "up_s",
-                         "down_s"):
+                         "down_s", "across_m"):
                 lo_hi = getattr(r, name)
                 if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1] or (name not in ("azimuth_deg", "elevation_deg") and lo_hi[0] < 0):
                     raise ValueError(f"CampaignConfig.{family}.{name} must be [lo, hi] with lo <= hi (>= 0), "

@@ -19,7 +19,7 @@ VARIANT_STYLE = {"generalized": ("tab:green", "the paper's scheme: MPG of the ha
                  "single_continue": ("tab:brown", "single DMP, running on while pushed"),
                  "goal_only": ("tab:gray", "goal-only DMP (zero weights), restarted on release")}
 CAUSE_COLORS = {"success": "tab:green", "knocked": "tab:red", "collided": "tab:purple", "missed": "tab:orange",
-                "timeout": "tab:gray"}
+                "timeout": "tab:gray", "pushed_into": "tab:pink"}
 
 
 def _cylinder(ax, c, *, top_view=False):
@@ -61,7 +61,7 @@ def figure_training(c, logs: dict):
 def figure_campaign(numbers: dict, variants):
     """Per family (cross-side, same-side, no push) and variant: the runs by cause, stacked (the population of the
     success rate: triggered runs for pushes, all runs without), with the success rate on top."""
-    from drake_dmp.grasp_outcome import GRASP_CAUSES
+    from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES
 
     fig = figure(figsize=(12, 4.2))
     for j, family in enumerate(FAMILIES):
@@ -71,7 +71,7 @@ def figure_campaign(numbers: dict, variants):
             e = entry if family == "cross_side" else entry[family]
             counts = {"success": e["n_success"], **e["failure_causes"]}
             bottom = 0
-            for cause in GRASP_CAUSES:
+            for cause in CAMPAIGN_CAUSES:
                 n = counts.get(cause, 0)
                 if n:
                     ax.bar(i, n, bottom=bottom, color=CAUSE_COLORS[cause],

@@ -137,6 +137,7 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator, set_arm_state
+    from drake_dmp.systems.builders.switching import switching_variant
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
     diagram, loop, station, extra = build_closed_loop(
@@ -162,7 +163,12 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     outcome = station.outcome_port.Eval(monitor_context)
     cause = classify_grasp(outcome, config=outcome_config)
     metrics = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
-                          pushes=list(pushes))
+                          pushes=list(pushes), plan_held_while_pushed=switching_variant(variant).restart_on_release)
+    source = loop.perturbation  # where the pushes really were (a push that ends at its plane ends early)
+    source_context = source.GetMyContextFromRoot(context)
+    windows, reached = source.windows(source_context), source.reached_plane(source_context)
+    metrics.update({"push_windows": [list(w) for w in windows],
+                    "push_reached_plane": any(reached) if source.ends_at_plane else None})
     timing = np.asarray(timer.sample_ns, dtype=float)
     sim_time, wall, cpu = float(context.get_time()), advanced.wall_seconds, advanced.cpu_seconds
     metrics.update({

@@ -10,18 +10,35 @@ from drake_dmp.analysis import pack_ragged, switch_times, unpack_ragged
 from drake_dmp.analysis import summary_statistics as stats
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig
 
-__all__ = ["run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
+__all__ = ["PUSHED_INTO", "CAMPAIGN_CAUSES", "run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
 
 _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in query_loop_us
 
 
+#: The causes of the campaign's records: :data:`~drake_dmp.grasp_outcome.GRASP_CAUSES` and ``pushed_into`` (a
+#: knock or a link's contact latched after the push began and before its first release: the push's doing).
+PUSHED_INTO = "pushed_into"
+CAMPAIGN_CAUSES = ("success", "knocked", "collided", "missed", "timeout", PUSHED_INTO)
+
+
 def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int,
-                pushes=None) -> dict:
+                pushes=None, plan_held_while_pushed: bool = True) -> dict:
     """The numbers of one run. ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
-    ``primitive``, ``active``, ``tau_external``, ``stage``, ``force_W``; ``outcome``: the monitor's final vector as a dict
-    (``grasp_outcome.outcome_dict``); ``cause``: ``classify_grasp`` of it; ``pushes``: the run's PushConfigs (their
-    window decides "triggered"; None: the window of the logged force, which a run that ended before its push has
-    not)."""
+    ``primitive``, ``active``, ``tau_external``, ``stage``, ``force_W`` and (for ``pushed_into``) ``outcome`` (the
+    monitor's logged vector); ``outcome``: the monitor's final vector as a dict (``grasp_outcome.outcome_dict``);
+    ``cause``: ``classify_grasp`` of it; ``pushes``: the run's PushConfigs (the first one's start opens the window
+    that decides "triggered"; None: the logged force's, which a run that ended before its push has not).
+
+    The push's end is the last logged sample with a nonzero force (a push that ends at a plane ends earlier than
+    planned); without one (the run ended before the push) the pushes' planned end. ``crossed``: the hand (grasp
+    point) beyond the selector's hysteresis on the other side at the push's end (or at the run's end if it ended
+    during the push), with or without a release. ``pushed_into``: a triggered run whose failure (knocked, collided)
+    was latched (:func:`~drake_dmp.grasp_outcome.failure_time`) at or after the push began and before its first
+    release (or with none): the push's doing, since the plan is held while the arm is pushed (LOW) -- not for a
+    variant whose plan runs on while pushed (``plan_held_while_pushed`` False: single_continue, whose failures
+    while pushed are its plan's); ``campaign_cause`` is then "pushed_into", else ``cause``."""
+    from drake_dmp.grasp_outcome import failure_time
+
     c = config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
@@ -29,26 +46,43 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     releases = [tt for tt, _, v in changes if v == 0.0]
     p = logs["query"][1].T
     h, y = c.selector_hysteresis, p[:, 1] - c.p_WO[1]
-    k_release = min(int(np.searchsorted(t, releases[0])), len(t) - 1) if releases else None
-    # Where the hand was when the first push was released: beyond the hysteresis on the other side = pushed across.
-    crossed = bool(k_release is not None and (y[k_release] > h if start_side == 0 else y[k_release] < -h))
+    towards = 1.0 if start_side == 0 else -1.0  # the other side's sign of y in O
+    t_force, force = logs["force_W"]
+    pushed = np.flatnonzero(np.linalg.norm(force, axis=0) > 0.0)
+    if pushes is not None and len(pushes):
+        t_push = (min(q.t_start for q in pushes),
+                  float(t_force[pushed[-1]]) if pushed.size else max(q.t_start + q.duration for q in pushes))
+    elif pushes is None and pushed.size:
+        t_push = (float(t_force[pushed[0]]), float(t_force[pushed[-1]]))
+    else:
+        t_push = None
+    # Triggered: switched to LOW while pushed (up to 0.1 s after the push; not by a contact before it). Without a
+    # push any switch counts (a false switch of the observer, or a collision's torque).
+    window = None if t_push is None else (t_push[0], t_push[1] + 0.1)
+    triggered = bool(lows) if window is None else any(window[0] <= tt <= window[1] for tt in lows)
+
+    def across(tt):  # the hand's distance beyond the object's x-z plane on the other side at time tt
+        return float(towards * y[min(int(np.searchsorted(t, tt)), len(t) - 1)])
+
+    across_end = across(t_push[1]) if t_push is not None else float("nan")
+    crossed = bool(t_push is not None and across_end > h)
+    later = [tt for tt in releases if window is None or tt >= window[0]]
+    first_release = later[0] if later else None
+    t_fail = (failure_time(*logs["outcome"], config=c.station.outcome) if "outcome" in logs else float("nan"))
+    pushed_into = bool(plan_held_while_pushed and triggered and t_push is not None and cause in ("knocked", "collided") and np.isfinite(t_fail)
+                       and t_fail >= t_push[0] and (first_release is None or t_fail < first_release))
     stage = logs["stage"][1][0]
     stages = switch_times(t, stage)
     t_close = next((tt for tt, _, v in stages if v == 1.0), float("nan"))
     primitive, active = logs["primitive"][1][0], logs["active"][1][0]
-    # Triggered: switched to LOW while pushed (up to 0.1 s after the push; not by a contact before it). Without a
-    # push any switch counts (a false switch of the observer, or a collision's torque).
-    if pushes is not None:
-        window = ((min(p.t_start for p in pushes), max(p.t_start + p.duration for p in pushes) + 0.1)
-                  if len(pushes) else None)
-    else:
-        pushed = np.flatnonzero(np.linalg.norm(logs["force_W"][1], axis=0) > 0.0)
-        window = (logs["force_W"][0][pushed[0]], logs["force_W"][0][pushed[-1]] + 0.1) if pushed.size else None
-    triggered = bool(lows) if window is None else any(window[0] <= tt <= window[1] for tt in lows)
     return {
-        "cause": cause, "success": cause == "success", "triggered": triggered, "n_perturbations": len(lows),
+        "cause": cause, "campaign_cause": PUSHED_INTO if pushed_into else cause, "pushed_into": pushed_into,
+        "success": cause == "success", "triggered": triggered, "n_perturbations": len(lows),
         "switched_before_push": bool(window is not None and any(tt < window[0] for tt in lows)),
         "t_low": lows, "t_release": releases, "crossed": crossed, "start_side": int(start_side),
+        "t_push_end": t_push[1] if t_push is not None else float("nan"), "across_at_push_end_m": across_end,
+        "across_at_release_m": across(first_release) if first_release is not None else float("nan"),
+        "t_failure": t_fail,
         "mode_sequence": [float(mode[0])] + [v for _, _, v in changes],
         "final_active": int(active[-1]), "primitive_switches": int(np.count_nonzero(np.diff(primitive))),
         "t_close": t_close, "release_to_close_s": (t_close - releases[-1]) if releases and np.isfinite(t_close)
@@ -68,17 +102,29 @@ def _peak_before(t, tau, force) -> float:
 
 
 def _family_numbers(runs: list, *, pushed: bool) -> dict:
-    """n_runs, n_triggered, the success rate and causes among the triggered runs (pushed) or all runs (no push)."""
+    """n_runs, n_triggered, the success rate and causes among the triggered runs (pushed) or all runs (no push):
+    ``failure_causes`` by ``campaign_cause`` (``pushed_into`` apart, its physical causes under
+    ``pushed_into_causes``), ``success_rate`` counting every run, ``success_rate_excluding_pushed_into`` without the
+    pushed_into runs; ``n_crossed`` (hand across at the push's end) and ``n_reached_plane`` (pushes that ended at
+    their plane, not at their timeout) among all runs."""
     among = [r for r in runs if r["triggered"]] if pushed else list(runs)
-    causes = {}
+    causes, pushed_into = {}, {}
     for r in among:
-        causes[r["cause"]] = causes.get(r["cause"], 0) + 1
-    n_success = causes.get("success", 0)
+        cause = r.get("campaign_cause", r["cause"])
+        causes[cause] = causes.get(cause, 0) + 1
+        if cause == PUSHED_INTO:
+            pushed_into[r["cause"]] = pushed_into.get(r["cause"], 0) + 1
+    n_success, n_pushed_into = causes.get("success", 0), causes.get(PUSHED_INTO, 0)
+    rest = len(among) - n_pushed_into
     out = {"n_runs": len(runs), "n_triggered": sum(r["triggered"] for r in runs),
-           "n_crossed": sum(r["crossed"] for r in runs), "n_success": n_success,
+           "n_crossed": sum(r["crossed"] for r in runs),
+           "n_reached_plane": sum(bool(r.get("push_reached_plane")) for r in runs), "n_success": n_success,
            "success_rate": n_success / len(among) if among else float("nan"),
            "success_among": "triggered runs" if pushed else "all runs",
+           "n_pushed_into": n_pushed_into,
+           "success_rate_excluding_pushed_into": n_success / rest if rest else float("nan"),
            "failure_causes": {k: v for k, v in sorted(causes.items()) if k != "success"},
+           "pushed_into_causes": dict(sorted(pushed_into.items())),
            "untriggered_causes": {}}
     for r in runs:
         if pushed and not r["triggered"]:
@@ -88,8 +134,8 @@ def _family_numbers(runs: list, *, pushed: bool) -> dict:
 
 def campaign_numbers(records: list, variants) -> dict:
     """``numbers["campaign"]``: per variant the cross-side numbers (n_runs, n_triggered, success_rate among the
-    triggered runs, failure_causes cause -> count among them, n_crossed: hand beyond the hysteresis on the other
-    side at the release) and the same under ``same_side`` and ``no_push`` (no_push: among all its runs; there
+    triggered runs, failure_causes cause -> count among them with pushed_into apart, n_crossed: hand beyond the
+    hysteresis on the other side at the push's end; :func:`_family_numbers`) and the same under ``same_side`` and ``no_push`` (no_push: among all its runs; there
     n_triggered counts false switches). ``records``: dicts with family, variant and :func:`run_metrics`."""
     out = {}
     for variant in variants:
@@ -121,7 +167,10 @@ def summarize(training, demo_check: dict, specs: list, batch, samples: dict) -> 
         records.append({**{k: v for k, v in m.items() if k not in _PRIVATE}, "family": spec["family"],
                         "index": spec["index"], "variant": spec["variant"], "p_start": run.p_start.tolist(),
                         "pushes": [{"t_start": p.t_start, "duration": p.duration, "force_W": list(p.force_W),
-                                    "point": list(p.p_BoBq_B)} for p in run.pushes],
+                                    "point": list(p.p_BoBq_B), "end_normal_W": list(p.end_normal_W),
+                                    "end_offset": p.end_offset, "follows_previous": p.follows_previous}
+                                   for p in run.pushes],
+                        "across_m": run.across_m,
                         "planned_torque_nm": list(run.planned_torque_nm), "force_scale": list(run.force_scale)})
     ok = [r for r in records if r is not None]
     values = [result.value for result in batch if result.ok]
@@ -208,6 +257,7 @@ def figure_logs(training, figure_runs: dict, records: list, *, switcher) -> dict
         "family": np.array([list(FAMILIES).index(r["family"]) for r in ok], dtype=int),
         "variant": np.array([list(training.scene.config.campaign.variants).index(r["variant"]) for r in ok], dtype=int),
         "cause": np.array([GRASP_CAUSES.index(r["cause"]) for r in ok], dtype=int),
+        "campaign_cause": np.array([CAMPAIGN_CAUSES.index(r.get("campaign_cause", r["cause"])) for r in ok], dtype=int),
         "triggered": np.array([r["triggered"] for r in ok], dtype=bool),
         "crossed": np.array([r["crossed"] for r in ok], dtype=bool)}
     return logs

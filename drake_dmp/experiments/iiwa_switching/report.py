@@ -32,7 +32,12 @@ SCENE_HISTORY = (
     "config here) the single DMP failed 8 of 12 pushes that the paper's scheme grasped 12 of 12. The down leg's "
     "length matters: 0.35-0.5 s left the chord above the object more often (the single DMP failed 5 of 12), "
     "0.45-0.6 s made one push in 8 hit the object with the forearm for every variant (pushed down onto it), and "
-    "with too short an up leg 4 of 8 pushes hit it on the way across.")
+    "with too short an up leg 4 of 8 pushes hit it on the way across. The full campaign on seed 1 with the across "
+    "leg sized by time (0.5-0.8 s) gave the paper's scheme 90 of 100: all 10 failures had across legs of 0.50-0.573 "
+    "s, which left the hand over or beside the object (3 pushed a link onto it before any release, 4 left a finger "
+    "or the palm on it, 3 released short of the other side's demonstrated starts). So the across leg now ends by "
+    "where the hand is -- once the push point is a drawn distance beyond the object's x-z plane on the other side, "
+    "as a person pushes until the hand is there -- measured on a new seed.")
 
 
 def _fmt(x, digits=2, scale=1.0):
@@ -131,9 +136,13 @@ def _push_text(r, family: str) -> str:
     legs = (f"up for {r.up_s[0]:g}-{r.up_s[1]:g} s, then " if r.up_s[1] > 0 else "")
     tail = (f", then down for {r.down_s[0]:g}-{r.down_s[1]:g} s" if r.down_s[1] > 0 else "")
     where = "towards the other side" if family == "cross_side" else "away from the object's x-z plane"
+    across = getattr(r, "across_m", [0.0, 0.0])
+    until = (f"until the push point is {100 * across[0]:g}-{100 * across[1]:g} cm beyond the object's x-z plane "
+             f"(timeout {r.duration_s[0]:g}-{r.duration_s[1]:g} s)" if across[1] > 0
+             else f"for {r.duration_s[0]:g}-{r.duration_s[1]:g} s")
     return (f"{r.force_n[0]:g}-{r.force_n[1]:g} N from t = {r.t_start_s[0]:g}-{r.t_start_s[1]:g} s: {legs}{where} "
             f"(azimuth {r.azimuth_deg[0]:g}..{r.azimuth_deg[1]:g} deg, elevation {r.elevation_deg[0]:g}.."
-            f"{r.elevation_deg[1]:g} deg) for {r.duration_s[0]:g}-{r.duration_s[1]:g} s{tail}")
+            f"{r.elevation_deg[1]:g} deg) {until}{tail}")
 
 
 def _campaign(report, c, numbers, logs, variants) -> None:
@@ -145,29 +154,69 @@ def _campaign(report, c, numbers, logs, variants) -> None:
         "in a random side's region, each push at a random point of the last link, its force scaled up where needed "
         f"so that it makes {k.threshold_margin:g} x the switching threshold of joint torque at the planned "
         "configuration. Variants: " + "; ".join(f"`{v}` {VARIANT_STYLE[v][1]}" for v in variants) + ".")
-    header = ["variant", "kind of run", "runs", "triggered", "pushed across", "success (of triggered)",
-              "failure causes"]
+    header = ["variant", "kind of run", "runs", "triggered", "hand across at the push's end",
+              "success (of triggered)", "success without pushed_into", "failure causes"]
     rows = []
     for v in variants:
         for family in FAMILIES:
             e = camp[v] if family == "cross_side" else camp[v][family]
-            rows.append([f"`{v}`", FAMILY_TITLES[family], e["n_runs"], e["n_triggered"], e["n_crossed"],
+            n_pushed_into = e.get("n_pushed_into", 0)
+            plane = (f" (push reached its plane: {e['n_reached_plane']})" if family == "cross_side"
+                     and "n_reached_plane" in e else "")
+            rows.append([f"`{v}`", FAMILY_TITLES[family], e["n_runs"], e["n_triggered"], f"{e['n_crossed']}{plane}",
                          f"{e['n_success']} / {e['n_triggered'] if family != 'no_push' else e['n_runs']} "
-                         f"({_pct(e['success_rate'])})", _causes(e["failure_causes"])
+                         f"({_pct(e['success_rate'])})",
+                         f"{e['n_success']} / {e['n_triggered'] - n_pushed_into} "
+                         f"({_pct(e.get('success_rate_excluding_pushed_into'))})" if n_pushed_into else "same",
+                         _causes(e["failure_causes"])
+                         + (f" (pushed_into: {_causes(e['pushed_into_causes'])})" if n_pushed_into else "")
                          + (f"; untriggered: {_causes(e['untriggered_causes'])}" if e["untriggered_causes"] else "")])
     report.add_text("**Outcomes** (success among the runs whose push crossed the threshold, i.e. switched to LOW while "
-                    "pushed; a run that hit the object before its push started and so switched then is not triggered, "
-                    "its cause is under 'untriggered'. Without a push: among all runs, and 'triggered' counts any "
-                    "switch: a false one of the observer, or a collision's torque):\n\n" + _table(header, rows))
+                    "pushed, every such run counted; a run that hit the object before its push started and so switched "
+                    "then is not triggered, its cause is under 'untriggered'. Without a push: among all runs, and "
+                    "'triggered' counts any switch: a false one of the observer, or a collision's torque. "
+                    "'pushed_into': the object was knocked or touched by an arm link after the push began and before "
+                    "its first release, while the plan was held (LOW): the push's doing, reported apart and counted as "
+                    "a failure in the success rate; the next column leaves those runs out. Not assigned to "
+                    "`single_continue`, whose plan runs on while pushed: its failures then are its plan's. 'hand "
+                    "across': the grasp point beyond the selector's hysteresis on the other side when the push ended "
+                    "(or the run, if it ended first); 'reached its plane': the push ended because its point was "
+                    "across, not at its timeout):\n\n" + _table(header, rows))
     report.add_figure("fig_iiwa_campaign", figure_campaign(numbers, variants), caption=(
         "The campaign per kind of run and variant: runs by outcome (green success; red knocked: the object moved or "
-        "tipped before the fingers closed; purple collided: an arm link touched it; orange missed; grey timeout), "
+        "tipped before the fingers closed; purple collided: an arm link touched it; pink pushed_into: knocked or touched "
+        "while pushed, before the first release; orange missed; grey timeout), "
         "success rate on top. A run fails when the arm sweeps through the object on its way to the grasp, or the "
         "fingers close beside it."))
-    said = _claim(camp, variants)
+    said = _claim(camp, variants) + _why_failed(numbers.get("runs", []))
     if said:
         report.add_text(" ".join(said))
     report.add_text(SCENE_HISTORY)
+
+
+def _why_failed(records) -> list:
+    """What made the paper's scheme's cross-side runs fail, from their records: the push's doing (pushed_into), the
+    push left the hand short of the other side, or the plan after a release across."""
+    failed = [r for r in records if r is not None and r["variant"] == "generalized" and r["family"] == "cross_side"
+              and r["triggered"] and not r["success"]]
+    if not failed:
+        return []
+    pushed_into = [r for r in failed if r.get("campaign_cause") == "pushed_into"]
+    short = [r for r in failed if r not in pushed_into and not r["crossed"]]
+    plan = [r for r in failed if r not in pushed_into and r["crossed"]]
+
+    def where(rs):
+        return ", ".join(f"run {r['index']} ({r['cause']}, hand {100 * r.get('across_at_push_end_m', np.nan):.0f} cm "
+                         "across at the push's end)" for r in rs)
+
+    said = [f"Why the paper's scheme failed {len(failed)} cross-side runs:"]
+    if pushed_into:
+        said.append(f"{len(pushed_into)} pushed into the object before any release ({where(pushed_into)});")
+    if short:
+        said.append(f"{len(short)} with the hand not across at the push's end ({where(short)});")
+    if plan:
+        said.append(f"{len(plan)} by the plan after a release with the hand across ({where(plan)}).")
+    return said
 
 
 def _claim(camp, variants) -> list:
@@ -180,6 +229,14 @@ def _claim(camp, variants) -> list:
                     f"({_pct(g['success_rate'])}): the claim of >= {100 * CLAIM_SUCCESS_RATE:.0f}% "
                     + ("holds" if meets else "does NOT hold") + " here"
                     + (f" (failures: {_causes(g['failure_causes'])})" if g["failure_causes"] else "") + ".")
+        if g.get("n_pushed_into"):
+            rest = g["success_rate_excluding_pushed_into"]
+            said.append(f"Leaving out the {g['n_pushed_into']} runs the push itself drove into the object: "
+                        f"{g['n_success']} of {g['n_triggered'] - g['n_pushed_into']} ({_pct(rest)}), "
+                        + ("at or above" if rest >= CLAIM_SUCCESS_RATE else "still below") + " the target.")
+        said.append(f"The hand was across at the push's end in {g['n_crossed']} of {g['n_runs']} runs"
+                    + (f"; the push reached its plane in {g['n_reached_plane']}" if "n_reached_plane" in g else "")
+                    + ".")
     for v in ("single_restart", "single_continue", "goal_only"):
         e = camp.get(v)
         if e is None or not e["n_triggered"]:

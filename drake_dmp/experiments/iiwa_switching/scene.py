@@ -28,12 +28,17 @@ PUSH_BODY, PUSH_POINT = "iiwa_link_7", (0.0, 0.0, 0.08)
 SCENARIO_START_O = (-0.05, -0.30, 0.30)
 
 
-def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05, point=PUSH_POINT):
+def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05, point=PUSH_POINT,
+              end_normal_W=(0.0, 0.0, 0.0), end_offset: float = 0.0, follows_previous: bool = False):
     """A push at ``point`` of the last link (:data:`PUSH_BODY`; default the palm, :data:`PUSH_POINT`), force in
-    world (N)."""
+    world (N); with a unit ``end_normal_W`` it ends once that point is beyond the plane n . p_W >= ``end_offset``
+    (``duration``: the timeout); ``follows_previous``: it moves with the end of the previous push
+    (:class:`~drake_dmp.systems.sources.PushConfig`)."""
     from drake_dmp.systems.sources import PushConfig
     return PushConfig(body_name=PUSH_BODY, t_start=float(t_start), duration=float(duration),
-                      force_W=[float(f) for f in force_W], p_BoBq_B=[float(v) for v in point], ramp=float(ramp))
+                      force_W=[float(f) for f in force_W], p_BoBq_B=[float(v) for v in point], ramp=float(ramp),
+                      end_normal_W=[float(v) for v in end_normal_W], end_offset=float(end_offset),
+                      follows_previous=bool(follows_previous))
 
 
 @dataclass
