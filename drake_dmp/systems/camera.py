@@ -25,6 +25,7 @@ camera_id, key))``. A pure function of the context (the same frame always gets t
 (2.7 ms at 320 x 240, more than detection itself).
 """
 
+import collections
 import copy
 import dataclasses
 import math
@@ -50,6 +51,10 @@ __all__ = [
     "StereoTriangulator",
     "TRIANGULATION_STATUS",
     "PositionedGeometry",
+    "NO_DETECTION",
+    "RenderWorker",
+    "shared_render_worker",
+    "StereoCapture",
 ]
 
 #: Entries of a ``detection`` vector: u, v (pixels), valid (0/1), n_pixels, n_blobs.
@@ -230,13 +235,18 @@ class BlobDetector(PortAccessors, LeafSystem):
         noisy = field[dy:dy + height, dx:dx + width] + rgb.astype(np.int16)
         return np.clip(noisy, 0, 255, out=noisy)
 
+    def detect(self, rgb: np.ndarray, key: float = 0.0) -> np.ndarray:
+        """The ``detection`` vector of the image ``rgb`` (height, width, >= 3) in frame ``key``
+        (its image noise): what the output port computes (also used by a render worker)."""
+        rgb = rgb[..., :3]
+        if self._config.noise_std > 0:
+            rgb = self.noisy_rgb(rgb, key)
+        return detect_blob(rgb, self._config).to_vector()
+
     def _calc_detection(self, context, output):
         image = self._image_port.Eval(context)
-        rgb = image.data[..., :3]
-        if self._config.noise_std > 0:
-            key = float(eval_finite(self, self._key_port, context)[0])
-            rgb = self.noisy_rgb(rgb, key)
-        output.SetFromVector(detect_blob(rgb, self._config).to_vector())
+        key = float(eval_finite(self, self._key_port, context)[0]) if self._config.noise_std > 0 else 0.0
+        output.SetFromVector(self.detect(image.data, key))
 
 
 @dataclasses.dataclass
@@ -427,13 +437,18 @@ class PositionedGeometry(PortAccessors, LeafSystem):
         - p_WO (optional)
         output_ports:
         - geometry_pose
+        - p_WO
 
     The shape's frame is at ``p_WO`` (3, m, in SceneGraph's world W) with the fixed orientation
     ``R_WO`` of the constructor. If the ``p_WO`` input is connected (or fixed) its value is used;
     otherwise the numeric parameter ``p_WO_default`` (set with :meth:`set_position`). A non-finite
     ``p_WO`` input is a NonFiniteInputError. Connect ``geometry_pose`` to
     ``scene_graph.get_source_pose_port(system.source_id)`` (done by
-    :func:`~drake_dmp.systems.builders.add_positioned_geometry`).
+    :func:`~drake_dmp.systems.builders.add_positioned_geometry`). The ``p_WO`` output is the
+    position in use. With ``scene_graph=None`` nothing is registered and there is no
+    ``geometry_pose`` port: the object is drawn by a render worker's own scene
+    (:class:`StereoCapture` reads ``p_WO``), and the main SceneGraph does not update its pose at
+    every plant step.
     """
 
     def __init__(self, scene_graph, *, name: str, shape, rgba, p_WO=(0.0, 0.0, -10.0), R_WO=None):
@@ -446,6 +461,14 @@ class PositionedGeometry(PortAccessors, LeafSystem):
             raise ValueError(f"PositionedGeometry '{name}': rgba must be 4 numbers in [0, 1], got {rgba!r}")
         self.set_name(name)
         self._R_WO = None if R_WO is None else RigidTransform(R_WO, np.zeros(3)).rotation()
+        self._p_port = self.DeclareVectorInputPort("p_WO", 3)
+        self._p_param = self.DeclareNumericParameter(BasicVector(p))
+        prerequisites = {self._p_port.ticket(), self.numeric_parameter_ticket(NumericParameterIndex(self._p_param))}
+        self.DeclareVectorOutputPort("p_WO", 3, lambda context, output: output.SetFromVector(self.position(context)),
+                                     prerequisites_of_calc=prerequisites)
+        self.source_id = self.frame_id = self.geometry_id = None
+        if scene_graph is None:
+            return
         self.source_id = scene_graph.RegisterSource(name)
         self.frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame(f"{name}_frame"))
         self.geometry_id = scene_graph.RegisterGeometry(self.source_id, self.frame_id,
@@ -457,11 +480,8 @@ class PositionedGeometry(PortAccessors, LeafSystem):
         illustration = IllustrationProperties()
         illustration.AddProperty("phong", "diffuse", Rgba(*color))
         scene_graph.AssignRole(self.source_id, self.geometry_id, illustration)
-        self._p_port = self.DeclareVectorInputPort("p_WO", 3)
-        self._p_param = self.DeclareNumericParameter(BasicVector(p))
         self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_pose,
-                                       prerequisites_of_calc={self._p_port.ticket(),
-                                                              self.numeric_parameter_ticket(NumericParameterIndex(self._p_param))})
+                                       prerequisites_of_calc=prerequisites)
 
     def set_position(self, context, p_WO) -> None:
         """Sets ``p_WO_default`` (3, m) in this system's context (used while ``p_WO`` is unconnected)."""
@@ -483,3 +503,277 @@ class PositionedGeometry(PortAccessors, LeafSystem):
         poses = output.get_mutable_value()
         poses.clear()
         poses.set_value(self.frame_id, X)
+
+
+#: The detection a render worker's capture gives before the first capture (no image yet).
+NO_DETECTION = np.array([-1.0, -1.0, 0.0, 0.0, 0.0])
+
+
+def _spec_key(spec) -> str:
+    import hashlib
+    import pickle
+
+    return hashlib.sha1(pickle.dumps(spec, protocol=4)).hexdigest()
+
+
+class RenderWorker:
+    """A child Python process that renders the stereo pair and detects the blobs for
+    :class:`StereoCapture` systems, on another core than the simulation (Drake's
+    ``RgbdSensorAsync`` does this on a thread, which Drake's VTK engine does not support: measured
+    here, every render from a worker thread fails with ``eglMakeCurrent`` error 12290).
+
+    The worker builds, per scene spec (:class:`~drake_dmp.systems.builders.stereo.RenderWorkerSpec`),
+    the same plant, head (RgbdSensors on the VTK renderer, BlobDetectors) and coloured objects as
+    the diagram, and answers "detect" requests: plant positions q, object positions and the frame's
+    noise key -> the two ``detection`` vectors, computed by :meth:`BlobDetector.detect` on the
+    rendered images. A pure function of the request: results are kept by request (the last 4)
+    and a request asked for twice is answered from them, so a run's numbers do not depend on
+    timing. Requests and replies are pickles over the child's stdin/stdout (``subprocess``: works
+    inside a process pool's workers too); the child exits at end of input. One worker per process
+    (:func:`shared_render_worker`) serves every capture system in turn."""
+
+    _KEEP = 4
+    _MAX_PENDING = 8
+
+    def __init__(self):
+        self._proc = None
+        self._pending = collections.deque()  # (kind, key) of the requests sent whose reply is not read, in order
+        self._results = collections.OrderedDict()  # request key -> (2, 5) detections
+        self._known = {}  # spec key -> (spec, the expected info: validated when the configure reply comes)
+        self._configured = set()  # spec keys the running process has built
+        self.requests = 0  # detect requests sent (for tests: the renders are 2 per request)
+
+    def _start(self) -> None:
+        import os
+        import subprocess
+        import sys
+
+        env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        self._proc = subprocess.Popen(
+            [sys.executable, "-c", "from drake_dmp.systems.camera import _render_worker_main; _render_worker_main()"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        self._pending.clear()
+        self._configured = set()
+
+    def alive(self) -> bool:
+        return self._proc is not None and self._proc.poll() is None
+
+    def _send(self, message) -> None:
+        import pickle
+
+        if not self.alive():
+            raise RuntimeError("RenderWorker: the render process is not running")
+        pickle.dump(message, self._proc.stdin, protocol=4)
+        self._proc.stdin.flush()
+
+    def _read_one(self) -> None:
+        import pickle
+
+        kind, key = self._pending.popleft()
+        try:
+            reply = pickle.load(self._proc.stdout)
+        except EOFError:
+            code = self._proc.poll()
+            self._proc = None
+            raise RuntimeError(f"RenderWorker: the render process ended (exit code {code}) before answering a "
+                               f"{kind!r} request; its stderr is above") from None
+        if reply[0] == "error":
+            raise RuntimeError(f"RenderWorker: the render process failed on a {kind!r} request: {reply[1]}")
+        if kind == "configure":
+            expected, info = self._known[key][1], reply[2]
+            for name in ("positions", "perception"):
+                if list(expected[name]) != list(info[name]):
+                    raise ValueError(f"RenderWorker: the render scene's {name} differ from the diagram's (the worker "
+                                     f"draws what its spec builds): worker {info[name]}, diagram {expected[name]}")
+        else:
+            self._results[key] = reply[2]
+            while len(self._results) > self._KEEP:
+                self._results.popitem(last=False)
+
+    def configure(self, spec, *, expected: dict) -> str:
+        """Sends ``spec`` (built by the worker now, while the caller goes on) and returns its key.
+        ``expected``: {"positions": the plant's position names, "perception": the sorted names of
+        the robot's perception geometries}; a worker scene that differs is a ValueError (raised
+        when its reply is read, at the first detection)."""
+        key = _spec_key(spec)
+        self._known[key] = (spec, expected)
+        self._ensure(key)
+        return key
+
+    def _ensure(self, key: str) -> None:
+        if not self.alive():
+            self._start()
+        if key not in self._configured:
+            self._send(("configure", key, self._known[key][0]))
+            self._configured.add(key)
+            self._pending.append(("configure", key))
+
+    def submit(self, spec_key: str, request_key, q, objects: dict, frame_key: int) -> None:
+        """Sends a detect request of the scene :meth:`configure` gave ``spec_key`` (the worker
+        renders and detects while the caller goes on)."""
+        if request_key in self._results or any(key == request_key for _, key in self._pending):
+            return
+        self._ensure(spec_key)
+        while len(self._pending) >= self._MAX_PENDING:
+            self._read_one()
+        self._send(("detect", spec_key, np.asarray(q, dtype=float), {k: np.asarray(v, dtype=float)
+                                                                      for k, v in objects.items()}, int(frame_key)))
+        self._pending.append(("detect", request_key))
+        self.requests += 1
+
+    def result(self, spec_key: str, request_key, q, objects: dict, frame_key: int) -> np.ndarray:
+        """The (2, 5) detections of a request (sent now if it was not), waiting for the worker."""
+        if request_key not in self._results:
+            self.submit(spec_key, request_key, q, objects, frame_key)
+            while request_key not in self._results:
+                self._read_one()
+        return self._results[request_key]
+
+    def close(self) -> None:
+        if self.alive():
+            try:
+                self._proc.stdin.close()
+                self._proc.wait(timeout=10)
+            except Exception:  # noqa: BLE001  (a worker that does not end is killed)
+                self._proc.kill()
+        self._proc = None
+
+
+_SHARED_WORKER = None
+
+
+def shared_render_worker() -> RenderWorker:
+    """The process's one :class:`RenderWorker` (started on first use, closed at exit)."""
+    global _SHARED_WORKER
+    if _SHARED_WORKER is None:
+        import atexit
+
+        _SHARED_WORKER = RenderWorker()
+        atexit.register(_SHARED_WORKER.close)
+    return _SHARED_WORKER
+
+
+def _render_worker_main() -> None:
+    """The render process (:class:`RenderWorker`): requests from stdin, replies to stdout."""
+    import os
+    import pickle
+    import sys
+
+    from drake_dmp.systems.builders.stereo import build_render_worker_scene
+
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # anything else printed goes to stderr, not into the replies
+    scenes = collections.OrderedDict()
+    source = sys.stdin.buffer
+    while True:
+        try:
+            message = pickle.load(source)
+        except EOFError:
+            return
+        try:
+            if message[0] == "configure":
+                _, key, spec = message
+                scenes[key] = build_render_worker_scene(spec)
+                while len(scenes) > 8:
+                    scenes.popitem(last=False)
+                reply = ("configured", key, scenes[key].info())
+            else:
+                _, key, q, objects, frame_key = message
+                reply = ("detected", None, scenes[key].detect(q, objects, frame_key))
+        except Exception as error:  # noqa: BLE001  (sent back: the caller raises it with the request)
+            reply = ("error", f"{type(error).__name__}: {error}")
+        pickle.dump(reply, out, protocol=4)
+        out.flush()
+
+
+class StereoCapture(PortAccessors, LeafSystem):
+    """The stereo head's images and detections, rendered in a :class:`RenderWorker` with a latency.
+
+    .. pydrake_system::
+
+        name: StereoCapture
+        input_ports:
+        - state
+        - p_WO_<object> (one per scene object)
+        output_ports:
+        - detection_left
+        - detection_right
+        - capture_time
+
+    ``state``: the plant's state (its first ``num_positions`` entries, q, pose the robot in the
+    worker's copy of the scene); ``p_WO_<name>`` (3, world): where each coloured object is
+    (e.g. a :class:`PositionedGeometry`'s ``p_WO`` output). A capture takes them at t = (k + 1) *
+    ``period`` - ``latency`` (k >= 0; 0 < latency <= period) into the discrete state ``capture`` =
+    [index (captures so far - 1; -1 before the first), t_capture, q, p_WO of each object] and sends
+    them to the worker, which renders and detects while the simulation goes on. The outputs
+    ``detection_left`` / ``detection_right`` (5, as :class:`BlobDetector`'s) are the detections of
+    the latest capture (:data:`NO_DETECTION` before the first; the image noise of frame key =
+    capture index), a pure function of ``capture``: read at the frame k + 1 of a
+    :class:`StereoTriangulator` with the same period, they are the world as it was ``latency``
+    earlier (a real camera's exposure-to-processing delay). Reading them waits for the worker if it
+    has not finished. ``capture_time`` (1): t_capture (-1 before the first).
+    """
+
+    def __init__(self, spec, *, expected: dict, num_positions: int, state_size: int, object_names,
+                 period: float, latency: float, worker: RenderWorker | None = None):
+        super().__init__()
+        for name, value in (("period", period), ("latency", latency)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"StereoCapture: {name} must be a finite number > 0, got {value!r}")
+        if latency > period * (1 + 1e-9):
+            raise ValueError(f"StereoCapture: latency ({latency}) must not exceed the period ({period}): a frame's "
+                             f"detections arrive before the next capture")
+        if not 0 < int(num_positions) <= int(state_size):
+            raise ValueError(f"StereoCapture: need 0 < num_positions ({num_positions}) <= state_size ({state_size})")
+        self._worker = shared_render_worker() if worker is None else worker
+        self._spec_key = self._worker.configure(spec, expected=expected)
+        self._expected = expected
+        self._nq = int(num_positions)
+        self._names = tuple(object_names)
+        self._state_port = self.DeclareVectorInputPort("state", int(state_size))
+        self._object_ports = [self.DeclareVectorInputPort(f"p_WO_{name}", 3) for name in self._names]
+        size = 2 + self._nq + 3 * len(self._names)
+        initial = np.zeros(size)
+        initial[:2] = -1.0
+        self._capture_index = self.DeclareDiscreteState(BasicVector(initial))
+        ticket = {self.discrete_state_ticket(self._capture_index)}
+        for side, row in (("left", 0), ("right", 1)):
+            self.DeclareVectorOutputPort(f"detection_{side}", DETECTION_SIZE,
+                                         lambda context, output, row=row: output.SetFromVector(
+                                             self.detections(context)[row]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("capture_time", 1, lambda context, output: output.SetFromVector(
+            context.get_discrete_state(self._capture_index).value()[1:2]), prerequisites_of_calc=ticket)
+        offset = period - latency if latency < period * (1 - 1e-9) else 0.0
+        self._period, self._latency = float(period), float(latency)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=offset, update=self._capture)
+
+    @property
+    def latency(self) -> float:
+        return self._latency
+
+    @property
+    def worker(self) -> RenderWorker:
+        return self._worker
+
+    def _request(self, capture: np.ndarray):
+        q = capture[2:2 + self._nq]
+        p = capture[2 + self._nq:].reshape(-1, 3)
+        objects = {name: p[i] for i, name in enumerate(self._names)}
+        return (self._spec_key, capture.tobytes()), q, objects, int(capture[0])
+
+    def _capture(self, context, discrete_state):
+        q = eval_finite(self, self._state_port, context)[:self._nq]
+        p = [eval_finite(self, port, context) for port in self._object_ports]
+        index = context.get_discrete_state(self._capture_index).value()[0]
+        capture = np.concatenate([[index + 1.0, context.get_time()], q, *p])
+        discrete_state.get_mutable_vector(self._capture_index).SetFromVector(capture)
+        key, q, objects, frame_key = self._request(capture)
+        self._worker.submit(self._spec_key, key, q, objects, frame_key)
+
+    def detections(self, context) -> np.ndarray:
+        """The (2, 5) detections (left, right) of the latest capture in ``context``."""
+        capture = context.get_discrete_state(self._capture_index).value().copy()
+        if capture[0] < 0:
+            return np.stack([NO_DETECTION, NO_DETECTION])
+        key, q, objects, frame_key = self._request(capture)
+        return self._worker.result(self._spec_key, key, q, objects, frame_key)

@@ -65,15 +65,19 @@ def add_camera(builder: DiagramBuilder, *, plant, scene_graph, head_config, obje
     box ``"occluder"`` of ``occluder_size`` (3 lengths, m; None: none) and a second red sphere
     ``"distractor"`` (with ``distractor``). ``p_WO_port`` / ``distractor_port`` (3, world) drive
     the object / distractor when given; otherwise place them with :meth:`CameraHandles.place`
-    (unplaced objects are out of view, under the floor)."""
+    (unplaced objects are out of view, under the floor). With ``head_config.render_latency`` > 0
+    the images are rendered in a render worker process (the head's ``capture``) that draws the
+    objects; the diagram's SceneGraph then has neither them nor a renderer."""
     from drake_dmp.systems.builders.stereo import add_scene_objects, add_stereo_head
 
     if distractor_port is not None and not distractor:
         raise ValueError("add_camera: distractor_port given without distractor=True")
-    head = add_stereo_head(builder, plant=plant, scene_graph=scene_graph, config=head_config)
-    objects = add_scene_objects(builder, scene_graph=scene_graph, radius=object_radius,
+    in_worker = head_config.render_latency > 0  # the render worker draws the objects: none in our SceneGraph
+    objects = add_scene_objects(builder, scene_graph=None if in_worker else scene_graph, radius=object_radius,
                                 occluder=occluder_size is not None, distractor=distractor,
                                 **({} if occluder_size is None else {"occluder_size": tuple(occluder_size)}))
+    head = add_stereo_head(builder, plant=plant, scene_graph=scene_graph, config=head_config,
+                           scene_objects=objects if in_worker else None)
     for port, name in ((p_WO_port, "object"), (distractor_port, "distractor")):
         if port is not None:
             builder.Connect(port, objects[name].GetInputPort("p_WO"))

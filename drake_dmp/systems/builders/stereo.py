@@ -27,8 +27,8 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from drake_dmp import stereo
-from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoTriangulator,
-                                      StereoTriangulatorConfig)
+from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoCapture,
+                                      StereoTriangulator, StereoTriangulatorConfig)
 
 __all__ = [
     "StereoHeadConfig",
@@ -41,6 +41,9 @@ __all__ = [
     "add_positioned_geometry",
     "add_scene_objects",
     "hoap3_head_rigs",
+    "RenderWorkerSpec",
+    "RenderWorkerScene",
+    "build_render_worker_scene",
 ]
 
 #: The fixed gaze (pan_deg, tilt_deg) that puts the whole right-arm training box of Sec. 3.2
@@ -74,6 +77,12 @@ class StereoHeadConfig:
     triangulator: StereoTriangulatorConfig = dataclasses.field(default_factory=StereoTriangulatorConfig)
     renderer_name: str = "vtk"
     name: str = "stereo_head"
+    render_latency: float = 0.0
+    """0: the RgbdSensors and BlobDetectors are in the diagram and a frame renders when the
+    triangulator takes it (on the simulation's thread). > 0 (s, at most the triangulator's
+    period): a :class:`~drake_dmp.systems.camera.StereoCapture` takes the scene ``render_latency``
+    before each frame and a render worker process renders the same images with the same
+    detectors on another core; the frame sees the world as it was that long before."""
 
     def validate(self) -> None:
         for field in ("pan_deg", "tilt_deg"):
@@ -96,6 +105,10 @@ class StereoHeadConfig:
         self.calibration_error.validate()
         self.detector.validate()
         self.triangulator.validate()
+        if not (isinstance(self.render_latency, (int, float)) and math.isfinite(self.render_latency)
+                and 0 <= self.render_latency <= self.triangulator.period * (1 + 1e-9)):
+            raise ValueError(f"StereoHeadConfig.render_latency must be in [0, triangulator.period = "
+                             f"{self.triangulator.period}] s, got {self.render_latency!r}")
 
     def intrinsics(self) -> stereo.CameraIntrinsics:
         return stereo.CameraIntrinsics.from_fov_y(width=self.width, height=self.height,
@@ -123,6 +136,9 @@ class StereoHeadHandles:
     cameras: tuple
     detectors: tuple
     triangulator: StereoTriangulator
+    capture: StereoCapture | None = None
+    """With ``config.render_latency`` > 0: the StereoCapture (the images are rendered in its
+    render worker; ``cameras`` and ``detectors`` are then empty)."""
 
     @property
     def p_CO_estimated(self) -> OutputPort:
@@ -133,14 +149,21 @@ class StereoHeadHandles:
     def valid(self) -> OutputPort:
         return self.triangulator.GetOutputPort("valid")
 
+    def _need_cameras(self, what: str) -> None:
+        if not self.cameras:
+            raise ValueError(f"StereoHeadHandles.{what}: this head renders in a render worker (render_latency "
+                             f"{self.config.render_latency} s); build one with render_latency 0 to render here")
+
     def color_images(self, root_context) -> tuple:
         """The (left, right) colour images (``ImageRgba8U``) the cameras render in ``root_context``."""
+        self._need_cameras("color_images")
         return tuple(camera.color_image_output_port().Eval(camera.GetMyContextFromRoot(root_context))
                      for camera in self.cameras)
 
     def detections(self, root_context) -> tuple[np.ndarray, np.ndarray]:
         """The (left, right) detection vectors [u, v, valid, n_pixels, n_blobs] in ``root_context``
         (renders both images)."""
+        self._need_cameras("detections")
         return tuple(detector.GetOutputPort("detection").Eval(detector.GetMyContextFromRoot(root_context)).copy()
                      for detector in self.detectors)
 
@@ -168,7 +191,7 @@ def make_head_renderer():
 
 
 def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: StereoHeadConfig | None = None,
-                    model_instance=None, head_body: str = "head") -> StereoHeadHandles:
+                    model_instance=None, head_body: str = "head", scene_objects: dict | None = None) -> StereoHeadHandles:
     """Adds the HOAP-3 stereo head's camera chain to ``builder`` (see the module docstring).
 
     Args:
@@ -179,6 +202,12 @@ def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: Ster
             caller must light the scene the same way or the centroids move.
         config: the head (default :class:`StereoHeadConfig`).
         model_instance: the HOAP-3 instance (default: the plant's body named ``head_body``).
+        scene_objects: with ``config.render_latency`` > 0 (required then): {name:
+            PositionedGeometry} of :func:`add_scene_objects` (``scene_graph=None``), the objects the
+            render worker draws; their ``p_WO`` outputs feed the capture. The worker builds the
+            same robot (the full HOAP-3 or one arm, from the plant's bodies) and checks that its
+            position names and perception geometries are the plant's (ValueError at the first
+            frame otherwise); the main SceneGraph then has no renderer.
 
     Returns the :class:`StereoHeadHandles` (the triangulator's ``p_CO_estimated`` / ``valid``).
     """
@@ -197,6 +226,17 @@ def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: Ster
         head = plant.GetBodyByName(head_body)
     else:
         head = plant.GetBodyByName(head_body, model_instance)
+    triangulator = builder.AddNamedSystem(f"{config.name}_triangulator", StereoTriangulator(
+        believed_rig, config.triangulator, initial_estimate=_workspace_point(true_rig)))
+    if config.render_latency > 0:
+        capture = _add_capture(builder, plant=plant, scene_graph=scene_graph, config=config, head_body=head_body,
+                               scene_objects=scene_objects)
+        for side in ("left", "right"):
+            builder.Connect(capture.GetOutputPort(f"detection_{side}"), triangulator.GetInputPort(f"detection_{side}"))
+        return StereoHeadHandles(config=config, true_rig=true_rig, believed_rig=believed_rig, cameras=(),
+                                 detectors=(), triangulator=triangulator, capture=capture)
+    if scene_objects is not None and any(o.source_id is None for o in scene_objects.values()):
+        raise ValueError("add_stereo_head: scene objects without geometry (scene_graph=None) need render_latency > 0")
     if not scene_graph.HasRenderer(config.renderer_name):
         scene_graph.AddRenderer(config.renderer_name, make_head_renderer())
     head_id = plant.GetBodyFrameIdOrThrow(head.index())
@@ -209,8 +249,6 @@ def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: Ster
     color = ColorRenderCamera(core, False)
     depth = DepthRenderCamera(core, DepthRange(config.clipping_near * 1.01, config.clipping_far * 0.99))
     cameras, detectors = [], []
-    triangulator = builder.AddNamedSystem(f"{config.name}_triangulator", StereoTriangulator(
-        believed_rig, config.triangulator, initial_estimate=_workspace_point(true_rig)))
     for camera_id, (side, camera) in enumerate((("left", true_rig.left), ("right", true_rig.right))):
         X_HK = RigidTransform(X_HC @ camera.X_CK)
         sensor = builder.AddNamedSystem(f"{config.name}_camera_{side}", RgbdSensor(head_id, X_HK, color, depth))
@@ -225,6 +263,105 @@ def add_stereo_head(builder: DiagramBuilder, *, plant, scene_graph, config: Ster
         detectors.append(detector)
     return StereoHeadHandles(config=config, true_rig=true_rig, believed_rig=believed_rig, cameras=tuple(cameras),
                              detectors=tuple(detectors), triangulator=triangulator)
+
+
+@dataclasses.dataclass
+class RenderWorkerSpec:
+    """What a render worker builds (:func:`build_render_worker_scene`): the robot (``"hoap3"``,
+    the full body; ``"hoap3_right_arm"`` / ``"hoap3_left_arm"``, the chest welded with one arm), the
+    head (its ``render_latency`` 0: the worker renders in its own diagram) and the objects."""
+
+    robot: str
+    head: StereoHeadConfig
+    objects: list
+    head_body: str = "head"
+
+
+_ROBOTS = ("hoap3", "hoap3_right_arm", "hoap3_left_arm")
+
+
+def _robot_of(plant) -> str:
+    right, left = plant.HasBodyNamed("r_forearm_link"), plant.HasBodyNamed("l_forearm_link")
+    if right and left:
+        return "hoap3"
+    if right or left:
+        return "hoap3_right_arm" if right else "hoap3_left_arm"
+    raise ValueError("add_stereo_head: a render worker draws a HOAP-3 (full body or one arm); the plant has neither "
+                     "r_forearm_link nor l_forearm_link")
+
+
+def _perception_names(scene_graph, exclude=()) -> list:
+    from pydrake.geometry import Role
+
+    inspector = scene_graph.model_inspector()
+    return sorted(inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kPerception) if g not in exclude)
+
+
+def _add_capture(builder, *, plant, scene_graph, config, head_body, scene_objects):
+    if scene_objects is None:
+        raise ValueError("add_stereo_head: render_latency > 0 needs scene_objects (add_scene_objects with "
+                         "scene_graph=None): the render worker draws them")
+    for name, system in scene_objects.items():
+        if system.source_id is not None or getattr(system, "scene_object_config", None) is None:
+            raise ValueError(f"add_stereo_head: scene object {name!r} must come from add_positioned_geometry with "
+                             f"scene_graph=None (the render worker draws it; the main SceneGraph must not)")
+    spec = RenderWorkerSpec(robot=_robot_of(plant), head=dataclasses.replace(config, render_latency=0.0),
+                            objects=[scene_objects[n].scene_object_config for n in sorted(scene_objects)],
+                            head_body=head_body)
+    expected = {"positions": list(plant.GetPositionNames()), "perception": _perception_names(scene_graph)}
+    capture = builder.AddNamedSystem(f"{config.name}_capture", StereoCapture(
+        spec, expected=expected, num_positions=plant.num_positions(), state_size=plant.num_multibody_states(),
+        object_names=sorted(scene_objects), period=config.triangulator.period, latency=config.render_latency))
+    builder.Connect(plant.get_state_output_port(), capture.GetInputPort("state"))
+    for name in sorted(scene_objects):
+        builder.Connect(scene_objects[name].GetOutputPort("p_WO"), capture.GetInputPort(f"p_WO_{name}"))
+    return capture
+
+
+class RenderWorkerScene:
+    """The scene of a :class:`RenderWorkerSpec` in one diagram and context (in the render
+    worker): :meth:`detect` poses it and returns the two detection vectors."""
+
+    def __init__(self, spec: RenderWorkerSpec):
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+        from drake_dmp import robots
+
+        if spec.robot not in _ROBOTS:
+            raise ValueError(f"RenderWorkerSpec.robot must be one of {_ROBOTS}, got {spec.robot!r}")
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        if spec.robot == "hoap3":
+            robots.add_hoap3(plant)
+        else:
+            robots.add_hoap3_arm(plant, side=spec.robot.split("_")[1])
+        plant.Finalize()
+        robot_perception = _perception_names(scene_graph)
+        self.head = add_stereo_head(builder, plant=plant, scene_graph=scene_graph, config=spec.head,
+                                    head_body=spec.head_body)
+        self.objects = {c.name: add_positioned_geometry(builder, scene_graph=scene_graph, config=c)
+                        for c in spec.objects}
+        self.plant = plant
+        self._info = {"positions": list(plant.GetPositionNames()), "perception": robot_perception}
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+
+    def info(self) -> dict:
+        return dict(self._info)
+
+    def detect(self, q, objects: dict, key: int) -> np.ndarray:
+        """(2, 5): the left and right detections of the scene with plant positions ``q`` and the
+        objects at ``objects`` ({name: p_WO}), image noise of frame ``key``."""
+        self.plant.SetPositions(self.plant.GetMyMutableContextFromRoot(self.context), np.asarray(q, dtype=float))
+        for name, p in objects.items():
+            self.objects[name].set_position(self.objects[name].GetMyMutableContextFromRoot(self.context), p)
+        images = self.head.color_images(self.context)
+        return np.stack([detector.detect(image.data, float(key)) for detector, image in zip(self.head.detectors, images)])
+
+
+def build_render_worker_scene(spec: RenderWorkerSpec) -> RenderWorkerScene:
+    """The render worker's scene (what :class:`~drake_dmp.systems.camera.RenderWorker` runs)."""
+    return RenderWorkerScene(spec)
 
 
 def _workspace_point(rig: stereo.StereoRig) -> np.ndarray:
@@ -259,11 +396,14 @@ def add_positioned_geometry(builder: DiagramBuilder, *, scene_graph, config: Sce
     ``scene_graph``. Place it with ``system.set_position(system.GetMyMutableContextFromRoot(root),
     p)`` (no re-rendering cost beyond the next frame), or connect a source to its ``p_WO`` input
     (an object moving at 30 Hz); out of view: a position behind the head, e.g. the default
-    (0, 0, -10) under the floor."""
+    (0, 0, -10) under the floor. ``scene_graph`` None: no geometry is registered (the object of a
+    render worker's scene, :func:`add_stereo_head` with ``render_latency`` > 0)."""
     system = PositionedGeometry(scene_graph, name=config.name, shape=config.geometry(), rgba=config.rgba,
                                 p_WO=config.p_WO)
+    system.scene_object_config = dataclasses.replace(config)  # what a render worker draws (scene_graph None)
     builder.AddSystem(system)
-    builder.Connect(system.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(system.source_id))
+    if scene_graph is not None:
+        builder.Connect(system.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(system.source_id))
     return system
 
 
