@@ -31,11 +31,15 @@ every 1 ms):
 
 * ``hoap3_camera``: the HOAP-3 right arm with the rendered stereo camera of Sec. 3.2 in the
   diagram (``builders.camera_loop``: two VTK RgbdSensors on the head, BlobDetectors with image
-  noise, the StereoTriangulator with its fill check, query low-pass, GprQuerySystem every
-  frame, DmpSystem, loggers; the ``hoap3`` MPG, a static object at ``HOAP3_QUERY`` with the
+  noise, the StereoTriangulator with its fill check, query low-pass, GprQuerySystem (every
+  1 ms step: its query, the low-passed estimate, changes continuously), DmpSystem, loggers; the ``hoap3`` MPG, a static object at ``HOAP3_QUERY`` with the
   head turned to it), at the experiment's 160 x 120 images and at 320 x 240; the camera's cost
   per frame is the difference to the same diagram without rendering (the object's true
-  position as the query), over the frames taken. Its target: faster than real time (1x).
+  position as the query), over the frames taken. Its target: faster than real time (1x). The
+  same loop at 160 x 120 with the render worker (``render_latency`` 1/30 s, the experiment's
+  design: a StereoCapture sends the scene to a render process that renders and detects on the
+  other core; the triangulator reads the detections one frame later): this process's cost per
+  frame, the render process's CPU per frame and the renders per simulated second (2 x 30).
 
 The Python floor of a callback (an output port whose Calc reads one input, and a periodic
 discrete update that reads one input and does nothing, in a loop of the plant under Drake's
@@ -101,6 +105,7 @@ N_BASIS = 27
 TARGET_RTF = {"iiwa": 5.0, "switching": 4.0, "hoap3_camera": 1.0}
 LOOPS = ("iiwa", "iiwa_push", "hoap3", "switching", "hoap3_camera")
 CAMERA_SIZES = ((160, 120), (320, 240))
+CAMERA_LATENCY = 1.0 / 30.0  # the render worker's latency in the hoap3_camera loop (the experiment's)
 SWITCHING_SCENARIOS = ("no_push", "cross_side")  # the campaign's run 0 of each family
 IIWA_QUERY = np.array([0.55, 0.0, 0.35])  # a start point inside the 4 x 6 x 6 grid
 HOAP3_QUERY = np.array([0.125, -0.12, 0.15])  # a target inside the 3 x 5 x 5 grid
@@ -674,9 +679,10 @@ def print_switching(r) -> None:
     sys.stdout.flush()
 
 
-def _camera_loop(mpg, *, width: int, height: int, render: bool):
+def _camera_loop(mpg, *, width: int, height: int, render: bool, latency: float = 0.0):
     """(diagram, arm, camera) of the ``hoap3_camera`` loop (module docstring); ``render`` False:
-    the same diagram with the object's true position as the query (no camera)."""
+    the same diagram with the object's true position as the query (no camera); ``latency`` > 0:
+    the images rendered in the render worker process with that latency."""
     import dataclasses
 
     from drake_dmp.experiments.hoap3_vision.config import CameraConfig
@@ -687,7 +693,8 @@ def _camera_loop(mpg, *, width: int, height: int, render: bool):
     cam = CameraConfig()
     d = HOAP3_QUERY - np.asarray(HOAP3_HEAD.p_C_eye_left) * [1.0, 0.0, 1.0]  # from the eyes' midpoint
     head = dataclasses.replace(cam.head, width=width, height=height, pan_deg=float(np.degrees(np.arctan2(d[1], d[0]))),
-                               tilt_deg=float(np.degrees(np.arctan2(-d[2], np.hypot(d[0], d[1])))))
+                               tilt_deg=float(np.degrees(np.arctan2(-d[2], np.hypot(d[0], d[1])))),
+                               render_latency=latency)
     head.calibration_error = dataclasses.replace(head.calibration_error,
                                                  principal_point_std=0.75 * width / 160)
     builder = DiagramBuilder()
@@ -709,28 +716,45 @@ def _camera_loop(mpg, *, width: int, height: int, render: bool):
 
 def bench_camera_loop(mpg, *, seconds: float, repeats: int) -> dict:
     """The ``hoap3_camera`` loop at each of :data:`CAMERA_SIZES` and without rendering."""
+    from drake_dmp.systems.camera import shared_render_worker
+
     q0 = mpg.query(HOAP3_QUERY).y0
+    worker = shared_render_worker()
+    worker.start()  # importing pydrake in the render process is not part of a loop's cost
     out = {}
-    for label, size, render in [("no camera", CAMERA_SIZES[0], False)] + [
-            (f"camera {w}x{h}", (w, h), True) for w, h in CAMERA_SIZES]:
-        diagram, arm, camera = _camera_loop(mpg, width=size[0], height=size[1], render=render)
-        runs, frames = [], None
+    variants = [("no camera", CAMERA_SIZES[0], False, 0.0)] + [
+        (f"camera {w}x{h}", (w, h), True, 0.0) for w, h in CAMERA_SIZES] + [
+        (f"camera {w}x{h}, render worker (latency {1e3 * CAMERA_LATENCY:.0f} ms)", (w, h), True, CAMERA_LATENCY)
+        for w, h in CAMERA_SIZES[:1]]
+    for label, size, render, latency in variants:
+        diagram, arm, camera = _camera_loop(mpg, width=size[0], height=size[1], render=render, latency=latency)
+        if latency > 0:
+            run_once(diagram, arm.plant, q0, 0.1)  # the worker builds this scene (once per scene, not per run)
+        runs, frames, worker_cpu, requests = [], None, [], []
         for _ in range(repeats):
+            worker0, requests0 = worker.cpu_seconds(), worker.requests
             simulator, timing = run_once(diagram, arm.plant, q0, seconds)
             if camera is not None:
                 tri = camera.head.triangulator
                 frames = int(tri.GetOutputPort("frame_index").Eval(tri.GetMyContextFromRoot(simulator.get_context()))[0])
+            if latency > 0:
+                worker_cpu.append(worker.cpu_seconds() - worker0)
+                requests.append(worker.requests - requests0)
             runs.append(timing)
         wall = sorted(r["wall"] for r in runs)
         cpu = sorted(r["cpu"] for r in runs)
         out[label] = {"rtf_best": seconds / wall[0], "rtf_median": seconds / wall[len(wall) // 2],
                       "rtf_cpu_best": seconds / cpu[0], "wall_s": wall, "cpu_s": cpu, "frames": frames,
-                      "machine_busy": [r["machine_busy"] for r in runs]}
+                      "machine_busy": [r["machine_busy"] for r in runs], "latency_s": latency,
+                      "worker_cpu_s": worker_cpu, "worker_requests": requests}
     base = out["no camera"]
     for label, r in out.items():
         if r["frames"]:
             r["camera_ms_per_frame_cpu"] = 1e3 * (r["cpu_s"][0] - base["cpu_s"][0]) / r["frames"]
             r["camera_ms_per_frame_wall"] = 1e3 * (r["wall_s"][0] - base["wall_s"][0]) / r["frames"]
+        if r["worker_cpu_s"]:
+            r["worker_ms_per_frame_cpu"] = 1e3 * min(r["worker_cpu_s"]) / r["frames"]
+            r["renders_per_simulated_s"] = 2 * max(r["worker_requests"]) / seconds
     return {"seconds": seconds, "repeats": repeats, "query": HOAP3_QUERY.tolist(), "runs": out,
             "target_rtf": TARGET_RTF["hoap3_camera"]}
 
@@ -740,10 +764,12 @@ def print_camera_loop(r) -> None:
           f"{r['repeats']} runs; target {r['target_rtf']:g}x)")
     print()
     rows = [[label, v["rtf_best"], v["rtf_median"], v["rtf_cpu_best"], v["frames"] or "-",
-             v.get("camera_ms_per_frame_cpu"), v.get("camera_ms_per_frame_wall"),
+             v.get("camera_ms_per_frame_cpu"), v.get("camera_ms_per_frame_wall"), v.get("worker_ms_per_frame_cpu", "-"),
+             v.get("renders_per_simulated_s", "-"),
              ", ".join(fmt(b) for b in v["machine_busy"] if b is not None)] for label, v in r["runs"].items()]
-    print(markdown_table(["diagram", "RTF best", "RTF median", "RTF per CPU s", "frames",
-                          "camera ms/frame (CPU)", "camera ms/frame (wall)", "machine busy"], rows))
+    print(markdown_table(["diagram", "RTF best", "RTF median", "RTF per CPU s (this process)", "frames",
+                          "camera ms/frame (CPU)", "camera ms/frame (wall)", "render worker ms/frame (CPU)",
+                          "renders / simulated s", "machine busy"], rows))
     print()
     sys.stdout.flush()
 

@@ -555,6 +555,25 @@ class RenderWorker:
         self._pending.clear()
         self._configured = set()
 
+    def start(self) -> None:
+        """Starts the render process now if it is not running (it imports pydrake in the
+        background: call it early, and the first frame does not wait for that)."""
+        if not self.alive():
+            self._start()
+
+    def cpu_seconds(self) -> float:
+        """The render process's CPU time so far (s; user + system, from /proc; nan if unknown)."""
+        import os
+
+        if not self.alive():
+            return float("nan")
+        try:
+            with open(f"/proc/{self._proc.pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            return float("nan")
+
     def alive(self) -> bool:
         return self._proc is not None and self._proc.poll() is None
 
@@ -705,7 +724,10 @@ class StereoCapture(PortAccessors, LeafSystem):
     (e.g. a :class:`PositionedGeometry`'s ``p_WO`` output). A capture takes them at t = (k + 1) *
     ``period`` - ``latency`` (k >= 0; 0 < latency <= period) into the discrete state ``capture`` =
     [index (captures so far - 1; -1 before the first), t_capture, q, p_WO of each object] and sends
-    them to the worker, which renders and detects while the simulation goes on. The outputs
+    them to the worker, which renders and detects while the simulation goes on. An initialization
+    event takes capture 0 at t = 0 as well, so the triangulator's periodic frame at t = 0 sees the
+    start (as if the scene had been still before it); every later frame k sees the world at
+    k * period - latency. The outputs
     ``detection_left`` / ``detection_right`` (5, as :class:`BlobDetector`'s) are the detections of
     the latest capture (:data:`NO_DETECTION` before the first; the image noise of frame key =
     capture index), a pure function of ``capture``: read at the frame k + 1 of a
@@ -745,6 +767,7 @@ class StereoCapture(PortAccessors, LeafSystem):
             context.get_discrete_state(self._capture_index).value()[1:2]), prerequisites_of_calc=ticket)
         offset = period - latency if latency < period * (1 - 1e-9) else 0.0
         self._period, self._latency = float(period), float(latency)
+        self.DeclareInitializationDiscreteUpdateEvent(update=self._capture)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=offset, update=self._capture)
 
     @property

@@ -51,6 +51,10 @@ class CameraSetup:
     def __init__(self, setup: Setup):
         c, self.setup = setup.config, setup
         self.config = c.camera
+        if c.camera.head.render_latency > 0:  # the loops' render process imports pydrake while the maps render
+            from drake_dmp.systems.camera import shared_render_worker
+
+            shared_render_worker().start()
         self.right = CameraModel(c.camera, side="right", arm_q=setup.theta_start)
         t0 = time.perf_counter()
         self.demos = self.right.measure(setup.targets, key_offset=_DEMO_KEYS)

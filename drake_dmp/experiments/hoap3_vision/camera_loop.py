@@ -57,8 +57,9 @@ class CameraModel:
         self.true_rig, self.believed_rig = hoap3_head_rigs(self.head)
         _, self.recalibrated_rig = hoap3_head_rigs(head_config(cam, side=side, calibration_seed=cam.recalibration_seed))
         self.recalibrated = StereoTriangulator(self.recalibrated_rig, self.head.triangulator)
-        builder = DiagramBuilder()
-        self.scene = add_camera_scene(builder, side=side, head_config=self.head, object_radius=cam.object_radius)
+        builder = DiagramBuilder()  # rendered here, without latency (a still scene per call)
+        self.scene = add_camera_scene(builder, side=side, head_config=dataclasses.replace(self.head, render_latency=0.0),
+                                      object_radius=cam.object_radius)
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         if arm_q is not None:

@@ -67,8 +67,11 @@ def _default_head() -> StereoHeadConfig:
     of the pixels of the object's expected image is "occluded": the hand covering the object at
     the end of a reach moves the centroid of what is left) with 0.6: unoccluded blobs fill
     0.70-0.97 of the expected image at this size with the image noise (measured at the 140
-    demonstrations' end points; coarser pixels than at 320 x 240, where they fill 0.89-0.95)."""
-    head = StereoHeadConfig(width=160, height=120)
+    demonstrations' end points; coarser pixels than at 320 x 240, where they fill 0.89-0.95).
+    The closed loops render in a worker process on the second core with one frame of latency
+    (``render_latency`` = 1/30 s: a frame sees the world as it was when the previous frame was
+    taken); the rendered maps and the demonstrations' queries render in the diagram (latency 0)."""
+    head = StereoHeadConfig(width=160, height=120, render_latency=1.0 / 30.0)
     head.calibration_error.principal_point_std = 0.75
     head.detector.noise_std = 5.0
     head.triangulator.object_radius = 0.015
