@@ -747,6 +747,7 @@ class StereoCapture(PortAccessors, LeafSystem):
                              f"detections arrive before the next capture")
         if not 0 < int(num_positions) <= int(state_size):
             raise ValueError(f"StereoCapture: need 0 < num_positions ({num_positions}) <= state_size ({state_size})")
+        self._spec = spec
         self._worker = shared_render_worker() if worker is None else worker
         self._spec_key = self._worker.configure(spec, expected=expected)
         self._expected = expected
@@ -773,6 +774,11 @@ class StereoCapture(PortAccessors, LeafSystem):
     @property
     def latency(self) -> float:
         return self._latency
+
+    @property
+    def spec(self):
+        """What the render worker builds (a :class:`~drake_dmp.systems.builders.stereo.RenderWorkerSpec`)."""
+        return self._spec
 
     @property
     def worker(self) -> RenderWorker:
