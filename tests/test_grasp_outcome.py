@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drake_dmp.grasp_outcome import (GRASP_CAUSES, OUTCOME_FIELDS, OUTCOME_INDEX, GraspOutcomeConfig, classify_grasp,
-                                     outcome_dict)
+                                     failure_time, outcome_dict)
 
 
 def outcome(**values):
@@ -92,3 +92,30 @@ def test_config_loads_from_yaml():
     assert (config.lift_height, config.hold_time, config.knock_distance) == (0.08, 2.0, 0.01)
     with pytest.raises(RuntimeError, match="lift_heigth"):
         yaml_load_typed(schema=GraspOutcomeConfig, data="lift_heigth: 0.08\n")
+
+
+def _log(samples: dict, n=100, period=0.01):
+    """A logged outcome of n samples every period: ``samples`` maps a field to (first sample index, value) from
+    which on the field holds the value (latched)."""
+    t = period * np.arange(n)
+    x = np.repeat(outcome()[:, None], n, axis=1)
+    for name, (k, value) in samples.items():
+        x[OUTCOME_INDEX[name], k:] = value
+    return t, x
+
+
+def test_failure_time_is_the_first_sample_with_a_latched_failure():
+    assert math.isnan(failure_time(*_log({})))  # nothing failed
+    assert math.isnan(failure_time(*_log({"displacement_before_close": (30, 0.009)})))  # under the 1 cm
+    assert failure_time(*_log({"displacement_before_close": (30, 0.012)})) == pytest.approx(0.30)
+    assert failure_time(*_log({"tilt_before_close": (41, math.radians(12))})) == pytest.approx(0.41)
+    # An arm link's contact at 0.25 s before a knock at 0.6 s: the earlier one.
+    both = _log({"forbidden_contact": (25, 1.0), "displacement_before_close": (60, 0.05)})
+    assert failure_time(*both) == pytest.approx(0.25)
+    lenient = GraspOutcomeConfig(knock_distance=0.02)
+    assert math.isnan(failure_time(*_log({"displacement_before_close": (30, 0.012)}), config=lenient))
+    t, x = _log({})
+    with pytest.raises(ValueError, match="outcome_log"):
+        failure_time(t[:-1], x)
+    with pytest.raises(ValueError, match="outcome_log"):
+        failure_time(t, x[:-1])

@@ -98,6 +98,14 @@ def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(traine
     assert a.pushes == b.pushes and len(a.pushes) == 3  # up, across, down
     assert a.pushes[0].force_W[2] > 0 and a.pushes[2].force_W[2] < 0
     assert np.sign(a.pushes[1].force_W[1]) == -isw.side_sign(a.side)  # towards the other side
+    # Sized by distance: the push ends once its point is across_m beyond the object's x-z plane (its duration: the
+    # timeout), the down leg follows its end; same-side pushes end at their time.
+    towards = -isw.side_sign(a.side)
+    assert a.pushes[1].ends_at_plane and a.pushes[1].end_normal_W == [0.0, towards, 0.0]
+    assert 0.15 <= a.across_m <= 0.30 and a.pushes[1].end_offset == pytest.approx(towards * SMALL.p_WO[1] + a.across_m)
+    assert a.pushes[2].follows_previous and not a.pushes[0].ends_at_plane and not a.pushes[2].ends_at_plane
+    same = isw.sample_run(trained.scene, trained.model, "same_side", 0, switcher=switcher)
+    assert same.across_m == 0.0 and not any(p.ends_at_plane or p.follows_previous for p in same.pushes)
     assert a.planned_torque_nm[0] >= SMALL.campaign.threshold_margin * switcher.threshold_high - 1e-9
     specs = isw.campaign_specs(SMALL)
     assert [(s["family"], s["variant"], s["keep_logs"]) for s in specs] == [
@@ -128,6 +136,8 @@ def test_a_cross_side_push_the_paper_grasps_and_the_single_dmp_knocks(result):
     g, s = _record(res, "cross_side", "generalized"), _record(res, "cross_side", "single_restart")
     assert g["pushes"] == s["pushes"] and g["p_start"] == s["p_start"]  # the same push
     assert g["triggered"] and s["triggered"] and g["crossed"] and s["crossed"]
+    assert g["push_reached_plane"] and s["push_reached_plane"]  # the push ended with its point across, not by timeout
+    assert g["across_at_push_end_m"] > 0.15 and not g["pushed_into"] and not s["pushed_into"]
     assert g["cause"] == "success" and g["primitive_switches"] >= 1 and g["final_active"] != g["start_side"]
     assert s["cause"] in ("knocked", "collided") and s["primitive_switches"] == 0  # measured: knocked
 
@@ -206,3 +216,81 @@ def test_cli_flags_select_families():
         "generalized"]
     with pytest.raises(ValueError, match="variants"):
         cli._with_options(isw.IiwaSwitchingConfig(), cli.parse_args(["--variants", "other"]))
+
+
+# ------------------------------------------------------------------ the accounting (synthetic logs)
+
+
+def _logs(*, release=None, fail_at=None, t_end=5.0, across_y=0.3, push=(1.0, 2.0)):
+    """Logs of a right-side start (hand at y = -0.3 in O) pushed over [push) (LOW from its start until
+    ``release``), the hand moving linearly to ``across_y`` during the push; a knock latched at ``fail_at``."""
+    from drake_dmp.grasp_outcome import OUTCOME_FIELDS, OUTCOME_INDEX
+
+    t = np.round(np.arange(0.0, t_end + 1e-9, 0.01), 6)
+    n = t.size
+    low = (t >= push[0]) & (t < (release if release is not None else np.inf))
+    y = np.interp(t, push, [-0.3, across_y])
+    p = np.tile(np.asarray(SMALL.p_WO, dtype=float)[:, None], (1, n))
+    p[1] += y
+    force = np.zeros((3, n))
+    force[1, (t >= push[0]) & (t < push[1])] = 30.0
+    outcome = np.zeros((len(OUTCOME_FIELDS), n))
+    if fail_at is not None:
+        outcome[OUTCOME_INDEX["displacement_before_close"], t >= fail_at] = 0.02
+    zeros = np.zeros((1, n))
+    return {"mode": (t, low[None].astype(float)), "query": (t, p), "primitive": (t, zeros), "active": (t, zeros),
+            "tau_external": (t, np.zeros((7, n))), "stage": (t, zeros), "force_W": (t, force),
+            "outcome": (t, outcome)}
+
+
+def _metrics(logs, cause, **kwargs):
+    from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
+    from drake_dmp.experiments.iiwa_switching.scene import make_push
+
+    pushes = [make_push(t_start=1.0, duration=1.5, force_W=[0.0, 30.0, 0.0])]  # planned to 2.5 s, ended at 2.0
+    return run_metrics(SMALL, logs, outcome={}, cause=cause, start_side=0, pushes=pushes, **kwargs)
+
+
+def test_pushed_into_is_a_failure_latched_before_the_first_release():
+    before = _metrics(_logs(release=2.5, fail_at=1.5), "knocked")
+    assert before["pushed_into"] and before["campaign_cause"] == "pushed_into" and before["cause"] == "knocked"
+    assert before["t_failure"] == pytest.approx(1.5) and before["t_push_end"] == pytest.approx(1.99)
+    after = _metrics(_logs(release=2.5, fail_at=3.0), "knocked")  # the plan's, after the release
+    assert not after["pushed_into"] and after["campaign_cause"] == "knocked"
+    never_released = _metrics(_logs(fail_at=2.2, t_end=2.3), "collided")  # still LOW when it failed
+    assert never_released["pushed_into"] and never_released["t_release"] == []
+    # single_continue's plan runs on while pushed: its failures then are its own.
+    assert not _metrics(_logs(release=2.5, fail_at=1.5), "knocked", plan_held_while_pushed=False)["pushed_into"]
+    assert not _metrics(_logs(release=2.5), "success")["pushed_into"]
+
+
+def test_crossed_is_where_the_hand_is_at_the_push_end_with_or_without_a_release():
+    released = _metrics(_logs(release=2.5), "success")
+    # the push's end: its last pushed sample (1.99 s), the hand at -0.3 + 0.6 * 0.99 = 0.294 m across
+    assert released["crossed"] and released["across_at_push_end_m"] == pytest.approx(0.294)
+    assert released["across_at_release_m"] == pytest.approx(0.3)
+    no_release = _metrics(_logs(fail_at=2.2, t_end=2.3), "collided")  # counted as not crossed before
+    assert no_release["crossed"] and np.isnan(no_release["across_at_release_m"])
+    short = _metrics(_logs(release=2.5, across_y=0.02), "knocked")  # within the 3 cm hysteresis: not across
+    assert not short["crossed"] and short["across_at_push_end_m"] == pytest.approx(-0.3 + 0.32 * 0.99)
+    ended_during_push = _metrics(_logs(fail_at=1.5, t_end=1.5), "knocked")  # at the run's end: y = 0 (over it)
+    assert not ended_during_push["crossed"] and ended_during_push["t_push_end"] == pytest.approx(1.5)
+
+
+def test_campaign_numbers_count_pushed_into_apart():
+    from drake_dmp.experiments.iiwa_switching.metrics import campaign_numbers
+
+    def record(cause, pushed_into=False, crossed=True, triggered=True, reached=True):
+        return {"variant": "generalized", "family": "cross_side", "cause": cause, "triggered": triggered,
+                "campaign_cause": "pushed_into" if pushed_into else cause, "crossed": crossed,
+                "push_reached_plane": reached}
+
+    records = ([record("success")] * 7 + [record("knocked", pushed_into=True), record("collided", pushed_into=True),
+                                          record("knocked", crossed=False, reached=False),
+                                          record("knocked", triggered=False)])
+    e = campaign_numbers(records, ["generalized"])["generalized"]
+    assert (e["n_runs"], e["n_triggered"], e["n_success"], e["n_crossed"], e["n_reached_plane"]) == (11, 10, 7, 10, 10)
+    assert e["success_rate"] == pytest.approx(7 / 10)  # every triggered run counted
+    assert e["n_pushed_into"] == 2 and e["success_rate_excluding_pushed_into"] == pytest.approx(7 / 8)
+    assert e["failure_causes"] == {"knocked": 1, "pushed_into": 2}
+    assert e["pushed_into_causes"] == {"collided": 1, "knocked": 1} and e["untriggered_causes"] == {"knocked": 1}

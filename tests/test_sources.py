@@ -306,3 +306,94 @@ def test_perturbation_source_takes_keywords_only():
     with pytest.raises(TypeError):
         PerturbationSource(plant, [PUSH])
     assert PerturbationSource(plant=plant, pushes=[PUSH]).pushes == [PUSH]
+
+
+# ------------------------------------------------------------------ pushes that end at a plane
+
+
+def _free_ball(mass):
+    """A free ball without gravity in a continuous plant (its position under a force: a closed form)."""
+    from pydrake.multibody.tree import SpatialInertia
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.AddRigidBody("ball", SpatialInertia.SolidSphereWithMass(mass, 0.05))
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return builder, plant
+
+
+def _x_under_push(s, *, accel, ramp):
+    """Distance after s seconds of a push of full acceleration ``accel`` ramped up over ``ramp`` by a half cosine
+    (from rest): the double integral of accel * 0.5 (1 - cos(pi s / ramp)), then of accel."""
+    if s < ramp:
+        return accel * 0.5 * (s * s / 2 + (ramp / np.pi) ** 2 * (np.cos(np.pi * s / ramp) - 1.0))
+    x_r = accel * (ramp ** 2 / 4 - ramp ** 2 / np.pi ** 2)
+    return x_r + accel * ramp / 2 * (s - ramp) + accel / 2 * (s - ramp) ** 2
+
+
+def test_a_push_that_ends_at_a_plane_ends_at_the_first_check_beyond_it():
+    """A 2 kg ball pushed along +x by 10 N (ramp 0.02 s) until its centre is 0.13 m beyond x = 0, checked every 5 ms;
+    a second push (-z, following the first) moves with its end. Closed forms: the ball crosses the plane at t_c
+    (solved from the ramped double integral), the first check at or after t_c (a multiple of 5 ms) ends the push one
+    ramp later, the follower moves by as much, and the ball's final speed is F / m (t1 - t0 - ramp) along x (the
+    envelope's integral) and F_z / m (its duration - ramp) along -z."""
+    from scipy.optimize import brentq
+
+    mass, force, ramp, period, t0, d = 2.0, 10.0, 0.02, 0.005, 0.1, 0.13
+    builder, plant = _free_ball(mass)
+    across = PushConfig(body_name="ball", t_start=t0, duration=1.0, force_W=[force, 0.0, 0.0], ramp=ramp,
+                        end_normal_W=[1.0, 0.0, 0.0], end_offset=d)
+    follower = PushConfig(body_name="ball", t_start=t0 + 1.0 - ramp, duration=0.3, force_W=[0.0, 0.0, -4.0],
+                          ramp=ramp, follows_previous=True)
+    source = add_perturbation_source(builder, plant=plant, pushes=[across, follower])
+    assert source.ends_at_plane and source.check_period == period
+    assert source.get_body_poses_input_port().get_name() == "body_poses"
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.get_mutable_integrator().set_target_accuracy(1e-10)
+    context = simulator.get_mutable_context()
+    simulator.AdvanceTo(1.0)
+    t_c = t0 + brentq(lambda s: _x_under_push(s, accel=force / mass, ramp=ramp) - d, ramp, 1.0)
+    t_check = np.ceil(t_c / period) * period
+    assert t_check - t_c > 1e-3  # the crossing is not at a check (t_c = 0.3380 s, 2.0 ms before one)
+    source_context = source.GetMyContextFromRoot(context)
+    (w0, w1) = source.windows(source_context)
+    assert source.reached_plane(source_context) == [True, False]
+    assert w0 == pytest.approx((t0, t_check + ramp), abs=1e-9)
+    shift = (t_check + ramp) - (t0 + 1.0)
+    assert w1 == pytest.approx((follower.t_start + shift, follower.t_start + follower.duration + shift), abs=1e-9)
+    plant_context = plant.GetMyContextFromRoot(context)
+    v = plant.GetVelocities(plant_context)[3:]  # [w, v] of the free body
+    np.testing.assert_allclose(v, [force / mass * (w0[1] - w0[0] - ramp), 0.0,
+                                   -4.0 / mass * (follower.duration - ramp)], rtol=1e-6, atol=1e-9)
+
+
+def test_a_push_that_never_reaches_its_plane_ends_at_its_timeout():
+    mass = 2.0
+    builder, plant = _free_ball(mass)
+    push = PushConfig(body_name="ball", t_start=0.05, duration=0.2, force_W=[0.0, 5.0, 0.0], ramp=0.02,
+                      end_normal_W=[0.0, 1.0, 0.0], end_offset=10.0)  # 10 m: never
+    source = add_perturbation_source(builder, plant=plant, pushes=[push])
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.5)
+    source_context = source.GetMyContextFromRoot(simulator.get_context())
+    assert source.windows(source_context) == [(0.05, 0.25)] and source.reached_plane(source_context) == [False]
+    v = plant.GetVelocities(plant.GetMyContextFromRoot(simulator.get_context()))[3:]
+    np.testing.assert_allclose(v, [0.0, 5.0 / mass * (0.2 - 0.02), 0.0], rtol=1e-6)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(end_normal_W=[0.0, 2.0, 0.0]), "unit vector"),
+    (dict(end_normal_W=[0.0, np.nan, 0.0]), "end_normal_W"),
+    (dict(end_offset=np.inf), "end_offset"),
+])
+def test_bad_plane_push_raises(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PerturbationSource(plant=_acrobot(), pushes=[dataclasses.replace(PUSH, **kwargs)])
+
+
+def test_the_first_push_cannot_follow_another():
+    with pytest.raises(ValueError, match=r"pushes\[0\].follows_previous"):
+        PerturbationSource(plant=_acrobot(), pushes=[dataclasses.replace(PUSH, follows_previous=True)])
