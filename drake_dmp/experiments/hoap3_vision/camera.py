@@ -19,8 +19,9 @@ believed calibration; :mod:`drake_dmp.systems.builders.camera_loop`).
 
 :func:`camera_behaviour` returns ``(numbers, logs)``; ``numbers`` holds ``accuracy_mm``
 (learned, not_learned, recalibrated, gpr_alone: means over the grid), ``systematic_error_mm``
-(mean, max over the grid), ``ms_per_frame`` (render + detect + triangulate a stereo pair) and a
-dict per part.
+(mean, max over the grid), ``ms_per_frame`` (render + detect + triangulate a stereo pair),
+``render_latency_s`` (the loops' render worker latency; 0: rendered in the diagram) and a dict
+per part.
 """
 
 import time
@@ -312,6 +313,7 @@ def camera_behaviour(setup: Setup, *, progress=None) -> tuple[dict, dict]:
     t0 = time.perf_counter()
     loops, more = _loops(cs, [p for p in parts if p != "accuracy"])
     numbers.update(loops)
+    numbers["render_latency_s"] = float(cs.config.head.render_latency)  # the loops' (0: rendered in the diagram)
     logs.update(more)
     if loops:
         progress(f"[3.2h] camera: closed loops {sorted(loops)} ... {time.perf_counter() - t0:.1f} s")

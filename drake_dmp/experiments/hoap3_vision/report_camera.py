@@ -25,6 +25,8 @@ def camera_summary(out: dict) -> dict:
     the measured systematic error, the cost per frame, the loops' final errors and real-time
     factors."""
     summary = {k: out[k] for k in ("accuracy_mm", "systematic_error_mm", "ms_per_frame") if k in out}
+    if "render_latency_s" in out:
+        summary["render_latency_ms"] = 1e3 * out["render_latency_s"]
     for name, _ in _LOOPS:
         if name in out:
             summary[f"{name}_final_error_mm"] = out[name]["final_error_mm"]
@@ -96,6 +98,13 @@ def _loops_text(out) -> str:
             "baseline in the same run): a run **fails** if the hand ends more than "
             f"{_ON:g} mm from the object, or (smoothness) if its command steps beyond the limits of 3.2b.\n\n"
             + _table(("", *(label for _, label in parts)), rows))
+    latency = out.get("render_latency_s", 0.0)
+    if latency > 0:
+        text += (f"The loops render in a worker process on the second core: at {1e3 * latency:.0f} ms before each "
+                 f"frame a StereoCapture sends the robot's joint positions and the objects' positions to it, and it "
+                 f"renders the same VTK images with the same BlobDetectors while the simulation goes on; the "
+                 f"triangulator takes the detections at the frame, so every estimate is {1e3 * latency:.0f} ms old "
+                 f"(a camera's latency) and the loop's wall time is the simulation's plus any wait for the worker. ")
     if "left_arm" in out:
         la = out["left_arm"]
         text += (f"The left arm's MPG is the right camera database mirrored, but the head turned to the left box sees it "
