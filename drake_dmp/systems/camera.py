@@ -550,7 +550,8 @@ class RenderWorker:
 
         env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
         self._proc = subprocess.Popen(
-            [sys.executable, "-c", "from drake_dmp.systems.camera import _render_worker_main; _render_worker_main()"],
+            [sys.executable, "-c", "import os; replies = os.dup(1); os.dup2(2, 1); "  # prints go to stderr, not replies
+             "from drake_dmp.systems.camera import _render_worker_main; _render_worker_main(replies)"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
         self._pending.clear()
         self._configured = set()
@@ -672,16 +673,16 @@ def shared_render_worker() -> RenderWorker:
     return _SHARED_WORKER
 
 
-def _render_worker_main() -> None:
-    """The render process (:class:`RenderWorker`): requests from stdin, replies to stdout."""
+def _render_worker_main(replies_fd: int) -> None:
+    """The render process (:class:`RenderWorker`): requests from stdin, replies to the file
+    descriptor ``replies_fd`` (the original stdout; stdout itself goes to stderr)."""
     import os
     import pickle
     import sys
 
     from drake_dmp.systems.builders.stereo import build_render_worker_scene
 
-    out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)  # anything else printed goes to stderr, not into the replies
+    out = os.fdopen(replies_fd, "wb")
     scenes = collections.OrderedDict()
     source = sys.stdin.buffer
     while True:
