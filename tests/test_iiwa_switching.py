@@ -221,9 +221,10 @@ def test_cli_flags_select_families():
 # ------------------------------------------------------------------ the accounting (synthetic logs)
 
 
-def _logs(*, release=None, fail_at=None, t_end=5.0, across_y=0.3, push=(1.0, 2.0)):
+def _logs(*, release=None, fail_at=None, t_end=5.0, across_y=0.3, push=(1.0, 2.0), moved_at_switch=0.0):
     """Logs of a right-side start (hand at y = -0.3 in O) pushed over [push) (LOW from its start until
-    ``release``), the hand moving linearly to ``across_y`` during the push; a knock latched at ``fail_at``."""
+    ``release``), the hand moving linearly to ``across_y`` during the push; a knock latched at ``fail_at``, the
+    object moved ``moved_at_switch`` (m) from the push's start."""
     from drake_dmp.grasp_outcome import OUTCOME_FIELDS, OUTCOME_INDEX
 
     t = np.round(np.arange(0.0, t_end + 1e-9, 0.01), 6)
@@ -235,6 +236,7 @@ def _logs(*, release=None, fail_at=None, t_end=5.0, across_y=0.3, push=(1.0, 2.0
     force = np.zeros((3, n))
     force[1, (t >= push[0]) & (t < push[1])] = 30.0
     outcome = np.zeros((len(OUTCOME_FIELDS), n))
+    outcome[OUTCOME_INDEX["displacement_before_close"], t >= push[0]] = moved_at_switch
     if fail_at is not None:
         outcome[OUTCOME_INDEX["displacement_before_close"], t >= fail_at] = 0.02
     zeros = np.zeros((1, n))
@@ -262,6 +264,12 @@ def test_pushed_into_is_a_failure_latched_before_the_first_release():
     # single_continue's plan runs on while pushed: its failures then are its own.
     assert not _metrics(_logs(release=2.5, fail_at=1.5), "knocked", plan_held_while_pushed=False)["pushed_into"]
     assert not _metrics(_logs(release=2.5), "success")["pushed_into"]
+    # The object already moving (5 mm) when the push switched to LOW: the plan was hitting it, not the push.
+    assert not _metrics(_logs(release=2.5, fail_at=1.5, moved_at_switch=0.005), "knocked")["pushed_into"]
+    assert _metrics(_logs(release=2.5, fail_at=1.5, moved_at_switch=0.0005), "knocked")["pushed_into"]  # rest jitter
+    # Knocked 50 ms after the switch (within PUSHED_INTO_AFTER_S = 0.1 s): the motion before the switch did it.
+    assert not _metrics(_logs(release=2.5, fail_at=1.05), "knocked")["pushed_into"]
+    assert _metrics(_logs(release=2.5, fail_at=1.11), "knocked")["pushed_into"]
 
 
 def test_crossed_is_where_the_hand_is_at_the_push_end_with_or_without_a_release():

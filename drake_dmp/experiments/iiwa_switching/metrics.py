@@ -10,7 +10,7 @@ from drake_dmp.analysis import pack_ragged, switch_times, unpack_ragged
 from drake_dmp.analysis import summary_statistics as stats
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig
 
-__all__ = ["PUSHED_INTO", "CAMPAIGN_CAUSES", "run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
+__all__ = ["PUSHED_INTO", "CAMPAIGN_CAUSES", "PUSHED_INTO_AFTER_S", "run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
 
 _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in query_loop_us
 
@@ -19,6 +19,9 @@ _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in qu
 #: knock or a link's contact latched after the push began and before its first release: the push's doing).
 PUSHED_INTO = "pushed_into"
 CAMPAIGN_CAUSES = ("success", "knocked", "collided", "missed", "timeout", PUSHED_INTO)
+#: A failure within this long (s) of the switch to LOW is set up by the motion before it, not by the push: the arm
+#: reaches at up to ~1 m/s (measured: goal_only hitting the object 30 ms after the switch, 4 cm away at 0.76 m/s).
+PUSHED_INTO_AFTER_S = 0.1
 
 
 def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int,
@@ -33,8 +36,10 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     planned); without one (the run ended before the push) the pushes' planned end. ``crossed``: the hand (grasp
     point) beyond the selector's hysteresis on the other side at the push's end (or at the run's end if it ended
     during the push), with or without a release. ``pushed_into``: a triggered run whose failure (knocked, collided)
-    was latched (:func:`~drake_dmp.grasp_outcome.failure_time`) at or after the push began and before its first
-    release (or with none): the push's doing, since the plan is held while the arm is pushed (LOW) -- not for a
+    was latched (:func:`~drake_dmp.grasp_outcome.failure_time`) at least :data:`PUSHED_INTO_AFTER_S` after the push's
+    switch to LOW and before its first release (or with none), the object untouched at that switch (moved under 1 mm,
+    no arm, palm or finger contact: not already being hit by the plan's own motion): the push's doing, since the
+    plan is held while LOW -- not for a
     variant whose plan runs on while pushed (``plan_held_while_pushed`` False: single_continue, whose failures
     while pushed are its plan's); ``campaign_cause`` is then "pushed_into", else ``cause``."""
     from drake_dmp.grasp_outcome import failure_time
@@ -69,8 +74,11 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     later = [tt for tt in releases if window is None or tt >= window[0]]
     first_release = later[0] if later else None
     t_fail = (failure_time(*logs["outcome"], config=c.station.outcome) if "outcome" in logs else float("nan"))
-    pushed_into = bool(plan_held_while_pushed and triggered and t_push is not None and cause in ("knocked", "collided") and np.isfinite(t_fail)
-                       and t_fail >= t_push[0] and (first_release is None or t_fail < first_release))
+    t_switch = next((tt for tt in lows if window is not None and window[0] <= tt <= window[1]), None)
+    untouched = bool(t_switch is not None and "outcome" in logs and _untouched(*logs["outcome"], t_switch))
+    pushed_into = bool(plan_held_while_pushed and triggered and untouched and cause in ("knocked", "collided")
+                       and np.isfinite(t_fail) and t_fail >= t_switch + PUSHED_INTO_AFTER_S
+                       and (first_release is None or t_fail < first_release))
     stage = logs["stage"][1][0]
     stages = switch_times(t, stage)
     t_close = next((tt for tt, _, v in stages if v == 1.0), float("nan"))
@@ -91,6 +99,17 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
         "peak_tau_ext_before_push_nm": _peak_before(t, logs["tau_external"][1], logs["force_W"][1]),
         "outcome": dict(outcome),
     }
+
+
+def _untouched(t, outcome_log, t_switch: float) -> bool:
+    """The object at rest and untouched at ``t_switch`` by the monitor's logged outcome (the last sample at or before
+    it): moved under 1 mm, no arm-link, palm or finger contact latched or current."""
+    from drake_dmp.grasp_outcome import OUTCOME_INDEX as I
+
+    x = np.asarray(outcome_log)[:, max(int(np.searchsorted(t, t_switch, side="right")) - 1, 0)]
+    return bool(x[I["displacement_before_close"]] < 1e-3 and x[I["forbidden_contact"]] < 0.5
+                and x[I["palm_contact"]] < 0.5 and x[I["left_finger_contact"]] < 0.5
+                and x[I["right_finger_contact"]] < 0.5)
 
 
 def _peak_before(t, tau, force) -> float:

@@ -137,9 +137,10 @@ def _push_text(r, family: str) -> str:
     tail = (f", then down for {r.down_s[0]:g}-{r.down_s[1]:g} s" if r.down_s[1] > 0 else "")
     where = "towards the other side" if family == "cross_side" else "away from the object's x-z plane"
     across = getattr(r, "across_m", [0.0, 0.0])
-    until = (f"until the push point is {100 * across[0]:g}-{100 * across[1]:g} cm beyond the object's x-z plane "
-             f"(timeout {r.duration_s[0]:g}-{r.duration_s[1]:g} s)" if across[1] > 0
-             else f"for {r.duration_s[0]:g}-{r.duration_s[1]:g} s")
+    span = (f"{r.duration_s[0]:g}" if r.duration_s[0] == r.duration_s[1] else
+            f"{r.duration_s[0]:g}-{r.duration_s[1]:g}")
+    until = (f"until the push point is {100 * across[0]:g}-{100 * across[1]:g} cm beyond the object's x-z plane on "
+             f"the other side (checked every 5 ms; timeout {span} s)" if across[1] > 0 else f"for {span} s")
     return (f"{r.force_n[0]:g}-{r.force_n[1]:g} N from t = {r.t_start_s[0]:g}-{r.t_start_s[1]:g} s: {legs}{where} "
             f"(azimuth {r.azimuth_deg[0]:g}..{r.azimuth_deg[1]:g} deg, elevation {r.elevation_deg[0]:g}.."
             f"{r.elevation_deg[1]:g} deg) {until}{tail}")
@@ -175,9 +176,10 @@ def _campaign(report, c, numbers, logs, variants) -> None:
                     "pushed, every such run counted; a run that hit the object before its push started and so switched "
                     "then is not triggered, its cause is under 'untriggered'. Without a push: among all runs, and "
                     "'triggered' counts any switch: a false one of the observer, or a collision's torque. "
-                    "'pushed_into': the object was knocked or touched by an arm link after the push began and before "
-                    "its first release, while the plan was held (LOW): the push's doing, reported apart and counted as "
-                    "a failure in the success rate; the next column leaves those runs out. Not assigned to "
+                    "'pushed_into': the object, untouched when the push switched the arm to LOW, was knocked or "
+                    "touched by an arm link at least 0.1 s later and before the first release, while the plan was "
+                    "held: the push's doing, reported apart and counted as a failure in the success rate; the next "
+                    "column leaves those runs out. Not assigned to "
                     "`single_continue`, whose plan runs on while pushed: its failures then are its plan's. 'hand "
                     "across': the grasp point beyond the selector's hysteresis on the other side when the push ended "
                     "(or the run, if it ended first); 'reached its plane': the push ended because its point was "
