@@ -311,7 +311,12 @@ def camera_behaviour(setup: Setup, *, progress=None) -> tuple[dict, dict]:
         numbers["systematic_error_mm"] = {k: numbers["training"]["systematic_error_mm"][k] for k in ("mean", "max")}
         numbers["ms_per_frame"] = 1e3 * cs.demos["frame_seconds"] / len(setup.targets)
     t0 = time.perf_counter()
-    loops, more = _loops(cs, [p for p in parts if p != "accuracy"])
+    try:
+        loops, more = _loops(cs, [p for p in parts if p != "accuracy"])
+    finally:  # the render process is not needed after the loops (it is started again if it is)
+        from drake_dmp.systems.camera import shared_render_worker
+
+        shared_render_worker().close()
     numbers.update(loops)
     numbers["render_latency_s"] = float(cs.config.head.render_latency)  # the loops' (0: rendered in the diagram)
     logs.update(more)
