@@ -5,9 +5,10 @@ one cross-side run and one push-free run for the paper's scheme and the restarte
 replayed in the contact simulation. Values measured at this size (Drake 1.51, numpy 2.4) for the bounds below:
 every demonstration clears the object (7.0 mm gripper clearance, 34.6 mm arm links, 24.9 mm robot-table) and the
 fingers straddle it at the end of all 48 (both pads 20.0 mm from it); push-free: the gripper closes at 3.2 s and
-the object is held 10 cm up; cross-side run 0 (a guided push up, across and down on the other side): the paper's
-scheme switches to the other side's primitive and grasps, the restarted single DMP sweeps back through the object
-(knocked at 2.3 s). The runs are seeded.
+the object is held 10 cm up; cross-side run 0 of the campaign's seed 2 (a guided push up, across until the push point
+is across_m beyond the object's x-z plane, then down on the other side): the paper's scheme switches to the other
+side's primitive and grasps, the restarted single DMP sweeps back through the object (knocked). The runs are seeded.
+The accounting (pushed_into, crossed, the campaign's counts) is checked on synthetic logs at the end.
 """
 
 import dataclasses
@@ -20,7 +21,7 @@ import pytest
 
 from drake_dmp.experiments import iiwa_switching as isw
 from drake_dmp.experiments.iiwa_switching.config import CampaignConfig
-from drake_dmp.grasp_outcome import GRASP_CAUSES
+from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES
 from drake_dmp.report import Report
 from drake_dmp.results import load_result, save_result
 
@@ -148,8 +149,10 @@ def test_the_summary_keys(result):
     assert set(camp) == {"generalized", "single_restart"}
     for variant, e in camp.items():
         for entry in (e, e["same_side"], e["no_push"]):
-            assert {"n_runs", "n_triggered", "success_rate", "failure_causes"} <= set(entry)
-            assert set(entry["failure_causes"]) <= set(GRASP_CAUSES) - {"success"}
+            assert {"n_runs", "n_triggered", "success_rate", "failure_causes", "n_crossed", "n_reached_plane",
+                    "n_pushed_into", "success_rate_excluding_pushed_into", "pushed_into_causes"} <= set(entry)
+            assert set(entry["failure_causes"]) <= set(CAMPAIGN_CAUSES) - {"success"}
+            assert set(entry["pushed_into_causes"]) <= {"knocked", "collided"}
         assert e["n_runs"] == 1 and e["no_push"]["n_runs"] == 1 and e["same_side"]["n_runs"] == 0
     assert camp["generalized"]["success_rate"] == 1.0 and camp["single_restart"]["success_rate"] == 0.0
     assert sum(camp["single_restart"]["failure_causes"].values()) == 1
