@@ -166,6 +166,12 @@ def test_the_report_is_written_from_the_result_alone(result, tmp_path):
     res, lines = result
     assert any(line.startswith("[3.3] campaign") for line in lines)
     assert res.log("run.cross_side.generalized")["frames"].shape[1:] == (360, 480, 3)
+    # The monitor's contact forces on the object (left, right finger, palm, other links): the successful grasp
+    # squeezes it with about the gripper's squeeze force per finger and no other link ever touches it.
+    forces = res.log("run.cross_side.generalized")["contact_forces"]
+    squeeze = isw.load_config().station.gripper.squeeze_force
+    assert forces.shape[0] == 4 and 0.5 * squeeze < forces[0].max() < 2.0 * squeeze
+    assert 0.5 * squeeze < forces[1].max() < 2.0 * squeeze and forces[3].max() == 0.0
     save_result(res, tmp_path / "saved")
     texts = []
     for where, source in (("direct", res), ("loaded", load_result(tmp_path / "saved", "3.3"))):

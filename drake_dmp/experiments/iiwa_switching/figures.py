@@ -143,7 +143,8 @@ def figure_frames(logs: dict, variant: str, *, cause: str):
 
 def figure_signals(c, logs: dict, variants, *, switcher: dict):
     """Per variant's figure run: ||tau_ext|| (observer) with the thresholds, the applied push, the grip force
-    (the gripper controller's squeeze) and the object's height; LOW shaded."""
+    (the gripper controller's squeeze), the contact forces on the object per kind of robot body (fingers, palm,
+    other links: the outcome monitor's, when logged) and the object's height; LOW shaded."""
     fig = figure(figsize=(12, 2.4 * len(variants) + 0.5))
     for i, variant in enumerate(variants):
         group = logs.get(run_log_group(variant))
@@ -160,6 +161,11 @@ def figure_signals(c, logs: dict, variants, *, switcher: dict):
         ax.legend(fontsize=7, loc="upper right")
         ax2 = fig.add_subplot(len(variants), 2, 2 * i + 2)
         ax2.plot(t, group["grip_force"], color="tab:blue", lw=1.0, label="grip force (N)")
+        if "contact_forces" in group:  # the monitor's contact forces on the object, per kind of robot body
+            tc, f = group["contact_forces_t"], group["contact_forces"]
+            ax2.plot(tc, f[0] + f[1], color="tab:cyan", lw=0.8, label="contact: fingers (N)")
+            ax2.plot(tc, f[2], color="tab:orange", lw=0.8, label="contact: palm (N)")
+            ax2.plot(tc, f[3], color="tab:red", lw=1.2, label="contact: other arm links (N, a failure)")
         height = group["object_state"][6] - group["object_state"][6, 0]
         ax2.plot(t, 100 * height, color="tab:green", lw=1.0, label="object lifted (cm)")
         shade_intervals(ax2, t, group["stage"] >= 1, color="tab:blue", alpha=0.08)

@@ -79,6 +79,8 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
         grasp_sequence=grasp_config(c), log_period=log_period)
     builder.Connect(loop.gripper_command_port, station.gripper_command_input)
     extra = {"outcome": LogVectorOutput(station.outcome_port, builder, station.config.outcome.period),
+             # The monitor's per-link contact forces on the object: its state, sampled at its own period.
+             "contact_forces": LogVectorOutput(station.contact_forces_port, builder, station.config.outcome.period),
              **{name: LogVectorOutput(port, builder, log_period) for name, port in (
                  ("object_state", station.object_state_port), ("gripper_state", station.gripper_state_port),
                  ("grip_force", station.grip_force_port))}}

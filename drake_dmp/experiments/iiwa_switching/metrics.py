@@ -270,6 +270,8 @@ def figure_logs(training, figure_runs: dict, records: list, *, switcher) -> dict
                  "force_norm": np.linalg.norm(L["force_W"][1], axis=0)}
         group.update(object_state=L["object_state"][1], q_gripper=L["gripper_state"][1][:2],
                      grip_force=L["grip_force"][1][0], outcome=L["outcome"][1], outcome_t=L["outcome"][0])
+        if "contact_forces" in L:  # [left finger, right finger, palm, other robot bodies] on the object, N
+            group.update(contact_forces=L["contact_forces"][1], contact_forces_t=L["contact_forces"][0])
         logs[run_log_group(variant)] = group
     ok = [r for r in records if r is not None]
     logs["campaign"] = {

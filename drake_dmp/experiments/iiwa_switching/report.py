@@ -272,8 +272,10 @@ def _runs(report, c, numbers, logs, variants, sw) -> None:
                 f"run's key moments (from its logged states). Outcome: {cause.get(v, '?')}."))
     report.add_figure("fig_iiwa_cross_side_signals", figure_signals(c, logs, shown, switcher=sw), caption=(
         "The same runs: the observer's ||tau_ext|| with the thresholds (dashed HIGH -> LOW, dotted release) and the "
-        "push's |F| (LOW shaded red); the gripper's grip force and the object's height (closing shaded blue). A run "
-        "fails when the object moves before the grip force rises (knocked) or never rises with it (no lift)."))
+        "push's |F| (LOW shaded red); the gripper's grip force, the contact forces on the object from the fingers, "
+        "the palm and the other arm links (the outcome monitor's, every 10 ms) and the object's height (closing "
+        "shaded blue). A run fails when the object moves before the grip force rises (knocked), when an arm link "
+        "other than the fingers and palm pushes on it (collided) or when it never rises with the grip (no lift)."))
     _replay(report, c, logs, shown)
 
 
