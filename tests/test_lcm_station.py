@@ -86,6 +86,12 @@ def test_a_cross_side_push_on_the_grasp_station_over_lcm_gives_the_direct_outcom
         assert r["triggered"] and len(r["t_low"]) == 1 and len(r["t_release"]) == 1
         assert r["primitive_switches"] == 1 and r["final_active"] != r["start_side"]
     assert 0.0 <= lcm["t_low"][0] - direct["t_low"][0] <= 2 * PERIOD + 1e-9  # 8 ms measured
+    # The across leg ends where the hand is (at its plane) in both; the pushes' windows agree to the source's 5 ms
+    # plane check plus the status delay.
+    assert direct["push_reached_plane"] and lcm["push_reached_plane"]
+    assert direct["campaign_cause"] == lcm["campaign_cause"] == "success"
+    for (t0_d, t1_d), (t0_l, t1_l) in zip(direct["push_windows"], lcm["push_windows"], strict=True):
+        assert abs(t0_l - t0_d) <= 0.005 + 2 * PERIOD + 1e-9 and abs(t1_l - t1_d) <= 0.005 + 2 * PERIOD + 1e-9
     assert abs(lcm["t_release"][0] - direct["t_release"][0]) <= 2 * PERIOD + 1e-9  # 2 ms measured
 
 

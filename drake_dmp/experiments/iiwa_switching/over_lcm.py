@@ -73,7 +73,7 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
 
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
-    from drake_dmp.systems.builders import advance_until, make_simulator
+    from drake_dmp.systems.builders import advance_until, make_simulator, switching_variant
 
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "
@@ -109,7 +109,11 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     outcome = grasp.outcome_port.Eval(monitor_context)
     cause = classify_grasp(outcome, config=outcome_config)
     numbers = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
-                          pushes=list(pushes))
+                          pushes=list(pushes), plan_held_while_pushed=switching_variant(variant).restart_on_release)
+    source = handles.station.perturbation  # where the pushes really were (a push that ends at its plane ends early)
+    source_context = source.GetMyContextFromRoot(context)
+    numbers.update(push_windows=[list(w) for w in source.windows(source_context)],
+                   push_reached_plane=any(source.reached_plane(source_context)) if source.ends_at_plane else None)
     hold = logs["hold"][1][0]
     numbers.update(grasp_error_m=grasp_error(scene, logs), cpu_s=advanced.cpu_seconds, wall_s=advanced.wall_seconds,
                    sim_time_s=float(context.get_time()), holds=int(np.count_nonzero(np.diff(hold) > 0.5)),
@@ -118,8 +122,9 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
 
 
 #: The numbers :func:`compare_over_lcm` puts side by side.
-COMPARED = ("cause", "triggered", "t_low", "t_release", "primitive_switches", "start_side", "final_active", "t_close",
-            "grasp_error_m", "peak_tau_ext_nm", "outcome", "sim_time_s", "cpu_s")
+COMPARED = ("cause", "campaign_cause", "triggered", "t_low", "t_release", "primitive_switches", "start_side",
+            "final_active", "t_close", "grasp_error_m", "peak_tau_ext_nm", "outcome", "push_windows",
+            "push_reached_plane", "sim_time_s", "cpu_s")
 
 
 def compare_over_lcm(scene: Scene, model: Model, *, families=("no_push", "cross_side"), index: int = 0,
