@@ -63,9 +63,10 @@ def figure_campaign(numbers: dict, variants):
     success rate: triggered runs for pushes, all runs without), with the success rate on top."""
     from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES
 
-    fig = figure(figsize=(12, 4.2))
+    fig = figure(figsize=(12, 4.6))
     for j, family in enumerate(FAMILIES):
         ax = fig.add_subplot(1, 3, j + 1)
+        top = 0
         for i, variant in enumerate(variants):
             entry = numbers["campaign"][variant]
             e = entry if family == "cross_side" else entry[family]
@@ -79,14 +80,16 @@ def figure_campaign(numbers: dict, variants):
                     bottom += n
             rate = e["success_rate"]
             finite = rate is not None and np.isfinite(rate)  # NaN (no runs) is null in a loaded result
-            ax.text(i, bottom + 0.2, f"{100 * rate:.0f}%" if finite else "n/a", ha="center", fontsize=8)
+            ax.text(i, bottom, f"{100 * rate:.0f}%" if finite else "n/a", ha="center", va="bottom", fontsize=8)
+            top = max(top, bottom)
+        ax.set_ylim(0, 1.12 * max(top, 1))  # room for the rates above the bars
         ax.set_xticks(range(len(variants)))
         ax.set_xticklabels([v.replace("_", "\n") for v in variants], fontsize=8)
         ax.set_title(FAMILY_TITLES[family], fontsize=9)
         ax.set_ylabel("runs (triggered)" if family != "no_push" else "runs")
         handles, labels = ax.get_legend_handles_labels()
-        if handles:
-            ax.legend(fontsize=7, loc="upper right")
+        if handles:  # below the axes: never over the bars and their rates
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=min(len(handles), 3))
     fig.tight_layout()
     return fig
 
