@@ -242,11 +242,7 @@ class PerturbationSource(PortAccessors, LeafSystem):
 
     def windows(self, context) -> list:
         """[(t0, t1)] of every push in ``context`` (as planned without a push that ends at a plane)."""
-        if self._state_index is None:
-            return list(self._windows)
-        x = context.get_discrete_state(self._state_index).get_value()
-        n = len(self._pushes)
-        return [(float(x[i]), float(x[n + i])) for i in range(n)]
+        return [(float(t0), float(t1)) for t0, t1 in self._current_windows(context)]
 
     def reached_plane(self, context) -> list:
         """For every push: True once it ended at its plane (False for pushes that end at their time)."""

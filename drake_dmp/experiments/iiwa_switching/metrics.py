@@ -9,6 +9,7 @@ import numpy as np
 from drake_dmp.analysis import pack_ragged, switch_times, unpack_ragged
 from drake_dmp.analysis import summary_statistics as stats
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig
+from drake_dmp.grasp_outcome import GRASP_CAUSES
 
 __all__ = ["PUSHED_INTO", "CAMPAIGN_CAUSES", "PUSHED_INTO_AFTER_S", "run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
 
@@ -18,7 +19,7 @@ _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in qu
 #: The causes of the campaign's records: :data:`~drake_dmp.grasp_outcome.GRASP_CAUSES` and ``pushed_into`` (a
 #: knock or a link's contact latched after the push began and before its first release: the push's doing).
 PUSHED_INTO = "pushed_into"
-CAMPAIGN_CAUSES = ("success", "knocked", "collided", "missed", "timeout", PUSHED_INTO)
+CAMPAIGN_CAUSES = (*GRASP_CAUSES, PUSHED_INTO)
 #: A failure within this long (s) of the switch to LOW is set up by the motion before it, not by the push: the arm
 #: reaches at up to ~1 m/s (measured: goal_only hitting the object 30 ms after the switch, 4 cm away at 0.76 m/s).
 PUSHED_INTO_AFTER_S = 0.1
