@@ -1,4 +1,4 @@
-"""Benchmark of the Sec. 3.2 camera chain (issue 13): render + detect + triangulate per stereo
+"""Benchmark of the Sec. 3.2 camera chain: render + detect + triangulate per stereo
 frame, and the accuracy of the rendered chain against the geometry of drake_dmp.stereo.
 
     python bench/bench_camera.py [--quick] [--frames 200] [--sizes 320x240,640x480]

@@ -20,13 +20,13 @@ every 1 ms):
   paper's 3 x 5 x 5 grid), SampledGprQuerySystem at 30 Hz, DmpSystem, constant gains, loggers.
 * ``switching``: the diagram of the Sec. 3.3 campaign itself
   (``drake_dmp.experiments.iiwa_switching.simulate``, the quick config of
-  ``scenarios/configs/iiwa_switching.yaml``, trained here): the grasp station (one SAP plant
+  ``drake_dmp/configs/iiwa_switching.yaml``, trained here): the grasp station (one SAP plant
   with the arm, the gripper, the table and the free object, point contact; controller and
   observer on the control plant; gripper controller; outcome monitor) under
   ``add_switching_primitives`` (switcher, two MPGs with the primitive selector, DMP, grasp
   sequencer, push source), loggers every 2 ms. The campaign's push-free run 0 and cross-side
   run 0 (the paper's scheme: reach, grasp, lift, hold) are timed, ``--repeats`` runs each;
-  ``--seconds`` does not apply. The target (4x per CPU second, issue 12) is for this loop;
+  ``--seconds`` does not apply. The target (4x per CPU second) is for this loop;
   the station alone (its plant and controllers holding the start, no loop) is its floor.
 
 * ``hoap3_camera``: the HOAP-3 right arm with the rendered stereo camera of Sec. 3.2 in the

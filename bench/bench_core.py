@@ -1,4 +1,4 @@
-"""Benchmark of the numerical core (issue 2): MPG vs RTG vs scikit-learn, fit and query times.
+"""Benchmark of the numerical core: MPG vs RTG vs scikit-learn, fit and query times.
 
     python bench/bench_core.py [--quick] [--out bench/results/core.json]
 

@@ -1,4 +1,4 @@
-"""The cost of the LCM boundary (issue 17): the Sec. 3.3 loop as one direct diagram against the two halves talking
+"""The cost of the LCM boundary: the Sec. 3.3 loop as one direct diagram against the two halves talking
 Drake's iiwa LCM messages over DrakeLcm("memq://") in one diagram, and the status period the switching needs.
 
     python bench/bench_lcm.py [--seconds 2] [--repeats 3] [--no-grasp] [--no-periods]
@@ -12,7 +12,7 @@ push-free, loggers every 10 ms in both (so that logging is not what is measured)
   command subscriber + check + receiver) and controller half (status subscriber + check + receiver, watchdog,
   switcher, selector, GPR, DMP, hold reference, impedance law + gravity term, command sender + publisher), the
   impedance law once per 5 ms status period.
-* ``direct grasp`` / ``lcm grasp``: the same on the grasp station of issue 12 (SAP contact, gripper, object; the
+* ``direct grasp`` / ``lcm grasp``: the same on the grasp station (SAP contact, gripper, object; the
   LCM one with the WSG messages and the grasp sequence; the direct one with the grasp sequence too).
 
 For each: process CPU microseconds per simulated millisecond (per 1 ms control step; the best of ``--repeats``
@@ -145,7 +145,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--no-periods", action="store_true", help="skip the status period sweep")
     parser.add_argument("--out", default="bench/results/lcm.json")
     a = parser.parse_args(argv)
-    print_header("LCM boundary (issue 17)", environment_info())
+    print_header("LCM boundary", environment_info())
     args, goals = _scene()
     kinds = ["direct", "lcm"] + ([] if a.no_grasp else ["direct grasp", "lcm grasp"])
     rows = [cost(kind, args, seconds=a.seconds, repeats=a.repeats) for kind in kinds]

@@ -58,12 +58,13 @@ world x and y axes, ``hoap3_base_yaw`` turns it about the vertical through the w
 
 from __future__ import annotations
 
-import importlib.resources
 import pathlib
 import xml.etree.ElementTree as ET
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from drake_dmp import resources
 
 if TYPE_CHECKING:  # pragma: no cover
     from pydrake.math import RigidTransform
@@ -143,31 +144,13 @@ ET.register_namespace("drake", _DRAKE_XMLNS)
 
 
 def models_dir() -> pathlib.Path:
-    """Returns the folder that holds ``package.xml`` and the robot model files.
-
-    Uses the installed package data ``drake_dmp.models`` when available; when running from a
-    source checkout (``PYTHONPATH`` pointing at the repository, where ``drake_dmp.models`` does
-    not resolve) falls back to the repository's top-level ``models/`` folder.
+    """Returns the folder that holds ``package.xml`` and the robot model files (the package
+    data ``drake_dmp.models``; :func:`drake_dmp.resources.models_dir`).
 
     Raises:
-        FileNotFoundError: neither location holds ``package.xml``.
+        FileNotFoundError: the installed package has no ``drake_dmp/models/package.xml``.
     """
-    candidates: list[pathlib.Path] = []
-    try:
-        resource = importlib.resources.files("drake_dmp.models")
-    except ModuleNotFoundError:
-        pass
-    else:
-        if isinstance(resource, pathlib.Path):
-            candidates.append(resource)
-    candidates.append(pathlib.Path(__file__).resolve().parents[1] / "models")
-    for candidate in candidates:
-        if (candidate / "package.xml").is_file():
-            return candidate
-    raise FileNotFoundError(
-        "drake_dmp robot models not found; looked for package.xml in "
-        + ", ".join(str(c) for c in candidates)
-    )
+    return resources.models_dir()
 
 
 def add_package_paths(parser: Parser) -> None:

@@ -75,11 +75,13 @@ def minjerk_2dof_database():
 
 @pytest.fixture(scope="session")
 def load_scenario():
-    """load_scenario("own_robot") -> scenarios/own_robot.py as a module (a fresh one per call)."""
-    scenarios = Path(__file__).resolve().parents[1] / "scenarios"
+    """load_scenario("own_robot") -> the command's module (drake_dmp.cli.own_robot, which
+    drake-dmp own-robot runs), a fresh copy per call so that a test's patches stay in it."""
+    commands = {"reproduce_paper": "reproduce"}
 
     def load(name: str, *, module_name: str | None = None):
-        spec = importlib.util.spec_from_file_location(module_name or f"scenario_{name}", scenarios / f"{name}.py")
+        origin = importlib.util.find_spec(f"drake_dmp.cli.{commands.get(name, name)}").origin
+        spec = importlib.util.spec_from_file_location(module_name or f"scenario_{name}", origin)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         return module

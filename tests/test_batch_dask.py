@@ -307,7 +307,7 @@ def test_no_scheduler_at_the_address_is_an_oserror():
 
 @pytest.mark.slow
 def test_the_3_3_quick_campaign_is_the_same_through_dask_and_the_local_pool(client):
-    """The acceptance of issue 16: the first campaign runs of the Sec. 3.3 quick config (the
+    """The acceptance check of the Dask path: the first campaign runs of the Sec. 3.3 quick config (the
     cross-side run 0, a guided push, under each of the 4 variants, on the grasp station; their
     logs kept), trained once here, through Dask and through the local pool: the same runs
     (RunResult), metric for metric (all but the run's own timings: wall and CPU seconds,

@@ -1,4 +1,4 @@
-"""The rendered camera chain (issue 13): Drake's VTK images of the HOAP-3 stereo head, the blob
+"""The rendered camera chain: Drake's VTK images of the HOAP-3 stereo head, the blob
 detector, the triangulator, compared with the geometry of drake_dmp.stereo.
 
 One diagram serves the module (VTK starts once, ~0.5 s): the full-body HOAP-3 with its arms

@@ -336,7 +336,7 @@ def test_invalid_arguments_and_inputs(params):
         dmp.EvalTimeDerivatives(context)
 
 
-# ---------------------------------------------------------------------- issue 14: API and defaults
+# ---------------------------------------------------------------------- API and defaults
 
 
 def test_default_has_no_restart_ports_and_few_steps(params):
@@ -517,7 +517,7 @@ def test_t0_acceleration_follows_params_changed_by_initialization(params):
     assert np.all(np.abs(ydd[1] - ydd[0]) < 0.2 * np.abs(ydd[0]))
 
 
-# ---------------------------------------------------------------------- issue 15: non-finite inputs
+# ---------------------------------------------------------------------- non-finite inputs
 
 
 @contextlib.contextmanager

@@ -71,10 +71,9 @@ def test_steps_at_events_sees_a_jump_and_not_a_ramp():
 
 
 def _scenario():
-    spec = importlib.util.spec_from_file_location("hoap3_vision_scenario", REPO / "scenarios" / "hoap3_vision.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from drake_dmp.cli import hoap3_vision
+
+    return hoap3_vision
 
 
 def test_yaml_config_quick_is_the_default_and_full_loads():

@@ -1,4 +1,4 @@
-"""Hostile input on every public entry point of the numerical core (issue 15; docs/ROBUSTNESS.md, H*).
+"""Hostile input on every public entry point of the numerical core (docs/ROBUSTNESS.md, H*).
 
 The matrix test tries every argument of every public function and method of ``drake_dmp.dmp``,
 ``gpr``, ``mpg``, ``rtg``, ``loo``, ``database``, ``minjerk`` and ``report`` with the same twelve
@@ -8,8 +8,8 @@ TypeError whose message names the argument, or is listed in ``ok`` with the reas
 valid input, and then its result must be finite. ``test_hostile_case_count`` pins the number of
 cases and of clear errors that docs/ROBUSTNESS.md reports.
 
-The rest: overflowing data (1e300), transposed arrays, complex values, the raw errors issue 15
-lists, saves through symbolic links and names near the 255-byte limit, the frozen DmpConfig and
+The rest: overflowing data (1e300), transposed arrays, complex values, the raw numpy
+errors a user would otherwise see, saves through symbolic links and names near the 255-byte limit, the frozen DmpConfig and
 its YAML loading, the units of the leave-one-out summary and corrupt report summaries.
 """
 
@@ -390,7 +390,7 @@ def test_hostile_case_count():
 
 
 # ---------------------------------------------------------------------------------------------
-# The raw errors issue 15 names, and complex / bool / string / 2-D input
+# The raw numpy errors a user would otherwise see, and complex / bool / string / 2-D input
 
 
 def test_raw_errors_of_the_issue_are_clear_errors():

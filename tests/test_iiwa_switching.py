@@ -213,9 +213,8 @@ def test_config_yaml_and_validation(tmp_path):
 
 
 def test_cli_flags_select_families():
-    spec = importlib.util.spec_from_file_location("iiwa_switching_cli", REPO / "scenarios" / "iiwa_switching.py")
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
+    from drake_dmp.cli import iiwa_switching as cli
+
     args = cli.parse_args(["--cross-side", "--runs", "3", "--variants", "generalized,goal_only"])
     config = cli._with_options(isw.IiwaSwitchingConfig(), args)
     k = config.campaign

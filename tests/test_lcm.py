@@ -264,7 +264,7 @@ def test_the_controller_command_line_waits_for_the_robot_and_says_what_is_missin
 
 
 def test_on_the_grasp_station_the_arm_and_the_gripper_talk_lcm(loop_args):
-    """The station half on the grasp station of issue 12 (its arm controller left out: SimIiwaDriver drives the arm)
+    """The station half on the grasp station (its arm controller left out: SimIiwaDriver drives the arm)
     and the gripper on Drake's WSG messages: after 0.2 s the controller has the gripper's status (open: the
     station's open width), the sequencer commands it open (REACH) and the arm follows the controller's reference.
     (The grasp itself, direct against LCM with the trained small 3.3 config: tests/test_lcm_station.py.)"""

@@ -1,4 +1,4 @@
-"""Faults in the loop (issue 7): the closed loops keep running, the commanded motion stays
+"""Faults in the loop: the closed loops keep running, the commanded motion stays
 bounded and continuous, and the outcome is logged, under pushes far beyond the threshold,
 a push that never ends, a query that jumps across the training region, and GPR variance
 spikes (queries far outside the data).

@@ -1,4 +1,4 @@
-"""The non-finite input rule on every vector input port of every LeafSystem (issue 15).
+"""The non-finite input rule on every vector input port of every LeafSystem.
 
 For each system, every input port is fixed to a nominal finite value; then one port at a time
 gets a NaN, +inf or -inf in one entry, and the system is simulated for a few of its periods and
@@ -195,7 +195,7 @@ def test_every_system_port_is_swept():
 
 
 def test_vision_first_frame_not_finite_holds_the_default_estimate():
-    """A non-finite object position at t = 0 no longer leaves a NaN estimate (issue 15)."""
+    """A non-finite object position at t = 0 no longer leaves a NaN estimate."""
     vision = NoisyVision(VisionConfig())
     context = vision.CreateDefaultContext()
     default = vision.GetOutputPort("p_WO_estimated").Eval(context).copy()
@@ -214,7 +214,7 @@ def test_vision_first_frame_not_finite_holds_the_default_estimate():
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_port_accessors_as_drake_systems_have(case):
-    """get_<name>_input_port() / get_<name>_output_port() for every port (issue 14)."""
+    """get_<name>_input_port() / get_<name>_output_port() for every port."""
     system = case.make()
     for kind, count, get in (("input", system.num_input_ports(), system.get_input_port),
                              ("output", system.num_output_ports(), system.get_output_port)):

@@ -1,5 +1,5 @@
-"""scenarios/own_robot.py: a user's arm from a URDF, an MPG from a database file, the closed
-loop with the switcher, named logs, a Meshcat replay (issue 14, point 1). Runs the example as a
+"""drake-dmp own-robot (drake_dmp.cli.own_robot): a user's arm from a URDF, an MPG from a database file, the closed
+loop with the switcher, named logs, a Meshcat replay. Runs the example as a
 user would, with its defaults (the shipped 3-joint arm and database).
 
 Bounds measured with Drake 1.51.1 (values in the comments).

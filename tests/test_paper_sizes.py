@@ -4,7 +4,7 @@ Each test runs one experiment package at its quick size through
 ``drake_dmp.experiments.<name>.run(load_config())`` -- Sec. 3.1 at the paper's own size (75 reaches
 on the 3 cm grid, the goal accuracy on the 1 cm grid) and its Drake run, Sec. 3.2 with the 140
 demonstrations and the rendered camera, the Sec. 3.3 grasp campaign of four variants -- writes its report section into a
-temporary :class:`~drake_dmp.report.Report` (the path of ``scenarios/reproduce_paper.py``), and
+temporary :class:`~drake_dmp.report.Report` (the path of ``drake-dmp reproduce``), and
 checks the numbers of the README's headline table against the committed
 ``docs/results/summary.json`` (``["results"][key]``): within 10 %, counts and choices (N chosen,
 grasps, steps, frames) exactly. Timing numbers (query times, real-time factors) are not compared.
@@ -28,7 +28,7 @@ def committed() -> dict:
     """``summary.json["results"]`` of the committed main job (skips the tests if there is none)."""
     if not SUMMARY.is_file():
         pytest.skip(f"no committed results to compare with: {SUMMARY.relative_to(REPO)} is missing "
-                    f"(written by scenarios/reproduce_paper.py --out docs/results)")
+                    f"(written by drake-dmp reproduce --out docs/results)")
     return json.loads(SUMMARY.read_text(encoding="utf-8"))["results"]
 
 

@@ -1,4 +1,4 @@
-"""scenarios/reproduce_paper.py (smoke test at a tiny size) and drake_dmp.report.Report."""
+"""drake-dmp reproduce (drake_dmp.cli.reproduce; smoke test at a tiny size) and drake_dmp.report.Report."""
 
 import json
 import math

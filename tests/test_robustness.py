@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import drake_dmp as dd
-from drake_dmp import _io
+from drake_dmp import _io, resources
 from drake_dmp.gpr import GprWarning
 
 from conftest import reach
@@ -106,7 +106,7 @@ def load_as(kind: str, path: Path):
 @given(data=st.data())
 def test_random_truncation_is_a_format_error(kind, data, tmp_path_factory):
     blob = file_bytes(kind)
-    cut = data.draw(st.integers(0, len(blob) - 1), label="truncation point")
+    cut = data.draw(st.integers(0, len(blob) - 1))
     path = tmp_path_factory.mktemp("cut") / "cut.npz"
     path.write_bytes(blob[:cut])
     with pytest.raises(dd.FormatError, match="npz|format header|missing|truncated"):
@@ -130,8 +130,8 @@ def test_flipped_bit_is_detected_or_harmless(kind, data, tmp_path_factory):
     """A flipped bit anywhere gives FormatError/DatabaseError, or (in zip metadata the CRC does
     not cover, e.g. timestamps) a file whose content is unchanged -- never another exception."""
     blob = bytearray(file_bytes(kind))
-    i = data.draw(st.integers(0, len(blob) - 1), label="byte")
-    blob[i] ^= 1 << data.draw(st.integers(0, 7), label="bit")
+    i = data.draw(st.integers(0, len(blob) - 1))
+    blob[i] ^= 1 << data.draw(st.integers(0, 7))
     path = tmp_path_factory.mktemp("flip") / "flip.npz"
     path.write_bytes(bytes(blob))
     try:
@@ -278,17 +278,17 @@ def test_database_arrays_of_wrong_dtype_or_shape(key, value, message, tmp_path):
 @given(data=st.data())
 def test_non_finite_sample_in_a_database_file_names_path_example_and_index(data, tmp_path_factory):
     arrays = npz_arrays("database")
-    key = data.draw(st.sampled_from(["t", "y", "queries"]), label="array")
-    value = data.draw(BAD_VALUES, label="value")
+    key = data.draw(st.sampled_from(["t", "y", "queries"]))
+    value = data.draw(BAD_VALUES)
     offsets = arrays["offsets"]
-    example = data.draw(st.integers(0, len(offsets) - 2), label="example")
+    example = data.draw(st.integers(0, len(offsets) - 2))
     arrays[key] = arrays[key].copy()
     if key == "queries":
         j = data.draw(st.integers(0, 2))
         arrays[key][example, j] = value
         pattern = rf"example {example}: query\[{j}\] is not finite"
     else:
-        sample = data.draw(st.integers(0, offsets[example + 1] - offsets[example] - 1), label="sample")
+        sample = data.draw(st.integers(0, offsets[example + 1] - offsets[example] - 1))
         if key == "t":
             arrays[key][offsets[example] + sample] = value
             pattern = rf"example {example}: t\[{sample}\] is not finite"
@@ -460,20 +460,20 @@ def test_saved_file_has_the_usual_permissions(tmp_path):
 
 @st.composite
 def demonstration_with_one_bad_value(draw):
-    n = draw(st.integers(3, 12), label="samples")
-    dof = draw(st.integers(1, 4), label="dof")
+    n = draw(st.integers(3, 12))
+    dof = draw(st.integers(1, 4))
     t = np.cumsum(np.full(n, 0.01))
     arrays = {"t": t, "y": np.sin(t)[:, None] * np.arange(1, dof + 1),
               "yd": np.ones((n, dof)), "ydd": np.zeros((n, dof))}
-    field = draw(st.sampled_from(["t", "y", "yd", "ydd"]), label="field")
-    value = draw(BAD_VALUES, label="value")
-    i = draw(st.integers(0, n - 1), label="sample")
+    field = draw(st.sampled_from(["t", "y", "yd", "ydd"]))
+    value = draw(BAD_VALUES)
+    i = draw(st.integers(0, n - 1))
     arrays[field] = arrays[field].copy()
     if field == "t":
         arrays[field][i] = value
         index = f"[{i}]"
     else:
-        j = draw(st.integers(0, dof - 1), label="column")
+        j = draw(st.integers(0, dof - 1))
         arrays[field][i, j] = value
         index = f"[{i}, {j}]"
     return arrays, field, index
@@ -1021,8 +1021,8 @@ def test_dmp_system_names_the_bad_entry_of_its_input(data):
     system = DmpSystem(n_basis=mpg.n_basis, dof=mpg.dof)
     context = system.CreateDefaultContext()
     vector = mpg.query_vector(small_db()[1].query)
-    i = data.draw(st.integers(0, vector.size - 1), label="entry")
-    value = data.draw(st.sampled_from([np.nan, np.inf, 0.0, -1.0]) if i == 0 else BAD_VALUES, label="value")
+    i = data.draw(st.integers(0, vector.size - 1))
+    value = data.draw(st.sampled_from([np.nan, np.inf, 0.0, -1.0]) if i == 0 else BAD_VALUES)
     vector[i] = value
     system.GetInputPort("dmp_params").FixValue(context, vector)
     if i == 0 and np.isfinite(value):
@@ -1173,13 +1173,13 @@ def test_config_defaults_round_trip_through_yaml(name):
 
 
 def _scenario_config_entries():
-    """(file, child or None, schema name) for every scenario config file in scenarios/configs."""
+    """(file, child or None, schema name) for every shipped experiment config (drake_dmp/configs)."""
     from pydrake.common.yaml import yaml_load
     by_short_name = {}
     for full, cls in CONFIG_CLASSES.items():
         by_short_name.setdefault(full.rsplit(".", 1)[1], []).append(full)
     entries = []
-    for path in sorted((REPO / "scenarios" / "configs").glob("*.yaml")):
+    for path in sorted(resources.config_path(name) for name in resources.CONFIG_NAMES):
         text = path.read_text()
         data = yaml_load(data=text) or {}
         named = [n for n in re.findall(r"drake_dmp\.[\w.]+\.(\w+Config)\b", text) if n in by_short_name]
@@ -1208,9 +1208,9 @@ def test_scenario_configs_exist():
                          ids=[f"{f}:{c}" for f, c, _ in SCENARIO_ENTRIES])
 def test_scenario_config_loads_and_rejects_an_unknown_key(filename, child, schema_name, tmp_path):
     from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
-    assert schema_name is not None, f"no config dataclass matches scenarios/configs/{filename}"
+    assert schema_name is not None, f"no config dataclass matches drake_dmp/configs/{filename}"
     schema = CONFIG_CLASSES[schema_name]
-    path = REPO / "scenarios" / "configs" / filename
+    path = resources.config_path(filename.removesuffix(".yaml"))
     kwargs = {} if child is None else {"child_name": child}
     config = yaml_load_typed(schema=schema, filename=str(path), **kwargs)
     if hasattr(config, "validate"):

@@ -19,6 +19,7 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_dmp import evaluation as ev
+from drake_dmp import resources
 from drake_dmp.experiments import sim_generalization as sg
 from drake_dmp.results import load_result, save_result
 from drake_dmp.experiments.sim_generalization import metrics
@@ -26,7 +27,7 @@ from drake_dmp.grids import grid_points
 from drake_dmp.report import Report
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIG_YAML = REPO / "scenarios" / "configs" / "sim_generalization.yaml"
+CONFIG_YAML = resources.config_path("sim_generalization")
 
 TINY = sg.SimGeneralizationConfig(train_spacing=0.06, test_spacing=0.02, n_basis=[6, 18],
                                   timing_repeats_mpg=20, timing_repeats_rtg=2)

@@ -138,7 +138,7 @@ def test_user_arm_switches_stiffness_under_interaction_control(mpg, pushed):
 
 def test_plant_starts_where_the_dmp_starts(mpg):
     """Without set_arm_state the plant's default positions are the generalized start y0, so
-    the arm does not jump from q = 0 (issue 14, point 2)."""
+    the arm does not jump from q = 0."""
     query = START + np.array([-0.2, 0.1, 0.1])
     builder = DiagramBuilder()
     arm = add_arm_with_impedance_control(builder, robot=ARM)
@@ -186,7 +186,7 @@ def test_loggers_without_handles_are_named_after_their_signals(mpg):
 
 
 def test_named_signals_of_the_closed_loop(mpg, tmp_path):
-    """The builders name every logged entry; the logs round-trip through npz (issue 14)."""
+    """The builders name every logged entry; the logs round-trip through npz."""
     from drake_dmp.analysis import NamedSignals, tracking_error
 
     builder = DiagramBuilder()
@@ -233,7 +233,7 @@ def test_yaml_config_errors_name_the_file_and_the_key(tmp_path, text, full, mess
 
 
 def test_stiffness_mode_enum_equals_the_logged_mode(mpg):
-    """StiffnessMode.HIGH / LOW compare equal to the logged mode values (issue 14)."""
+    """StiffnessMode.HIGH / LOW compare equal to the logged mode values."""
     from drake_dmp.analysis import switch_times
     from drake_dmp.systems import StiffnessMode
 

@@ -1,5 +1,5 @@
 """The paper's experiments as packages (``run(config)`` -> ExperimentResult, ``write_report``);
-`scenarios/` holds their command lines. See docs/ARCHITECTURE.md."""
+the ``drake-dmp`` subcommands (:mod:`drake_dmp.cli`) are their command lines. See docs/ARCHITECTURE.md."""
 
 from drake_dmp.config import load_sized_config
 

@@ -38,9 +38,9 @@ from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
                                        MeshcatReplay, SwitchingHandles, set_arm_state)
 from drake_dmp.systems.points import EndEffectorPoint, add_end_effector_point
-from drake_dmp.systems.builders.lcm import (IiwaLcmConfig, add_iiwa_controller_lcm, add_iiwa_lcm_loop,  # issue 17
+from drake_dmp.systems.builders.lcm import (IiwaLcmConfig, add_iiwa_controller_lcm, add_iiwa_lcm_loop,
                                             add_iiwa_station_lcm)
-from drake_dmp.systems.lcm import (HoldReference, IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay,  # issue 17
+from drake_dmp.systems.lcm import (HoldReference, IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay,
                                    LcmMessageError, StatusWatchdog)
 from drake_dmp.systems.simulation import AdvanceResult, advance_until, make_simulator, save_diagram_graph
 from drake_dmp.systems.sources import (ObjectMotionConfig, ObjectMotionSource, PerturbationSource, PushConfig,
@@ -65,15 +65,15 @@ __all__ = [
     "PointInBodyFrame", "PrimitiveSelector", "ReachMode", "ReachSupervisor", "ReachSupervisorConfig",
     "SteppingPattern", "SteppingPatternConfig", "VisionFaultSchedule", "add_grasp_monitor", "add_primitive_selector",
     "ObjectMotionConfig", "ObjectMotionSource", "PerturbationSource", "PushConfig", "add_perturbation_source",
-    # The stereo camera chain (issue 13).
+    # The stereo camera chain.
     "BlobDetector", "BlobDetectorConfig", "PositionedGeometry", "StereoTriangulator", "StereoTriangulatorConfig",
     "detect_blob", "SceneObjectConfig", "StereoHeadConfig", "StereoHeadHandles", "add_positioned_geometry",
     "add_scene_objects", "add_stereo_head",
-    # The grasp station (issue 12).
+    # The grasp station.
     "ControlModelError", "CppImpedanceController", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
     "ObjectConfig", "TableConfig", "TorqueNoiseConfig", "add_grasp_station",
     "GraspSequenceConfig", "GraspSequencer", "GraspStage", "add_grasp_sequencer",
-    # The iiwa LCM interface (issue 17).
+    # The iiwa LCM interface.
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",
     "StatusWatchdog", "add_iiwa_controller_lcm", "add_iiwa_lcm_loop", "add_iiwa_station_lcm",
     # Wiring, handles, gains, simulation.

@@ -1,13 +1,13 @@
 """The configuration of the Sec. 3.2 experiment (:class:`Hoap3VisionConfig`, loaded with
-``yaml_load_typed``; ``scenarios/configs/hoap3_vision.yaml`` holds ``quick`` and ``full``)."""
+``yaml_load_typed``; ``drake_dmp/configs/hoap3_vision.yaml`` holds ``quick`` and ``full``)."""
 
 import math
 from dataclasses import dataclass, field
 from operator import attrgetter
-from pathlib import Path
 
 import numpy as np
 
+from drake_dmp import resources
 from drake_dmp._validate import check_fields
 from drake_dmp.systems.builders.stereo import StereoHeadConfig
 from drake_dmp.systems.sources import ObjectMotionConfig
@@ -22,7 +22,7 @@ BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults", "
 CAMERA_BEHAVIOURS = ("accuracy", "static", "moving", "walking", "left_arm", "faults")
 HYPERPARAMS_FROM = ("goal_only", "goal", "all")
 #: The default config file (quick and full entries) in a source checkout.
-DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "hoap3_vision.yaml"
+DEFAULT_CONFIG = resources.config_path("hoap3_vision")
 
 
 def _l(*values):
@@ -260,11 +260,11 @@ class Hoap3VisionConfig:
 
 def load_config(path=None, *, full: bool = False) -> Hoap3VisionConfig:
     """The config from the YAML file ``path`` (its ``quick`` / ``full`` entry if it has them;
-    unknown keys are errors); ``path`` None: :data:`DEFAULT_CONFIG`, else the built-in defaults."""
+    unknown keys are errors); ``path`` None: the shipped :data:`DEFAULT_CONFIG`."""
     from drake_dmp.experiments import load_sized_config
 
     if path is None:
-        return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=False)
+        return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=True)
     return load_sized_config(Hoap3VisionConfig, path, full=full)
 
 

@@ -21,7 +21,7 @@ def _table(header, rows) -> str:
 
 
 def camera_summary(out: dict) -> dict:
-    """The numbers of ``summary.json["results"]["3.2"]["camera"]`` (issue 13): accuracy means,
+    """The numbers of ``summary.json["results"]["3.2"]["camera"]``: accuracy means,
     the measured systematic error, the cost per frame, the loops' final errors and real-time
     factors."""
     summary = {k: out[k] for k in ("accuracy_mm", "systematic_error_mm", "ms_per_frame") if k in out}

@@ -1,10 +1,10 @@
 """The configuration of the Sec. 3.3 experiment and the names it uses (sides, variants, kinds of run)."""
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from drake_dmp import resources
 from drake_dmp._validate import check_fields, is_integer
 from drake_dmp.systems.builders.station import ControlModelError, GraspStationConfig, TorqueNoiseConfig
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
@@ -85,7 +85,7 @@ class CampaignConfig:
 
 @dataclass
 class IiwaSwitchingConfig:
-    """The Sec. 3.3 experiment (``scenarios/configs/iiwa_switching.yaml``: ``quick``, ``full``). Metres, degrees, s;
+    """The Sec. 3.3 experiment (``drake_dmp/configs/iiwa_switching.yaml``: ``quick``, ``full``). Metres, degrees, s;
     "in O": in the object frame (origin ``p_WO``, world axes), y the distance from its x-z plane (mirrored right)."""
 
     # ---- scene
@@ -188,11 +188,11 @@ def config_from_dict(data: dict) -> IiwaSwitchingConfig:
 
 def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
     """The config from ``path`` (its ``quick`` / ``full`` entry if it has them), by default this
-    checkout's ``scenarios/configs/iiwa_switching.yaml`` (the built-in defaults if there is none)."""
+    shipped ``drake_dmp/configs/iiwa_switching.yaml`` (:func:`drake_dmp.resources.config_path`)."""
     from drake_dmp.experiments import load_sized_config
 
-    default = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "iiwa_switching.yaml"
+    default = resources.config_path("iiwa_switching")
     config = load_sized_config(IiwaSwitchingConfig, default if path is None else path, full=full,
-                               required=path is not None)
+                               required=True)
     config.validate()
     return config

@@ -1,9 +1,9 @@
-"""Sec. 3.3 on the grasp station through Drake's iiwa LCM interface (issue 17): the same runs as :func:`.loop.simulate`
+"""Sec. 3.3 on the grasp station through Drake's iiwa LCM interface: the same runs as :func:`.loop.simulate`
 with the controller and the station in two halves that talk only LCM (``builders.lcm.add_iiwa_lcm_loop``), and the
-two side by side. ``scenarios/iiwa_switching.py --lcm memq://`` calls :func:`compare_over_lcm`.
+two side by side. ``drake-dmp iiwa-switching --lcm memq://`` calls :func:`compare_over_lcm`.
 
 The two halves run in one diagram under one Simulator on one ``DrakeLcm("memq://")`` (lockstep, deterministic); the
-controller half is the diagram ``scenarios/iiwa_controller.py`` runs alone against a robot or another process.
+controller half is the diagram ``drake-dmp iiwa-controller`` runs alone against a robot or another process.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
 
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "
-                         f"{lcm_url!r} (run scenarios/iiwa_controller.py --lcm-url URL for another process)")
+                         f"{lcm_url!r} (run drake-dmp iiwa-controller --lcm-url URL for another process)")
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
     diagram, handles = build_over_lcm(scene, model, lcm=DrakeLcm(lcm_url), p_start=p_start, q_start=q_start,
                                       pushes=pushes, variant=variant, lcm_config=lcm_config, status_drop=status_drop)

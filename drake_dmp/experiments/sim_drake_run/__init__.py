@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from drake_dmp import resources
 from drake_dmp.evaluation import farthest_point_subset
 from drake_dmp.experiments import load_sized_config
 from drake_dmp.experiments import sim_generalization as sg
@@ -30,12 +31,12 @@ __all__ = ["SECTION", "SECTION_KEY", "RESULTS_KEY", "ROBOT", "SimDrakeRunConfig"
 #: The key of this experiment's result (``reproduce_paper.py --sections 3.1-drake``).
 SECTION = "3.1-drake"
 #: The default config file (a missing file gives the defaults).
-CONFIG_FILE = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "sim_drake_run.yaml"
+CONFIG_FILE = resources.config_path("sim_drake_run")
 
 
 def load_config(path=None, *, full: bool = False) -> SimDrakeRunConfig:
-    """The ``full`` or ``quick`` config of ``path`` (default :data:`CONFIG_FILE`; missing: the defaults)."""
-    return load_sized_config(SimDrakeRunConfig, path or CONFIG_FILE, full=full, required=path is not None)
+    """The ``full`` or ``quick`` config of ``path`` (default :data:`CONFIG_FILE`, the shipped one)."""
+    return load_sized_config(SimDrakeRunConfig, path or CONFIG_FILE, full=full, required=True)
 
 
 def choose_queries(setup: sg.Setup, config: SimDrakeRunConfig) -> np.ndarray:

@@ -19,9 +19,9 @@ report (:mod:`.report`) says why, and where the numbers differ from the paper's.
 
 import dataclasses
 import time
-from pathlib import Path
 from typing import Callable
 
+from drake_dmp import resources
 from drake_dmp.experiments import load_sized_config
 from drake_dmp.results import ExperimentResult
 from drake_dmp.experiments.sim_generalization import metrics as M
@@ -41,12 +41,12 @@ __all__ = ["SECTION", "SimGeneralizationConfig", "Setup", "Reach", "EXPERIMENTS"
 #: The key of this experiment's result (``reproduce_paper.py --sections 3.1``).
 SECTION = "3.1"
 #: The default config file (``quick`` and ``full`` entries).
-CONFIG_FILE = Path(__file__).resolve().parents[3] / "scenarios" / "configs" / "sim_generalization.yaml"
+CONFIG_FILE = resources.config_path("sim_generalization")
 
 
 def load_config(path=None, *, full: bool = False) -> SimGeneralizationConfig:
-    """The ``full`` or ``quick`` config of ``path`` (default :data:`CONFIG_FILE`; missing: the defaults)."""
-    return load_sized_config(SimGeneralizationConfig, path or CONFIG_FILE, full=full, required=path is not None)
+    """The ``full`` or ``quick`` config of ``path`` (default :data:`CONFIG_FILE`, the shipped one)."""
+    return load_sized_config(SimGeneralizationConfig, path or CONFIG_FILE, full=full, required=True)
 
 
 _STEPS = (("3.1b", "goal_error", M.goal_error), ("3.1c", "trajectory_error", M.trajectory_error_vs_n),

@@ -31,16 +31,16 @@ from drake_dmp.systems.builders.closed_loop import (  # noqa: F401  (re-exported
 from drake_dmp.systems.builders.switching import (  # noqa: F401  (the Sec. 3.3 loop's variants and grasp)
     SWITCHING_VARIANTS, GraspingSwitchingHandles, switching_variant)
 
-from drake_dmp.systems.builders.stereo import *  # noqa: F401,F403  (the HOAP-3 stereo head, issue 13)
+from drake_dmp.systems.builders.stereo import *  # noqa: F401,F403  (the HOAP-3 stereo head)
 from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
 
-from drake_dmp.systems.builders.camera_loop import *  # noqa: F401,F403  (the camera in the 3.2 loops, issue 13)
+from drake_dmp.systems.builders.camera_loop import *  # noqa: F401,F403  (the camera in the 3.2 loops)
 from drake_dmp.systems.builders.camera_loop import __all__ as _camera_loop_all
 
-from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station, issue 12)
+from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station)
 from drake_dmp.systems.builders.station import __all__ as _station_all
 
-from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM halves, issue 17)
+from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM halves)
 from drake_dmp.systems.builders.lcm import __all__ as _lcm_all
 
 __all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all) + list(_camera_loop_all)

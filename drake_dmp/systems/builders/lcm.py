@@ -430,7 +430,7 @@ def _arm_only(builder, *, robot, time_step, q_start, where):
 
 
 def _grasp_station(builder, *, station_config, q_start):
-    """The grasp station of issue 12 (``add_grasp_station(arm_controller=False)``: the arm's
+    """The grasp station (``add_grasp_station(arm_controller=False)``: the arm's
     actuation is left for the LCM driver). (plant, scene_graph, arm instance, control plant,
     the GraspStationHandles.)"""
     from drake_dmp.systems.builders.station import add_grasp_station

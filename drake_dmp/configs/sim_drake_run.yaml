@@ -1,5 +1,5 @@
 # Configuration of the Drake run of Sec. 3.1 (the generalized reaches on the HOAP-3 arm),
-# drake_dmp.experiments.sim_drake_run.SimDrakeRunConfig. Loaded by scenarios/reproduce_paper.py
+# drake_dmp.experiments.sim_drake_run.SimDrakeRunConfig. Loaded by drake-dmp reproduce
 # with pydrake's yaml_load_typed (unknown keys are errors): "quick" by default, "full" with
 # --full. Queries in the task frame R of sim_generalization.yaml (m).
 

@@ -1,6 +1,6 @@
 # Configuration of the paper's simulated generalization experiment (Forte et al. 2012, Sec. 3.1),
 # drake_dmp.experiments.sim_generalization.SimGeneralizationConfig. Loaded by
-# scenarios/reproduce_paper.py with pydrake's yaml_load_typed (unknown keys are errors):
+# drake-dmp reproduce with pydrake's yaml_load_typed (unknown keys are errors):
 # "quick" by default, "full" with --full. Lengths in metres, angles in degrees; points in the
 # task frame R = the HOAP-3 CHEST frame translated by p_CR (see the module docstring).
 

@@ -1,8 +1,7 @@
 """(Private) What the scenario command lines share: argument checks that fail as usage errors (exit 2,
 one line, no traceback) before any work starts, and the run -> save -> report step.
 
-Used by ``scenarios/reproduce_paper.py``, ``scenarios/hoap3_vision.py`` and
-``scenarios/iiwa_switching.py``.
+Used by the ``drake-dmp`` subcommands (:mod:`drake_dmp.cli`).
 """
 
 from __future__ import annotations
