@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import traceback
 from pathlib import Path
 
 
@@ -78,14 +77,16 @@ def main(argv: list[str] | None = None) -> int:
             problems.append(f"{key} differs between the checkout and the installed package")
     print(f"checked {len(data)} model, config and data files")
 
+    loaded = 0
     for name in resources.CONFIG_NAMES:
-        experiment = importlib.import_module(f"drake_dmp.experiments.{name}")
         for full in (False, True):
             try:
-                experiment.load_config(full=full)
-            except Exception:  # noqa: BLE001
-                problems.append(f"{name}.load_config(full={full}):\n{traceback.format_exc()}")
-    print(f"loaded the quick and full configs of {len(resources.CONFIG_NAMES)} experiments")
+                importlib.import_module(f"drake_dmp.experiments.{name}").load_config(full=full)
+                loaded += 1
+            except Exception as error:  # noqa: BLE001
+                problems.append(f"drake_dmp.experiments.{name}.load_config(full={full}): "
+                                f"{type(error).__name__}: {error}")
+    print(f"loaded {loaded} of {2 * len(resources.CONFIG_NAMES)} default configs (quick and full of each experiment)")
 
     for problem in problems:
         print("FAIL:", problem, file=sys.stderr)
