@@ -563,14 +563,14 @@ def _switching_setup():
 
 
 def _campaign_run(isw, training, family):
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     return isw.sample_run(training.scene, training.model, family, 0, switcher=default_iiwa_switcher_config())
 
 
 def _station_floor(config, q0, seconds, repeats):
     """CPU us per step of the grasp station alone: its plant (contact), controllers and monitor holding q0."""
-    from drake_dmp.experiments.iiwa_switching.loop import station_config
+    from drake_dmp.experiments.iiwa_switching.config import station_config
     from drake_dmp.systems.builders.station import add_grasp_station
 
     best = float("inf")

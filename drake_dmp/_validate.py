@@ -31,6 +31,7 @@ __all__ = [
     "check_positive",
     "check_real",
     "check_restarts",
+    "check_ridge",
     "check_samples",
     "check_vector",
     "is_integer",
@@ -259,6 +260,13 @@ def check_n_basis(n_basis, where: str = "n_basis") -> int:
     if n_basis > MAX_BASIS:
         raise ValueError(f"{where} = {_show(n_basis)} is too large (at most {MAX_BASIS} basis functions)")
     return int(n_basis)
+
+
+def check_ridge(ridge) -> float:
+    """A ridge (Tikhonov) factor: finite and >= 0, else ValueError."""
+    if not (positive_finite(ridge) or is_zero(ridge)):
+        raise ValueError(f"ridge must be finite and >= 0, got {ridge!r}")
+    return float(ridge)
 
 
 def check_samples(t, y, yd=None, ydd=None):

@@ -34,7 +34,7 @@ import scipy.linalg
 import scipy.signal
 
 from drake_dmp._validate import (check_array, check_finite, check_integer, check_n_basis,
-                                 check_samples, is_real, is_zero, positive_finite)
+                                 check_ridge, check_samples, is_real, is_zero, positive_finite)
 
 __all__ = [
     "DmpConfig",
@@ -45,6 +45,7 @@ __all__ = [
     "dmp_time_derivatives",
     "estimate_derivatives",
     "fit_dmp",
+    "param_vector_entry_name",
     "param_vector_size",
     "rollout",
     "solve_weights",
@@ -55,16 +56,12 @@ MAX_ROLLOUT_STEPS = 100_000_000
 """The most Euler steps :func:`rollout` takes (duration / dt); more is an error, not an
 out-of-memory crash."""
 
-# Private names other modules of the core import (the checks live in drake_dmp._validate).
-_check_samples = check_samples
 
 
-def _check_n_basis(n_basis, what="n_basis") -> int:
-    return check_n_basis(n_basis, what)
-
-
-def _vector_entry_name(i: int, dof: int) -> str:
-    """The parameter at index i of [tau, g, y0, w.ravel()] (e.g. "w[2, 1]")."""
+def param_vector_entry_name(i: int, *, dof: int) -> str:
+    """The name of entry i of the parameter vector [tau, g, y0, w.ravel()] (e.g. "w[2, 1]")."""
+    i = check_integer(i, "param_vector_entry_name: i", minimum=0)
+    dof = check_integer(dof, "param_vector_entry_name: dof", minimum=1)
     if i == 0:
         return "tau"
     if i <= dof:
@@ -137,7 +134,7 @@ def basis_centers_widths(n_basis: int, *, alpha_x: float = 2.0) -> tuple[np.ndar
 
     Returns (c, h), each of shape (n_basis,).
     """
-    n_basis = _check_n_basis(n_basis)
+    n_basis = check_n_basis(n_basis)
     if not positive_finite(alpha_x):
         raise ValueError(f"basis_centers_widths: alpha_x must be a positive finite number, got {alpha_x!r}")
     k = np.arange(n_basis, dtype=float)
@@ -177,7 +174,7 @@ def _basis_matrix(x, centers, widths):
 
 def param_vector_size(n_basis: int, dof: int) -> int:
     """Length of the parameter vector [tau, g, y0, w.ravel()]."""
-    n_basis = _check_n_basis(n_basis)
+    n_basis = check_n_basis(n_basis)
     dof = check_integer(dof, "dof", minimum=1)
     return 1 + 2 * dof + n_basis * dof
 
@@ -214,7 +211,7 @@ class DmpParams:
         y0 = np.atleast_1d(check_array(self.y0, "DmpParams.y0", finite=False))
         if w.ndim != 2:
             raise ValueError(f"DmpParams.w must have shape (n_basis, dof), got shape {w.shape}")
-        _check_n_basis(w.shape[0], what="DmpParams.w rows (n_basis)")
+        check_n_basis(w.shape[0], where="DmpParams.w rows (n_basis)")
         dof = w.shape[1]
         if dof < 1:
             raise ValueError(f"DmpParams.w must have at least one DOF column, got shape {w.shape}")
@@ -278,7 +275,7 @@ class DmpParams:
             bad = ~np.isfinite(vector)
             if bad.any():  # name the entry of the vector (e.g. of a Drake input port)
                 i = int(np.argmax(bad))
-                raise ValueError(f"DMP parameter vector[{i}] ({_vector_entry_name(i, dof)}) is not "
+                raise ValueError(f"DMP parameter vector[{i}] ({param_vector_entry_name(i, dof=dof)}) is not "
                                  f"finite ({vector[i]})") from None
             raise
 
@@ -406,7 +403,7 @@ def estimate_derivatives(t, y, *, method: str = "finite_difference", window: int
     needs uniformly spaced samples and suits noisy (e.g. kinesthetic) data.
     """
     try:
-        _check_samples(t, y)
+        check_samples(t, y)
     except ValueError as err:
         raise ValueError(f"estimate_derivatives: {err}") from None
     t = np.asarray(t, dtype=float)  # real, finite, of the right shapes: checked above
@@ -461,10 +458,10 @@ def fit_dmp(t, y, *, n_basis: int, yd=None, ydd=None, config: DmpConfig = _DEFAU
     Returns:
         DmpParams with tau = t[-1] - t[0], g = y[-1], y0 = y[0].
     """
-    t, y, yd, ydd = _check_samples(t, y, yd, ydd)
-    n_basis = _check_n_basis(n_basis)
+    t, y, yd, ydd = check_samples(t, y, yd, ydd)
+    n_basis = check_n_basis(n_basis)
     _check_config(config, "fit_dmp: config")
-    _check_ridge(ridge)
+    check_ridge(ridge)
     _check_method(derivative_method, "fit_dmp: unknown method {!r} for derivative_method; use "
                                      "'finite_difference' or 'savgol'")
     if yd is None or ydd is None:
@@ -517,18 +514,12 @@ def _forcing_target(t, y, yd, ydd, *, g, tau, config, where):
     return f
 
 
-def _check_ridge(ridge) -> float:
-    if not (positive_finite(ridge) or is_zero(ridge)):
-        raise ValueError(f"ridge must be finite and >= 0, got {ridge!r}")
-    return float(ridge)
-
-
 def solve_weights(X: np.ndarray, F: np.ndarray, *, ridge: float = 0.0) -> np.ndarray:
     """Least-squares weights W minimizing ||X W - F||^2 + ridge ||W||^2 (SVD-based lstsq).
 
     X (n, N), F (n, dof), finite reals; returns W (N, dof).
     """
-    _check_ridge(ridge)
+    check_ridge(ridge)
     X = check_array(X, "solve_weights: X", ndim=2)
     F = check_array(F, "solve_weights: F", ndim=2)
     if F.shape[0] != X.shape[0] or min(X.shape) == 0 or F.shape[1] == 0:

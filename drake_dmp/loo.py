@@ -30,10 +30,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from drake_dmp._validate import (check_array, check_bool, check_callable, check_choice, check_non_negative,
-                                 check_positive, is_integer, positive_finite)
+from drake_dmp._validate import (check_array, check_bool, check_callable, check_choice, check_n_basis,
+                                 check_non_negative, check_positive, check_samples, is_integer, positive_finite)
 from drake_dmp.database import TrajectoryDatabase
-from drake_dmp.dmp import _DEFAULT_CONFIG, DmpConfig, DmpParams, _check_n_basis, _check_samples, rollout
+from drake_dmp.dmp import DmpConfig, DmpParams, rollout
 from drake_dmp.mpg import MPG
 from drake_dmp.rtg import RTG
 
@@ -124,7 +124,7 @@ def trajectory_error(params: DmpParams, t_ref, y_ref, *, dt: float = 0.002,
     if not isinstance(params, DmpParams):
         raise ValueError(f"trajectory_error: params must be a DmpParams, got {type(params).__name__}")
     try:
-        t_ref, y_ref, _, _ = _check_samples(t_ref, y_ref)  # t_ref now starts at 0
+        t_ref, y_ref, _, _ = check_samples(t_ref, y_ref)  # t_ref now starts at 0
     except ValueError as err:
         raise ValueError(f"trajectory_error: the reference trajectory: {err}") from None
     if y_ref.shape[1] != params.dof:
@@ -156,7 +156,7 @@ def _n_basis_tuple(n_basis, where: str) -> tuple[int, ...]:
     if is_integer(n_basis) or isinstance(n_basis, (str, bytes)) or not hasattr(n_basis, "__iter__"):
         raise TypeError(f"{where}: n_basis must be a sequence of integers >= 2 (e.g. (10, 18, 27); for one N "
                         f"write ({n_basis!r},)), got {n_basis!r}")
-    return tuple(_check_n_basis(n, what=f"{where}: every n_basis") for n in n_basis)
+    return tuple(check_n_basis(n, where=f"{where}: every n_basis") for n in n_basis)
 
 
 def _check_tolerance(tolerance, where: str) -> float:
@@ -167,7 +167,7 @@ def _check_tolerance(tolerance, where: str) -> float:
 
 
 def leave_one_out(db: TrajectoryDatabase, *, method: str = "mpg", n_basis: Sequence[int] = (10, 18, 27),
-                  config: DmpConfig = _DEFAULT_CONFIG, fk: Callable | None = None, dt: float = 0.002,
+                  config: DmpConfig = DmpConfig(), fk: Callable | None = None, dt: float = 0.002,
                   tolerance: float = 0.05, select_on: str = "dof", refit: bool = False,
                   progress: Callable[[str], None] | None = None, unit: str = "units of y",
                   unit_cartesian: str = "units of fk", **fit_kwargs) -> LooResult:

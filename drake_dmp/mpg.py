@@ -19,9 +19,10 @@ from drake_dmp._blas import single_threaded_blas
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
 from drake_dmp._validate import (check_bool, check_choice, check_data_scale as _check_data_scale, check_integer,
-                                 check_restarts, is_integer as _is_integer, query_array as _query_array)
-from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpParams, _check_n_basis,
-                           _check_ridge, _vector_entry_name, fit_dmp, param_vector_size)
+                                 check_n_basis, check_restarts, check_ridge, is_integer as _is_integer,
+                                 query_array as _query_array)
+from drake_dmp.dmp import (DERIVATIVE_METHODS, DmpConfig, DmpParams, fit_dmp, param_vector_entry_name,
+                           param_vector_size)
 from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["HYPERPARAM_OUTPUTS", "MPG", "GoalOnlyMPG", "ParamsVariance", "encode_database", "goal_hyperparams", "hyperparams_from_outputs"]
@@ -30,17 +31,17 @@ FORMAT_NAME = "drake_dmp.MPG"
 FORMAT_VERSION = 1
 
 
-def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = _DEFAULT_CONFIG,
+def encode_database(db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
                     derivative_method: str = "finite_difference", ridge: float = 0.0) -> list[DmpParams]:
     """Encode every example as a DMP with ``n_basis`` basis functions (Eqs. 7-9)."""
     if not isinstance(db, TrajectoryDatabase):
         raise TypeError(f"db: expected a TrajectoryDatabase, got {type(db).__name__}")
     # Arguments first, so that a bad n_basis is not reported as a problem of example 0.
-    n_basis = _check_n_basis(n_basis)
+    n_basis = check_n_basis(n_basis)
     if not isinstance(config, DmpConfig):
         raise ValueError(f"config must be a DmpConfig, got {type(config).__name__}")
     check_choice(derivative_method, DERIVATIVE_METHODS, "derivative_method")
-    _check_ridge(ridge)
+    check_ridge(ridge)
     params = []
     with single_threaded_blas():
         for i, ex in enumerate(db):
@@ -136,10 +137,10 @@ class ParamsVariance:
 class MPG:
     """Generalizes DMPs to new queries. Build with :meth:`fit` or :meth:`load`."""
 
-    def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = _DEFAULT_CONFIG):
+    def __init__(self, *, gpr: GPR, n_basis: int, dof: int, config: DmpConfig = DmpConfig()):
         if not isinstance(gpr, GPR):
             raise ValueError(f"MPG: gpr must be a GPR, got {type(gpr).__name__}")
-        n_basis = _check_n_basis(n_basis, what="MPG: n_basis")
+        n_basis = check_n_basis(n_basis, where="MPG: n_basis")
         if not _is_integer(dof) or dof < 1:
             raise ValueError(f"MPG: dof must be an integer >= 1, got {dof!r}")
         if not isinstance(config, DmpConfig):
@@ -155,7 +156,7 @@ class MPG:
         self.config = config  # immutable, shared by every query's DmpParams
 
     @classmethod
-    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = _DEFAULT_CONFIG,
+    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
             hyperparams: GprHyperparams | None = None, hyperparams_from: str = "all",
             n_restarts: int = 4, seed: int = 0,
             derivative_method: str = "finite_difference", ridge: float = 0.0) -> "MPG":
@@ -183,7 +184,7 @@ class MPG:
         _check_data_scale(db.queries, "MPG.fit: the queries")
         Y = np.stack([p.to_vector() for p in params])
         _check_data_scale(Y, "MPG.fit: the DMP parameters [tau, g, y0, w]",
-                          [_vector_entry_name(j, db.dof) for j in range(Y.shape[1])])
+                          [param_vector_entry_name(j, dof=db.dof) for j in range(Y.shape[1])])
         if hyperparams is None and hyperparams_from == "goal":
             hyperparams = goal_hyperparams(db, n_restarts=n_restarts, seed=seed)
         gpr = GPR.fit(db.queries, Y, hyperparams=hyperparams, n_restarts=n_restarts, seed=seed)

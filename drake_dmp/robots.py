@@ -89,7 +89,6 @@ __all__ = [
     "IIWA_DAMPING_HIGH",
     "IIWA_DAMPING_LOW",
     "IIWA_OBSERVER_GAIN",
-    "default_iiwa_switcher_config",
     "iiwa_two_side_mpgs",
     "add_iiwa",
     "IIWA_GRIPPER_URL",
@@ -252,24 +251,6 @@ IIWA_DAMPING_HIGH = (29.0, 109.0, 10.0, 44.0, 3.8, 3.1, 0.44)
 IIWA_DAMPING_LOW = (29.0, 34.0, 10.0, 14.0, 1.3, 1.0, 0.14)
 #: External-torque observer gain for the iiwa, 1/s (time constant 20 ms).
 IIWA_OBSERVER_GAIN = 50.0
-
-
-def default_iiwa_switcher_config():
-    """The iiwa's :class:`~drake_dmp.systems.control.StiffnessSwitcherConfig` (a fresh copy):
-    the HIGH / LOW gains above, switch to LOW above 8 N m of ||tau_ext||, back to HIGH after
-    0.2 s below 4 N m, checked every 1 ms, gains blended over 0.05 s."""
-    from drake_dmp.systems.control import StiffnessSwitcherConfig
-
-    return StiffnessSwitcherConfig(
-        stiffness_high=list(IIWA_STIFFNESS_HIGH),
-        stiffness_low=list(IIWA_STIFFNESS_LOW),
-        damping_high=list(IIWA_DAMPING_HIGH),
-        damping_low=list(IIWA_DAMPING_LOW),
-        threshold_high=8.0,
-        threshold_low=4.0,
-        release_dwell=0.2,
-        period=0.001,
-        blend_time=0.05)
 
 
 def iiwa_two_side_mpgs(kin, *, goals) -> list:

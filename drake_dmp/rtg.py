@@ -27,11 +27,10 @@ import numpy as np
 import scipy.linalg
 
 from drake_dmp._validate import (check_array, check_choice, check_data_scale as _check_data_scale, check_integer,
-                                 check_restarts, is_integer, positive_finite)
+                                 check_n_basis, check_restarts, is_integer, positive_finite)
 from drake_dmp.database import DatabaseError, TrajectoryDatabase
-from drake_dmp.dmp import (_DEFAULT_CONFIG, DERIVATIVE_METHODS, DmpConfig, DmpParams, _basis_matrix,
-                           _check_n_basis, _forcing_target, basis_centers_widths, estimate_derivatives,
-                           param_vector_size)
+from drake_dmp.dmp import (DERIVATIVE_METHODS, DmpConfig, DmpParams, basis_centers_widths, basis_matrix,
+                           dmp_forcing_target, estimate_derivatives, param_vector_size)
 from drake_dmp.gpr import GPR, GprHyperparams
 
 __all__ = ["RTG", "default_influence_radius"]
@@ -58,7 +57,7 @@ class RTG:
     """The RTG baseline. Build with :meth:`fit`; :meth:`query` does the regression."""
 
     def __init__(self, *, head: GPR, queries, X_rows, F_rows, row_example, n_basis, dof,
-                 influence_radius, config=_DEFAULT_CONFIG, solver="lstsq"):
+                 influence_radius, config=DmpConfig(), solver="lstsq"):
         """Usually built by :meth:`fit`. ``head``: GPR from queries (E, m) to [tau, g, y0];
         ``X_rows`` (S, N) basis rows and ``F_rows`` (S, dof) forcing targets of all S raw
         samples; ``row_example`` (S,) the example index of each row."""
@@ -68,7 +67,7 @@ class RTG:
             raise ValueError(f"RTG: head must be a GPR, got {type(head).__name__}")
         if not isinstance(config, DmpConfig):
             raise ValueError(f"RTG: config must be a DmpConfig, got {type(config).__name__}")
-        n_basis = _check_n_basis(n_basis, what="RTG: n_basis")
+        n_basis = check_n_basis(n_basis, where="RTG: n_basis")
         dof = check_integer(dof, "RTG: dof", minimum=1)
         queries = check_array(queries, "RTG: queries", ndim=2)
         X_rows = check_array(X_rows, "RTG: X_rows", shape=(None, n_basis))
@@ -101,14 +100,14 @@ class RTG:
                 self._B[k] = X_rows[rows].T @ F_rows[rows]
 
     @classmethod
-    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = _DEFAULT_CONFIG,
+    def fit(cls, db: TrajectoryDatabase, *, n_basis: int, config: DmpConfig = DmpConfig(),
             influence_radius: float | None = None, solver: str = "lstsq",
             hyperparams: GprHyperparams | None = None, n_restarts: int = 4, seed: int = 0,
             derivative_method: str = "finite_difference") -> "RTG":
         """Store the raw samples (as phases and forcing targets) and fit the GPR for tau, g, y0."""
         if not isinstance(db, TrajectoryDatabase):
             raise TypeError(f"RTG.fit: db: expected a TrajectoryDatabase, got {type(db).__name__}")
-        n_basis = _check_n_basis(n_basis)
+        n_basis = check_n_basis(n_basis)
         if not isinstance(config, DmpConfig):
             raise ValueError(f"RTG.fit: config must be a DmpConfig, got {type(config).__name__}")
         if influence_radius is not None:
@@ -131,10 +130,10 @@ class RTG:
                     yd = yd_est if yd is None else yd
                     ydd = ydd_est if ydd is None else ydd
                 tau, g = t[-1], ex.y[-1]
-                F_parts.append(_forcing_target(t, ex.y, yd, ydd, g=g, tau=tau, config=config, where="RTG.fit"))
+                F_parts.append(dmp_forcing_target(t, ex.y, yd, ydd, g=g, tau=tau, config=config))
             except ValueError as err:
                 raise DatabaseError(f"example {k}: {err}") from None
-            X_parts.append(_basis_matrix(np.exp(-config.alpha_x * t / tau), c, h))
+            X_parts.append(basis_matrix(np.exp(-config.alpha_x * t / tau), c, h))
             owners.append(np.full(len(t), k))
             heads.append(np.concatenate(([tau], g, ex.y[0])))
         head = GPR.fit(db.queries, np.stack(heads), hyperparams=hyperparams,

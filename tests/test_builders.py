@@ -19,7 +19,8 @@ from drake_dmp.systems.builders import (
     HOAP3_NOMINAL_POSITIONS, ClosedLoopConfig, ClosedLoopHandles, JointGains,
     add_arm_with_impedance_control, add_dmp_chain, add_interaction_control, add_loggers,
     build_closed_loop, default_joint_gains, make_simulator, set_arm_state)
-from drake_dmp.robots import IIWA_NOMINAL_POSITIONS, default_iiwa_switcher_config
+from drake_dmp.robots import IIWA_NOMINAL_POSITIONS
+from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source
 
 H = 0.001

@@ -25,7 +25,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dmp.robots import (
     IIWA_DAMPING_HIGH, IIWA_DAMPING_LOW, IIWA_NOMINAL_POSITIONS, IIWA_OBSERVER_GAIN, IIWA_STIFFNESS_HIGH,
-    IIWA_STIFFNESS_LOW, add_iiwa, default_iiwa_switcher_config)
+    IIWA_STIFFNESS_LOW, add_iiwa)
+from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems import control
 from drake_dmp.systems.control import (
     ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,

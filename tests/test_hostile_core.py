@@ -85,6 +85,7 @@ def _entries(tmp: Path):
                                                 widths=lambda: D("basis")[1]), {},
                          {"x": {"zero", "empty", "hugelist"}}),
         "param_vector_size": (dmp.param_vector_size, dict(n_basis=6, dof=3), {}, {"dof": {"huge"}}),
+        "param_vector_entry_name": (dmp.param_vector_entry_name, dict(i=5, dof=3), {}, {"i": {"zero", "huge"}, "dof": {"huge"}}),
         "rollout": (dd.rollout, dict(params=lambda: D("params"), dt=0.01, duration=None, y0=None, goal=None), {},
                     # defaults; a zero duration is the start sample; dt = 1e300 is one sample
                     {"dt": {"huge"}, "duration": {"None", "zero"}, "y0": {"None"}, "goal": {"None"}}),
@@ -386,7 +387,7 @@ VALID_CASES = sum(len(ok.get(arg, set())) for name, arg in ARGUMENTS
 
 def test_hostile_case_count():
     """The numbers docs/ROBUSTNESS.md reports (update both together)."""
-    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (73, 215, 2580, 2372)
+    assert (len(ENTRY_NAMES), len(ARGUMENTS), HOSTILE_CASES, HOSTILE_CASES - VALID_CASES) == (74, 217, 2604, 2393)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -90,7 +90,7 @@ def test_the_demonstration_check_sees_a_demonstration_through_the_object(trained
 
 
 def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(trained):
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     switcher = default_iiwa_switcher_config()
     a = isw.sample_run(trained.scene, trained.model, "cross_side", 0, switcher=switcher)

@@ -1,9 +1,12 @@
-"""The README's headline numbers come from the committed results of the main job.
+"""The documentation's result tables come from the committed results.
 
-``docs/results/summary.json`` is the ``summary.json`` of ``python scenarios/reproduce_paper.py``
-(quick size). Every number in the "ours" column of the README's headline table must appear in
-it (to the digits printed, in the unit printed), so the README cannot go stale silently: a
-re-run that changes a number fails this test until the README (or the results) are updated.
+``docs/results/summary.json`` is the ``summary.json`` of ``drake-dmp reproduce`` (the main job,
+quick size). Every number in the "ours" column of the README's headline table must appear in it
+(to the digits printed, in the unit printed), so the README cannot go stale silently: a re-run
+that changes a number fails this test until the README (or the results) are updated. The same
+holds for the table of the full Sec. 3.3 campaign in ``docs/RESULTS.md`` and
+``docs/results/iiwa_switching_full_summary.json``, the summary of
+``drake-dmp iiwa-switching --full``.
 """
 
 import json
@@ -15,17 +18,19 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SUMMARY = REPO / "docs" / "results" / "summary.json"
-#: The Sec. 3.3 campaign at the full size (``scenarios/iiwa_switching.py --full``), its own table.
+#: The Sec. 3.3 campaign at the full size (``drake-dmp iiwa-switching --full``), its own table.
 FULL_3_3 = REPO / "docs" / "results" / "iiwa_switching_full_summary.json"
+#: The page that holds that table.
+RESULTS_PAGE = REPO / "docs" / "RESULTS.md"
 #: Unit conversions between the summary (SI, or as stored) and the README (mm, us, %, ...).
 SCALES = (1.0, 1e3, 1e-3, 1e6, 100.0)
 _NUMBER = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)(?![\w.]*\d)")
 
 
-def headline_rows(readme: str, header: str = r"^\|\s*\|\s*paper\s*\|\s*ours\s*\|") -> list[list[str]]:
-    """The cells of the headline table (the first table whose header line matches ``header``:
-    by default '| | paper | ours |')."""
-    lines = readme.splitlines()
+def headline_rows(page: str, header: str = r"^\|\s*\|\s*paper\s*\|\s*ours\s*\|") -> list[list[str]]:
+    """The cells of a table of a markdown page (the first table whose header line matches
+    ``header``: by default the README's headline table, '| | paper | ours |')."""
+    lines = page.splitlines()
     start = next(i for i, line in enumerate(lines) if re.match(header, line))
     rows = []
     for line in lines[start + 2:]:
@@ -36,7 +41,7 @@ def headline_rows(readme: str, header: str = r"^\|\s*\|\s*paper\s*\|\s*ours\s*\|
 
 
 def numbers_in(cell: str) -> list[str]:
-    """Numeric tokens of a README cell, leaving out code spans (`--full`, file names)."""
+    """Numeric tokens of a table cell, leaving out code spans (`--full`, file names)."""
     text = re.sub(r"`[^`]*`", " ", cell)
     return _NUMBER.findall(text)
 
@@ -114,14 +119,15 @@ def test_the_check_can_fail():
 
 
 def test_every_number_of_the_full_3_3_campaign_table_is_in_its_committed_results():
-    """The README's table of the full 3.3 campaign (header '| 3.3 at the full size | ...') holds
-    only numbers of ``docs/results/iiwa_switching_full_summary.json`` (the full run's summary)."""
+    """The table of the full 3.3 campaign in docs/RESULTS.md (header '| 3.3 at the full size |
+    ...') holds only numbers of ``docs/results/iiwa_switching_full_summary.json`` (the summary of
+    ``drake-dmp iiwa-switching --full``)."""
     data = json.loads(FULL_3_3.read_text(encoding="utf-8"))
     assert data["format"] == "drake_dmp.Report"
     assert data["meta"]["iiwa_switching"]["size"] == "full"
     values = leaves(data["results"]["3.3"])
-    rows = headline_rows((REPO / "README.md").read_text(encoding="utf-8"), header=r"^\|\s*3\.3 at the full size")
+    rows = headline_rows(RESULTS_PAGE.read_text(encoding="utf-8"), header=r"^\|\s*3\.3 at the full size")
     assert len(rows) == 4, rows  # one row per variant
     missing = [f"{token!r} in the row {row[0]!r}" for row in rows for cell in row[1:] for token in numbers_in(cell)
                if not appears(token, values)]
-    assert not missing, "README numbers not in " + FULL_3_3.name + ": " + "; ".join(missing)
+    assert not missing, "docs/RESULTS.md numbers not in " + FULL_3_3.name + ": " + "; ".join(missing)

@@ -954,7 +954,7 @@ def test_ik_bad_inputs_are_named():
 
 @pytest.mark.parametrize("value", [0.0, -0.03, np.nan, np.inf])
 def test_non_positive_periods_and_durations_of_systems(value):
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
     from drake_dmp.systems import DmpSystem, NoisyVision, SampledGprQuerySystem, StiffnessSwitcher, VisionConfig
     with pytest.raises(ValueError, match="VisionConfig.period must be > 0"):
         NoisyVision(VisionConfig(period=value))
@@ -1029,8 +1029,8 @@ def test_dmp_system_names_the_bad_entry_of_its_input(data):
         message = "DmpParams.tau must be a positive finite duration"
     else:
         name = "tau" if i == 0 else None
-        from drake_dmp.dmp import _vector_entry_name
-        name = _vector_entry_name(i, mpg.dof)
+        from drake_dmp.dmp import param_vector_entry_name
+        name = param_vector_entry_name(i, dof=mpg.dof)
         message = re.escape(f"DMP parameter vector[{i}] ({name}) is not finite")
     with pytest.raises(ValueError, match="DmpSystem: input 'dmp_params' at t = 0 s is not a valid DMP: " + message):
         system.EvalTimeDerivatives(context)

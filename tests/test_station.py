@@ -25,6 +25,7 @@ from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
 from drake_dmp.systems import StiffnessMode, add_interaction_control
 from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, TorqueNoiseConfig,
                                                 add_grasp_station)
+from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.sources import PushConfig, add_perturbation_source
 
 CONFIG = GraspStationConfig()
@@ -196,7 +197,7 @@ def test_holding_the_object_does_not_switch_the_inexact_observer(grasp_run):
     times, tau = logs["tau_external"]
     norm = np.linalg.norm(tau, axis=0)
     assert np.all(logs["mode"][1][0] == StiffnessMode.HIGH)
-    assert norm[times > 2.6].max() < robots.default_iiwa_switcher_config().threshold_high
+    assert norm[times > 2.6].max() < default_iiwa_switcher_config().threshold_high
     assert norm[times > 2.6].mean() > norm[times < 2.1].mean() + 0.5  # the held object shows in the estimate
 
 
@@ -262,7 +263,7 @@ def test_the_inexact_observer_switches_on_a_push_and_never_without_one():
     mode, tau, station = switching_run(path, q0, pushes=[], t_end=2.0)
     norm = np.linalg.norm(tau.data(), axis=0)
     assert np.all(mode.data()[0] == StiffnessMode.HIGH), "switched without a push"
-    assert norm.max() < 0.6 * robots.default_iiwa_switcher_config().threshold_high, norm.max()
+    assert norm.max() < 0.6 * default_iiwa_switcher_config().threshold_high, norm.max()
     # Not the exact model: at rest the estimate carries the model error (measured 1.3 N m).
     assert norm[-1] > 0.3
     push = PushConfig(body_name="iiwa_link_7", t_start=0.6, duration=0.4, force_W=[0.0, 25.0, 0.0],

@@ -64,7 +64,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     """Trains the Sec. 3.3 model (``iiwa_switching.train``) and saves the two MPGs and ``model.json``."""
     from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.experiments.iiwa_switching.loop import grasp_config
+    from drake_dmp.experiments.iiwa_switching.config import grasp_config
 
     config = iiwa_switching.load_config(config_path)
     training = iiwa_switching.train(config, progress=lambda line: print(line, flush=True))
@@ -206,9 +206,9 @@ def run_station(args, *, lcm, mpgs, meta) -> dict:
 
     from drake_dmp.experiments import iiwa_switching
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
-    from drake_dmp.experiments.iiwa_switching.loop import station_config
+    from drake_dmp.experiments.iiwa_switching.config import station_config
     from drake_dmp.experiments.iiwa_switching.training import Model
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
     from drake_dmp.systems.builders import make_simulator
     from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_station_lcm
 

@@ -551,7 +551,7 @@ class RenderWorker:
         env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
         self._proc = subprocess.Popen(
             [sys.executable, "-c", "import os; replies = os.dup(1); os.dup2(2, 1); "  # prints go to stderr, not replies
-             "from drake_dmp.systems.camera import _render_worker_main; _render_worker_main(replies)"],
+             "from drake_dmp.systems.builders.stereo import render_worker_main; render_worker_main(replies)"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
         self._pending.clear()
         self._configured = set()
@@ -671,39 +671,6 @@ def shared_render_worker() -> RenderWorker:
         _SHARED_WORKER = RenderWorker()
         atexit.register(_SHARED_WORKER.close)
     return _SHARED_WORKER
-
-
-def _render_worker_main(replies_fd: int) -> None:
-    """The render process (:class:`RenderWorker`): requests from stdin, replies to the file
-    descriptor ``replies_fd`` (the original stdout; stdout itself goes to stderr)."""
-    import os
-    import pickle
-    import sys
-
-    from drake_dmp.systems.builders.stereo import build_render_worker_scene
-
-    out = os.fdopen(replies_fd, "wb")
-    scenes = collections.OrderedDict()
-    source = sys.stdin.buffer
-    while True:
-        try:
-            message = pickle.load(source)
-        except EOFError:
-            return
-        try:
-            if message[0] == "configure":
-                _, key, spec = message
-                scenes[key] = build_render_worker_scene(spec)
-                while len(scenes) > 8:
-                    scenes.popitem(last=False)
-                reply = ("configured", key, scenes[key].info())
-            else:
-                _, key, q, objects, frame_key = message
-                reply = ("detected", None, scenes[key].detect(q, objects, frame_key))
-        except Exception as error:  # noqa: BLE001  (sent back: the caller raises it with the request)
-            reply = ("error", f"{type(error).__name__}: {error}")
-        pickle.dump(reply, out, protocol=4)
-        out.flush()
 
 
 class StereoCapture(PortAccessors, LeafSystem):

@@ -48,6 +48,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem, ValueProducer
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
+from drake_dmp.systems._plant_checks import actuation_permutation, effort_limits
 from drake_dmp.systems._ports import PortAccessors, check_inputs_finite, eval_finite
 
 __all__ = [
@@ -66,37 +67,6 @@ __all__ = [
 # Plant checks shared by the observer and the controller.
 
 
-def _actuation_permutation(plant, who):
-    """Checks that ``plant`` is a finalized, fully actuated plant with q̇ = v and returns B.
-
-    B (nv x nu, from ``plant.MakeActuationMatrix()``) must be a permutation matrix: every
-    velocity is driven by exactly one single-input actuator. With Drake's joint actuators B is
-    the identity when the actuators are declared in joint order (the iiwa URDF); a permutation
-    is accepted so that a model whose actuators are declared in another order still works.
-    """
-    if not plant.is_finalized():
-        raise ValueError(f"{who}: the plant must be finalized")
-    nq, nv, nu = plant.num_positions(), plant.num_velocities(), plant.num_actuated_dofs()
-    if nq != nv:
-        raise ValueError(
-            f"{who}: needs q̇ = v (num_positions {nq} != num_velocities {nv}); "
-            "floating bases and ball joints are not supported")
-    if nu != nv:
-        raise ValueError(
-            f"{who}: needs a fully actuated plant (num_actuated_dofs {nu} != "
-            f"num_velocities {nv})")
-    B = np.asarray(plant.MakeActuationMatrix())
-    is_permutation = (
-        np.all((B == 0.0) | (B == 1.0))
-        and np.all(B.sum(axis=0) == 1.0)
-        and np.all(B.sum(axis=1) == 1.0))
-    if not is_permutation:
-        raise ValueError(
-            f"{who}: the actuation matrix B must be a permutation (one actuator per "
-            f"velocity), got\n{B}")
-    return B
-
-
 def _default_joint_damping(plant):
     """The vector D (nv) of the joints' default viscous damping, τ_damping = -D v."""
     damping = np.zeros(plant.num_velocities())
@@ -108,16 +78,6 @@ def _default_joint_damping(plant):
                 start = joint.velocity_start()
                 damping[start:start + n] = joint.default_damping_vector()
     return damping
-
-
-def _effort_limits(plant):
-    """Effort limit of every actuation input, in the order of the plant's actuation port."""
-    limits = np.full(plant.num_actuated_dofs(), np.inf)
-    for index in plant.GetJointActuatorIndices():
-        actuator = plant.get_joint_actuator(index)
-        start = actuator.input_start()
-        limits[start:start + actuator.num_inputs()] = actuator.effort_limit()
-    return limits
 
 
 #: Length ε ||v|| (rad) of the central difference that gives Ṁ v in the observer.
@@ -217,7 +177,7 @@ class ExternalTorqueObserver(PortAccessors, LeafSystem):
 
     def __init__(self, plant, *, gain, time_step=0.0):
         super().__init__()
-        self._B = _actuation_permutation(plant, "ExternalTorqueObserver")
+        self._B = actuation_permutation(plant, "ExternalTorqueObserver")
         self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
         nq, nv = plant.num_positions(), plant.num_velocities()
         gain = np.asarray(gain, dtype=float)
@@ -401,7 +361,7 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
     def __init__(self, plant, *, gain):
         super().__init__()
         who = "InverseDynamicsTorqueEstimator"
-        B = _actuation_permutation(plant, who)
+        B = actuation_permutation(plant, who)
         nv, nu = plant.num_velocities(), plant.num_actuated_dofs()
         gain = np.asarray(gain, dtype=float)
         if gain.ndim > 1 or (gain.ndim == 1 and gain.shape != (nv,)):
@@ -479,7 +439,7 @@ class StiffnessSwitcherConfig:
     """Gains and switching rule of :class:`StiffnessSwitcher`.
 
     The gains have no default (a robot's own: the iiwa's are
-:func:`drake_dmp.robots.default_iiwa_switcher_config`); the switching rule's defaults (8 / 4
+:func:`drake_dmp.systems.gains.default_iiwa_switcher_config`); the switching rule's defaults (8 / 4
 N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point measured on the iiwa.
 
     Attributes:
@@ -579,7 +539,7 @@ class StiffnessSwitcher(PortAccessors, LeafSystem):
             value = np.asarray(getattr(config, name), dtype=float)
             if value.shape != (n,):
                 hint = (" (the gains have no default: give the robot's, e.g. "
-                        "drake_dmp.robots.default_iiwa_switcher_config())") if value.size == 0 else ""
+                        "drake_dmp.systems.gains.default_iiwa_switcher_config())") if value.size == 0 else ""
                 raise ValueError(
                     f"StiffnessSwitcherConfig.{name} must have {n} entries, got {value.size}{hint}")
             if not np.all(np.isfinite(value)) or np.any(value < minimum):
@@ -741,7 +701,7 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
 
     def __init__(self, plant, *, feedforward_acceleration=False, bias_compensation=False):
         super().__init__()
-        self._B = _actuation_permutation(plant, "VariableImpedanceController")
+        self._B = actuation_permutation(plant, "VariableImpedanceController")
         self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
         nq, nv = plant.num_positions(), plant.num_velocities()
         nu = plant.num_actuated_dofs()
@@ -749,7 +709,7 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
         self._nq = nq
         self._feedforward = bool(feedforward_acceleration)
         self._bias = bool(bias_compensation)
-        self._limits = _effort_limits(plant)
+        self._limits = effort_limits(plant)
         self._neg_limits = -self._limits
 
         self._state_port = self.DeclareVectorInputPort("state", nq + nv)

@@ -2,38 +2,17 @@
 loaded from the user's own URDF/SDF file."""
 
 import dataclasses
-import os
-import pathlib
 
 import numpy as np
 
 from drake_dmp import robots
-from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_DAMPING_HIGH, IIWA_STIFFNESS_HIGH
-from drake_dmp.systems.control import impedance_damping
+from drake_dmp.robots import (HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_DAMPING_HIGH, IIWA_DAMPING_LOW,
+                              IIWA_STIFFNESS_HIGH, IIWA_STIFFNESS_LOW)
+from drake_dmp.systems._plant_checks import ROBOTS, check_robot, effort_limits, hoap3_side, is_model_file
+from drake_dmp.systems.control import StiffnessSwitcherConfig, impedance_damping
 
-__all__ = ["JointGains", "ROBOTS", "USER_ARM_NATURAL_FREQUENCY", "USER_ARM_SATURATION_ERROR", "default_joint_gains",
-           "user_arm_gains"]
-
-#: Robots the builders know by name (besides a model file of your own).
-ROBOTS = ("iiwa", "hoap3_right_arm", "hoap3_left_arm")
-
-
-def _is_model_file(robot) -> bool:
-    return isinstance(robot, os.PathLike) or (
-        isinstance(robot, str) and robot not in ROBOTS
-        and pathlib.Path(robot).suffix.lower() in robots.ARM_FILE_SUFFIXES)
-
-
-def _check_robot(robot) -> None:
-    if _is_model_file(robot):
-        return
-    if not isinstance(robot, str) or robot not in ROBOTS:
-        raise ValueError(f"robot must be one of {ROBOTS} or the path of a URDF/SDF file of your own arm, "
-                         f"got {robot!r}")
-
-
-def _hoap3_side(robot: str) -> str:
-    return "right" if robot == "hoap3_right_arm" else "left"
+__all__ = ["JointGains", "ROBOTS", "USER_ARM_NATURAL_FREQUENCY", "USER_ARM_SATURATION_ERROR", "default_iiwa_switcher_config",
+           "default_joint_gains", "user_arm_gains"]
 
 
 @dataclasses.dataclass
@@ -63,15 +42,13 @@ def user_arm_gains(plant, *, q_nominal=None) -> JointGains:
     plant's time step. On our iiwa the rule gives 4 Hz in the stiffness the paper's HIGH mode
     approaches (tests/test_builders.py compares).
     """
-    from drake_dmp.systems.control import _effort_limits
-
     robots.check_fully_actuated_arm(plant, where="user_arm_gains")
     context = plant.CreateDefaultContext()
     q_nominal = np.zeros(plant.num_positions()) if q_nominal is None else np.asarray(q_nominal, dtype=float)
     plant.SetPositions(context, q_nominal)
     inertia = np.diag(plant.CalcMassMatrix(context))
     stiffness = inertia * (2.0 * np.pi * USER_ARM_NATURAL_FREQUENCY) ** 2
-    limits = _effort_limits(plant)
+    limits = effort_limits(plant)
     stiffness = np.where(np.isfinite(limits), np.minimum(stiffness, limits / USER_ARM_SATURATION_ERROR), stiffness)
     damping = impedance_damping(plant, stiffness=stiffness, q_nominal=q_nominal, q_stability=[q_nominal],
                                 time_step=plant.time_step() or None)
@@ -88,14 +65,30 @@ def default_joint_gains(plant, *, robot) -> JointGains:
     upper-arm torsion, 1e-4 kg m², gets about 0.05 N m s/rad on a 1 ms plant).
     A user's arm (a model file): :func:`user_arm_gains`.
     """
-    _check_robot(robot)
-    if _is_model_file(robot):
+    check_robot(robot)
+    if is_model_file(robot):
         return user_arm_gains(plant)
     if robot == "iiwa":
         return JointGains(stiffness=list(IIWA_STIFFNESS_HIGH), damping=list(IIWA_DAMPING_HIGH))
-    sign = 1.0 if _hoap3_side(robot) == "right" else -1.0
+    sign = 1.0 if hoap3_side(robot) == "right" else -1.0
     q_nominal = sign * np.asarray(HOAP3_NOMINAL_POSITIONS)
     damping = impedance_damping(
         plant, stiffness=HOAP3_STIFFNESS, q_nominal=q_nominal, q_stability=[np.zeros(4)],
         time_step=plant.time_step() or None)
     return JointGains(stiffness=list(HOAP3_STIFFNESS), damping=damping.tolist())
+
+
+def default_iiwa_switcher_config():
+    """The iiwa's :class:`~drake_dmp.systems.control.StiffnessSwitcherConfig` (a fresh copy):
+    the HIGH / LOW gains of :mod:`drake_dmp.robots`, switch to LOW above 8 N m of ||tau_ext||, back to HIGH after
+    0.2 s below 4 N m, checked every 1 ms, gains blended over 0.05 s."""
+    return StiffnessSwitcherConfig(
+        stiffness_high=list(IIWA_STIFFNESS_HIGH),
+        stiffness_low=list(IIWA_STIFFNESS_LOW),
+        damping_high=list(IIWA_DAMPING_HIGH),
+        damping_low=list(IIWA_DAMPING_LOW),
+        threshold_high=8.0,
+        threshold_low=4.0,
+        release_dwell=0.2,
+        period=0.001,
+        blend_time=0.05)

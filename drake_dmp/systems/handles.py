@@ -216,9 +216,9 @@ class ClosedLoopHandles(LoggedHandles):
             elif name in per_joint and size == len(joints):
                 names[name] = list(joints)
             elif name == "dmp_params" and joints and (size - 1) % len(joints) == 0:
-                from drake_dmp.dmp import _vector_entry_name  # the DMP drives every joint
+                from drake_dmp.dmp import param_vector_entry_name  # the DMP drives every joint
 
-                names[name] = [_vector_entry_name(i, len(joints)) for i in range(size)]
+                names[name] = [param_vector_entry_name(i, dof=len(joints)) for i in range(size)]
             elif size == 1 and name in ("variance", "mode"):
                 names[name] = [name]
             else:

@@ -12,7 +12,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, Multiplexer, Saturation, SymbolicVectorSystem
 
 from drake_dmp.systems._ports import PortAccessors
-from drake_dmp.systems.control import _actuation_permutation, _effort_limits
+from drake_dmp.systems._plant_checks import actuation_permutation, effort_limits
 
 __all__ = ["CppImpedanceController"]
 
@@ -59,7 +59,7 @@ class CppImpedanceController(PortAccessors, Diagram):
 
     def __init__(self, plant):
         super().__init__()
-        B = _actuation_permutation(plant, "CppImpedanceController")
+        B = actuation_permutation(plant, "CppImpedanceController")
         nv = plant.num_velocities()
         if not np.array_equal(B, np.eye(nv)):
             raise ValueError("CppImpedanceController: the actuation matrix must be the identity (actuators in joint "
@@ -67,7 +67,7 @@ class CppImpedanceController(PortAccessors, Diagram):
         u = [Variable(f"u{i}") for i in range(6 * nv)]
         q, v, qd, vd, kp, kd = (u[k * nv:(k + 1) * nv] for k in range(6))
         law = [kp[i] * (qd[i] - q[i]) + kd[i] * (vd[i] - v[i]) for i in range(nv)]
-        self._limits = _effort_limits(plant)
+        self._limits = effort_limits(plant)
         builder = DiagramBuilder()
         inputs = builder.AddNamedSystem("inputs", Multiplexer([2 * nv, nv, nv, nv, nv]))
         # One dummy continuous state with zero derivative: a SymbolicVectorSystem without state

@@ -350,6 +350,11 @@ class ObjectMotionConfig:
     times: list[float] = dataclasses.field(default_factory=lambda: [0.0])
     profile: str = "minimum_jerk"
 
+    @classmethod
+    def resting_at(cls, p_WO) -> "ObjectMotionConfig":
+        """An object that rests at ``p_WO`` (3 numbers, m) the whole time."""
+        return cls(waypoints=[[float(x) for x in p_WO]], times=[0.0])
+
 
 def _validate_motion(config: ObjectMotionConfig):
     if not isinstance(config, ObjectMotionConfig):

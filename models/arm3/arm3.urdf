@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
-<!-- The example arm of scenarios/own_robot.py (a stand-in for your own arm): yaw at the
+<!-- The example arm of `drake-dmp own-robot` (a stand-in for your own arm): yaw at the
      base, then two pitch joints, a tool frame at the tip; links with inertias and effort limits.
-     Replace it by the URDF or SDF of your arm: python scenarios/own_robot.py --arm my_arm.urdf -->
+     Replace it by the URDF or SDF of your arm: drake-dmp own-robot --arm my_arm.urdf -->
 <robot name="example_arm3">
   <link name="base">
     <inertial><origin xyz="0 0 0.05"/><mass value="2.0"/>

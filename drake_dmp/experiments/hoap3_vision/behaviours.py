@@ -39,10 +39,6 @@ def _cached_run(setup: Setup, key: str, make):
     return setup.runs[key] if key in setup.runs else setup.runs.setdefault(key, make())
 
 
-def _static_motion(p) -> ObjectMotionConfig:
-    return ObjectMotionConfig(waypoints=[list(map(float, p))], times=[0.0])
-
-
 def smoothness_by_design(metrics: dict, limits) -> dict:
     """design -> :func:`~.metrics.smoothness_verdict` against the "no_filter" design of the same
     run (metrics: design -> reach_metrics with the period); {} without that baseline."""
@@ -107,10 +103,11 @@ def static_object(setup: Setup):
     """A static object in the workspace: the closed-loop reach and its nearest demonstrations."""
     c = setup.config
     p = np.asarray(c.static_object, dtype=float)
-    run = simulate_arm(setup, motion=_static_motion(p))
+    resting = ObjectMotionConfig.resting_at(p)
+    run = simulate_arm(setup, motion=resting)
     period = setup.vision_config.period
     metrics = reach_metrics(run, c.time_step, period=period)
-    variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=_static_motion(p), **kw), c.time_step,
+    variants = {name: round_floats(reach_metrics(simulate_arm(setup, motion=resting, **kw), c.time_step,
                                                  period=period))
                 for name, kw in (("no_filter", dict(goal_filter_time_constant=0.0)), ("goal_and_query_filter", dict(
                     query_filter_time_constant=c.compare_query_filter_time_constant))) if c.compare_filters}
@@ -205,8 +202,8 @@ def left_arm(setup: Setup):
     c = setup.config
     p_right = np.asarray(c.left_target_right, dtype=float)
     p_left = HOAP3_MIRROR * p_right
-    left = simulate_arm(setup, side="left", motion=_static_motion(p_left))
-    right = simulate_arm(setup, side="right", motion=_static_motion(p_right))
+    left = simulate_arm(setup, side="left", motion=ObjectMotionConfig.resting_at(p_left))
+    right = simulate_arm(setup, side="right", motion=ObjectMotionConfig.resting_at(p_right))
     period = setup.vision_config.period
     ml, mr = reach_metrics(left, c.time_step, period=period), reach_metrics(right, c.time_step, period=period)
     # The mirrored database is the exact mirror image of the right one.

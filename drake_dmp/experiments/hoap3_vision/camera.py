@@ -30,13 +30,14 @@ import numpy as np
 
 from drake_dmp.analysis import frame_indices
 from drake_dmp.experiments.hoap3_vision.behaviours import log_path, smoothness_by_design
-from drake_dmp.experiments.hoap3_vision.camera_loop import (CameraModel, _static, simulate_arm_camera,
+from drake_dmp.experiments.hoap3_vision.camera_loop import (CameraModel, simulate_arm_camera,
                                                             simulate_walking_camera)
 from drake_dmp.experiments.hoap3_vision.demos import Setup, fk_left, fk_right
 from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics, round_floats, walking_metrics
 from drake_dmp.grids import grid_points
 from drake_dmp.mpg import MPG
 from drake_dmp.robots import HOAP3_MIRROR, mirror_database
+from drake_dmp.systems.sources import ObjectMotionConfig
 
 __all__ = ["CameraSetup", "camera_setup", "camera_behaviour", "invalid_bursts"]
 
@@ -195,7 +196,7 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
         runs[name] = simulate_arm_camera(s, kw.pop("model", cs.right), mpg=kw.pop("mpg", cs.mpg), **kw)
         return runs[name]
 
-    for part, motion in (("static", _static(c.static_object)), ("moving", c.moving)):
+    for part, motion in (("static", ObjectMotionConfig.resting_at(c.static_object)), ("moving", c.moving)):
         if part not in parts and not (part == "moving" and "faults" in parts):
             continue
         metrics = {}
@@ -228,7 +229,7 @@ def _loops(cs: CameraSetup, parts) -> tuple[dict, dict]:
     if "left_arm" in parts:
         model, mpg = cs.left()
         p_left = HOAP3_MIRROR * np.asarray(c.left_target_right, dtype=float)
-        run = arm("left_arm", model=model, mpg=mpg, motion=_static(p_left), side="left")
+        run = arm("left_arm", model=model, mpg=mpg, motion=ObjectMotionConfig.resting_at(p_left), side="left")
         grid = HOAP3_MIRROR * grid_points(s.box_lo, s.box_hi, 2 * cam.accuracy_spacing, whole=False)
         seen = model.predicted(grid)  # the left box through the left gaze, noise-free, exact geometry (no render)
         goal = np.linalg.norm(fk_left(mpg.query_vector(seen)[:, 1:5]) - grid, axis=1)

@@ -136,10 +136,6 @@ class CameraModel:
         return [np.clip(x, 0, 255).astype(np.uint8) for x in noisy], detections
 
 
-def _static(p) -> ObjectMotionConfig:
-    return ObjectMotionConfig(waypoints=[list(map(float, p))], times=[0.0])
-
-
 def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: ObjectMotionConfig, side: str = "right",
                         goal_filter_time_constant: float | None = None, query_filter_time_constant: float | None = None,
                         occluder_W=None, distractor=None, multiple_blobs: str | None = None,

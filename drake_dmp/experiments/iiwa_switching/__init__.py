@@ -65,7 +65,7 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
     the config; writes no report. ``progress`` gets one line per step."""
     from drake_dmp.experiments.iiwa_switching.demo_check import check_demonstrations, replay_numbers
     from drake_dmp.experiments.iiwa_switching.metrics import figure_logs, summarize
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     config = config or IiwaSwitchingConfig()
     config.validate()

@@ -1,5 +1,7 @@
 """The configuration of the Sec. 3.3 experiment and the names it uses (sides, variants, kinds of run)."""
 
+import copy
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,7 +12,8 @@ from drake_dmp.systems.builders.station import ControlModelError, GraspStationCo
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
 __all__ = ["SIDES", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "FAMILY_TITLES", "PushRanges", "CampaignConfig",
-           "IiwaSwitchingConfig", "config_from_dict", "load_config", "side_sign"]
+           "IiwaSwitchingConfig", "config_from_dict", "grasp_config", "load_config", "side_sign",
+           "station_config"]
 
 #: Primitive 0 is the right side of the object (y < 0 in the object frame O, whose axes are the
 #: world's: the robot's right when it faces +x), 1 the left side.
@@ -196,3 +199,22 @@ def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
                                required=True)
     config.validate()
     return config
+
+
+def station_config(config: IiwaSwitchingConfig):
+    """The station of the experiment: ``config.station`` with the object (``object_radius``, ``object_height``,
+    ``object_mass``) standing on the table with its centre at ``p_WO`` (the table's top at p_WO z - height / 2,
+    centred under it) and the outcome's hold time ``hold_time``."""
+    s = copy.deepcopy(config.station)
+    s.object.position_xy = [float(v) for v in config.p_WO[:2]]
+    s.object.radius, s.object.height, s.object.mass = config.object_radius, config.object_height, config.object_mass
+    s.table.center_xy = [float(v) for v in config.p_WO[:2]]
+    s.table.top_z = float(config.p_WO[2] - 0.5 * config.object_height)
+    s.outcome.hold_time = config.hold_time
+    return s
+
+
+def grasp_config(config: IiwaSwitchingConfig):
+    """``config.grasp`` with the station's gripper widths: open at the open width, closed at 0 (the fingers stop on
+    the object and squeeze it)."""
+    return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)

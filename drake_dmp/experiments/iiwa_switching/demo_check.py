@@ -28,7 +28,7 @@ class GeometryProbe:
         from pydrake.systems.framework import DiagramBuilder
 
         from drake_dmp import robots
-        from drake_dmp.experiments.iiwa_switching.loop import station_config
+        from drake_dmp.experiments.iiwa_switching.config import station_config
         from drake_dmp.systems.builders.station import add_grasp_station
 
         builder = DiagramBuilder()
@@ -111,7 +111,7 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_dmp.experiments.iiwa_switching.loop import station_config
+    from drake_dmp.experiments.iiwa_switching.config import station_config
     from drake_dmp.grasp_outcome import outcome_dict
     from drake_dmp.systems.builders import make_simulator, set_arm_state
     from drake_dmp.systems.builders.station import add_grasp_station

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_dmp.analysis import MethodTimer, summary_statistics
-from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingConfig
+from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingConfig, grasp_config, station_config
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 
@@ -28,29 +28,6 @@ class SampleTimer:
     def __init__(self, system):
         sample, mpg = MethodTimer(system, "_sample", cpu=True), MethodTimer(system, "_predict")
         self.sample_ns, self.sample_cpu_ns, self.mpg_ns = sample.wall_ns, sample.cpu_ns, mpg.wall_ns
-
-
-def station_config(config: IiwaSwitchingConfig):
-    """The station of the experiment: ``config.station`` with the object (``object_radius``, ``object_height``,
-    ``object_mass``) standing on the table with its centre at ``p_WO`` (the table's top at p_WO z - height / 2,
-    centred under it) and the outcome's hold time ``hold_time``."""
-    import copy
-
-    s = copy.deepcopy(config.station)
-    s.object.position_xy = [float(v) for v in config.p_WO[:2]]
-    s.object.radius, s.object.height, s.object.mass = config.object_radius, config.object_height, config.object_mass
-    s.table.center_xy = [float(v) for v in config.p_WO[:2]]
-    s.table.top_z = float(config.p_WO[2] - 0.5 * config.object_height)
-    s.outcome.hold_time = config.hold_time
-    return s
-
-
-def grasp_config(config: IiwaSwitchingConfig):
-    """``config.grasp`` with the station's gripper widths: open at the open width, closed at 0 (the fingers stop on
-    the object and squeeze it)."""
-    import dataclasses
-
-    return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)
 
 
 def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant: str = "generalized",
@@ -194,7 +171,7 @@ def _batch_job(spec: dict, seed: int):
     or one demonstration replay."""
     from drake_dmp.batch import worker_state
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     scene, model = worker_state()
     if spec["kind"] == "demo_replay":

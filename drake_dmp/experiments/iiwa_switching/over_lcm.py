@@ -137,7 +137,7 @@ def compare_over_lcm(scene: Scene, model: Model, *, families=("no_push", "cross_
     and prints them."""
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
     from drake_dmp.experiments.iiwa_switching.loop import noise_seed
-    from drake_dmp.robots import default_iiwa_switcher_config
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     rows = []
     for family in families:

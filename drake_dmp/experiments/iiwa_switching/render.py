@@ -22,7 +22,7 @@ class StationRenderer:
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-        from drake_dmp.experiments.iiwa_switching.loop import station_config
+        from drake_dmp.experiments.iiwa_switching.config import station_config
         from drake_dmp.systems.builders.station import add_grasp_station
 
         builder = DiagramBuilder()

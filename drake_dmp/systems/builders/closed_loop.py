@@ -52,13 +52,14 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogV
 
 from drake_dmp import robots
 from drake_dmp.mpg import MPG
-from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_OBSERVER_GAIN, default_iiwa_switcher_config
+from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_OBSERVER_GAIN
 from drake_dmp.systems.control import (
     ExternalTorqueObserver, impedance_damping, StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
     add_inverse_dynamics_torque_estimator)
 from drake_dmp.systems.dmp_system import DmpSystem
+from drake_dmp.systems._plant_checks import check_robot, hoap3_side, is_model_file
 from drake_dmp.systems.gains import (ROBOTS, USER_ARM_NATURAL_FREQUENCY, USER_ARM_SATURATION_ERROR, JointGains,
-                                     _check_robot, _hoap3_side, _is_model_file, default_joint_gains, user_arm_gains)
+                                     default_iiwa_switcher_config, default_joint_gains, user_arm_gains)
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
                                        InteractionHandles, LimbHandles, MeshcatReplay, SwitchingHandles, set_arm_state)
@@ -158,12 +159,12 @@ def add_robot(plant, *, robot):
     of :func:`drake_dmp.robots.make_hoap3_arm_plant` (instance ``"hoap3"``) -- or the path
     (str or ``os.PathLike``) of a URDF/SDF file of your own fixed-base, fully actuated arm,
     welded at its root body (:func:`drake_dmp.robots.add_arm_from_file`)."""
-    _check_robot(robot)
-    if _is_model_file(robot):
+    check_robot(robot)
+    if is_model_file(robot):
         return robots.add_arm_from_file(plant, robot)
     if robot == "iiwa":
         return robots.add_iiwa(plant)
-    return robots.add_hoap3_arm(plant, side=_hoap3_side(robot))
+    return robots.add_hoap3_arm(plant, side=hoap3_side(robot))
 
 
 def _as_gains(gains, plant, robot) -> JointGains:
@@ -205,11 +206,11 @@ def add_arm_with_impedance_control(builder: DiagramBuilder, *, robot: str = "iiw
             controller's ``stiffness`` / ``damping`` for :func:`add_interaction_control`.
         feedforward_acceleration: passed to :class:`VariableImpedanceController`.
     """
-    _check_robot(robot)
+    check_robot(robot)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     instance = add_robot(plant, robot=robot)
     plant.Finalize()
-    if _is_model_file(robot):
+    if is_model_file(robot):
         robots.check_fully_actuated_arm(plant, where=f"add_arm_with_impedance_control: {robot}")
         robot = str(robot)
     controller = builder.AddNamedSystem("controller", VariableImpedanceController(

@@ -51,7 +51,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
     Multiplexer
 
 from drake_dmp.mpg import MPG
-from drake_dmp.robots import IIWA_OBSERVER_GAIN, default_iiwa_switcher_config
+from drake_dmp.robots import IIWA_OBSERVER_GAIN
+from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.control import StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController
 from drake_dmp.systems.handles import LoggedHandles
 

@@ -16,8 +16,12 @@ the base does. Render cost: only the triangulator's periodic update (30 Hz) eval
 detections, so each camera renders once per frame (``bench/bench_camera.py``).
 """
 
+import collections
 import dataclasses
 import math
+import os
+import pickle
+import sys
 
 import numpy as np
 from pydrake.geometry import (Box, ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, LightParameter,
@@ -362,6 +366,33 @@ class RenderWorkerScene:
 def build_render_worker_scene(spec: RenderWorkerSpec) -> RenderWorkerScene:
     """The render worker's scene (what :class:`~drake_dmp.systems.camera.RenderWorker` runs)."""
     return RenderWorkerScene(spec)
+
+
+def render_worker_main(replies_fd: int) -> None:
+    """The render process (:class:`~drake_dmp.systems.camera.RenderWorker` starts it): requests from stdin, replies to the file
+    descriptor ``replies_fd`` (the original stdout; stdout itself goes to stderr)."""
+    out = os.fdopen(replies_fd, "wb")
+    scenes = collections.OrderedDict()
+    source = sys.stdin.buffer
+    while True:
+        try:
+            message = pickle.load(source)
+        except EOFError:
+            return
+        try:
+            if message[0] == "configure":
+                _, key, spec = message
+                scenes[key] = build_render_worker_scene(spec)
+                while len(scenes) > 8:
+                    scenes.popitem(last=False)
+                reply = ("configured", key, scenes[key].info())
+            else:
+                _, key, q, objects, frame_key = message
+                reply = ("detected", None, scenes[key].detect(q, objects, frame_key))
+        except Exception as error:  # noqa: BLE001  (sent back: the caller raises it with the request)
+            reply = ("error", f"{type(error).__name__}: {error}")
+        pickle.dump(reply, out, protocol=4)
+        out.flush()
 
 
 def _workspace_point(rig: stereo.StereoRig) -> np.ndarray:
