@@ -35,7 +35,7 @@ def source_data_files(checkout: Path) -> dict[str, Path]:
     for path in sorted((checkout / "models").rglob("*")):
         if path.is_file() and path.suffix in (".urdf", ".sdf", ".xml"):
             files[f"models/{path.relative_to(checkout / 'models').as_posix()}"] = path
-    for sub, pattern in (("configs", "*.yaml"), ("data", "*.npz")):
+    for sub, pattern in (("configs", "*.yaml"), ("data", "*.npz"), ("scenes", "*.yaml")):
         for path in sorted((checkout / "drake_dmp" / sub).glob(pattern)):
             files[f"drake_dmp/{sub}/{path.name}"] = path
     return files

@@ -4,6 +4,7 @@ editable checkout resolve them the same way.
 
     config_path("iiwa_switching")      # drake_dmp/configs/iiwa_switching.yaml
     data_path("arm3_demos.npz")        # the own-robot example's demonstrations
+    scene_path("grasp_station")        # drake_dmp/scenes/grasp_station.yaml (a Drake scenario)
     models_dir()                       # the ROS package ``drake_dmp`` (package.xml, *.urdf)
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
-__all__ = ["CONFIG_NAMES", "config_path", "config_text", "data_path", "models_dir"]
+__all__ = ["CONFIG_NAMES", "config_path", "config_text", "data_path", "models_dir", "scene_path"]
 
 #: The experiments' shipped configs (``drake_dmp/configs/<name>.yaml``), each with ``quick``
 #: and ``full`` entries.
@@ -38,6 +39,13 @@ def config_path(name: str) -> Path:
 def config_text(name: str) -> str:
     """The text of :func:`config_path` (``drake-dmp config NAME`` prints it)."""
     return config_path(name).read_text(encoding="utf-8")
+
+
+def scene_path(name: str) -> Path:
+    """The shipped scenario ``drake_dmp/scenes/<name>.yaml`` (:func:`drake_dmp.station.load_scenario`)."""
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        raise ValueError(f"scene_path takes a bare scenario name, got {name!r}")
+    return _package_file("drake_dmp", "scenes", f"{name}.yaml")
 
 
 def data_path(name: str) -> Path:

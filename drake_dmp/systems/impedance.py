@@ -9,7 +9,7 @@ import numpy as np
 from pydrake.symbolic import Variable
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, Multiplexer, Saturation, SymbolicVectorSystem
+from pydrake.systems.primitives import Adder, Gain, Multiplexer, Saturation, SymbolicVectorSystem
 
 from drake_dmp.systems._ports import PortAccessors
 from drake_dmp.systems._plant_checks import actuation_permutation, effort_limits
@@ -52,12 +52,17 @@ class CppImpedanceController(PortAccessors, Diagram):
     The plant is only pointed to by the inner ``InverseDynamics``: keep it alive as long as this
     system (a plant in no diagram: ``SharedPointerSystem.AddToBuilder(builder, plant)``).
 
+    With ``gravity_by_driver`` the robot's driver adds the gravity compensation (as the iiwa's
+    cabinet does in torque mode, with the same model): ``actuation`` is then the commanded torque
+    without it, ``clamp(τ) + τ_g(q)``, so that the total the arm receives is still ``clamp(τ)``.
+
     Args:
         plant: a finalized MultibodyPlant (double), fully actuated, q̇ = v, with the identity
             actuation matrix (actuators declared in joint order, as the iiwa's).
+        gravity_by_driver: output the torque to command to a driver that compensates gravity.
     """
 
-    def __init__(self, plant):
+    def __init__(self, plant, *, gravity_by_driver: bool = False):
         super().__init__()
         B = actuation_permutation(plant, "CppImpedanceController")
         nv = plant.num_velocities()
@@ -88,7 +93,15 @@ class CppImpedanceController(PortAccessors, Diagram):
         builder.ConnectInput(state, gravity.get_input_port_estimated_state())
         for i, name in enumerate(("q_desired", "v_desired", "stiffness", "damping"), start=1):
             builder.ExportInput(inputs.get_input_port(i), name)
-        builder.ExportOutput(clamp.get_output_port(), "actuation")
+        actuation = clamp.get_output_port()
+        if gravity_by_driver:
+            commanded = builder.AddNamedSystem("without_gravity_compensation", Adder(2, nv))
+            negate = builder.AddNamedSystem("negated_gravity_compensation", Gain(-1.0, nv))
+            builder.Connect(gravity.get_output_port(), negate.get_input_port())
+            builder.Connect(clamp.get_output_port(), commanded.get_input_port(0))
+            builder.Connect(negate.get_output_port(), commanded.get_input_port(1))
+            actuation = commanded.get_output_port()
+        builder.ExportOutput(actuation, "actuation")
         builder.ExportOutput(total.get_output_port(), "actuation_unclamped")
         builder.BuildInto(self)
 
