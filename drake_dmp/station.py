@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.geometry import CollisionFilterDeclaration
+from pydrake.geometry import CollisionFilterDeclaration, Cylinder, Role
 from pydrake.manipulation import (IiwaDriver, MakeMultibodyStateToWsgStateSystem, ParseIiwaControlMode,
                                   SchunkWsgDriver, SchunkWsgPositionController, SimIiwaDriver, ZeroForceDriver,
                                   position_enabled, torque_enabled)
@@ -56,7 +56,8 @@ from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
 
 __all__ = ["SCENARIO_NAMES", "ArmSimulation", "GripperSimulation", "GraspTarget", "Scenario", "load_scenario",
-           "make_station", "make_arm_control_plant", "set_arm_positions", "seed_station_noise"]
+           "make_station", "make_arm_control_plant", "GraspObject", "grasp_object", "set_arm_positions",
+           "seed_station_noise"]
 
 #: The scenarios shipped in the package (``drake_dmp/scenes/<name>.yaml``).
 SCENARIO_NAMES = ("grasp_station", "iiwa")
@@ -160,12 +161,9 @@ def make_arm_control_plant(scenario: Scenario):
         gripper_mass_factor=1.0 if error.gripper_mass_known else 0.0)
 
 
-def make_station(scenario: Scenario, *, meshcat=None) -> Diagram:
-    """The simulated station of ``scenario``: its plant and SceneGraph (the subsystems ``plant`` and
-    ``scene_graph``), the drivers and sensors, as a Diagram with the ports of the module docstring.
-    ``meshcat``: visualize with the scenario's ``visualization`` config."""
-    _check(scenario)
-    builder = DiagramBuilder()
+def _add_plant(builder, scenario: Scenario):
+    """The scenario's plant and SceneGraph in ``builder``: the directives, the gripper's coupler and
+    the robot's collision filter; finalized."""
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     robots.add_package_paths(parser)
@@ -181,7 +179,16 @@ def make_station(scenario: Scenario, *, meshcat=None) -> Diagram:
     if robot_bodies:
         scene_graph.collision_filter_manager().Apply(
             CollisionFilterDeclaration().ExcludeWithin(plant.CollectRegisteredGeometries(robot_bodies)))
+    return plant, scene_graph
 
+
+def make_station(scenario: Scenario, *, meshcat=None) -> Diagram:
+    """The simulated station of ``scenario``: its plant and SceneGraph (the subsystems ``plant`` and
+    ``scene_graph``), the drivers and sensors, as a Diagram with the ports of the module docstring.
+    ``meshcat``: visualize with the scenario's ``visualization`` config."""
+    _check(scenario)
+    builder = DiagramBuilder()
+    plant, scene_graph = _add_plant(builder, scenario)
     for name, driver in scenario.model_drivers.items():
         if isinstance(driver, IiwaDriver):
             _add_arm(builder, plant, scenario, name, driver)
@@ -274,6 +281,37 @@ def _add_grasp_monitor(builder, plant, scenario: Scenario) -> None:
     builder.ConnectInput(f"{g.model_instance}.position", monitor.GetInputPort("gripper_command"))
     builder.ExportOutput(monitor.GetOutputPort("outcome"), "outcome")
     builder.ExportOutput(monitor.GetOutputPort("contact_forces"), "contact_forces")
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspObject:
+    """The object of a scenario's grasp as its plant holds it: the centre ``p_WO`` of its default
+    pose (m), the radius and height of its cylinder (the visual one, m) and its mass (kg)."""
+
+    p_WO: np.ndarray
+    radius: float
+    height: float
+    mass: float
+
+
+def grasp_object(scenario: Scenario) -> GraspObject:
+    """The :class:`GraspObject` of ``scenario.grasp`` (a vertical cylinder)."""
+    if scenario.grasp is None:
+        raise ValueError("grasp_object: the scenario has no grasp")
+    builder = DiagramBuilder()
+    plant, scene_graph = _add_plant(builder, scenario)
+    (body,) = [plant.get_body(i) for i in plant.GetBodyIndices(plant.GetModelInstanceByName(scenario.grasp.object))]
+    inspector = scene_graph.model_inspector()
+    cylinders = [inspector.GetShape(g) for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body.index()),
+                                                                        Role.kIllustration)]
+    cylinders = [shape for shape in cylinders if isinstance(shape, Cylinder)]
+    if len(cylinders) != 1:
+        raise ValueError(f"grasp_object: the object {scenario.grasp.object!r} must have one visual cylinder, "
+                         f"has {len(cylinders)}")
+    p_WO = plant.GetDefaultFloatingBaseBodyPose(body).translation() if body.is_floating_base_body() else \
+        plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).translation()
+    return GraspObject(p_WO=np.array(p_WO), radius=float(cylinders[0].radius()),
+                       height=float(cylinders[0].length()), mass=float(body.default_mass()))
 
 
 def set_arm_positions(station: Diagram, root_context, *, q, model_instance: str = "iiwa") -> None:
