@@ -563,20 +563,18 @@ def _switching_setup():
 
 
 def _campaign_run(isw, training, family):
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
-
-    return isw.sample_run(training.scene, training.model, family, 0, switcher=default_iiwa_switcher_config())
+    return isw.sample_run(training.scene, training.model, family, 0, switcher=training.scene.config.switcher)
 
 
 def _station_floor(config, q0, seconds, repeats):
     """CPU us per step of the grasp station alone: its plant (contact), controllers and monitor holding q0."""
-    from drake_dmp.experiments.iiwa_switching.config import station_config
+    from drake_dmp.station import grasp_station_config, load_scenario
     from drake_dmp.systems.builders.station import add_grasp_station
 
     best = float("inf")
     for _ in range(repeats):
         builder = DiagramBuilder()
-        station = add_grasp_station(builder, config=station_config(config), q_start=q0)
+        station = add_grasp_station(builder, config=grasp_station_config(load_scenario(config.scenario)), q_start=q0)
         for port, value in (("q_desired", q0), ("v_desired", np.zeros(len(q0)))):
             source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
             builder.Connect(source.get_output_port(), station.arm.controller.GetInputPort(port))

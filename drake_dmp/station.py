@@ -56,7 +56,8 @@ from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
 
 __all__ = ["SCENARIO_NAMES", "ArmSimulation", "GripperSimulation", "GraspTarget", "Scenario", "load_scenario",
-           "make_station", "make_arm_control_plant", "GraspObject", "grasp_object", "set_arm_positions",
+           "make_station", "make_arm_control_plant", "GraspObject", "grasp_object", "gripper_open_width",
+           "grasp_station_config", "set_arm_positions",
            "seed_station_noise"]
 
 #: The scenarios shipped in the package (``drake_dmp/scenes/<name>.yaml``).
@@ -312,6 +313,45 @@ def grasp_object(scenario: Scenario) -> GraspObject:
         plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).translation()
     return GraspObject(p_WO=np.array(p_WO), radius=float(cylinders[0].radius()),
                        height=float(cylinders[0].length()), mass=float(body.default_mass()))
+
+
+def gripper_open_width(scenario: Scenario) -> float:
+    """The width between the gripper's pads at the start (the default finger positions, q1 - q0), m."""
+    if scenario.gripper is None:
+        raise ValueError("gripper_open_width: the scenario has no gripper")
+    plant, _ = _add_plant(DiagramBuilder(), scenario)
+    q = plant.GetDefaultPositions(plant.GetModelInstanceByName(scenario.gripper.model_instance))
+    return float(q[1] - q[0])
+
+
+def grasp_station_config(scenario: Scenario):
+    """The :class:`~drake_dmp.systems.builders.station.GraspStationConfig` of the same station, for the
+    builders that take one (:func:`~drake_dmp.systems.builders.station.add_grasp_station` and the LCM station
+    half): the object and the pedestal where the scenario puts them, its gripper, model error, noise and
+    outcome rules; the other values are the model files' (the builder's defaults)."""
+    from drake_dmp.systems.builders.station import GraspStationConfig, GripperConfig
+
+    if scenario.grasp is None:
+        raise ValueError("grasp_station_config: the scenario has no grasp")
+    obj = grasp_object(scenario)
+    builder = DiagramBuilder()
+    plant, _ = _add_plant(builder, scenario)
+    table = plant.GetBodyByName("table", plant.GetModelInstanceByName(scenario.grasp.table))
+    X_WT = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), table)
+    config = GraspStationConfig(time_step=scenario.plant_config.time_step,
+                                contact_model=scenario.plant_config.contact_model)
+    config.object.position_xy = obj.p_WO[:2].tolist()
+    config.object.radius, config.object.height, config.object.mass = obj.radius, obj.height, obj.mass
+    config.table.center_xy, config.table.top_z = X_WT.translation()[:2].tolist(), float(X_WT.translation()[2])
+    g, pid = scenario.gripper, scenario.model_drivers[scenario.gripper.model_instance].pid_gains
+    config.gripper = GripperConfig(open_width=gripper_open_width(scenario), squeeze_force=g.squeeze_force,
+                                   kp_command=float(pid[0]), kd_command=float(pid[2]), kp_constraint=g.kp_constraint,
+                                   kd_constraint=g.kd_constraint, command_period=g.command_period, coupler=g.coupler)
+    config.model_error = dataclasses.replace(scenario.arm.control_model)
+    config.torque_noise = dataclasses.replace(scenario.arm.torque_noise)
+    config.outcome = dataclasses.replace(scenario.grasp.outcome)
+    config.validate()
+    return config
 
 
 def set_arm_positions(station: Diagram, root_context, *, q, model_instance: str = "iiwa") -> None:

@@ -11,7 +11,9 @@ side's primitive and grasps, the restarted single DMP sweeps back through the ob
 The accounting (pushed_into, crossed, the campaign's counts) is checked on synthetic logs at the end.
 """
 
+import copy
 import dataclasses
+import functools
 import importlib.util
 import json
 from pathlib import Path
@@ -24,12 +26,29 @@ from drake_dmp.experiments.iiwa_switching.config import CampaignConfig
 from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES
 from drake_dmp.report import Report
 from drake_dmp.results import load_result, save_result
+from drake_dmp.station import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 
 SMALL = isw.IiwaSwitchingConfig(grid_shape=[2, 4, 3], n_basis=[10], processes=0, campaign=CampaignConfig(
     variants=["generalized", "single_restart"], cross_side_runs=1, same_side_runs=0, no_push_runs=1, demo_replays=1))
 MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])  # joint signs mirroring y
+
+
+def _object_moved_to(scenario, p_WO, *, height):
+    """A copy of ``scenario`` with the object's centre at ``p_WO`` and the pedestal under it."""
+    moved = copy.deepcopy(scenario)
+    for directive in moved.directives:
+        if directive.add_model is not None and directive.add_model.name == "object":
+            directive.add_model.default_free_body_pose["object"].translation = np.asarray(p_WO, dtype=float)
+        if directive.add_weld is not None and directive.add_weld.child == "table::table":
+            directive.add_weld.X_PC.translation = np.asarray(p_WO, dtype=float) - [0.0, 0.0, 0.5 * height]
+    return moved
+
+
+@functools.lru_cache(maxsize=1)
+def _small_scene():
+    return isw.Scene(SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +100,7 @@ def test_the_demonstration_check_sees_a_demonstration_through_the_object(trained
     demo = trained.demos[isw.RIGHT][0]
     k = len(demo.q) // 2
     p_mid = scene.kin.fk(demo.q[k])  # the grasp point half-way: the object's centre there
-    moved = isw.Scene(dataclasses.replace(scene.config, p_WO=[float(p_mid[0]), float(p_mid[1]), float(p_mid[2])]))
+    moved = isw.Scene(scene.config, scenario=_object_moved_to(scene.scenario, p_mid, height=scene.object.height))
     out = check_demonstrations(moved, [[demo]], step=5)
     assert out["touch_object_gripper"] == 1 and out["min_object_gripper_m"] < 0.0
 
@@ -90,9 +109,7 @@ def test_the_demonstration_check_sees_a_demonstration_through_the_object(trained
 
 
 def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(trained):
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
-
-    switcher = default_iiwa_switcher_config()
+    switcher = SMALL.switcher
     a = isw.sample_run(trained.scene, trained.model, "cross_side", 0, switcher=switcher)
     b = isw.sample_run(trained.scene, trained.model, "cross_side", 0, switcher=switcher)
     np.testing.assert_array_equal(a.p_start, b.p_start)
@@ -103,7 +120,7 @@ def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(traine
     # timeout), the down leg follows its end; same-side pushes end at their time.
     towards = -isw.side_sign(a.side)
     assert a.pushes[1].ends_at_plane and a.pushes[1].end_normal_W == [0.0, towards, 0.0]
-    assert 0.15 <= a.across_m <= 0.30 and a.pushes[1].end_offset == pytest.approx(towards * SMALL.p_WO[1] + a.across_m)
+    assert 0.15 <= a.across_m <= 0.30 and a.pushes[1].end_offset == pytest.approx(towards * trained.scene.p_WO[1] + a.across_m)
     assert a.pushes[2].follows_previous and not a.pushes[0].ends_at_plane and not a.pushes[2].ends_at_plane
     same = isw.sample_run(trained.scene, trained.model, "same_side", 0, switcher=switcher)
     assert same.across_m == 0.0 and not any(p.ends_at_plane or p.follows_previous for p in same.pushes)
@@ -120,8 +137,9 @@ def test_a_push_free_run_grasps(result):
     switcher never switches without a push (the peak ||tau_ext|| estimate, the lifted object's weight included, stays
     below the 4 N m release threshold: measured 2.5 N m) and switches on the push (next test)."""
     res = result[0]
-    assert SMALL.station.model_error.link_mass_error == 0.1 and not SMALL.station.model_error.gripper_mass_known
-    assert SMALL.station.torque_noise.std == 0.5
+    arm = load_scenario(SMALL.scenario).arm
+    assert arm.control_model.link_mass_error == 0.1 and not arm.control_model.gripper_mass_known
+    assert arm.torque_noise.std == 0.5
     for variant in ("generalized", "single_restart"):
         r = _record(res, "no_push", variant)
         assert r["cause"] == "success" and not r["triggered"]  # no false switch
@@ -169,7 +187,7 @@ def test_the_report_is_written_from_the_result_alone(result, tmp_path):
     # The monitor's contact forces on the object (left, right finger, palm, other links): the successful grasp
     # squeezes it with about the gripper's squeeze force per finger and no other link ever touches it.
     forces = res.log("run.cross_side.generalized")["contact_forces"]
-    squeeze = isw.load_config().station.gripper.squeeze_force
+    squeeze = load_scenario(isw.load_config().scenario).gripper.squeeze_force
     assert forces.shape[0] == 4 and 0.5 * squeeze < forces[0].max() < 2.0 * squeeze
     assert 0.5 * squeeze < forces[1].max() < 2.0 * squeeze and forces[3].max() == 0.0
     save_result(res, tmp_path / "saved")
@@ -239,7 +257,7 @@ def _logs(*, release=None, fail_at=None, t_end=5.0, across_y=0.3, push=(1.0, 2.0
     n = t.size
     low = (t >= push[0]) & (t < (release if release is not None else np.inf))
     y = np.interp(t, push, [-0.3, across_y])
-    p = np.tile(np.asarray(SMALL.p_WO, dtype=float)[:, None], (1, n))
+    p = np.tile(np.array([0.55, 0.0, 0.25])[:, None], (1, n))  # the shipped scenario's object
     p[1] += y
     force = np.zeros((3, n))
     force[1, (t >= push[0]) & (t < push[1])] = 30.0
@@ -258,7 +276,7 @@ def _metrics(logs, cause, **kwargs):
     from drake_dmp.experiments.iiwa_switching.scene import make_push
 
     pushes = [make_push(t_start=1.0, duration=1.5, force_W=[0.0, 30.0, 0.0])]  # planned to 2.5 s, ended at 2.0
-    return run_metrics(SMALL, logs, outcome={}, cause=cause, start_side=0, pushes=pushes, **kwargs)
+    return run_metrics(_small_scene(), logs, outcome={}, cause=cause, start_side=0, pushes=pushes, **kwargs)
 
 
 def test_pushed_into_is_a_failure_latched_before_the_first_release():

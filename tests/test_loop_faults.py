@@ -26,13 +26,14 @@ import pytest
 from drake_dmp.experiments import hoap3_vision as hv
 from drake_dmp.experiments import iiwa_switching as isw
 from drake_dmp.grasp_outcome import GRASP_CAUSES, classify_grasp
+from drake_dmp.station import load_scenario
 from drake_dmp.systems.grasp_sequence import GraspStage
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_hoap3_vision import small_config as hoap3_small_config  # noqa: E402
 
-SMALL = isw.IiwaSwitchingConfig(grid_shape=[2, 3, 2], n_basis=[10], processes=0, log_period=0.001,
-                                hold_time=0.3)
+SMALL = isw.IiwaSwitchingConfig(grid_shape=[2, 3, 2], n_basis=[10], processes=0, log_period=0.001)
+HOLD_TIME = 0.3  # s held lifted for success (the scenario's 1 s, shortened for the test's runs)
 STEP = 0.001  # s, the iiwa's control step and the log period above
 START_O = (0.0, -0.30, 0.05)  # in O: the middle of the right side's start region
 
@@ -42,9 +43,16 @@ PUSH_X10 = [0.0, -200.0, 80.0]
 T_PUSH = 0.4  # s, the pushes' start (the arm is reaching)
 
 
+def _scenario():
+    """The shipped station with the success's hold time shortened to :data:`HOLD_TIME`."""
+    scenario = load_scenario(SMALL.scenario)
+    scenario.grasp.outcome.hold_time = HOLD_TIME
+    return scenario
+
+
 @pytest.fixture(scope="module")
 def trained():
-    return isw.train(SMALL)
+    return isw.train(SMALL, scenario=_scenario())
 
 
 def _simulate(trained, pushes, *, name, max_time=None):
@@ -77,7 +85,7 @@ def _check_loop(run, *, t_final=None):
     t_outcome, outcome = logs["outcome"]
     assert t_outcome[-1] > m["sim_time_s"] - 0.02  # the monitor logged to the end
     assert m["cause"] in GRASP_CAUSES
-    assert classify_grasp(outcome, config=isw.station_config(SMALL).outcome) == m["cause"]
+    assert classify_grasp(outcome, config=_scenario().grasp.outcome) == m["cause"]
     q = logs["state"][1][:7]
     q_command = logs["q_command"][1]  # the sequencer's reference to the controller (the DMP's while reaching)
     mode = logs["mode"][1][0]
@@ -89,7 +97,7 @@ def _held(m):
     """The outcome of a success: held between both fingers, lifted, the object not moved before closing."""
     o = m["outcome"]
     return (m["cause"] == "success" and o["left_finger_contact"] > 0.5 and o["right_finger_contact"] > 0.5
-            and o["forbidden_contact"] == 0.0 and o["max_held_time"] >= SMALL.hold_time - 0.005)
+            and o["forbidden_contact"] == 0.0 and o["max_held_time"] >= HOLD_TIME - 0.005)
 
 
 # ------------------------------------------------------------------ 1. a push 10x the usual
@@ -155,7 +163,7 @@ def test_push_that_never_ends(trained):
     assert m["t_release"] == [] and m["cause"] == "timeout"
     assert m["outcome"]["closing_time"] == -1.0 and np.isnan(m["t_close"])
     assert np.all(logs["stage"][1][0] == GraspStage.REACH)
-    assert np.all(logs["gripper_command"][1][0] == SMALL.station.gripper.open_width)
+    assert np.all(logs["gripper_command"][1][0] == SMALL.grasp.open_command)
     assert np.linalg.norm(logs["query"][1][:, -1] - scene.grasp_point) > 0.90  # measured 1.080 m
     # The DMP is held at the measured configuration (restarted from q every step): in LOW
     # max |q_desired - q| = 5.9 mrad (the tracking error at the switch to LOW); at rest under

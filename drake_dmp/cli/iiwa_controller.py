@@ -64,7 +64,6 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     """Trains the Sec. 3.3 model (``iiwa_switching.train``) and saves the two MPGs and ``model.json``."""
     from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.experiments.iiwa_switching.config import grasp_config
 
     config = iiwa_switching.load_config(config_path)
     training = iiwa_switching.train(config, progress=lambda line: print(line, flush=True))
@@ -75,7 +74,7 @@ def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     meta = {"p_WO": [float(v) for v in training.scene.p_WO],
             "query_bounds": [[[float(v) for v in bound] for bound in side] for side in training.model.query_bounds],
             "query_period": float(c.query_period), "hysteresis": float(c.selector_hysteresis),
-            "grasp_sequence": dataclasses.asdict(grasp_config(c)), "config": str(config_path or "built-in")}
+            "grasp_sequence": dataclasses.asdict(c.grasp), "config": str(config_path or "built-in")}
     (directory / MODEL_FILES[2]).write_text(json.dumps(meta, indent=1))
     return directory
 
@@ -206,20 +205,19 @@ def run_station(args, *, lcm, mpgs, meta) -> dict:
 
     from drake_dmp.experiments import iiwa_switching
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
-    from drake_dmp.experiments.iiwa_switching.config import station_config
     from drake_dmp.experiments.iiwa_switching.training import Model
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
+    from drake_dmp.station import grasp_station_config
     from drake_dmp.systems.builders import make_simulator
     from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_station_lcm
 
     config = iiwa_switching.load_config(args.config)
     scene = iiwa_switching.Scene(config)
     model = Model(mpgs=mpgs, query_bounds=[np.asarray(b, dtype=float) for b in meta["query_bounds"]], demo_paths=[])
-    run = sample_run(scene, model, args.family, args.index, switcher=default_iiwa_switcher_config())
+    run = sample_run(scene, model, args.family, args.index, switcher=config.switcher)
     builder = DiagramBuilder()
     station = add_iiwa_station_lcm(builder, lcm=lcm, q_start=run.q_start, pushes=run.pushes,
                                    config=IiwaLcmConfig(status_period=args.status_period),
-                                   station_config=station_config(config))
+                                   station_config=grasp_station_config(scene.scenario))
     simulator = make_simulator(builder.Build())
     simulator.set_target_realtime_rate(args.realtime_rate)
     station.grasp_station.seed_noise(simulator.get_mutable_context())

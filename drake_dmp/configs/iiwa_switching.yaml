@@ -1,16 +1,15 @@
 # Configuration of the paper's switching experiment (Forte et al. 2012, Sec. 3.3) on our iiwa 14 as a physical
 # grasp on the grasp station, drake_dmp.experiments.iiwa_switching.IiwaSwitchingConfig. Loaded with pydrake's
 # yaml_load_typed (unknown keys are errors): "quick" by default, "full" with --full. Lengths in metres, angles in
-# degrees, times in seconds; points "in O" are in the object frame (origin p_WO, world axes). Keys not given keep
-# the dataclass defaults (the station: drake_dmp.systems.builders.station.GraspStationConfig; its object and table
-# are set from p_WO and object_*). Both sizes use the paper's 144 demonstrations; they differ in the N swept by
-# leave-one-out, the campaign's size and the number of demonstrations replayed in the contact simulation.
+# degrees, times in seconds; points "in O" are in the object frame (origin p_WO, the object's centre in the
+# scenario, world axes). Keys not given keep the dataclass defaults. The station -- the arm, gripper, table and
+# object, the arm's inexact model and torque noise, the outcome rules -- is the scenario (drake_dmp/scenes/, or a
+# file of your own: drake_dmp.station.load_scenario). Both sizes use the paper's 144 demonstrations; they differ in
+# the N swept by leave-one-out, the campaign's size and the number of demonstrations replayed in the contact
+# simulation.
 
 quick:
-  p_WO: [0.55, 0.0, 0.25]           # the object's centre = the grasp point; the table's top 6 cm lower
-  object_radius: 0.03               # a free cylinder standing on the table (the gripper opens to 10 cm)
-  object_height: 0.12
-  object_mass: 0.3
+  scenario: grasp_station           # the station (drake_dmp/scenes/grasp_station.yaml): the object at p_WO
   approach_angle_deg: 45.0          # approach axis within 45 deg of +y (right) / -y (left)
   pregrasp_distance: 0.10           # straight final approach
   side_waypoint: [0.0, 0.20, 0.0]   # in O, y mirrored per side: beside the object, at its height
@@ -19,16 +18,19 @@ quick:
   region_hi: [0.10, 0.40, 0.10]
   n_basis: [10, 18, 27]             # leave-one-out candidates
   query_period: 0.03                # the paper's 0.03 s
-  station:                          # the controller's and observer's model is not exact:
-    model_error: {link_mass_error: 0.1, gripper_mass_known: false, seed: 0}   # link masses +-10 %, gripper unknown
-    torque_noise: {std: 0.5, seed: 0}                                         # N m on the measured joint torques
+  switcher:                         # switch to LOW above 8 N m of ||tau_ext||, back to HIGH after 0.2 s below 4
+    threshold_high: 8.0
+    threshold_low: 4.0
+    release_dwell: 0.2
   grasp:                            # close at the end of the reach, lift 10 cm, hold
     phase_end: 0.1
     speed: 0.02
     close_duration: 0.5
     lift_W: [0.0, 0.0, 0.10]
     lift_duration: 1.0
-  hold_time: 1.0                    # success: lifted >= 5 cm and between both fingers for 1 s
+    open_command: 0.10              # the gripper's command, the width between the pads (m): open ...
+    closed_command: 0.0             # ... and closed (the fingers stop on the object and squeeze it)
+  push_body: iiwa_link_7            # the pushes act on the last link, at the palm
   max_time: 12.0
   processes: 2
   campaign:
@@ -58,10 +60,7 @@ quick:
     demo_replays: 2                 # demonstrations replayed in the contact simulation (all are checked on the geometry)
 
 full:
-  p_WO: [0.55, 0.0, 0.25]
-  object_radius: 0.03
-  object_height: 0.12
-  object_mass: 0.3
+  scenario: grasp_station           # the station (drake_dmp/scenes/grasp_station.yaml): the object at p_WO
   approach_angle_deg: 45.0
   pregrasp_distance: 0.10
   side_waypoint: [0.0, 0.20, 0.0]
@@ -70,10 +69,10 @@ full:
   region_hi: [0.10, 0.40, 0.10]
   n_basis: [6, 10, 14, 18, 22, 27, 34]
   query_period: 0.03
-  station:
-    model_error: {link_mass_error: 0.1, gripper_mass_known: false, seed: 0}
-    torque_noise: {std: 0.5, seed: 0}
-  hold_time: 1.0
+  switcher:                         # switch to LOW above 8 N m of ||tau_ext||, back to HIGH after 0.2 s below 4
+    threshold_high: 8.0
+    threshold_low: 4.0
+    release_dwell: 0.2
   max_time: 12.0
   processes: 2
   campaign:

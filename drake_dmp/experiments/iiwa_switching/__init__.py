@@ -1,6 +1,6 @@
 """Section 3.3 of Forte et al. (2012) on our iiwa 14, as a physical task: an object on a table grasped from either
-side by switching between two primitives (one MPG per side) while a person pushes the arm
-(``builders.add_grasp_station`` + ``builders.add_switching_primitives``), against single-DMP and goal-only baselines
+side by switching between two primitives (one MPG per side) while a person pushes the arm (the station of a
+scenario, :mod:`drake_dmp.station`, and the controller of :mod:`drake_dmp.controller`), against single-DMP and goal-only baselines
 on the same pushes. Training (:mod:`.scene`, :mod:`.training`), the demonstrations' check (:mod:`.demo_check`), the
 campaign (:mod:`.campaign`, :mod:`.loop`), numbers (:mod:`.metrics`), figures (:mod:`.figures`, :mod:`.render`),
 the report (:mod:`.report`): ``result = run(config)`` computes; ``write_report(report, result)`` writes from the
@@ -19,8 +19,7 @@ from drake_dmp.results import ExperimentResult
 from drake_dmp.experiments.iiwa_switching.config import (FAMILIES, LEFT, RIGHT, VARIANTS, CampaignConfig,
                                                          IiwaSwitchingConfig, PushRanges, load_config, side_sign)
 from drake_dmp.experiments.iiwa_switching.campaign import CampaignRun, campaign_specs, sample_run
-from drake_dmp.experiments.iiwa_switching.loop import (SampleTimer, build_closed_loop, run_jobs, simulate,
-                                                       station_config)
+from drake_dmp.experiments.iiwa_switching.loop import SampleTimer, build_closed_loop, run_jobs, simulate
 from drake_dmp.experiments.iiwa_switching.scene import Scene, make_push, start_configuration
 from drake_dmp.experiments.iiwa_switching.training import Training, hot_query_us, train
 
@@ -28,7 +27,7 @@ SECTION = "3.3"
 
 __all__ = ["SECTION", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "CampaignConfig", "PushRanges", "IiwaSwitchingConfig",
            "load_config", "side_sign", "Scene", "make_push", "start_configuration", "Training", "train",
-           "SampleTimer", "build_closed_loop", "station_config", "simulate", "CampaignRun", "sample_run",
+           "SampleTimer", "build_closed_loop", "simulate", "CampaignRun", "sample_run",
            "campaign_specs", "run_jobs", "run", "write_report"]
 
 
@@ -65,8 +64,6 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
     the config; writes no report. ``progress`` gets one line per step."""
     from drake_dmp.experiments.iiwa_switching.demo_check import check_demonstrations, replay_numbers
     from drake_dmp.experiments.iiwa_switching.metrics import figure_logs, summarize
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
-
     config = config or IiwaSwitchingConfig()
     config.validate()
     progress = progress or (lambda line: None)
@@ -75,7 +72,7 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
         training = train(config, progress=progress)
     elif training.scene.config != config:
         raise ValueError("run: training was made with another config")
-    scene, switcher = training.scene, default_iiwa_switcher_config()
+    scene, switcher = training.scene, config.switcher
     t0 = time.perf_counter()
     check = check_demonstrations(scene, training.demos)
     progress(f"[3.3] demonstrations against the station's geometry: {check['n']} checked, "
@@ -88,13 +85,14 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
     where = "a dask cluster" if client is not None else f"{config.processes or 1} process(es)"
     progress(f"[3.3] {len(replays)} demonstration replays and {len(specs)} campaign runs ({len(samples)} starts/pushes "
              f"x {len(config.campaign.variants)} variants) on {where}")
-    batch = run_jobs(config, training.model, replays + specs, client=client)
+    batch = run_jobs(config, training.model, replays + specs, client=client, scenario=scene.scenario)
     if batch.failures:
         progress("[3.3] " + batch.error_summary())
     replay_results, campaign_results = list(batch)[:len(replays)], list(batch)[len(replays):]
     campaign_batch = _Subset(batch, campaign_results)
     numbers, records = summarize(training, {"geometry": check, "replays": replay_numbers(
         [r.value if r.ok else None for r in replay_results])}, specs, campaign_batch, samples)
+    numbers["scene"] = scene.summary()
     numbers["machine_load"] = {"before": list(load_before), "after": list(os.getloadavg()), "cpus": os.cpu_count()}
     numbers["query_loop_us"]["hot_loop_mpg_call"] = hot_query_us(
         training.model.mpgs[RIGHT], training.databases[RIGHT].queries)
@@ -103,7 +101,7 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
                    if spec["keep_logs"] and result.ok}
     logs = figure_logs(training, figure_runs, records, switcher=switcher)
     t0 = time.perf_counter()
-    _render_key_moments(config, logs, figure_runs)
+    _render_key_moments(scene.scenario, logs, figure_runs)
     numbers["render_seconds"] = time.perf_counter() - t0
     numbers["seconds"] = time.perf_counter() - start
     return ExperimentResult(section=SECTION, numbers=numbers, logs=logs, config=dataclasses.asdict(config))
@@ -119,7 +117,7 @@ class _Subset:
         return iter(self._results)
 
 
-def _render_key_moments(config, logs: dict, figure_runs: dict) -> None:
+def _render_key_moments(scenario, logs: dict, figure_runs: dict) -> None:
     """Adds to each figure run's log group the camera images (``frames`` (k, h, w, 3)) at its key moments
     (:func:`.render.key_moments`: ``frame_labels``, ``frame_index``) and the states a replay needs."""
     from drake_dmp.experiments.iiwa_switching.metrics import run_log_group
@@ -127,7 +125,7 @@ def _render_key_moments(config, logs: dict, figure_runs: dict) -> None:
 
     if not figure_runs:
         return
-    renderer = StationRenderer(config)
+    renderer = StationRenderer(scenario)
     for variant, run in figure_runs.items():
         group = logs[run_log_group(variant)]
         moments = key_moments(group)

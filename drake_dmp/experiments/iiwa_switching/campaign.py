@@ -58,7 +58,7 @@ def push_torque_nm(scene: Scene, q, push, *, weights=None) -> float:
 def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> CampaignRun:
     """Run ``index`` of ``family`` (one of :data:`~.config.FAMILIES`), seeded by (campaign seed, family, index): a
     start uniform in a random side's region (``start_inset`` inside) and, unless no_push, one push (a guided one:
-    up, the push, down, with the family's ``up_s`` / ``down_s``) at a point of the last link (:data:`~.scene.PUSH_BODY`);
+    up, the push, down, with the family's ``up_s`` / ``down_s``) at a point of ``config.push_body``;
     with the family's ``across_m`` the push (``duration_s``: its timeout) ends once that point is ``across_m`` (drawn)
     beyond the object's x-z plane on the other side, the down leg following. cross_side: towards the other side (azimuth in ``azimuth_deg`` from
     +-y, positive towards +x); same_side: away from the object's x-z plane. The force is
@@ -98,7 +98,9 @@ def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> Cam
     plane = {} if across <= 0.0 else {"end_normal_W": (0.0, towards, 0.0),
                                       "end_offset": towards * float(scene.p_WO[1]) + across}
     q_push = planned_configuration(model, scene, p_start=p_start, q_start=q_start, t=t_start)
-    first = make_push(t_start=t_start, duration=legs[0][1], force_W=force * legs[0][0], ramp=r.ramp_s, point=point)
+    body = scene.config.push_body
+    first = make_push(t_start=t_start, duration=legs[0][1], force_W=force * legs[0][0], ramp=r.ramp_s, point=point,
+                      body=body)
     torque = push_torque_nm(scene, q_push, first, weights=switcher.torque_weights)
     scale = max(1.0, c.threshold_margin * switcher.threshold_high / torque) if torque > 0 else float("inf")
     if not math.isfinite(scale):
@@ -107,7 +109,7 @@ def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> Cam
     for k, (leg_direction, leg_duration) in enumerate(legs):
         main = k == int(up > 0)  # the push itself (not the up / down leg)
         run.pushes.append(make_push(t_start=t, duration=leg_duration, force_W=scale * force * leg_direction,
-                                    ramp=r.ramp_s, point=point, **(plane if main else {}),
+                                    ramp=r.ramp_s, point=point, body=body, **(plane if main else {}),
                                     follows_previous=after_plane))
         after_plane = after_plane or (main and bool(plane))
         t += leg_duration - r.ramp_s

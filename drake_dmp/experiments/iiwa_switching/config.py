@@ -1,19 +1,17 @@
 """The configuration of the Sec. 3.3 experiment and the names it uses (sides, variants, kinds of run)."""
 
-import copy
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from drake_dmp import resources
 from drake_dmp._validate import check_fields, is_integer
-from drake_dmp.systems.builders.station import ControlModelError, GraspStationConfig, TorqueNoiseConfig
+from drake_dmp.systems.control import StiffnessSwitcherConfig
+from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
 __all__ = ["SIDES", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "FAMILY_TITLES", "PushRanges", "CampaignConfig",
-           "IiwaSwitchingConfig", "config_from_dict", "grasp_config", "load_config", "side_sign",
-           "station_config"]
+           "IiwaSwitchingConfig", "config_from_dict", "load_config", "side_sign"]
 
 #: Primitive 0 is the right side of the object (y < 0 in the object frame O, whose axes are the
 #: world's: the robot's right when it faces +x), 1 the left side.
@@ -89,13 +87,12 @@ class CampaignConfig:
 @dataclass
 class IiwaSwitchingConfig:
     """The Sec. 3.3 experiment (``drake_dmp/configs/iiwa_switching.yaml``: ``quick``, ``full``). Metres, degrees, s;
-    "in O": in the object frame (origin ``p_WO``, world axes), y the distance from its x-z plane (mirrored right)."""
+    "in O": in the object frame (origin ``p_WO``, the object's centre in the scenario, world axes), y the distance
+    from its x-z plane (mirrored right). The station -- arm, gripper, table, object, the arm's inexact model and
+    torque noise, the grasp's outcome rules -- is the ``scenario`` (:func:`drake_dmp.station.load_scenario`)."""
 
     # ---- scene
-    p_WO: list[float] = _l(0.55, 0.0, 0.25)  # the object (a vertical cylinder); its centre is the grasp point
-    object_radius: float = 0.03  # the object: a free cylinder standing on the table (its top at
-    object_height: float = 0.12  # p_WO z - object_height / 2), sized for the gripper (opens to 10 cm)
-    object_mass: float = 0.3
+    scenario: str = "grasp_station"  # a shipped scenario's name or the path of a scenario file
     approach_angle_deg: float = 45.0  # gripper approach axis within this of +y (right) / -y (left) at the grasp
     pregrasp_distance: float = 0.10  # length of the straight final approach along that axis
     side_waypoint: list[float] = _l(0.0, 0.20, 0.0)  # in O, y mirrored per side: beside the object, at its height
@@ -121,13 +118,12 @@ class IiwaSwitchingConfig:
     query_period: float = 0.03
     selector_hysteresis: float = 0.03  # the side changes this far past the object's x-z plane
     query_margin: float = 0.05  # queries are clamped to the side's region grown by this
-    # The station (its object and table: from above); the controller's and observer's model is not exact: link
-    # masses off by up to 10 %, the gripper's mass unknown, 0.5 N m of joint-torque noise.
-    station: GraspStationConfig = field(default_factory=lambda: GraspStationConfig(
-        model_error=ControlModelError(link_mass_error=0.1, gripper_mass_known=False, seed=0),
-        torque_noise=TorqueNoiseConfig(std=0.5, seed=0)))
-    grasp: GraspSequenceConfig = field(default_factory=GraspSequenceConfig)  # close at the end of the reach, lift
-    hold_time: float = 1.0  # success: lifted >= 5 cm and between the fingers this long (the outcome monitor)
+    switcher: StiffnessSwitcherConfig = field(default_factory=default_iiwa_switcher_config)
+    # Close at the end of the reach (the gripper's command: the width between the pads, m), lift, hold.
+    grasp: GraspSequenceConfig = field(default_factory=lambda: GraspSequenceConfig(open_command=0.10,
+                                                                                   closed_command=0.0))
+    push_body: str = "iiwa_link_7"  # pushes act on this body of the arm ...
+    push_point: list[float] = _l(0.0, 0.0, 0.08)  # ... at this point of it (the palm), as a person pushes the hand
     max_time: float = 12.0  # a run without an outcome by then: timeout
     log_period: float = 0.002
     # ---- campaign
@@ -142,15 +138,13 @@ class IiwaSwitchingConfig:
     def validate(self) -> None:
         kind, c = "IiwaSwitchingConfig", self.campaign
         check_fields(
-            self, vectors={name: 3 for name in ("p_WO", "side_waypoint", "region_lo", "region_hi")},
-            positive=("object_radius", "object_height", "object_mass", "pregrasp_distance", "approach_blend",
-                      "duration_per_metre", "sample_rate", "ik_rate", "ik_coarse_step", "query_period",
-                      "hold_time", "max_time", "log_period"),
+            self, vectors={name: 3 for name in ("side_waypoint", "region_lo", "region_hi", "push_point")},
+            positive=("pregrasp_distance", "approach_blend", "duration_per_metre", "sample_rate", "ik_rate",
+                      "ik_coarse_step", "query_period", "max_time", "log_period"),
             non_negative=("duration_offset", "duration_jitter", "deviation", "selector_hysteresis",
                           "query_margin"),
             at_least={"processes": 0})
         self.grasp.validate()
-        self.station.validate()
         if len(self.grid_shape) != 3 or not all(is_integer(k) and k >= 1 for k in self.grid_shape):
             raise ValueError(f"{kind}.grid_shape must be 3 positive integers, got {self.grid_shape}")
         if np.any(np.asarray(self.region_hi) < np.asarray(self.region_lo)):
@@ -199,22 +193,3 @@ def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
                                required=True)
     config.validate()
     return config
-
-
-def station_config(config: IiwaSwitchingConfig):
-    """The station of the experiment: ``config.station`` with the object (``object_radius``, ``object_height``,
-    ``object_mass``) standing on the table with its centre at ``p_WO`` (the table's top at p_WO z - height / 2,
-    centred under it) and the outcome's hold time ``hold_time``."""
-    s = copy.deepcopy(config.station)
-    s.object.position_xy = [float(v) for v in config.p_WO[:2]]
-    s.object.radius, s.object.height, s.object.mass = config.object_radius, config.object_height, config.object_mass
-    s.table.center_xy = [float(v) for v in config.p_WO[:2]]
-    s.table.top_z = float(config.p_WO[2] - 0.5 * config.object_height)
-    s.outcome.hold_time = config.hold_time
-    return s
-
-
-def grasp_config(config: IiwaSwitchingConfig):
-    """``config.grasp`` with the station's gripper widths: open at the open width, closed at 0 (the fingers stop on
-    the object and squeeze it)."""
-    return dataclasses.replace(config.grasp, open_command=config.station.gripper.open_width, closed_command=0.0)

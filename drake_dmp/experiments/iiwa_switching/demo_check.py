@@ -24,15 +24,15 @@ STRADDLE_GAP = 0.03
 class GeometryProbe:
     """The station's SceneGraph, the arm set from outside: :meth:`distances` of one arm configuration."""
 
-    def __init__(self, config):
+    def __init__(self, scenario):
         from pydrake.systems.framework import DiagramBuilder
 
         from drake_dmp import robots
-        from drake_dmp.experiments.iiwa_switching.config import station_config
+        from drake_dmp.station import grasp_station_config
         from drake_dmp.systems.builders.station import add_grasp_station
 
         builder = DiagramBuilder()
-        self.station = st = add_grasp_station(builder, config=station_config(config))
+        self.station = st = add_grasp_station(builder, config=grasp_station_config(scenario))
         self._diagram = builder.Build()
         self._context = self._diagram.CreateDefaultContext()
         self._plant_context = st.plant.GetMyMutableContextFromRoot(self._context)
@@ -86,7 +86,7 @@ def check_demonstrations(scene: Scene, demos, *, step: int = 10) -> dict:
     """Every demonstration (``demos``: per side) along its joint path (every ``step``-th sample and the last):
     counts of those that touch (a distance <= 0) the object with an arm link, with the gripper, the table with the
     robot, and of those whose fingers straddle the object at the end; the smallest distances."""
-    probe = GeometryProbe(scene.config)
+    probe = GeometryProbe(scene.scenario)
     rows = [dict(side=d.side, index=i, **_path_distances(probe, d.q, step=step))
             for side in demos for i, d in enumerate(side)]
     return {
@@ -111,8 +111,8 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_dmp.experiments.iiwa_switching.config import station_config
     from drake_dmp.grasp_outcome import outcome_dict
+    from drake_dmp.station import grasp_station_config
     from drake_dmp.systems.builders import make_simulator, set_arm_state
     from drake_dmp.systems.builders.station import add_grasp_station
 
@@ -121,7 +121,7 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
         start = scene.start_points(side)[index]
         demo = scene.demonstration(side, start, rng=np.random.default_rng([c.seed, side, index]))
     builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=station_config(c), q_start=demo.q[0])
+    station = add_grasp_station(builder, config=grasp_station_config(scene.scenario), q_start=demo.q[0])
     spline = PiecewisePolynomial.CubicHermite(demo.t, demo.q.T, demo.qd.T)
     source = builder.AddSystem(TrajectorySource(spline, output_derivative_order=1, zero_derivatives_beyond_limits=True))
     demux_q = builder.AddSystem(_split(demo.q.shape[1]))
@@ -137,7 +137,7 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
     simulator.AdvanceTo(demo.duration + 0.3)
     x = log.FindLog(context).data()
     q_sim = x[:demo.q.shape[1]].T
-    probe = GeometryProbe(c)
+    probe = GeometryProbe(scene.scenario)
     path = _path_distances(probe, q_sim, step=1)
     outcome = outcome_dict(station.outcome_port.Eval(station.monitor.GetMyContextFromRoot(context)))
     k = np.minimum(np.searchsorted(demo.t, log.FindLog(context).sample_times()), len(demo.t) - 1)

@@ -22,19 +22,19 @@ CAUSE_COLORS = {"success": "tab:green", "knocked": "tab:red", "collided": "tab:p
                 "timeout": "tab:gray", "pushed_into": "tab:pink"}
 
 
-def _cylinder(ax, c, *, top_view=False):
-    u = np.linspace(0, 2 * np.pi, 40)
-    x, y = c.p_WO[0] + c.object_radius * np.cos(u), c.p_WO[1] + c.object_radius * np.sin(u)
+def _cylinder(ax, obj: dict, *, top_view=False):
+    u, p_WO, r, h = np.linspace(0, 2 * np.pi, 40), obj["p_WO"], obj["object_radius"], obj["object_height"]
+    x, y = p_WO[0] + r * np.cos(u), p_WO[1] + r * np.sin(u)
     if top_view:
         ax.fill(x, y, color="tab:red", alpha=0.5, lw=0)
         return
-    for dz in (-0.5 * c.object_height, 0.5 * c.object_height):
-        ax.plot(x, y, np.full_like(u, c.p_WO[2] + dz), color="tab:red", lw=0.8)
+    for dz in (-0.5 * h, 0.5 * h):
+        ax.plot(x, y, np.full_like(u, p_WO[2] + dz), color="tab:red", lw=0.8)
     for k in range(0, 40, 8):
-        ax.plot([x[k]] * 2, [y[k]] * 2, c.p_WO[2] + 0.5 * c.object_height * np.array([-1, 1]), color="tab:red", lw=0.8)
+        ax.plot([x[k]] * 2, [y[k]] * 2, p_WO[2] + 0.5 * h * np.array([-1, 1]), color="tab:red", lw=0.8)
 
 
-def figure_training(c, logs: dict):
+def figure_training(obj: dict, logs: dict):
     """Fig. 14 analog: the demonstrations' grasp-point paths, starts and the object."""
     paths = pieces(logs["demos"], "path")
     starts, sides = np.asarray(logs["demos"]["start"]), np.asarray(logs["demos"]["side"])
@@ -47,7 +47,7 @@ def figure_training(c, logs: dict):
                 ax.plot(*paths[i].T, color=SIDE_COLORS[side], lw=0.5, alpha=0.6,
                         label=f"{SIDES[side]} side ({len(index)})" if n == 0 else None)
             ax.scatter(*starts[index].T, s=5, color="tab:green")
-        _cylinder(ax, c)
+        _cylinder(ax, obj)
         pts = np.vstack(paths)
         set_equal_3d(ax, np.vstack([pts.min(0) - 0.02, pts.max(0) + 0.02]))
         ax.view_init(elev=elev, azim=azim)
@@ -94,7 +94,7 @@ def figure_campaign(numbers: dict, variants):
     return fig
 
 
-def figure_paths(c, logs: dict, variants):
+def figure_paths(obj: dict, logs: dict, variants):
     """The figure run of every variant from above and from the side: the grasp-point path (LOW shaded red), the
     object, where the run ended."""
     fig = figure(figsize=(12, 5.5))
@@ -109,10 +109,12 @@ def figure_paths(c, logs: dict, variants):
             ax.plot(p[a], p[b], color=color, lw=1.4, label=label if ax is axes[0] else None)
             ax.plot(np.where(low, p[a], np.nan), np.where(low, p[b], np.nan), color="tab:red", lw=3.0, alpha=0.35)
             ax.plot(p[a, -1], p[b, -1], "o", color=color)
-    _cylinder(axes[0], c, top_view=True)
-    z0 = c.p_WO[2] - 0.5 * c.object_height
-    axes[1].add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
-        (c.p_WO[1] - c.object_radius, z0), 2 * c.object_radius, c.object_height, color="tab:red", alpha=0.5))
+    _cylinder(axes[0], obj, top_view=True)
+    p_WO, r, h = obj["p_WO"], obj["object_radius"], obj["object_height"]
+    z0 = p_WO[2] - 0.5 * h
+    from matplotlib.patches import Rectangle  # matplotlib is optional: imported when a figure is made
+
+    axes[1].add_patch(Rectangle((p_WO[1] - r, z0), 2 * r, h, color="tab:red", alpha=0.5))
     axes[1].axhline(z0, color="k", lw=0.8)
     for ax, (xl, yl) in zip(axes, (("x (m)", "y (m)"), ("y (m)", "z (m)"))):
         ax.set_xlabel(xl)

@@ -25,9 +25,9 @@ CAMPAIGN_CAUSES = (*GRASP_CAUSES, PUSHED_INTO)
 PUSHED_INTO_AFTER_S = 0.1
 
 
-def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str, start_side: int,
+def run_metrics(scene, logs: dict, *, outcome, cause: str, start_side: int,
                 pushes=None, plan_held_while_pushed: bool = True) -> dict:
-    """The numbers of one run. ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
+    """The numbers of one run of ``scene`` (a :class:`~.scene.Scene`). ``logs``: name -> (t, data (k, n)) with ``mode``, ``query`` (the grasp point),
     ``primitive``, ``active``, ``tau_external``, ``stage``, ``force_W`` and (for ``pushed_into``) ``outcome`` (the
     monitor's logged vector); ``outcome``: the monitor's final vector as a dict (``grasp_outcome.outcome_dict``);
     ``cause``: ``classify_grasp`` of it; ``pushes``: the run's PushConfigs (the first one's start opens the window
@@ -45,13 +45,13 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     while pushed are its plan's); ``campaign_cause`` is then "pushed_into", else ``cause``."""
     from drake_dmp.grasp_outcome import failure_time
 
-    c = config
+    c = scene.config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
     lows = [tt for tt, _, v in changes if v == 1.0]
     releases = [tt for tt, _, v in changes if v == 0.0]
     p = logs["query"][1].T
-    h, y = c.selector_hysteresis, p[:, 1] - c.p_WO[1]
+    h, y = c.selector_hysteresis, p[:, 1] - scene.p_WO[1]
     towards = 1.0 if start_side == 0 else -1.0  # the other side's sign of y in O
     t_force, force = logs["force_W"]
     pushed = np.flatnonzero(np.linalg.norm(force, axis=0) > 0.0)
@@ -74,7 +74,7 @@ def run_metrics(config: IiwaSwitchingConfig, logs: dict, *, outcome, cause: str,
     crossed = bool(t_push is not None and across_end > h)
     later = [tt for tt in releases if window is None or tt >= window[0]]
     first_release = later[0] if later else None
-    t_fail = (failure_time(*logs["outcome"], config=c.station.outcome) if "outcome" in logs else float("nan"))
+    t_fail = (failure_time(*logs["outcome"], config=scene.scenario.grasp.outcome) if "outcome" in logs else float("nan"))
     t_switch = next((tt for tt in lows if window is not None and window[0] <= tt <= window[1]), None)
     untouched = bool(t_switch is not None and "outcome" in logs and _untouched(*logs["outcome"], t_switch))
     pushed_into = bool(plan_held_while_pushed and triggered and untouched and cause in ("knocked", "collided")

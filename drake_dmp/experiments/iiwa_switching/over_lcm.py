@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drake_dmp.experiments.iiwa_switching.loop import end_of_run, grasp_config, simulate, station_config
+from drake_dmp.experiments.iiwa_switching.loop import end_of_run, simulate
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 
@@ -28,7 +28,7 @@ def controller_arguments(scene: Scene, model: Model, *, p_start, q_start, varian
     return dict(mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO, frame_name=robots.IIWA_GRASP_FRAME,
                 initial_query=np.asarray(p_start, dtype=float), q_start=np.asarray(q_start, dtype=float),
                 query_period=c.query_period, hysteresis=c.selector_hysteresis, variant=variant,
-                grasp_sequence=grasp_config(c))
+                grasp_sequence=c.grasp, switcher_config=c.switcher)
 
 
 def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=(), variant: str = "generalized",
@@ -37,10 +37,11 @@ def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=
     in one diagram on ``lcm``."""
     from pydrake.systems.framework import DiagramBuilder
 
+    from drake_dmp.station import grasp_station_config
     from drake_dmp.systems.builders.lcm import add_iiwa_lcm_loop
 
     c, builder = scene.config, DiagramBuilder()
-    handles = add_iiwa_lcm_loop(builder, lcm=lcm, pushes=pushes, config=lcm_config, station_config=station_config(c),
+    handles = add_iiwa_lcm_loop(builder, lcm=lcm, pushes=pushes, config=lcm_config, station_config=grasp_station_config(scene.scenario),
                                 status_drop=status_drop, station_log_period=c.log_period, log_period=c.log_period,
                                 **controller_arguments(scene, model, p_start=p_start, q_start=q_start, variant=variant))
     return builder.Build(), handles
@@ -94,8 +95,8 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     sequencer = handles.controller.sequencer
     sequencer_context = sequencer.GetMyContextFromRoot(context)
     outcome_config = grasp.config.outcome
-    done = end_of_run(c, station=grasp, monitor_context=monitor_context, sequencer_context=sequencer_context,
-                      pushes=pushes)  # loop.simulate's rule
+    done = end_of_run(c, outcome_config=outcome_config, outcome=lambda root: grasp.outcome_port.Eval(monitor_context),
+                      sequencer=sequencer, sequencer_context=sequencer_context, pushes=pushes)  # loop.simulate's rule
     advanced = advance_until(simulator, t_final=c.max_time if max_time is None else float(max_time), done=done,
                              check_period=0.05)
     logs = {key: (log.sample_times().copy(), log.data().copy())
@@ -108,7 +109,7 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)
     outcome = grasp.outcome_port.Eval(monitor_context)
     cause = classify_grasp(outcome, config=outcome_config)
-    numbers = run_metrics(c, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
+    numbers = run_metrics(scene, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
                           pushes=list(pushes), plan_held_while_pushed=switching_variant(variant).restart_on_release)
     source = handles.station.perturbation  # where the pushes really were (a push that ends at its plane ends early)
     source_context = source.GetMyContextFromRoot(context)
@@ -137,12 +138,11 @@ def compare_over_lcm(scene: Scene, model: Model, *, families=("no_push", "cross_
     and prints them."""
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
     from drake_dmp.experiments.iiwa_switching.loop import noise_seed
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
 
     rows = []
     for family in families:
-        run = sample_run(scene, model, family, index, switcher=default_iiwa_switcher_config())
-        seed = noise_seed(scene.config, family, index)
+        run = sample_run(scene, model, family, index, switcher=scene.config.switcher)
+        seed = noise_seed(scene, family, index)
         direct = simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes, variant=variant,
                           name=f"{family} {index}", noise_seed=seed)
         numbers = dict(direct.metrics)

@@ -14,7 +14,7 @@ class StationRenderer:
     ``camera_W``) and optionally a Meshcat visualizer; :meth:`image` renders one state, :meth:`replay_html` records
     a whole run."""
 
-    def __init__(self, config, *, width: int = 480, height: int = 360, camera_W=(1.55, -1.05, 1.05),
+    def __init__(self, scenario, *, width: int = 480, height: int = 360, camera_W=(1.55, -1.05, 1.05),
                  meshcat=None):
         from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                                       MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
@@ -22,13 +22,13 @@ class StationRenderer:
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-        from drake_dmp.experiments.iiwa_switching.config import station_config
+        from drake_dmp.station import grasp_object, grasp_station_config
         from drake_dmp.systems.builders.station import add_grasp_station
 
         builder = DiagramBuilder()
-        self.station = st = add_grasp_station(builder, config=station_config(config))
+        self.station = st = add_grasp_station(builder, config=grasp_station_config(scenario))
         st.scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
-        target = np.asarray(config.p_WO, dtype=float) + [-0.15, 0.0, 0.15]  # the object and the arm over it
+        target = grasp_object(scenario).p_WO + [-0.15, 0.0, 0.15]  # the object and the arm over it
         eye = np.asarray(camera_W, dtype=float)
         z = (target - eye) / np.linalg.norm(target - eye)  # camera +z forward, +x right, +y down
         x = np.cross(z, [0.0, 0.0, 1.0])

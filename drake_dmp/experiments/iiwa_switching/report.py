@@ -63,29 +63,32 @@ def write_report(report, result) -> None:
     variants = [v for v in c.campaign.variants if v in numbers["campaign"]]
     sw = {k: float(logs.get("switcher", {}).get(k, np.nan)) for k in ("threshold_high", "threshold_low",
                                                                         "release_dwell")}
-    s = c.station
+    s, outcome = numbers["scene"], numbers["scene"]["outcome"]
     report.add_section("3.3 Switching between two movement primitives (KUKA LWR -> our iiwa 14), a physical grasp",
                        key=SECTION, markdown=(
-        f"The arm reaches for a free cylinder ({100 * c.object_radius:.1f} cm radius, {100 * c.object_height:.0f} cm, "
-        f"{c.object_mass:g} kg) standing on a table, to grasp it from either side with a two-finger gripper (opens "
-        f"{100 * s.gripper.open_width:.0f} cm, squeezes {s.gripper.squeeze_force:g} N), and is pushed meanwhile. "
-        "`builders.add_grasp_station`: one SAP plant at "
-        f"{1e3 * s.time_step:g} ms with {s.contact_model} contact (arm links, gripper, table and object collide; "
-        "point contact is what the grasp needs and costs least), the arm's impedance controller and external-torque "
-        "observer on a separate control plant of the arm"
-        + (f" (link masses off by up to {100 * s.model_error.link_mass_error:.0f}%"
-           if s.model_error.link_mass_error else " (exact link masses")
-        + (", the gripper's mass unknown" if not s.model_error.gripper_mass_known else "")
-        + (f", joint-torque noise {s.torque_noise.std:g} N m" if s.torque_noise.std else "") + "). "
-        "`builders.add_switching_primitives` on it: the stiffness switcher "
+        f"The arm reaches for a free cylinder ({100 * s['object_radius']:.1f} cm radius, "
+        f"{100 * s['object_height']:.0f} cm, {s['object_mass']:g} kg) standing on a table, to grasp it from either "
+        f"side with a two-finger gripper (opens {100 * s['gripper_open_width']:.0f} cm, squeezes "
+        f"{s['squeeze_force']:g} N), and is pushed meanwhile. The station is the scenario `{s['scenario']}` "
+        f"(`drake_dmp.station.make_station`): one SAP plant at {1e3 * s['time_step']:g} ms with "
+        f"{s['contact_model']} contact (arm links, gripper, table and object collide; point contact is what the grasp "
+        "needs and costs least), the arm's driver compensating gravity and the external-torque observer on a "
+        "separate model of the arm"
+        + (f" (link masses off by up to {100 * s['link_mass_error']:.0f}%"
+           if s['link_mass_error'] else " (exact link masses")
+        + (", the gripper's mass unknown" if not s['gripper_mass_known'] else "")
+        + (f", joint-torque noise {s['torque_noise_std']:g} N m" if s['torque_noise_std'] else "") + "). "
+        "The controller (`drake_dmp.controller.make_dmp_controller`, connected to the station by port names): "
+        "the stiffness switcher "
         f"({sw['threshold_high']:g} / {sw['threshold_low']:g} N m, {sw['release_dwell']:g} s dwell) and, pushed, a "
         f"new movement every {c.query_period:g} s from the MPG of the side the hand is on, executed from the measured "
         "configuration on release; a `GraspSequencer` closes the gripper at the end of the reach (the DMP's phase "
         f"below {c.grasp.phase_end:g}, slower than {100 * c.grasp.speed:g} cm/s, stiff), lifts the grasp point "
         f"{100 * c.grasp.lift_W[2]:.0f} cm in {c.grasp.lift_duration:g} s (minimum jerk, joint space, IK once) and "
         "holds. **Success** (the station's outcome monitor, `grasp_outcome.classify_grasp`): lifted >= "
-        f"{100 * s.outcome.lift_height:.0f} cm and between both fingers for {c.hold_time:g} s; **knocked**: moved > "
-        f"{100 * s.outcome.knock_distance:.0f} cm or tipped > {s.outcome.knock_tilt_deg:g} deg before the fingers "
+        f"{100 * outcome['lift_height']:.0f} cm and between both fingers for {outcome['hold_time']:g} s; **knocked**: "
+        f"moved > {100 * outcome['knock_distance']:.0f} cm or tipped > {outcome['knock_tilt_deg']:g} deg before the "
+        "fingers "
         "close; **collided**: an arm link (not the fingers or the palm) touched it; **missed**: closed but not "
         "between both fingers at the end; **timeout**: none of these by the end of the run."))
     _training(report, c, numbers, logs)
@@ -108,7 +111,7 @@ def _training(report, c, numbers, logs) -> None:
         f"(T = {d['duration_s']['min']:.2f}-{d['duration_s']['max']:.2f} s), IK with a posture rule towards the side's "
         f"grasp posture (approach within {c.approach_angle_deg:g} deg of +-y, the last joint turned so that the "
         "fingers close horizontally and straddle the vertical cylinder).")
-    report.add_figure("fig14_iiwa_demonstrations", figure_training(c, logs), caption=(
+    report.add_figure("fig14_iiwa_demonstrations", figure_training(numbers["scene"], logs), caption=(
         f"Fig. 14 analog: the {sum(d['per_side'])} demonstrated grasp-point paths (blue: right side, orange: left), "
         "their starts (green) and the object (red)."))
     report.add_text(
@@ -261,7 +264,7 @@ def _runs(report, c, numbers, logs, variants, sw) -> None:
         return
     cause = {r["variant"]: r["cause"] for r in records if r["family"] == "cross_side" and r["index"] ==
              c.campaign.figure_run}
-    report.add_figure("fig_iiwa_cross_side_paths", figure_paths(c, logs, shown), caption=(
+    report.add_figure("fig_iiwa_cross_side_paths", figure_paths(numbers["scene"], logs, shown), caption=(
         f"Cross-side run {c.campaign.figure_run} of every variant (same start and push): the grasp point's path "
         "(red band: pushed, LOW), the object (red). " + "; ".join(f"{v}: {cause.get(v, '?')}" for v in shown)
         + ". A path that goes back through the object's place fails (knocked or collided)."))
@@ -282,11 +285,12 @@ def _runs(report, c, numbers, logs, variants, sw) -> None:
 def _replay(report, c, logs, shown) -> None:
     """The Meshcat replay page of the figure runs (one after the other), from their logged states."""
     from drake_dmp.experiments.iiwa_switching.render import StationRenderer
+    from drake_dmp.station import load_scenario
 
     try:
         from pydrake.geometry import StartMeshcat
 
-        renderer = StationRenderer(c, meshcat=StartMeshcat())
+        renderer = StationRenderer(load_scenario(c.scenario), meshcat=StartMeshcat())
     except RuntimeError as err:  # no local port for a Meshcat server
         report.add_text(f"(No Meshcat replay: {err}.)")
         return

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp import station
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, SIDES, IiwaSwitchingConfig, side_sign
 from drake_dmp.grids import lattice
@@ -29,13 +30,14 @@ SCENARIO_START_O = (-0.05, -0.30, 0.30)
 
 
 def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05, point=PUSH_POINT,
-              end_normal_W=(0.0, 0.0, 0.0), end_offset: float = 0.0, follows_previous: bool = False):
-    """A push at ``point`` of the last link (:data:`PUSH_BODY`; default the palm, :data:`PUSH_POINT`), force in
+              body: str = PUSH_BODY, end_normal_W=(0.0, 0.0, 0.0), end_offset: float = 0.0,
+              follows_previous: bool = False):
+    """A push at ``point`` of ``body`` (default the last link's palm: :data:`PUSH_BODY`, :data:`PUSH_POINT`), force in
     world (N); with a unit ``end_normal_W`` it ends once that point is beyond the plane n . p_W >= ``end_offset``
     (``duration``: the timeout); ``follows_previous``: it moves with the end of the previous push
     (:class:`~drake_dmp.systems.sources.PushConfig`)."""
     from drake_dmp.systems.sources import PushConfig
-    return PushConfig(body_name=PUSH_BODY, t_start=float(t_start), duration=float(duration),
+    return PushConfig(body_name=str(body), t_start=float(t_start), duration=float(duration),
                       force_W=[float(f) for f in force_W], p_BoBq_B=[float(v) for v in point], ramp=float(ramp),
                       end_normal_W=[float(v) for v in end_normal_W], end_offset=float(end_offset),
                       follows_previous=bool(follows_previous))
@@ -67,19 +69,23 @@ def _bezier(points: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 class Scene:
-    """Object, grasp point, each side's grasp posture, approach axis, pre-grasp point, waypoint
-    and start region, and ``kin``: the grasp point's :class:`~drake_dmp.kinematics.SerialChainKinematics`."""
+    """The ``scenario`` (the station, :func:`drake_dmp.station.load_scenario` of ``config.scenario`` unless given)
+    and what the demonstrations need of it: the ``object`` (:class:`~drake_dmp.station.GraspObject`), its centre
+    ``p_WO`` (the grasp point), each side's grasp posture, approach axis, pre-grasp point, waypoint and start
+    region, and ``kin``: the grasp point's :class:`~drake_dmp.kinematics.SerialChainKinematics`."""
 
-    def __init__(self, config: IiwaSwitchingConfig):
+    def __init__(self, config: IiwaSwitchingConfig, *, scenario=None):
         from pydrake.multibody.plant import MultibodyPlant
 
         from drake_dmp import robots
 
         self.config, self.plant = config, MultibodyPlant(0.0)
+        self.scenario = station.load_scenario(config.scenario) if scenario is None else scenario
+        self.object = station.grasp_object(self.scenario)
         robots.add_iiwa(self.plant)
         self.plant.Finalize()
         self.kin = SerialChainKinematics(self.plant, frame_name=robots.IIWA_GRASP_FRAME)
-        self.p_WO, self.grasp_point = np.asarray(config.p_WO, dtype=float), np.array(config.p_WO, dtype=float)
+        self.p_WO, self.grasp_point = self.object.p_WO.copy(), self.object.p_WO.copy()
         # Closest to the nominal posture, the approach axis within approach_angle_deg of +y (right) / -y (left).
         self.grasp_postures = [grasp_posture_ik(
             self.plant, frame_name=robots.IIWA_GRASP_FRAME, p_WQ=self.p_WO, axis_F=[1.0, 0.0, 0.0],
@@ -113,6 +119,21 @@ class Scene:
         if abs(closing_z(q[6])) > 1e-9:  # pragma: no cover (a revolute last joint about the approach axis)
             raise ValueError(f"Scene: the last joint cannot level the fingers (closing axis z = {closing_z(q[6])})")
         return q
+
+    def summary(self) -> dict:
+        """What a report needs of the scene (saved with the results): the scenario's name, the object, the
+        station's time step and contact model, the gripper, the arm's model error and torque noise, the outcome
+        rules."""
+        import dataclasses
+
+        s, pads = self.scenario, station.gripper_open_width(self.scenario)
+        return {"scenario": str(self.config.scenario), "p_WO": self.p_WO.tolist(), "object_radius": self.object.radius,
+                "object_height": self.object.height, "object_mass": self.object.mass,
+                "time_step": s.plant_config.time_step, "contact_model": s.plant_config.contact_model,
+                "gripper_open_width": pads, "squeeze_force": s.gripper.squeeze_force,
+                "link_mass_error": s.arm.control_model.link_mass_error,
+                "gripper_mass_known": s.arm.control_model.gripper_mass_known,
+                "torque_noise_std": s.arm.torque_noise.std, "outcome": dataclasses.asdict(s.grasp.outcome)}
 
     def side_of(self, p_W) -> np.ndarray:
         """RIGHT (0) where y < 0 in O, else LEFT (1); vectorized over (..., 3)."""

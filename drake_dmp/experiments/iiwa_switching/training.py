@@ -40,15 +40,16 @@ class Training:
     seconds: dict
 
 
-def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None = None) -> Training:
-    """Synthesizes the demonstrations, chooses N by leave-one-out and fits one MPG per side."""
+def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None = None, scenario=None) -> Training:
+    """Synthesizes the demonstrations, chooses N by leave-one-out and fits one MPG per side; ``scenario``: the
+    station (default ``config.scenario``)."""
     from drake_dmp.loo import choose_n_basis, leave_one_out
     from drake_dmp.mpg import MPG, hyperparams_from_outputs
 
     config.validate()
     progress = progress or (lambda line: None)
     seconds, t0 = {}, time.perf_counter()
-    scene = Scene(config)
+    scene = Scene(config, scenario=scenario)
     demos = [scene.demonstrations(side) for side in (RIGHT, LEFT)]
     databases = [database(d) for d in demos]
     seconds["demonstrations"] = time.perf_counter() - t0
