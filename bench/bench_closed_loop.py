@@ -10,8 +10,8 @@ every 1 ms):
 
 * ``iiwa``: KUKA iiwa 14, MPG of 144 examples x 7 DOF x 27 basis functions (the synthetic
   reaches of ``_common.arm7_like_database``, the paper's Sec. 3.3 size), SampledGprQuerySystem
-  at 30 Hz, DmpSystem restarted by the switcher's mode, ExternalTorqueObserver sampled at
-  1 ms, StiffnessSwitcher, VariableImpedanceController, 10 loggers. The target (5x real time)
+  at 30 Hz, DmpSystem restarted by the switcher's mode, InverseDynamicsTorqueEstimator (C++),
+  StiffnessSwitcher, VariableImpedanceController, 10 loggers. The target (5x real time)
   is for this loop.
 * ``iiwa_push``: the same, plus a PerturbationSource pushing 20 N at the gripper on [1, 2) s
   (HIGH -> LOW -> HIGH, the DMP held while LOW and restarted on release).
@@ -56,7 +56,7 @@ framework), the accuracy of the run, and where the time goes, twice:
 
 * plant step + framework (C++): the time inside ``Simulator.AdvanceTo`` itself (the plant's
   SAP step, SceneGraph, event dispatch, loggers, and the C++ side of every Python callback);
-* controller Calc, observer, switcher, DMP (derivatives and events), GPR query: the Python code
+* controller Calc, switcher, DMP (derivatives and events), GPR query: the Python code
   of each system plus the numpy / pydrake calls it makes (builtins are charged to their caller);
 * Python overhead (bindings): pydrake framework bindings (port ``Eval``, state access, vector
   copies) whoever calls them.
@@ -230,14 +230,13 @@ def accuracy(name, handles, simulator, params) -> dict:
 # ----------------------------------------------------------------------------------------------
 # profile grouping
 
-GROUPS = ("plant step + framework (C++)", "controller Calc", "observer", "switcher",
+GROUPS = ("plant step + framework (C++)", "controller Calc", "switcher",
           "DMP (derivatives, events)", "GPR query", "Python overhead (bindings)", "other")
 
 
 def _class_ranges():
     """(filename, first line, last line, group) of the code of every system class."""
     classes = [(control.VariableImpedanceController, "controller Calc"),
-               (control.ExternalTorqueObserver, "observer"),
                (control.StiffnessSwitcher, "switcher"),
                (dmp_system.DmpSystem, "DMP (derivatives, events)"),
                (gpr_query.GprQuerySystem, "GPR query"),
@@ -312,9 +311,6 @@ def top_functions(stats: pstats.Stats, sort: str, n: int = 15):
 # Python callbacks of the systems, by group, for the timing wrappers.
 CALLBACKS = {
     "controller Calc": (control.VariableImpedanceController, ("_calc_actuation",)),
-    "observer": (control.ExternalTorqueObserver,
-                 ("_calc_terms", "_discrete_update", "_calc_tau_external",
-                  "DoCalcTimeDerivatives")),
     "switcher": (control.StiffnessSwitcher, ("_update", "_calc_stiffness", "_calc_damping")),
     "DMP (derivatives, events)": (dmp_system.DmpSystem,
                                   ("_calc_y", "_calc_yd", "_calc_params",

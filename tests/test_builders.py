@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
@@ -214,8 +215,7 @@ def pushed_iiwa(iiwa_mpg):
 
 
 def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration(pushed_iiwa):
-    """HIGH -> LOW -> HIGH once (measured LOW logged at 0.521 s, HIGH at 1.316 s with the
-    default inverse-dynamics observer; 0.520 s and 1.315 s with the momentum observer).
+    """HIGH -> LOW -> HIGH once (measured LOW logged at 0.521 s, HIGH at 1.316 s).
 
     Log timing: a sample at t shows the continuous state integrated to t and the discrete
     state of the updates at t - h. The switcher released at its update of t_r - h; the DMP's
@@ -271,8 +271,7 @@ def test_iiwa_observer_and_gains_follow_the_mode(pushed_iiwa):
     norm = np.linalg.norm(logs["tau_external"].data(), axis=0)
     # Before the push the observer sees nothing while the arm reaches (measured 4.1e-3 N m);
     # after the release nothing re-triggers (measured 0.92 N m, while the restarted DMP
-    # accelerates the arm: the estimator's O(h) model error; 0.42 N m with the momentum
-    # observer).
+    # accelerates the arm: the estimator's O(h) model error).
     assert norm[t < PUSH.t_start].max() < 0.005
     assert norm.max() > config.threshold_high
     assert norm[t > t[np.flatnonzero(np.diff(mode))[-1] + 1]].max() < 1.11  # < threshold_low = 4 N m
@@ -311,26 +310,56 @@ def test_loggers_exclude_names_and_rejects_unknown_ones(iiwa_mpg):
         add_loggers(builder, handles, exclude=("qurey",))
 
 
-@pytest.mark.parametrize("observer, kind", [("inverse_dynamics", "InverseDynamicsTorqueEstimator"),
-                                            ("momentum", "ExternalTorqueObserver")])
-def test_interaction_control_observer_choice(iiwa_mpg, observer, kind):
-    config = yaml_load_typed(schema=ClosedLoopConfig, data=f"""
+def test_interaction_control_from_yaml_adds_the_estimator(iiwa_mpg):
+    config = yaml_load_typed(schema=ClosedLoopConfig, data="""
 robot: iiwa
 interaction_control: true
-observer: {observer}
 """)
     builder = DiagramBuilder()
     handles = build_closed_loop(builder, config=config, mpg=iiwa_mpg, query=IIWA_QUERY)
-    assert type(handles.observer).__name__ == kind
+    assert type(handles.observer).__name__ == "InverseDynamicsTorqueEstimator"
     assert handles.observer.get_name() == "observer"
     diagram = builder.Build()
     params = iiwa_mpg.query(IIWA_QUERY)
     _, logs = _simulate(handles, diagram, params.y0, 0.2)
     # Unpushed reach: the estimate stays far below the switching threshold (4 N m).
-    assert np.abs(logs["tau_external"].data()).max() < 7.0e-4  # measured 5.65e-4 / 5.80e-4 N m
-    with pytest.raises(ValueError, match=r"observer must be one of \('inverse_dynamics', 'momentum'\)"):
-        arm = add_arm_with_impedance_control(DiagramBuilder(), robot="iiwa", constant_gains=False)
-        add_interaction_control(DiagramBuilder(), arm=arm, observer="kalman")
+    assert np.abs(logs["tau_external"].data()).max() < 7.0e-4  # measured 5.65e-4 N m
+
+
+def test_interaction_control_on_a_continuous_plant():
+    """The estimator on a continuous plant (time_step 0, the acceleration port is v̇(x, u)),
+    under Drake's error-controlled default integrator: the iiwa holding q_n, a 25 N push on
+    [0.1, 0.4) s switches HIGH -> LOW -> HIGH once (measured LOW logged at 0.121 s, HIGH at
+    0.625 s); the estimate is exactly 0 before the push and 1.7e-4 N m at most after the release."""
+    push = PushConfig(body_name="iiwa_link_7", t_start=0.1, duration=0.3, force_W=[0.0, 25.0, 0.0],
+                      p_BoBq_B=[0.0, 0.0, 0.1], ramp=0.02)
+    builder = DiagramBuilder()
+    arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.0, constant_gains=False)
+    interaction = add_interaction_control(builder, arm=arm)
+    q_n = np.asarray(IIWA_NOMINAL_POSITIONS)
+    for value, port in ((q_n, "q_desired"), (np.zeros(7), "v_desired")):
+        builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(),
+                        arm.controller.GetInputPort(port))
+    add_perturbation_source(builder, plant=arm.plant, pushes=[push])
+    handles = ClosedLoopHandles(arm=arm, interaction=interaction)
+    handles.loggers.update(add_loggers(builder, handles, publish_period=H))
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    set_arm_state(arm, context, q=q_n)
+    simulator.AdvanceTo(0.8)
+    logs = handles.logs(context)
+    t = logs["mode"].sample_times()
+    changes = _transitions(t, logs["mode"].data()[0])
+    assert [value for _, value in changes] == [1.0, 0.0]
+    (t_low, _), (t_release, _) = changes
+    config = default_iiwa_switcher_config()
+    assert push.t_start < t_low < push.t_start + 0.05
+    t_end = push.t_start + push.duration
+    assert t_end + config.release_dwell - push.ramp < t_release < t_end + config.release_dwell + 0.1
+    norm = np.linalg.norm(logs["tau_external"].data(), axis=0)
+    assert norm[t < push.t_start].max() < 1e-9
+    assert norm.max() > config.threshold_high
+    assert norm[t > t_release].max() < 2.1e-4  # measured 1.71e-4 N m
 
 
 def test_arm_only_loggers_and_publish_period():

@@ -1,4 +1,5 @@
-"""Tests of drake_dmp.systems.control: observer, stiffness switcher, impedance controller.
+"""Tests of drake_dmp.systems.control: external-torque estimator, stiffness switcher, impedance
+controller.
 
 The numbers in the comments were measured with Drake 1.51.1 on the iiwa of
 drake_dmp.robots.add_iiwa (with its 0.14 kg gripper, welded at the origin) and Drake's
@@ -29,8 +30,8 @@ from drake_dmp.robots import (
 from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems import control
 from drake_dmp.systems.control import (
-    ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig,
-    VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
+    InverseDynamicsTorqueEstimator, StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
+    add_inverse_dynamics_torque_estimator, impedance_damping)
 
 QN = np.array(IIWA_NOMINAL_POSITIONS)
 H = 0.001  # the plant's time step
@@ -122,12 +123,9 @@ class Loop:
 
 
 def build_loop(*, time_step=H, gains="high", push=None, q_desired=QN, sinusoid=None,
-               switcher_config=None, observer_gain=IIWA_OBSERVER_GAIN, observer_time_step=0.0,
-               log_period=H, observer="momentum", plant_config=None):
-    """iiwa + observer + impedance controller (+ switcher when gains == "switch").
-
-    observer: "momentum" (ExternalTorqueObserver with ``observer_time_step``) or
-        "inverse_dynamics" (InverseDynamicsTorqueEstimator).
+               switcher_config=None, observer_gain=IIWA_OBSERVER_GAIN, log_period=H, plant_config=None):
+    """iiwa + observer (InverseDynamicsTorqueEstimator) + impedance controller (+ switcher when
+    gains == "switch").
 
     gains: "high" / "low" (constant sources with the iiwa defaults), a pair
         (stiffness, damping) of constants, or "switch".
@@ -142,13 +140,7 @@ def build_loop(*, time_step=H, gains="high", push=None, q_desired=QN, sinusoid=N
         plant, feedforward_acceleration=sinusoid is not None))
     builder.Connect(plant.get_state_output_port(), controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
-    if observer == "momentum":
-        observer = builder.AddSystem(ExternalTorqueObserver(
-            plant, gain=observer_gain, time_step=observer_time_step))
-        builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
-        builder.Connect(controller.GetOutputPort("actuation"), observer.GetInputPort("actuation"))
-    else:
-        observer = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
+    observer = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=observer_gain)
 
     def constant(value, port):
         source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
@@ -205,165 +197,6 @@ PUSH_P_BQ = [0.0, 0.0, 0.1]  # at the gripper, 0.1 m beyond link 7's origin
 PUSH_F_W = np.array([0.0, 20.0, 0.0])  # 20 N lateral
 
 
-# ---------------------------------------------------------------------------------- observer
-
-
-def test_observer_ports_and_no_feedthrough_from_actuation():
-    plant = iiwa_plant()
-    observer = ExternalTorqueObserver(plant, gain=50.0)
-    assert observer.GetInputPort("state").size() == 14
-    assert observer.GetInputPort("actuation").size() == 7
-    assert observer.GetOutputPort("tau_external").size() == 7
-    assert observer.num_continuous_states() == 7
-    state = observer.GetInputPort("state").get_index()
-    actuation = observer.GetInputPort("actuation").get_index()
-    out = observer.GetOutputPort("tau_external").get_index()
-    assert not observer.HasDirectFeedthrough(actuation, out)
-    assert observer.HasDirectFeedthrough(state, out)
-    np.testing.assert_allclose(observer.joint_damping, 0.5)
-    np.testing.assert_allclose(observer.gain, 50.0)
-
-
-def test_observer_cache_is_per_context():
-    """The plant context lives in a cache entry: a cloned context gets its own."""
-    plant = iiwa_plant()
-    observer = ExternalTorqueObserver(plant, gain=50.0)
-    port = observer.GetInputPort("state")
-    out = observer.GetOutputPort("tau_external")
-    context = observer.CreateDefaultContext()
-    port.FixValue(context, np.concatenate([QN, np.ones(7)]))
-    r = out.Eval(context).copy()
-    clone = context.Clone()
-    port.FixValue(clone, np.concatenate([QN + 0.3, -np.ones(7)]))
-    r_clone = out.Eval(clone).copy()
-    np.testing.assert_array_equal(out.Eval(context), r)
-    assert np.abs(r_clone - r).max() > 1.0
-    # With s = 0 the output is K M(q) v.
-    plant_context = plant.CreateDefaultContext()
-    plant.SetPositions(plant_context, QN)
-    np.testing.assert_allclose(r, 50.0 * plant.CalcMassMatrix(plant_context) @ np.ones(7))
-
-
-def test_observer_rejects_bad_plants_and_gains():
-    with pytest.raises(ValueError, match="fully actuated"):
-        ExternalTorqueObserver(acrobot_plant(fully_actuated=False), gain=10.0)
-    with pytest.raises(ValueError, match="finalized"):
-        ExternalTorqueObserver(MultibodyPlant(0.0), gain=10.0)
-    plant = acrobot_plant()
-    with pytest.raises(ValueError, match="gain"):
-        ExternalTorqueObserver(plant, gain=0.0)
-    with pytest.raises(ValueError, match="gain"):
-        ExternalTorqueObserver(plant, gain=[1.0, 2.0, 3.0])
-    with pytest.raises(ValueError, match="fully actuated"):
-        VariableImpedanceController(acrobot_plant(fully_actuated=False))
-
-
-def test_observer_acrobot_free_swing_estimates_zero():
-    """A swinging, torqued Acrobot (continuous plant, v0 != 0, permuted B) has no external
-    force: the estimate stays at the integrator's accuracy (measured 1.7e-7 N m)."""
-    builder = DiagramBuilder()
-    plant = builder.AddSystem(acrobot_plant())
-    observer = builder.AddSystem(ExternalTorqueObserver(plant, gain=[50.0, 30.0]))
-    builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
-    # Actuation order is [elbow, shoulder]; B maps it to [shoulder, elbow] velocities.
-    torque = builder.AddSystem(ConstantVectorSource([0.3, -0.2]))
-    builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
-    builder.Connect(torque.get_output_port(), observer.GetInputPort("actuation"))
-    log = LogVectorOutput(observer.GetOutputPort("tau_external"), builder, 0.01)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    simulator.get_mutable_integrator().set_target_accuracy(1e-8)
-    context = simulator.get_mutable_context()
-    plant.SetPositionsAndVelocities(
-        plant.GetMyMutableContextFromRoot(context), [0.5, -0.3, 1.0, 2.0])
-    simulator.AdvanceTo(3.0)
-    assert np.abs(log.FindLog(context).data()).max() < 2.3e-7  # ~0 (integrator accuracy 1e-8): measured 1.9e-7
-
-
-def test_observer_acrobot_wrong_actuation_is_seen_as_external():
-    """If the observer is told zero actuation while 0.3 N m drives the elbow, the estimate
-    converges to that torque on the elbow velocity (B maps actuator 0 to velocity 1)."""
-    builder = DiagramBuilder()
-    plant = builder.AddSystem(acrobot_plant())
-    observer = builder.AddSystem(ExternalTorqueObserver(plant, gain=50.0))
-    builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
-    torque = builder.AddSystem(ConstantVectorSource([0.3, 0.0]))
-    zero = builder.AddSystem(ConstantVectorSource([0.0, 0.0]))
-    builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
-    builder.Connect(zero.get_output_port(), observer.GetInputPort("actuation"))
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    simulator.get_mutable_integrator().set_target_accuracy(1e-8)
-    simulator.AdvanceTo(0.5)  # 25 time constants
-    r = observer.GetOutputPort("tau_external").Eval(
-        observer.GetMyContextFromRoot(simulator.get_context()))
-    np.testing.assert_allclose(r, [0.0, 0.3], atol=1.6e-9)  # measured 1.33e-9
-
-
-@pytest.mark.parametrize("observer, time_step, bound", [
-    ("momentum", H, 8.3e-4), ("momentum", 0.0, 8.1e-5),
-    ("inverse_dynamics", H, 8.4e-5), ("inverse_dynamics", 0.0, 8.1e-5)])
-def test_observer_iiwa_push_equals_jacobian_transpose_force(observer, time_step, bound):
-    """20 N lateral push at the gripper of the iiwa held by the HIGH impedance: after 1 s
-    (50 observer time constants) tau_external = J^T F (J at the final state, an independent
-    computation) within 5% (the issue's bound) and within ``bound`` (about 1.2x the measured
-    relative error). Measured: momentum observer 6.9e-4 (1 ms plant; the arm still rings
-    slightly, and the continuous observer lags a discrete plant by K h ṗ) and 6.7e-5
-    (continuous plant); inverse-dynamics estimator 6.9e-5 and 6.7e-5. Within 5% 60 ms after
-    the push starts (3 time constants). Before the push the estimate is exactly 0 (gravity
-    compensation holds the arm still)."""
-    loop = build_loop(time_step=time_step, observer=observer, push=dict(
-        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
-    logs = loop.simulate(1.2)
-    r = loop.observer.GetOutputPort("tau_external").Eval(
-        loop.observer.GetMyContextFromRoot(loop.simulator.get_context()))
-    expected = jacobian_transpose_force(
-        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
-    relative_error = np.linalg.norm(r - expected) / np.linalg.norm(expected)
-    assert np.linalg.norm(expected) > 10.0
-    assert relative_error < 0.05
-    assert relative_error < bound
-    tau = logs["tau_external"]
-    before = tau.data()[:, tau.sample_times() < 0.2]
-    assert np.abs(before).max() < 1e-9
-
-
-@pytest.mark.parametrize("observer_time_step, bound", [(0.0, 0.54), (H, 0.0077)])  # 1.2x the measured
-def test_observer_iiwa_tracking_sinusoid_without_push_stays_near_zero(observer_time_step, bound):
-    """The iiwa (1 ms plant) tracks q_d = q_n + 0.3 sin(2 t) rad on every joint (0.6 rad/s)
-    with feedforward, starting on the trajectory; no push. Measured max ||tau_external||:
-    0.45 N m with the continuous observer (the K h ṗ lag of a continuous observer on a
-    discrete plant), 0.006 N m with the sampled observer (time_step = h); both far below the
-    switcher's threshold_low (4 N m)."""
-    loop = build_loop(
-        observer_time_step=observer_time_step,
-        sinusoid=dict(q0=QN, amplitude=0.3 * np.ones(7), omega=2.0 * np.ones(7)))
-    logs = loop.simulate(3.0, v0=0.6 * np.ones(7))
-    tau = logs["tau_external"].data()
-    assert np.linalg.norm(tau, axis=0).max() < bound
-    q = logs["state"].data()[:7]
-    assert np.ptp(q, axis=1).min() > 0.5  # it really moved
-
-
-def test_observer_discrete_push_and_no_feedthrough():
-    """The sampled observer (time_step = h) also recovers J^T F (measured error 6.7e-5)."""
-    loop = build_loop(observer_time_step=H, push=dict(
-        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
-    observer = loop.observer
-    assert observer.time_step == H and observer.num_discrete_state_groups() == 1
-    assert not observer.HasDirectFeedthrough(
-        observer.GetInputPort("actuation").get_index(),
-        observer.GetOutputPort("tau_external").get_index())
-    loop.simulate(1.2)
-    r = observer.GetOutputPort("tau_external").Eval(
-        observer.GetMyContextFromRoot(loop.simulator.get_context()))
-    expected = jacobian_transpose_force(
-        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
-    assert np.linalg.norm(r - expected) / np.linalg.norm(expected) < 8.1e-5  # measured 6.7e-5
-    with pytest.raises(ValueError, match="time_step"):
-        ExternalTorqueObserver(loop.plant, gain=2000.0, time_step=H)
-
-
 # ------------------------------------------------------------- inverse dynamics estimator
 
 
@@ -404,13 +237,77 @@ def test_estimator_rejects_bad_plants_and_gains():
         InverseDynamicsTorqueEstimator(unsampled, gain=10.0)
 
 
+def test_estimator_acrobot_free_swing_estimates_zero():
+    """A swinging, torqued Acrobot (continuous plant, v0 != 0, permuted B) has no external
+    force: the estimate stays at round-off (measured 7.6e-15 N m; the filter's input is the
+    residual of the plant's own dynamics)."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(acrobot_plant())
+    estimator = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=[50.0, 30.0])
+    # Actuation order is [elbow, shoulder]; B maps it to [shoulder, elbow] velocities.
+    torque = builder.AddSystem(ConstantVectorSource([0.3, -0.2]))
+    builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
+    log = LogVectorOutput(estimator.GetOutputPort("tau_external"), builder, 0.01)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.get_mutable_integrator().set_target_accuracy(1e-8)
+    context = simulator.get_mutable_context()
+    plant.SetPositionsAndVelocities(
+        plant.GetMyMutableContextFromRoot(context), [0.5, -0.3, 1.0, 2.0])
+    simulator.AdvanceTo(3.0)
+    assert np.abs(log.FindLog(context).data()).max() < 1e-12  # round-off: measured 7.6e-15
+
+
+def test_estimator_acrobot_wrong_actuation_is_seen_as_external():
+    """If the estimator is told zero actuation while 0.3 N m drives the elbow, the estimate
+    converges to that torque on the elbow velocity (B maps actuator 0 to velocity 1)."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(acrobot_plant())
+    torque = builder.AddSystem(ConstantVectorSource([0.3, 0.0]))
+    zero = builder.AddSystem(ConstantVectorSource([0.0, 0.0]))
+    builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
+    estimator = add_inverse_dynamics_torque_estimator(builder, plant=plant, gain=50.0,
+                                                      net_actuation_port=zero.get_output_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.get_mutable_integrator().set_target_accuracy(1e-8)
+    simulator.AdvanceTo(0.5)  # 25 time constants
+    r = estimator.GetOutputPort("tau_external").Eval(
+        estimator.GetMyContextFromRoot(simulator.get_context()))
+    np.testing.assert_allclose(r, [0.0, 0.3], atol=5e-12)  # measured 4.17e-12 = 0.3 exp(-25)
+
+
+@pytest.mark.parametrize("time_step, bound", [(H, 8.4e-5), (0.0, 8.1e-5)])
+def test_estimator_iiwa_push_equals_jacobian_transpose_force(time_step, bound):
+    """20 N lateral push at the gripper of the iiwa held by the HIGH impedance: after 1 s
+    (50 time constants) tau_external = J^T F (J at the final state, an independent
+    computation) within 5% and within ``bound`` (about 1.2x the measured relative error:
+    6.9e-5 on the 1 ms plant, 6.7e-5 on the continuous plant). Within 5% 60 ms after the push
+    starts (3 time constants). Before the push the estimate is exactly 0 (gravity
+    compensation holds the arm still)."""
+    loop = build_loop(time_step=time_step, push=dict(
+        p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.2, t_end=5.0))
+    logs = loop.simulate(1.2)
+    r = loop.observer.GetOutputPort("tau_external").Eval(
+        loop.observer.GetMyContextFromRoot(loop.simulator.get_context()))
+    expected = jacobian_transpose_force(
+        loop.plant, loop.plant_context(), p_BQ=PUSH_P_BQ, f_W=PUSH_F_W)
+    relative_error = np.linalg.norm(r - expected) / np.linalg.norm(expected)
+    assert np.linalg.norm(expected) > 10.0
+    assert relative_error < 0.05
+    assert relative_error < bound
+    tau = logs["tau_external"]
+    before = tau.data()[:, tau.sample_times() < 0.2]
+    assert np.abs(before).max() < 1e-9
+
+
 def test_estimator_follows_the_first_order_lag_of_the_push():
-    """A step of the external torque at t0 gives r(t) = (1 - exp(-K (t - t0))) J^T F, as the
-    momentum observer's dynamics ṙ = K (τ_ext - r) do: compared at 1, 2 and 3 time constants
+    """A step of the external torque at t0 gives r(t) = (1 - exp(-K (t - t0))) J^T F, the
+    first-order lag ṙ = K (τ_ext - r): compared at 1, 2 and 3 time constants
     (J^T F at the end of the run; the arm moves under the push, so J^T F changes a little:
     measured errors 0.35%, 0.50% and 0.51% of |J^T F|)."""
     t0 = 0.2
-    loop = build_loop(observer="inverse_dynamics", push=dict(
+    loop = build_loop(push=dict(
         p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=t0, t_end=5.0))
     logs = loop.simulate(1.2)
     tau = logs["tau_external"]
@@ -423,28 +320,25 @@ def test_estimator_follows_the_first_order_lag_of_the_push():
         assert np.linalg.norm(tau.data()[:, i] - lag) < 0.0062 * np.linalg.norm(expected)
 
 
-def test_estimator_agrees_with_the_momentum_observer():
-    """Tracking q_n + 0.3 sin(2 t) rad with feedforward and pushed by a 20 N step on [1, 2) s,
-    both estimates side by side (the momentum observer sampled at h). Measured: without the
-    push |estimator| 0.025 N m at most (its model terms are those of the state after each
-    step: O(h)) and the momentum observer 0.006; the two differ by 0.032 N m at most while
-    the push is steady and by 0.125 N m in the 0.1 s after each step of the push (r rises
-    at K 13.6 = 680 N m/s on joint 1 and the two sample the step half a period apart)."""
+def test_estimator_iiwa_tracking_sinusoid_stays_near_zero_until_pushed():
+    """The iiwa (1 ms plant) tracks q_d = q_n + 0.3 sin(2 t) rad on every joint (0.6 rad/s)
+    with feedforward, starting on the trajectory, pushed by a 20 N step on [1, 2) s. Measured
+    without the push: max |r_i| 0.0251 N m before it, max ||r|| 0.0323 N m before it and once
+    its lag has decayed (the model terms are those of the state after each step: O(h)), far
+    below the switcher's threshold_low (4 N m); while the push is steady the mean |r_1| is
+    13.7 N m."""
     push = dict(p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=1.0, t_end=2.0)
     sinusoid = dict(q0=QN, amplitude=0.3 * np.ones(7), omega=2.0 * np.ones(7))
-    runs = {}
-    for observer in ("momentum", "inverse_dynamics"):
-        loop = build_loop(observer=observer, observer_time_step=H, push=push, sinusoid=sinusoid)
-        runs[observer] = loop.simulate(3.0, v0=0.6 * np.ones(7))["tau_external"]
-    t = runs["momentum"].sample_times()
-    r_momentum, r_estimator = runs["momentum"].data(), runs["inverse_dynamics"].data()
+    logs = build_loop(push=push, sinusoid=sinusoid).simulate(3.0, v0=0.6 * np.ones(7))
+    t = logs["tau_external"].sample_times()
+    r = logs["tau_external"].data()
     before = t < 0.99
-    assert np.abs(r_estimator[:, before]).max() < 0.031  # measured 0.0251
-    assert np.abs(r_momentum[:, before]).max() < 0.0075  # measured 0.0062
-    steady = ((t > 1.1) & (t < 2.0)) | (t > 2.1)
-    assert np.abs(r_estimator - r_momentum)[:, steady].max() < 0.039  # measured 0.0321
-    assert np.abs(r_estimator - r_momentum).max() < 0.151  # measured 0.125
-    assert np.abs(r_momentum[0, (t > 1.5) & (t < 2.0)]).mean() > 11.4  # measured 13.7
+    assert np.abs(r[:, before]).max() < 0.031  # measured 0.0251
+    unpushed = before | (t > 2.3)
+    assert np.linalg.norm(r[:, unpushed], axis=0).max() < 0.039  # measured 0.0323
+    assert np.abs(r[0, (t > 1.5) & (t < 2.0)]).mean() > 11.4  # measured 13.7
+    q = logs["state"].data()[:7]
+    assert np.ptp(q, axis=1).min() > 0.5  # it really moved
 
 
 # ---------------------------------------------------------------------------------- switcher
@@ -646,6 +540,11 @@ def test_controller_ports_and_closed_form():
             rtol=1e-12, atol=1e-10)
 
 
+def test_controller_rejects_an_underactuated_plant():
+    with pytest.raises(ValueError, match="fully actuated"):
+        VariableImpedanceController(acrobot_plant(fully_actuated=False))
+
+
 def test_controller_clamps_to_effort_limits():
     plant = iiwa_plant()
     controller = VariableImpedanceController(plant)
@@ -780,23 +679,18 @@ def transitions(t, values):
     return [(t[i], values[i]) for i in changes]
 
 
-@pytest.mark.parametrize("observer_time_step, observer", [
-    (H, "momentum"), (0.0, "momentum"), (H, "inverse_dynamics")])
-def test_push_switches_high_low_high(observer_time_step, observer):
-    """iiwa (1 ms) + observer + switcher (iiwa defaults: thresholds 8 / 4 N m, dwell 0.2 s,
+def test_push_switches_high_low_high():
+    """iiwa (1 ms) + estimator + switcher (iiwa defaults: thresholds 8 / 4 N m, dwell 0.2 s,
     blend 0.05 s) + controller, holding q_n; 20 N lateral push at the gripper on [0.3, 1.3) s.
-    The mode goes HIGH -> LOW -> HIGH once, measured LOW from 0.312 s (the observer's 20 ms
-    lag) and HIGH from 1.528 s (sampled observer) / 1.527 s (continuous observer).
+    The mode goes HIGH -> LOW -> HIGH once, measured LOW from 0.313 s (the estimator's 20 ms
+    lag) and HIGH from 1.530 s.
 
-    Timing, with the sampled observer (time_step = h) the switcher reads exactly the logged
-    estimate: LOW is logged at the first log above threshold_high, HIGH at the first log below
-    threshold_low for good + release_dwell - one period. With the continuous observer the
-    switcher reads the estimate between two logs (the plant steps first), which differs from
-    the log by the K h ṗ sawtooth: the same times within 5 ms.
+    Timing: the switcher reads exactly the logged estimate, one period before its mode is
+    logged: LOW is logged one period after the first log above threshold_high, HIGH
+    release_dwell after the first log below threshold_low for good.
     While LOW the arm yields more than 5x as much as the HIGH arm under the same push."""
     config = default_iiwa_switcher_config()
-    loop = build_loop(gains="switch", observer_time_step=observer_time_step, observer=observer,
-                      push=dict(p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.3, t_end=1.3))
+    loop = build_loop(gains="switch", push=dict(p_BQ=PUSH_P_BQ, f_W=PUSH_F_W, t_start=0.3, t_end=1.3))
     logs = loop.simulate(2.5)
     t = logs["mode"].sample_times()
     mode = logs["mode"].data()[0]
@@ -806,11 +700,10 @@ def test_push_switches_high_low_high(observer_time_step, observer):
     assert [value for _, value in changes] == [1.0, 0.0]
     (t_low, _), (t_high, _) = changes
     period = config.period
-    tolerance = 1e-9 if observer_time_step > 0.0 else 0.0035  # measured 0 / 3 ms
+    tolerance = 1e-9  # measured 0
     # The estimator's r(t) is logged at t and read by the switcher's update at t, whose mode
-    # is logged at t + h; the sampled momentum observer's update at t runs before the
-    # switcher's, and both results are logged at t + h.
-    lag = period if observer == "inverse_dynamics" else 0.0
+    # is logged at t + h.
+    lag = period
     # HIGH -> LOW: the first logged estimate above threshold_high.
     t_above = t[np.argmax(norm > config.threshold_high)] + lag
     assert 0.3 < t_above < 0.33
@@ -828,9 +721,8 @@ def test_push_switches_high_low_high(observer_time_step, observer):
     assert k1[np.searchsorted(t, t_low + 0.06)] == pytest.approx(80.0)
     assert k1[np.searchsorted(t, t_high + 0.06)] == pytest.approx(800.0)
     # No re-trigger after the release: the estimate stays well below threshold_low (measured
-    # 0.029, 1.93 and 0.073 N m in the three cases; the bounds are 1.2x).
-    after_release = {(True, "momentum"): 0.035, (False, "momentum"): 2.4, (True, "inverse_dynamics"): 0.088}
-    assert norm[t > t_high].max() < after_release[observer_time_step > 0.0, observer]
+    # 0.073 N m; the bound is 1.2x).
+    assert norm[t > t_high].max() < 0.088
     # Compliance: the deflection of joint 1 during the push, LOW vs the HIGH-only loop.
     q1 = logs["state"].data()[0]
     deflection_low = np.abs(q1[during] - QN[0]).max()

@@ -20,7 +20,7 @@ from pydrake.systems.analysis import Simulator
 
 import drake_dmp as dd
 from drake_dmp import robots
-from drake_dmp.systems import (EndEffectorPoint, ExternalTorqueObserver, GprQuerySystem, GraspMonitor, NoisyVision,
+from drake_dmp.systems import (EndEffectorPoint, GprQuerySystem, GraspMonitor, NoisyVision,
                                PrimitiveSelector, ReachSupervisor, ReachSupervisorConfig,
                                SampledGprQuerySystem, SteppingPattern, SteppingPatternConfig, StiffnessSwitcher,
                                StiffnessSwitcherConfig, VariableImpedanceController, VisionConfig,
@@ -89,8 +89,6 @@ CASES = [
          {"query": [0.1, 0.2, 0.3], "enable": [1.0]}),
     Case("SampledGprQuerySystem(switching)", lambda: SampledGprQuerySystem(mpgs=[_mpg(), _mpg()], period=0.01),
          {"query": [0.1, 0.2, 0.3], "enable": [1.0], "primitive": [1.0]}),
-    Case("ExternalTorqueObserver", lambda: ExternalTorqueObserver(_iiwa_plant(), gain=50.0, time_step=0.001),
-         {"state": _plant_state(), "actuation": np.zeros(7)}),
     Case("StiffnessSwitcher", lambda: StiffnessSwitcher(
         config=StiffnessSwitcherConfig(stiffness_high=[100.0] * 3, stiffness_low=[10.0] * 3, damping_high=[5.0] * 3,
                                        damping_low=[1.0] * 3), num_joints=3),

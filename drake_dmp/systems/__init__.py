@@ -5,8 +5,8 @@ each system's docstring shows its ports and state. The modules:
 
 * :mod:`~drake_dmp.systems.dmp_system` (``DmpSystem``), :mod:`~drake_dmp.systems.gpr_query`
   (``GprQuerySystem``, ``SampledGprQuerySystem``): the DMP and the GPR query.
-* :mod:`~drake_dmp.systems.control`: the external-torque observers, ``StiffnessSwitcher`` and
-  ``VariableImpedanceController``.
+* :mod:`~drake_dmp.systems.control`: the external-torque observer
+  (``InverseDynamicsTorqueEstimator``), ``StiffnessSwitcher`` and ``VariableImpedanceController``.
 * :mod:`~drake_dmp.systems.vision`, :mod:`~drake_dmp.systems.points`,
   :mod:`~drake_dmp.systems.supervision`, :mod:`~drake_dmp.systems.sources`: vision, points of
   the plant, supervisors, scripted inputs.
@@ -16,7 +16,7 @@ each system's docstring shows its ports and state. The modules:
 """
 
 from drake_dmp.systems.builders import (
-    OBSERVERS, ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
+    ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
     add_interaction_control, add_loggers, add_meshcat_replay, add_robot, add_switching_primitives, build_closed_loop,
     start_plant_at)
 from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, GraspStationHandles,
@@ -27,7 +27,7 @@ from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, Position
 from drake_dmp.systems.builders.stereo import (SceneObjectConfig, StereoHeadConfig, StereoHeadHandles,
                                                add_positioned_geometry, add_scene_objects, add_stereo_head)
 from drake_dmp.systems.control import (
-    ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessMode, StiffnessSwitcher, StiffnessSwitcherConfig,
+    InverseDynamicsTorqueEstimator, StiffnessMode, StiffnessSwitcher, StiffnessSwitcherConfig,
     VariableImpedanceController, add_inverse_dynamics_torque_estimator, impedance_damping)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
@@ -56,7 +56,7 @@ __all__ = [
     # The DMP and the GPR query.
     "DmpSystem", "GprQuerySystem", "SampledGprQuerySystem",
     # Interaction control.
-    "ExternalTorqueObserver", "InverseDynamicsTorqueEstimator", "StiffnessMode", "StiffnessSwitcher",
+    "InverseDynamicsTorqueEstimator", "StiffnessMode", "StiffnessSwitcher",
     "StiffnessSwitcherConfig", "VariableImpedanceController", "add_inverse_dynamics_torque_estimator",
     "impedance_damping",
     # Vision, points, supervision, scripted inputs.
@@ -77,7 +77,7 @@ __all__ = [
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",
     "StatusWatchdog", "add_iiwa_controller_lcm", "add_iiwa_lcm_loop", "add_iiwa_station_lcm",
     # Wiring, handles, gains, simulation.
-    "OBSERVERS", "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
+    "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
     "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot", "add_switching_primitives",
     "build_closed_loop", "SwitchingHandles",
     "start_plant_at", "set_arm_state", "ArmHandles", "ClosedLoopHandles", "DmpChain", "Hoap3BodyHandles",

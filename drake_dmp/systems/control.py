@@ -4,20 +4,17 @@ The KUKA arm of the paper reaches with high joint stiffness; the external joint 
 monitored and, above an empirical threshold, the arm switches to low stiffness so that a person
 can push it; when the push stops it returns to high stiffness. Small systems do this:
 
-* :class:`InverseDynamicsTorqueEstimator` (the default in the builders) estimates the external
+* :class:`InverseDynamicsTorqueEstimator` (the builders' observer) estimates the external
   generalized force from the plant's last step: Drake's C++ ``InverseDynamics`` of the
   measured acceleration minus the applied actuation, through a first-order lag; no Python in
-  the loop. :class:`ExternalTorqueObserver` estimates the same from the commanded actuation and
-  the measured state without an acceleration (generalized-momentum observer, De Luca and
-  Mattone 2005), in Python.
+  the loop.
 * :class:`StiffnessSwitcher` turns that estimate into a HIGH/LOW stiffness mode with hysteresis
   and a release dwell, and outputs the joint stiffness and damping of the mode.
 * :class:`VariableImpedanceController` is a gravity-compensated joint impedance controller
   whose stiffness and damping are input ports (Drake's ``JointStiffnessController`` fixes its
   gains at construction).
 
-Wiring (``plant`` a MultibodyPlant holding a fully actuated arm; the momentum observer reads
-``controller.actuation`` instead of the plant's acceleration and net actuation)::
+Wiring (``plant`` a MultibodyPlant holding a fully actuated arm)::
 
     plant.state ----------> observer.state, controller.state
     plant.generalized_acceleration, plant.net_actuation -> observer
@@ -26,10 +23,8 @@ Wiring (``plant`` a MultibodyPlant holding a fully actuated arm; the momentum ob
     switcher.stiffness ---> controller.stiffness
     switcher.damping -----> controller.damping
 
-There is no algebraic loop: ``tau_external`` depends only on the observer's state (and, for
-the momentum observer, the plant state), and every switcher output depends only on the
-switcher's discrete state. With a discrete plant, give the momentum observer
-``time_step=plant.time_step()`` (see :class:`ExternalTorqueObserver`).
+There is no algebraic loop: ``tau_external`` depends only on the observer's state, and every
+switcher output depends only on the switcher's discrete state.
 
 Dynamics convention (Drake's): M(q) v̇ + C(q, v) v = τ_g(q) + B u + τ_damping + τ_ext, with
 τ_g from ``CalcGravityGeneralizedForces``, C(q, v) v from ``CalcBiasTerm`` and
@@ -43,16 +38,14 @@ import math
 import numpy as np
 
 from pydrake.common.value import AbstractValue
-from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem, ValueProducer
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
 from drake_dmp.systems._plant_checks import actuation_permutation, effort_limits
-from drake_dmp.systems._ports import PortAccessors, check_inputs_finite, eval_finite
+from drake_dmp.systems._ports import PortAccessors, check_inputs_finite
 
 __all__ = [
-    "ExternalTorqueObserver",
     "InverseDynamicsTorqueEstimator",
     "add_inverse_dynamics_torque_estimator",
     "StiffnessMode",
@@ -61,244 +54,6 @@ __all__ = [
     "VariableImpedanceController",
     "impedance_damping",
 ]
-
-
-# ---------------------------------------------------------------------------------------------
-# Plant checks shared by the observer and the controller.
-
-
-def _default_joint_damping(plant):
-    """The vector D (nv) of the joints' default viscous damping, τ_damping = -D v."""
-    damping = np.zeros(plant.num_velocities())
-    for i in range(plant.num_model_instances()):
-        for joint_index in plant.GetJointIndices(ModelInstanceIndex(i)):
-            joint = plant.get_joint(joint_index)
-            n = joint.num_velocities()
-            if n > 0:
-                start = joint.velocity_start()
-                damping[start:start + n] = joint.default_damping_vector()
-    return damping
-
-
-#: Length ε ||v|| (rad) of the central difference that gives Ṁ v in the observer.
-_MDOT_V_STEP = 1e-4
-
-
-class _ObserverTerms:
-    """Cache value of :class:`ExternalTorqueObserver`: a plant context (set from the ``state``
-    input on every Calc) and the model terms computed from it. It holds no simulation state:
-    the cache entry that owns it is recomputed whenever the ``state`` input changes."""
-
-    def __init__(self, plant):
-        nv = plant.num_velocities()
-        self.plant_context = plant.CreateDefaultContext()
-        # A second context for the positions q ± ε v of the Ṁ v central difference.
-        self.difference_context = plant.CreateDefaultContext()
-        self.M = np.zeros((nv, nv))
-        self.tau_g = np.zeros(nv)
-        self.Cv = np.zeros(nv)
-        self.Mdot_v = np.zeros(nv)
-        self.p = np.zeros(nv)
-        self.f = np.zeros(nv)
-
-
-# ---------------------------------------------------------------------------------------------
-# External torque observer.
-
-
-class ExternalTorqueObserver(PortAccessors, LeafSystem):
-    r"""Generalized-momentum observer of the external generalized force (De Luca).
-
-    .. pydrake_system::
-
-        name: ExternalTorqueObserver
-        input_ports:
-        - state
-        - actuation
-        output_ports:
-        - tau_external
-
-    * ``state`` (nq + nv): the plant state [q; v].
-    * ``actuation`` (nu = nv): what goes into the plant's actuation input (mapped through the
-      actuation matrix B, validated to be a permutation; B = I for the iiwa).
-    * ``tau_external`` (nv): the estimate r of τ_ext, the generalized force of everything the
-      model does not know about (pushes through ``ExternallyAppliedSpatialForce``, contact,
-      model error). The plant's own generalized contact force port does not see forces
-      applied through ExternallyAppliedSpatialForce; this observer does.
-    * State s (nv): continuous by default; discrete with period ``time_step`` if that is > 0.
-
-    With the momentum p = M(q) v and q̇ = v, Drake's dynamics give
-    ṗ = B u + τ_g - C v - D v + Ṁ v + τ_ext. The observer integrates
-
-        ṡ = B u + τ_g(q) - C(q, v) v - D v + Ṁ(q, v) v + r,    r = K (M(q) v - s),
-
-    so that ṙ = K (τ_ext - r): each component of r follows τ_ext as a first-order lag with
-    time constant 1/K_i. No acceleration is needed.
-
-    Ṁ v is the central difference of the mass matrix along q̇ = v,
-    Ṁ v ≈ [M(q + ε v) - M(q - ε v)] v / (2 ε) with ε ||v|| = 1e-4 rad (two double-precision
-    mass matrices; no dependence on a particular factorization of C, of which Drake only gives
-    the product C v). The truncation error is O((ε ||v||)²): on the iiwa, over 200 random
-    states with |v_i| up to 6 rad/s, it agrees with forward-mode AutoDiffXd to 3e-7 N m
-    (relative 6e-9), and it costs 14 µs instead of the 190 µs of an AutoDiffXd mass matrix
-    (which made the observer the most expensive system of a 1 ms closed loop). The
-    equivalent identity is Ṁ v - C v = ½ ∂(vᵀ M(q) v)/∂q.
-
-    The damping D is read once, at construction, from every joint's default damping
-    (``Joint.default_damping_vector()``); changing it later in a plant context is not seen.
-
-    At initialization (an initialization event run by ``Simulator.Initialize()``, which
-    ``AdvanceTo`` calls if needed) s is set to M(q0) v0 from the ``state`` input, so that
-    r(0) = 0 (s = 0 when v0 = 0): set the plant's initial state before initializing.
-
-    The model terms use the plant's default parameters (masses, inertias, gravity); they are
-    computed in a plant context held in a cache entry that depends on the ``state`` input only
-    and is refilled from that input on every evaluation (it holds no simulation state).
-
-    The ``tau_external`` output depends only on the ``state`` input and s, never on
-    ``actuation``, so a controller that reads it closes no algebraic loop.
-
-    With a discrete plant (time step h) and the continuous observer, the plant's output is
-    held over each step while s is integrated, so r lags the momentum by up to one step: the
-    estimate carries an error of about K h ṗ (5% of the momentum rate for K = 50/s,
-    h = 1 ms), zero at rest. Setting ``time_step`` = h makes the observer a sampled system,
-    s⁺ = s + h ṡ, updated by a periodic unrestricted-update event like MultibodyPlant's own
-    step, so that it reads the very state and actuation the plant steps with; what remains
-    (the plant's implicit joint damping, M(q) changing within the step) is O(h) with small
-    coefficients. On the iiwa tracking q_n + 0.3 sin(2 t) rad with a 1 ms plant, the largest
-    |τ_ext estimate| without any push was 0.45 N m (continuous) and 0.006 N m (time_step).
-
-    Args:
-        plant: a finalized ``MultibodyPlant`` (double), fully actuated, with q̇ = v.
-        gain: observer gain K in 1/s, a scalar or one value per velocity, all > 0.
-        time_step: 0 for a continuous observer (the default), or the period of a discrete
-            observer (use the discrete plant's time step; needs K time_step < 1).
-    """
-
-    def __init__(self, plant, *, gain, time_step=0.0):
-        super().__init__()
-        self._B = actuation_permutation(plant, "ExternalTorqueObserver")
-        self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
-        nq, nv = plant.num_positions(), plant.num_velocities()
-        gain = np.asarray(gain, dtype=float)
-        if gain.ndim > 1 or (gain.ndim == 1 and gain.shape != (nv,)):
-            raise ValueError(
-                f"ExternalTorqueObserver: gain must be a scalar or have {nv} entries, "
-                f"got shape {gain.shape}")
-        if not np.all(np.isfinite(gain)) or np.any(gain <= 0.0):
-            raise ValueError(f"ExternalTorqueObserver: gain must be finite and > 0, got {gain}")
-        time_step = float(time_step)
-        if not (np.isfinite(time_step) and time_step >= 0.0):
-            raise ValueError(f"ExternalTorqueObserver: time_step must be >= 0, got {time_step}")
-        if time_step > 0.0 and np.any(gain * time_step >= 1.0):
-            raise ValueError(
-                f"ExternalTorqueObserver: gain * time_step must be < 1, got {gain * time_step}")
-        self._K = np.broadcast_to(gain, (nv,)).copy()
-        self._D = _default_joint_damping(plant)
-        self._plant = plant
-        self._nq = nq
-        self._time_step = time_step
-
-        self._state_port = self.DeclareVectorInputPort("state", nq + nv)
-        self._actuation_port = self.DeclareVectorInputPort("actuation", plant.num_actuated_dofs())
-        if time_step > 0.0:
-            self._xd = self.DeclareDiscreteState(nv)
-            # An unrestricted update, like MultibodyPlant's own discrete step: the Simulator
-            # runs all unrestricted updates of a time from the same context before any
-            # discrete update, so this reads the state and actuation the plant steps with.
-            self.DeclarePeriodicUnrestrictedUpdateEvent(
-                period_sec=time_step, offset_sec=0.0, update=self._discrete_update)
-            s_ticket = self.xd_ticket()
-        else:
-            self.DeclareContinuousState(nv)
-            s_ticket = self.xc_ticket()
-        self._terms = self.DeclareCacheEntry(
-            "model terms at the state input",
-            ValueProducer(allocate=self._allocate_terms, calc=self._calc_terms),
-            {self._state_port.ticket()})
-        self.DeclareVectorOutputPort(
-            "tau_external", nv, self._calc_tau_external,
-            prerequisites_of_calc={self._state_port.ticket(), s_ticket})
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
-
-    @property
-    def time_step(self):
-        """0 for the continuous observer, else the period of the discrete one, s."""
-        return self._time_step
-
-    @property
-    def gain(self):
-        """The observer gain K (nv), 1/s."""
-        return self._K.copy()
-
-    @property
-    def joint_damping(self):
-        """The joint damping D (nv) used in the model, N m s/rad."""
-        return self._D.copy()
-
-    def _allocate_terms(self):
-        return AbstractValue.Make(_ObserverTerms(self._plant))
-
-    def _calc_terms(self, context, abstract_value):
-        terms = abstract_value.get_mutable_value()
-        x = eval_finite(self, self._state_port, context)
-        q, v = x[:self._nq], x[self._nq:]
-        plant, plant_context = self._plant, terms.plant_context
-        plant.SetPositionsAndVelocities(plant_context, x)
-        terms.M[:] = plant.CalcMassMatrix(plant_context)
-        terms.Mdot_v[:] = self._mdot_v(terms.difference_context, q, v)
-        terms.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
-        terms.Cv[:] = plant.CalcBiasTerm(plant_context)
-        terms.p[:] = terms.M @ v
-        terms.f[:] = terms.tau_g - terms.Cv - self._D * v + terms.Mdot_v
-
-    def _mdot_v(self, difference_context, q, v):
-        """Ṁ v = [M(q + ε v) - M(q - ε v)] v / (2 ε), ε ||v|| = _MDOT_V_STEP (0 for v = 0)."""
-        speed = math.sqrt(v @ v)  # ||v||; np.linalg.norm costs 4 µs per call here
-        if speed == 0.0:
-            return np.zeros_like(v)
-        eps = _MDOT_V_STEP / speed
-        plant = self._plant
-        plant.SetPositions(difference_context, q + eps * v)
-        M_plus = plant.CalcMassMatrix(difference_context)
-        plant.SetPositions(difference_context, q - eps * v)
-        M_minus = plant.CalcMassMatrix(difference_context)
-        return (M_plus - M_minus) @ v / (2.0 * eps)
-
-    def _s(self, context):
-        if self._time_step > 0.0:
-            return context.get_discrete_state(self._xd).get_value()
-        return context.get_continuous_state_vector().CopyToVector()
-
-    def _s_dot(self, context, s):
-        """ṡ = B u + τ_g - C v - D v + Ṁ v + r, for the observer state s."""
-        terms = self._terms.Eval(context)
-        r = self._K * (terms.p - s)
-        u = eval_finite(self, self._actuation_port, context)
-        return (u if self._B_is_identity else self._B @ u) + terms.f + r
-
-    def _calc_tau_external(self, context, output):
-        terms = self._terms.Eval(context)
-        output.SetFromVector(self._K * (terms.p - self._s(context)))
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        # The discrete observer has no continuous state; a diagram with other continuous
-        # states (a DmpSystem) still calls this, with an empty vector.
-        if self._time_step > 0.0:
-            return
-        derivatives.get_mutable_vector().SetFromVector(self._s_dot(context, self._s(context)))
-
-    def _discrete_update(self, context, state):
-        s = self._s(context)
-        s_next = s + self._time_step * self._s_dot(context, s)
-        state.get_mutable_discrete_state(self._xd).SetFromVector(s_next)
-
-    def _initialize(self, context, state):
-        p = self._terms.Eval(context).p
-        if self._time_step > 0.0:
-            state.get_mutable_discrete_state(self._xd).SetFromVector(p)
-        else:
-            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -320,10 +75,9 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
 
     Connect (or use :func:`add_inverse_dynamics_torque_estimator`): ``state`` from the plant's
     state port, ``generalized_acceleration`` and ``net_actuation`` from the plant's ports of
-    those names. ``tau_external`` (nv) is the estimate r, the same quantity as
-    :class:`ExternalTorqueObserver`'s: a first-order lag (gain K, time constant 1/K) of
-    everything the model does not know about (pushes through ``ExternallyAppliedSpatialForce``,
-    contact, joint-limit forces, model error).
+    those names. ``tau_external`` (nv) is the estimate r of τ_ext: a first-order lag (gain K,
+    time constant 1/K) of everything the model does not know about (pushes through
+    ``ExternallyAppliedSpatialForce``, contact, joint-limit forces, model error).
 
     A discrete plant (time step h, sampled output ports: Drake's default) reports, after its
     step from x_n = (q_n, v_n) to x_{n+1}, the acceleration a_n = (v_{n+1} - v_n) / h and the
@@ -334,21 +88,17 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
 
     (Drake's ``InverseDynamics`` at the measured state with the desired acceleration a_n) is
     τ_ext up to the change of the model terms over one step, O(h): on the iiwa tracking
-    q_n + 0.3 sin(2 t) rad, |r| stays below 0.025 N m without a push (the sampled momentum
-    observer: 0.006 N m), and the two estimates of a steady 20 N push agree to 0.032 N m
-    (see the tests). (The terms at x_n would need the state of the previous step, e.g. a
-    one-step ``DiscreteTimeDelay`` of the state, whose value before the first step is not the
-    plant's initial state.) A continuous first-order
-    filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths it like the momentum observer's dynamics
-    ṙ = K (τ_ext - r). The simulator integrates r after the discrete updates of each step,
+    q_n + 0.3 sin(2 t) rad, |r| stays below 0.025 N m without a push (see the tests). (The
+    terms at x_n would need the state of the previous step, e.g. a one-step
+    ``DiscreteTimeDelay`` of the state, whose value before the first step is not the plant's
+    initial state.) A continuous first-order filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths
+    it: each component of r follows τ_ext with time constant 1/K_i. The simulator integrates r after the discrete updates of each step,
     when the acceleration and the actuation describe the step just taken, so r(0) = 0 and
     nothing from before the first step enters the filter.
 
     On a continuous plant (h = 0) the acceleration port is v̇(x, u) itself. Every part is a C++
-    Drake system: no Python runs in the simulation loop, against three Python callbacks and
-    three mass matrices per step for :class:`ExternalTorqueObserver`. The latter needs no
-    acceleration (on a real robot a differentiated velocity is noisy); in simulation the
-    plant's acceleration is exact.
+    Drake system: no Python runs in the simulation loop. It needs the plant's acceleration,
+    exact in simulation (on a real robot a differentiated velocity is noisy).
 
     ``tau_external`` depends on the filter state only, so it closes no algebraic loop.
 
@@ -495,7 +245,7 @@ class StiffnessSwitcher(PortAccessors, LeafSystem):
         - perturbation_count
 
     * ``tau_external`` (n): estimated external joint torques (e.g. from
-      :class:`ExternalTorqueObserver`).
+      :class:`InverseDynamicsTorqueEstimator`).
     * ``stiffness``, ``damping`` (n): the gains of the current mode (blended over
       ``blend_time`` after a switch).
     * ``mode`` (1): 0 = HIGH, 1 = LOW.
@@ -513,10 +263,8 @@ class StiffnessSwitcher(PortAccessors, LeafSystem):
     one period to time_below_threshold and releases to HIGH once it reaches release_dwell
     (rounded up to whole periods), any other e resets it to 0.
 
-    In a diagram with a discrete MultibodyPlant, the plant's step (an unrestricted update)
-    runs before this discrete update at the same time, so the switcher reads the estimate of
-    the plant's new state: with the sampled observer, the value a logger records one period
-    later.
+    In a diagram with :class:`InverseDynamicsTorqueEstimator`, the update at t reads the
+    estimate r(t) that a logger records at t; the mode it sets is logged one period later.
 
     Args:
         config: a :class:`StiffnessSwitcherConfig`.

@@ -12,8 +12,7 @@ import numpy as np
 from pydrake.systems.framework import OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 
-from drake_dmp.systems.control import (ExternalTorqueObserver, InverseDynamicsTorqueEstimator, StiffnessSwitcher,
-                                       VariableImpedanceController)
+from drake_dmp.systems.control import InverseDynamicsTorqueEstimator, StiffnessSwitcher, VariableImpedanceController
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
@@ -142,7 +141,7 @@ class DmpChain:
 class InteractionHandles:
     """What :func:`add_interaction_control` added."""
 
-    observer: InverseDynamicsTorqueEstimator | ExternalTorqueObserver
+    observer: InverseDynamicsTorqueEstimator
     switcher: StiffnessSwitcher
 
     @property
@@ -187,7 +186,7 @@ class ClosedLoopHandles(LoggedHandles):
         return None if self.chain is None else self.chain.gpr_query
 
     @property
-    def observer(self) -> InverseDynamicsTorqueEstimator | ExternalTorqueObserver | None:
+    def observer(self) -> InverseDynamicsTorqueEstimator | None:
         return None if self.interaction is None else self.interaction.observer
 
     @property

@@ -26,8 +26,7 @@ Wiring (ports in brackets only with the option)::
     restart_port -------> dmp.restart
     plant.state --------> controller.state, [observer.state]
     controller.actuation -> plant.actuation
-    [plant.generalized_acceleration, net_actuation -> observer]   (inverse_dynamics observer)
-    [controller.actuation -> observer.actuation]                  (momentum observer)
+    [plant.generalized_acceleration, net_actuation -> observer]
     [observer.tau_external -> switcher.tau_external]
     [switcher.stiffness / damping -> controller.stiffness / damping]
     or constant stiffness / damping sources -> controller
@@ -54,7 +53,7 @@ from drake_dmp import robots
 from drake_dmp.mpg import MPG
 from drake_dmp.robots import HOAP3_NOMINAL_POSITIONS, HOAP3_STIFFNESS, IIWA_OBSERVER_GAIN
 from drake_dmp.systems.control import (
-    ExternalTorqueObserver, impedance_damping, StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
+    impedance_damping, StiffnessSwitcher, StiffnessSwitcherConfig, VariableImpedanceController,
     add_inverse_dynamics_torque_estimator)
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems._plant_checks import check_robot, hoap3_side, is_model_file
@@ -68,7 +67,6 @@ from drake_dmp.systems.simulation import AdvanceResult, advance_until, default_s
 # The builders' own names; the gains, handles and simulator helpers they return or use are
 # defined in drake_dmp.systems.gains / .handles / .simulation (and importable from here too).
 __all__ = [
-    "OBSERVERS",
     "ClosedLoopConfig",
     "add_robot",
     "add_arm_with_impedance_control",
@@ -111,12 +109,8 @@ class ClosedLoopConfig:
         goal_filter_time_constant: the DMP's goal filter T_g, s (0 = off).
         interaction_control: add the observer and the stiffness switcher; the switcher's mode
             restarts the DMP.
-        observer: one of :data:`OBSERVERS`: ``"inverse_dynamics"``
-            (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`, C++ systems
-            only, from the plant's last step) or ``"momentum"``
-            (:class:`~drake_dmp.systems.control.ExternalTorqueObserver`, Python, needs no
-            acceleration).
-        observer_gain: 1/s.
+        observer_gain: 1/s, of the
+            :class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`.
         switcher: the switcher's gains and rule (default: the iiwa's).
         restart_from_velocity: restart the DMP with the measured velocity (else from rest).
         log_period: period of the loggers, s (0 = every simulator step).
@@ -134,7 +128,6 @@ class ClosedLoopConfig:
     query_period: float = 0.03
     goal_filter_time_constant: float = 0.0
     interaction_control: bool = False
-    observer: str = "inverse_dynamics"
     observer_gain: float = IIWA_OBSERVER_GAIN
     switcher: StiffnessSwitcherConfig = dataclasses.field(
         default_factory=default_iiwa_switcher_config)
@@ -562,24 +555,15 @@ def add_walk_then_reach(builder: DiagramBuilder, *, robot: Hoap3BodyHandles, mpg
 # Interaction control.
 
 
-#: The external torque observers of :func:`add_interaction_control`.
-OBSERVERS = ("inverse_dynamics", "momentum")
-
-
 def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
                             switcher_config: StiffnessSwitcherConfig | None = None,
-                            observer_gain=IIWA_OBSERVER_GAIN,
-                            observer: str = "inverse_dynamics") -> InteractionHandles:
+                            observer_gain=IIWA_OBSERVER_GAIN) -> InteractionHandles:
     """Adds the external torque observer and the stiffness switcher and drives the
     controller's gains from the switcher.
 
     The arm must have been added with ``constant_gains=False``. The observer (named
-    ``"observer"``) is ``"inverse_dynamics"``
-    (:class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`: the plant's last
-    step, all C++, the default) or ``"momentum"``
-    (:class:`~drake_dmp.systems.control.ExternalTorqueObserver`, sampled at the plant's time
-    step, continuous on a continuous plant; on the iiwa its three callbacks cost about 70 µs
-    of Python per 1 ms step, twice the plant's own step). Pass
+    ``"observer"``) is an :class:`~drake_dmp.systems.control.InverseDynamicsTorqueEstimator`
+    (the plant's last step, all C++) of the arm's model, reading the simulated arm's ports. Pass
     ``InteractionHandles.mode_port`` as ``restart_port`` to :func:`add_dmp_chain` to hold the
     DMP while LOW and restart it from the measured configuration on release.
 
@@ -587,11 +571,7 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
         switcher_config: default :func:`default_iiwa_switcher_config` (required for the
             HOAP-3 arm).
         observer_gain: K, 1/s (scalar or one per joint).
-        observer: one of :data:`OBSERVERS`.
     """
-    if observer not in OBSERVERS:
-        raise ValueError(f"add_interaction_control: observer must be one of {OBSERVERS}, "
-                         f"got {observer!r}")
     if arm.stiffness_source is not None:
         raise ValueError("add_interaction_control: the arm has constant gains; add it with "
                          "constant_gains=False")
@@ -600,15 +580,10 @@ def add_interaction_control(builder: DiagramBuilder, *, arm: ArmHandles,
             raise ValueError(f"add_interaction_control: give a switcher_config for {arm.robot}")
         switcher_config = default_iiwa_switcher_config()
     plant, controller = arm.plant, arm.controller
-    if observer == "inverse_dynamics":  # the arm's model (a station's control plant), the simulated arm's ports
-        estimator = add_inverse_dynamics_torque_estimator(
-            builder, plant=plant, gain=observer_gain, state_port=arm.state_port,
-            acceleration_port=arm.generalized_acceleration_port, net_actuation_port=arm.net_actuation_port)
-    else:
-        estimator = builder.AddNamedSystem("observer", ExternalTorqueObserver(
-            plant, gain=observer_gain, time_step=arm.time_step))
-        builder.Connect(arm.state_port, estimator.GetInputPort("state"))
-        builder.Connect(controller.GetOutputPort("actuation"), estimator.GetInputPort("actuation"))
+    # The arm's model (a station's control plant), the simulated arm's ports.
+    estimator = add_inverse_dynamics_torque_estimator(
+        builder, plant=plant, gain=observer_gain, state_port=arm.state_port,
+        acceleration_port=arm.generalized_acceleration_port, net_actuation_port=arm.net_actuation_port)
     switcher = builder.AddNamedSystem(
         "switcher", StiffnessSwitcher(config=switcher_config, num_joints=arm.num_joints))
     builder.Connect(estimator.GetOutputPort("tau_external"), switcher.GetInputPort("tau_external"))
@@ -828,8 +803,7 @@ def build_closed_loop(builder: DiagramBuilder, *, config: ClosedLoopConfig, mpg:
     interaction = None
     if config.interaction_control:
         interaction = add_interaction_control(builder, arm=arm, switcher_config=config.switcher,
-                                              observer_gain=config.observer_gain,
-                                              observer=config.observer)
+                                              observer_gain=config.observer_gain)
     chain = add_dmp_chain(
         builder, arm=arm, mpg=mpg, query_port=query_port, query=query,
         initial_query=initial_query, sampled=config.sampled_query, period=config.query_period,
