@@ -513,13 +513,10 @@ def test_controller_ports_and_closed_form():
     plant.SetPositionsAndVelocities(plant_context, x)
     tau_g = plant.CalcGravityGeneralizedForces(plant_context)
     M = plant.CalcMassMatrix(plant_context)
-    Cv = plant.CalcBiasTerm(plant_context)
     q, v = x[:7], x[7:]
     base = -tau_g + kp * (q_d - q) + kd * (v_d - v)
-    for ff, bias, expected in [(False, False, base), (True, False, base + M @ a_d),
-                               (True, True, base + M @ a_d + Cv)]:
-        controller = VariableImpedanceController(
-            plant, feedforward_acceleration=ff, bias_compensation=bias)
+    for ff, expected in [(False, base), (True, base + M @ a_d)]:
+        controller = VariableImpedanceController(plant, feedforward_acceleration=ff)
         assert controller.num_input_ports() == (6 if ff else 5)
         context = controller.CreateDefaultContext()
         for name, value in [("state", x), ("q_desired", q_d), ("v_desired", v_d),

@@ -426,11 +426,11 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
 
     The generalized force is
 
-        τ = -τ_g(q) + Kp (q_d - q) + Kd (v_d - v) [+ M(q) a_d] [+ C(q, v) v]
+        τ = -τ_g(q) + Kp (q_d - q) + Kd (v_d - v) [+ M(q) a_d]
 
     with Kp = diag(``stiffness``), Kd = diag(``damping``) read from the inputs at every
     evaluation (Drake's convention M v̇ + C v = τ_g + B u, so -τ_g cancels gravity). The
-    bracketed terms are on when ``feedforward_acceleration`` / ``bias_compensation`` is set.
+    bracketed term is on when ``feedforward_acceleration`` is set.
     ``actuation_unclamped`` is u = Bᵀ τ (B the plant's actuation matrix, validated to be a
     permutation; B = I for the iiwa); ``actuation`` is u clamped elementwise to
     [-effort_limit, effort_limit] of each actuator (``JointActuator.effort_limit()``; infinite
@@ -444,10 +444,9 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
     Args:
         plant: a finalized ``MultibodyPlant`` (double), fully actuated, with q̇ = v.
         feedforward_acceleration: add M(q) a_d and declare the ``a_desired`` input.
-        bias_compensation: add C(q, v) v.
     """
 
-    def __init__(self, plant, *, feedforward_acceleration=False, bias_compensation=False):
+    def __init__(self, plant, *, feedforward_acceleration=False):
         super().__init__()
         self._B = actuation_permutation(plant, "VariableImpedanceController")
         self._B_is_identity = np.array_equal(self._B, np.eye(self._B.shape[0]))
@@ -456,7 +455,6 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
         self._plant = plant
         self._nq = nq
         self._feedforward = bool(feedforward_acceleration)
-        self._bias = bool(bias_compensation)
         self._limits = effort_limits(plant)
         self._neg_limits = -self._limits
 
@@ -498,17 +496,12 @@ class VariableImpedanceController(PortAccessors, LeafSystem):
         q, v = x[:nq], x[nq:]
         plant = self._plant
         plant_context = self._scratch.Eval(context)
-        if self._bias:
-            plant.SetPositionsAndVelocities(plant_context, x)
-        else:
-            plant.SetPositions(plant_context, q)  # gravity and M depend on q only
+        plant.SetPositions(plant_context, q)  # gravity and M depend on q only
         tau = (self._stiffness_port.Eval(context) * (self._q_desired_port.Eval(context) - q)
                + self._damping_port.Eval(context) * (self._v_desired_port.Eval(context) - v)
                - plant.CalcGravityGeneralizedForces(plant_context))
         if self._feedforward:
             tau += plant.CalcMassMatrix(plant_context) @ self._a_desired_port.Eval(context)
-        if self._bias:
-            tau += plant.CalcBiasTerm(plant_context)
         if not math.isfinite(float(tau.sum())):  # one check on the result, not one per port
             check_inputs_finite(self, context, self._vector_inputs, what="actuation")
         return tau if self._B_is_identity else self._B.T @ tau
