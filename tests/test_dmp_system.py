@@ -298,7 +298,7 @@ def test_set_initial_state(params):
 def test_set_initial_state_without_filter(params):
     dmp = DmpSystem(n_basis=N_BASIS, dof=DOF)
     context = dmp.CreateDefaultContext()
-    dmp.set_initial_state(context, y0=[0.3, 0.1])
+    dmp.SetInitialState(context, y0=[0.3, 0.1])
     np.testing.assert_array_equal(context.get_continuous_state_vector().CopyToVector(),
                                   [0, 0, 0.3, 0.1, 1])
 

@@ -374,10 +374,6 @@ class DmpSystem(LeafSystem):
                 pending[_PENDING_GOAL] = 0.0
             context.SetDiscreteState(int(self._pending_index), pending)
 
-    def set_initial_state(self, context, **kwargs) -> None:
-        """Alias of :meth:`SetInitialState`."""
-        self.SetInitialState(context, **kwargs)
-
     def _as_dof(self, value, name):
         value = np.asarray(value, dtype=float).reshape(-1)
         if value.shape != (self._dof,) or not np.all(np.isfinite(value)):
