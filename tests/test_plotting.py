@@ -5,18 +5,15 @@ import numpy as np
 import pytest
 
 from drake_dmp import plotting
-from drake_dmp.experiments import _plotting
 
 
-def test_figure_is_not_registered_with_pyplot_and_the_old_module_re_exports():
+def test_figure_is_not_registered_with_pyplot():
     import matplotlib.pyplot as plt
 
     before = plt.get_fignums()
     fig = plotting.figure(figsize=(3, 2))
     assert type(fig).__name__ == "Figure" and tuple(fig.get_size_inches()) == (3.0, 2.0)
     assert plt.get_fignums() == before
-    for name in _plotting.__all__:
-        assert getattr(_plotting, name) is getattr(plotting, name)
 
 
 def test_box_edges_are_the_twelve_unit_length_edges():

@@ -13,9 +13,9 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.dmp import rollout
-from drake_dmp.experiments._plotting import box_edges
 from drake_dmp.experiments.sim_drake_run import metrics
 from drake_dmp.experiments.sim_drake_run.config import SimDrakeRunConfig
+from drake_dmp.plotting import box_edges
 from drake_dmp.robots import HOAP3_RIGHT_HAND_FRAME
 from drake_dmp.systems.builders import add_meshcat_replay, advance_until, build_closed_loop, make_simulator, set_arm_state
 
