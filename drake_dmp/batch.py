@@ -33,10 +33,8 @@ drake, numpy, scipy and threadpoolctl; ``dask[distributed]`` adds about fifteen 
 not need, so it is the optional extra ``[cluster]``; (2) the pool opens no socket (a
 ``LocalCluster`` listens on TCP ports of 127.0.0.1, which some sandboxes and login nodes
 forbid) and needs no scheduler process or event loop; (3) on one machine it is not slower:
-``bench/bench_batch.py`` measured 0.25 ms of overhead per job for the pool against 5-6 ms for
-a ``LocalCluster`` (``bench/README.md``), and 2-4 s of start-up per batch against 2.4-2.9 s to
-start the cluster plus 0.4-0.9 s per batch: the same within noise for real jobs (a 0.25 s
-closed loop, a 14 s Sec. 3.3 run). What Dask adds is reach beyond one machine, and there a
+its overhead per job is smaller than a ``LocalCluster``'s and its start-up per batch about the
+same, both negligible for real jobs (``bench/bench_batch.py``, ``bench/README.md``). What Dask adds is reach beyond one machine, and there a
 campaign passes ``client=``. Both engines run the same ``_run_job``, and a test checks that
 their results are equal, job for job.
 

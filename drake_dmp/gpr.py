@@ -39,8 +39,8 @@ Numerics.  Bounds: l_i in [1e-2, 1e2] x range(X[:, i]), sigma_f in [1e-2, 1e2], 
 L-BFGS-B is followed by a few safeguarded Newton steps (Hessian from the analytic gradient) so the
 optimum is reproducible to ~1e-12 rather than the ~1e-6 L-BFGS-B stops at.  A failed Cholesky gets
 diagonal jitter 1e-10 sigma_f^2, growing 10x (GprWarning).  The single-query path is one (n, m)
-difference, one exp of an (n,) vector and one (p, n) gemv (about 9 us at n = 144, m = 3, p = 204);
-the latent variance adds one (n, n) gemv.
+difference, one exp of an (n,) vector and one (p, n) gemv (its time: ``bench/README.md``); the
+latent variance adds one (n, n) gemv.
 """
 
 from __future__ import annotations
@@ -365,7 +365,7 @@ class GPR:
         self._neg_half = np.full(self._m, -0.5)
         self._z_scaled = np.ascontiguousarray(self._z * self._y_std)
         # single-query path: the unit kernel row u = exp(-r/2) times these (sigma_f^2 folded in);
-        # (p, n) C-contiguous makes the gemv ~25% faster than k @ z_scaled
+        # (p, n) C-contiguous makes the gemv faster than k @ z_scaled (bench/README.md)
         self._zt_sf2 = np.ascontiguousarray(self._z_scaled.T * self._sf2)
         self._var_scale = np.where(self._const, 0.0, self._y_std * self._y_std)
         self._L_inv = scipy.linalg.solve_triangular(self._L, np.eye(self._n), lower=True, check_finite=False)

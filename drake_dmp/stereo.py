@@ -11,7 +11,7 @@ Frames and conventions (monogram notation):
 * ``K``: a camera frame, Drake's convention: origin at the optical centre, +z along the optical
   axis, +x to the right of the image, +y down the image. ``X_CK`` is a (4, 4) homogeneous
   matrix (the pose of K in C).
-* Pixels: ``(u, v)`` = (column, row), continuous, Drake's convention (measured with its VTK
+* Pixels: ``(u, v)`` = (column, row), continuous, Drake's convention (that of its VTK
   renderer): the pixel with integer indices (column i, row j) covers [i, i + 1) x [j, j + 1), so
   its centre is at (i + 0.5, j + 0.5) and a blob's centroid is the mean of its pixel indices plus
   0.5. Drake's ``CameraInfo(width, height, fov_y)`` puts the principal point at

@@ -34,8 +34,8 @@ from drake_dmp import resources
 
 DEFAULT_ARM = resources.models_dir() / "arm3" / "arm3.urdf"
 DEFAULT_DATABASE = resources.data_path("arm3_demos.npz")
-#: The example arm's demonstrations: from START to tool targets on a 3 x 3 x 3 grid (12 on a
-#: 3 x 2 x 2 grid of a larger box left the tool 64 mm off: too few for the arm's nonlinearity).
+#: The example arm's demonstrations: from START to tool targets on a 3 x 3 x 3 grid (fewer are too few for the
+#: arm's nonlinearity: docs/OWN_ROBOT.md).
 START = np.array([0.0, 0.3, 0.6])
 TARGETS_LO, TARGETS_HI = np.array([0.28, -0.15, 0.32]), np.array([0.42, 0.15, 0.48])
 TARGETS_SHAPE = (3, 3, 3)

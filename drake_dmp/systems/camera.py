@@ -22,7 +22,7 @@ frame ``key`` (the ``noise_key`` input, wired to the triangulator's ``frame_inde
 output) uses the crop of it at an offset in [0, 64)^2 drawn from ``default_rng((noise_seed,
 camera_id, key))``. A pure function of the context (the same frame always gets the same noise),
 4096 different fields, and a crop costs a slice instead of 230,400 normal draws per image
-(2.7 ms at 320 x 240, more than detection itself).
+(more than detection itself).
 """
 
 import collections
@@ -267,8 +267,8 @@ class StereoTriangulatorConfig:
     object (a hand in front of it) moves its centroid before it disappears. 0: no check."""
     min_fill: float = 0.0
     """The fraction of the expected area a blob must fill (with object_radius > 0). Unoccluded
-    rendered blobs fill 0.89-0.95 of it (VTK's tessellated sphere is a little smaller than the
-    sphere; measured over the workspace in tests/test_camera.py): 0.8 passes them all."""
+    rendered blobs fill a little less than all of it (VTK's tessellated sphere is a little
+    smaller than the sphere): 0.8 passes them all over the workspace (tests/test_camera.py)."""
 
     def validate(self) -> None:
         for name in ("period", "max_ray_gap", "min_depth", "max_depth"):
@@ -519,8 +519,8 @@ def _spec_key(spec) -> str:
 class RenderWorker:
     """A child Python process that renders the stereo pair and detects the blobs for
     :class:`StereoCapture` systems, on another core than the simulation (Drake's
-    ``RgbdSensorAsync`` does this on a thread, which Drake's VTK engine does not support: measured
-    here, every render from a worker thread fails with ``eglMakeCurrent`` error 12290).
+    ``RgbdSensorAsync`` does this on a thread, which Drake's VTK engine does not support: every
+    render from a worker thread fails with ``eglMakeCurrent`` error 12290).
 
     The worker builds, per scene spec (:class:`~drake_dmp.systems.builders.stereo.RenderWorkerSpec`),
     the same plant, head (RgbdSensors on the VTK renderer, BlobDetectors) and coloured objects as

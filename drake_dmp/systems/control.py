@@ -87,9 +87,8 @@ class InverseDynamicsTorqueEstimator(PortAccessors, Diagram):
         τ̂ = M(q) a_n + C(q, v) v - τ_g(q) + D v - B u_n,    (q, v) = x_{n+1},
 
     (Drake's ``InverseDynamics`` at the measured state with the desired acceleration a_n) is
-    τ_ext up to the change of the model terms over one step, O(h): on the iiwa tracking
-    q_n + 0.3 sin(2 t) rad, |r| stays below 0.025 N m without a push (see the tests). (The
-    terms at x_n would need the state of the previous step, e.g. a one-step
+    τ_ext up to the change of the model terms over one step, O(h) (tests/test_control.py bounds
+    it on the iiwa tracking a sinusoid). (The terms at x_n would need the state of the previous step, e.g. a one-step
     ``DiscreteTimeDelay`` of the state, whose value before the first step is not the plant's
     initial state.) A continuous first-order filter ``LinearSystem`` ṙ = K (τ̂ - r) smooths
     it: each component of r follows τ_ext with time constant 1/K_i. The simulator integrates r after the discrete updates of each step,
@@ -190,7 +189,7 @@ class StiffnessSwitcherConfig:
 
     The gains have no default (a robot's own: the iiwa's are
 :func:`drake_dmp.systems.gains.default_iiwa_switcher_config`); the switching rule's defaults (8 / 4
-N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point measured on the iiwa.
+N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point for the iiwa.
 
     Attributes:
         stiffness_high: joint stiffness while reaching (HIGH mode), N m/rad, one per joint.
@@ -210,10 +209,8 @@ N m, 0.2 s dwell, 1 ms period, 0.05 s blend) are a starting point measured on th
         period: update period of the switcher, s.
         blend_time: time to move the output gains linearly from one mode's gains to the
             other's after a switch, s; 0 switches in one step. The blend avoids a torque jump
-            when the stiffness rises while the arm is away from its desired position: on the
-            iiwa released 0.13 rad away from q_d, the largest change of the commanded torque
-            in one 1 ms step was 93 N m with 0 and 1.8 N m with 0.05 s. The mode output
-            switches at once either way.
+            when the stiffness rises while the arm is away from its desired position
+            (docs/LIBRARY.md). The mode output switches at once either way.
         torque_weights: per-joint weights w of the norm; empty means all ones.
     """
 

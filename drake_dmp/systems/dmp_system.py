@@ -122,9 +122,7 @@ class DmpSystem(LeafSystem):
     discrete initialization of such a source but before the first step, i.e. before this
     system's start from the source's first sample. There ``ydd_desired`` is computed from the
     start the first step applies (z = 0, y = y0, x = 1, g_f = g of the current ``dmp_params``,
-    for the parts still pending): it is the commanded acceleration at t = 0. (It used to be
-    computed from the default state: -331 instead of -2.17 for a sampled 2-DOF plan with a
-    goal filter, -1.82 one millisecond later.) The state outputs (``y_desired``, ``state``,
+    for the parts still pending): it is the commanded acceleration at t = 0. The state outputs (``y_desired``, ``state``,
     ``phase``, ``filtered_goal``) cannot read the input without becoming direct feedthrough,
     so that one sample shows the default state; pass ``initial_params`` (e.g.
     ``mpg.query(q0)``) to make the default the start, and every output is then the start at

@@ -1,8 +1,6 @@
 """The joint impedance law of :class:`~drake_dmp.systems.control.VariableImpedanceController` from
-Drake's C++ systems only, so no Python runs for it in the simulation loop: :class:`CppImpedanceController`.
-
-Measured in the grasp station (bench/bench_station.py, 2-core machine at load 2.2): 299 against 336 us
-per 1 ms step with the Python controller.
+Drake's C++ systems only, so no Python runs for it in the simulation loop: :class:`CppImpedanceController`
+(the grasp station's; its cost against the Python controller is in ``bench/README.md``).
 """
 
 import numpy as np

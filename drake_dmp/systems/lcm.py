@@ -6,8 +6,8 @@
   reject a malformed message (a joint count other than the arm's, a non-finite entry in a field
   the controller uses) with an :class:`LcmMessageError` naming the channel, the field, the
   counts and the time. Drake's ``IiwaStatusReceiver`` does not throw on a wrong joint count: it
-  aborts the process (``DRAKE_DEMAND(status.num_joints == num_joints_)``, measured with
-  pydrake 1.51.1), so the check must come first.
+  aborts the process (``DRAKE_DEMAND(status.num_joints == num_joints_)``, in pydrake 1.51.1),
+  so the check must come first.
 * :class:`StatusWatchdog` -- notices when no new status message has arrived for more than N
   status periods, holds the last measured position and says so (an output flag, a count, a
   logged warning); recovers when the messages return.

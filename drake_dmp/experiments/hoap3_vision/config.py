@@ -60,14 +60,14 @@ class FaultConfig:
 
 def _default_head() -> StereoHeadConfig:
     """The head of the camera behaviour: 160 x 120 images (at 320 x 240 the two renders alone
-    cost about 27 ms of CPU per frame here, more than the 33 ms of a 30 Hz frame with the rest of
-    the loop: ``bench/bench_closed_loop.py``), the principal-point error halved with the pixel
-    size (0.75 pixel: the same angle as the default 1.5 pixels at 320 x 240) and image noise of
-    5 (of 255) per channel. The triangulator's fill check (a blob with fewer than ``min_fill``
-    of the pixels of the object's expected image is "occluded": the hand covering the object at
-    the end of a reach moves the centroid of what is left) with 0.6: unoccluded blobs fill
-    0.70-0.97 of the expected image at this size with the image noise (measured at the 140
-    demonstrations' end points; coarser pixels than at 320 x 240, where they fill 0.89-0.95).
+    leave too little of a 30 Hz frame for the rest of the loop: ``bench/bench_closed_loop.py``),
+    the principal-point error halved with the pixel size (0.75 pixel: the same angle as the
+    default 1.5 pixels at 320 x 240) and image noise of 5 (of 255) per channel. The
+    triangulator's fill check (a blob with fewer than ``min_fill`` of the pixels of the object's
+    expected image is "occluded": the hand covering the object at the end of a reach moves the
+    centroid of what is left) with 0.6: at this size, with the image noise, unoccluded blobs
+    fill less of the expected image than at 320 x 240 (coarser pixels), and 0.6 passes them
+    (docs/ARCHITECTURE.md, the stereo head).
     The closed loops render in a worker process on the second core with one frame of latency
     (``render_latency`` = 1/30 s: a frame sees the world as it was when the previous frame was
     taken); the rendered maps and the demonstrations' queries render in the diagram (latency 0)."""

@@ -21,7 +21,7 @@ _PRIVATE = ("query_ns", "query_mpg_ns", "query_cpu_ns")  # per run; pooled in qu
 PUSHED_INTO = "pushed_into"
 CAMPAIGN_CAUSES = (*GRASP_CAUSES, PUSHED_INTO)
 #: A failure within this long (s) of the switch to LOW is set up by the motion before it, not by the push: the arm
-#: reaches at up to ~1 m/s (measured: goal_only hitting the object 30 ms after the switch, 4 cm away at 0.76 m/s).
+#: reaches at up to ~1 m/s (docs/RESULTS.md).
 PUSHED_INTO_AFTER_S = 0.1
 
 

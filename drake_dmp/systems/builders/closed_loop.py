@@ -334,9 +334,9 @@ def start_plant_at(arm: ArmHandles, *, q) -> None:
     """Makes ``q`` the arm's default positions (velocities zero), so that a context made after
     this starts the plant where the DMP starts. :func:`add_dmp_chain` calls it with the
     generalized start y0 whenever that is known when building (a constant ``query`` or an
-    ``initial_query``): forgetting :func:`set_arm_state` then no longer leaves the plant at
-    q = 0 while the DMP starts at y0 (on the iiwa that saturated the actuation at 320 N m in
-    the first 10 ms). Positions outside the joint limits are a ValueError naming the joint."""
+    ``initial_query``): forgetting :func:`set_arm_state` then does not leave the plant at
+    q = 0 while the DMP starts at y0 (which saturates the actuation in the first steps).
+    Positions outside the joint limits are a ValueError naming the joint."""
     plant = arm.plant
     q = np.asarray(q, dtype=float).reshape(-1)
     if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
@@ -632,9 +632,8 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles | None = Non
     ``actuation_unclamped`` is not logged: it would compute the control law twice per step);
     ``stiffness`` (constant source or switcher). With a chain:
     ``query``, ``dmp_params``, ``variance`` (normalized GPR variance), ``q_desired``,
-    ``v_desired``. With interaction control: ``tau_external``, ``mode``. Each logger costs
-    about 2.5 µs per publish (a 1 ms loop steps in about 200 µs); log other ports with
-    ``LogVectorOutput`` directly.
+    ``v_desired``. With interaction control: ``tau_external``, ``mode``. Each logger costs a
+    publish every period; log other ports with ``LogVectorOutput`` directly.
 
     Args:
         publish_period: s; None = the plant's time step (every step for a continuous plant);

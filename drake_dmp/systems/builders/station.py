@@ -25,24 +25,21 @@ Wiring (names of the systems in quotes)::
     plant (arm).net_actuation + "torque_noise_gain"("torque_noise_source") -> "measured_torque" -> observer
     plant.contact_results, plant (object instance).state -> "outcome_monitor".outcome, .contact_forces
 
-Contact: discrete SAP at 1 ms with POINT contact. Point contact is what the grasp needs and is
-measured to work (DRAKE_FACTS, and tests/test_station.py: the pads squeeze 20 N each, the object
-slips 0.03 mm relative to the grasp frame in a 10 cm lift). Compliant hydroelastic contact would
+Contact: discrete SAP at 1 ms with POINT contact. Point contact is what the grasp needs and
+holds the object in a lift (tests/test_station.py). Compliant hydroelastic contact would
 resolve the pads' and the table's flat faces better, but needs hydroelastic properties (modulus,
-mesh resolution) on every geometry that may touch and was not tried here; with the models as they
-are, ``contact_model="hydroelastic_with_fallback"`` falls back to point contact for every pair
-(same cost, bench/bench_station.py; the monitor reads contact surfaces too). Point contact gives
-one point for a flat face on a box, which lets a standing cylinder rock (measured: a 0.3 kg
-cylinder kept rotating at 0.06 rad/s on the table); the object therefore stands on four 1 mm
-spheres on its bottom rim (``ObjectConfig.rim_spheres``; it rests 0.05 mm low, at rest; eight
-cost 24 us more per step and rest the same). SAP's near-rigid regularization makes the pad
-contact softer than its 1e5 N/m: each pad sinks about 0.6 mm into the object at 20 N (1.8 mm
-without the finger joints' damping, which adds to the fingers' effective inertia in SAP).
+mesh resolution) on every geometry that may touch; with the models as they are,
+``contact_model="hydroelastic_with_fallback"`` falls back to point contact for every pair
+(the same cost; the monitor reads contact surfaces too). Point contact gives one point for a
+flat face on a box, which lets a standing cylinder rock; the object therefore stands on four
+1 mm spheres on its bottom rim (``ObjectConfig.rim_spheres``). SAP's near-rigid regularization
+makes the pad contact softer than its 1e5 N/m, more so without the finger joints' damping (which
+adds to the fingers' effective inertia in SAP). docs/ARCHITECTURE.md and bench/README.md have
+the measurements.
 
-Cost (bench/bench_station.py, explicit Euler at 1 ms, load 2.2): SAP has a fixed overhead of about
-100 us per step as soon as any contact or constraint is active (the standing object always touches
-the table; the finger coupler is a constraint): the simulation plant alone takes 204 us per step,
-the whole station 299 us (3.3x real time per CPU second), 150 us with nothing in contact.
+Cost: SAP has a fixed overhead per step as soon as any contact or constraint is active (the
+standing object always touches the table; the finger coupler is a constraint): most of the
+station's step is the simulation plant's (``bench/bench_station.py``).
 
 Collisions among the robot's own bodies (arm and gripper) are all filtered, as ``iiwa14.urdf`` does
 for the arm: with Drake's default (only bodies joined by a joint) link 6's sphere overlaps the palm by
@@ -206,8 +203,8 @@ class GraspStationConfig:
         point_stiffness: N/m, the point-contact stiffness of the object and the table (the pads'
             is 1e5 in ``gripper.urdf``; two surfaces combine in series); the arm links use
             Drake's default from the penetration allowance.
-        impedance_controller: one of :data:`IMPEDANCE_CONTROLLERS` (the C++ one saves about 37 us
-            per step: 299 against 336 us, bench/bench_station.py).
+        impedance_controller: one of :data:`IMPEDANCE_CONTROLLERS` (the C++ one runs no Python
+            in the loop).
     """
 
     time_step: float = 0.001

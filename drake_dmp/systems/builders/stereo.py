@@ -185,10 +185,9 @@ def make_head_renderer():
 
     The light matters for the centroid: with Drake's default light (directional, along the
     camera's optical axis) the side of an off-axis sphere facing the image centre is unlit and
-    black, so the blob loses a crescent and its centroid moves outward by up to 2 pixels at the
-    image edges (measured). A point light at the optical centre lights exactly the visible
-    hemisphere, symmetrically about the viewing ray: the centroid is then the centre of the
-    sphere's image to 0.15 pixel (tests/test_camera.py)."""
+    black, so the blob loses a crescent and its centroid moves outward at the image edges. A
+    point light at the optical centre lights exactly the visible hemisphere, symmetrically about
+    the viewing ray: the centroid is then the centre of the sphere's image (tests/test_camera.py)."""
     params = RenderEngineVtkParams(lights=[LightParameter(type="point", frame="camera", position=[0.0, 0.0, 0.0],
                                                           intensity=1.0)])
     return MakeRenderEngineVtk(params)
