@@ -14,11 +14,12 @@ station's LCM interface or a robot::
     connect_by_name(builder, controller, station)
 
 Inputs: ``<arm>.position_measured``, ``<arm>.velocity_estimated``, ``<arm>.torque_external``.
+With a status hold also ``<arm>.time_measured`` and ``<arm>.status_received``.
 Outputs: ``<arm>.position`` (the joint reference), ``<arm>.feedforward_torque`` (the impedance
 law's torque without the gravity compensation that the arm's driver adds), ``<gripper>.position``
-(with a grasp) and, to log, ``mode``, ``stiffness``, ``damping``, ``primitive``, ``active``,
-``query_used``, ``dmp_params``, ``variance``, ``q_desired``, ``v_desired``, ``phase``, ``p_WE``,
-``v_WE`` and (with a grasp) ``stage``.
+(with a grasp) and, to log, ``mode``, ``stiffness``, ``damping`` (the law's gains), ``primitive``,
+``active``, ``query_used``, ``dmp_params``, ``variance``, ``q_desired``, ``v_desired`` (the DMP's),
+``phase``, ``p_WE``, ``v_WE``, (with a grasp) ``stage`` and (with a status hold) ``hold``, ``stale``.
 """
 
 import dataclasses
@@ -26,7 +27,7 @@ import typing
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, PortSwitch, SharedPointerSystem
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer, PortSwitch, SharedPointerSystem
 
 from drake_dmp import robots
 from drake_dmp._validate import check_vector
@@ -39,10 +40,22 @@ from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.gpr_query import SampledGprQuerySystem
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig, GraspSequencer
 from drake_dmp.systems.impedance import CppImpedanceController
+from drake_dmp.systems.lcm import HoldReference, StatusWatchdog
 from drake_dmp.systems.points import EndEffectorPoint
 from drake_dmp.systems.supervision import PrimitiveSelector
 
-__all__ = ["DmpControllerConfig", "make_dmp_controller", "connect_by_name"]
+__all__ = ["StatusHoldConfig", "DmpControllerConfig", "make_dmp_controller", "connect_by_name"]
+
+
+@dataclasses.dataclass
+class StatusHoldConfig:
+    """The controller's safe state when the arm's status stops (over LCM): hold the last measured
+    position, stiff, after more than ``timeout_periods`` status ``period`` s without a new status, until
+    ``recovery_periods`` periods in a row bring one (:class:`~drake_dmp.systems.lcm.StatusWatchdog`)."""
+
+    period: float = 0.005
+    timeout_periods: int = 3
+    recovery_periods: int = 20
 
 
 @dataclasses.dataclass
@@ -62,6 +75,9 @@ class DmpControllerConfig:
             the arm's configuration there (the DMP's y0).
         switcher: the stiffness switcher's gains and rule.
         grasp: close, lift and hold at the end of the reach (None: the DMP drives the law).
+        status_hold: with a :class:`StatusHoldConfig`, the inputs ``<arm>.time_measured`` and
+            ``<arm>.status_received`` (the LCM interface's) drive a watchdog that holds the arm when
+            the status stops (the DMP restarts from where the arm is when it returns); output ``hold``.
     """
 
     arm: str = "iiwa"
@@ -76,6 +92,7 @@ class DmpControllerConfig:
     q_start: typing.List[float] = dataclasses.field(default_factory=list)
     switcher: StiffnessSwitcherConfig = dataclasses.field(default_factory=default_iiwa_switcher_config)
     grasp: typing.Optional[GraspSequenceConfig] = None
+    status_hold: typing.Optional[StatusHoldConfig] = None
 
 
 def make_dmp_controller(config: DmpControllerConfig, *, mpgs, control_plant, query_bounds=None) -> Diagram:
@@ -133,24 +150,47 @@ def make_dmp_controller(config: DmpControllerConfig, *, mpgs, control_plant, que
     builder.Connect(enable, gpr.GetInputPort("enable"))
     builder.Connect(selector.GetOutputPort("primitive"), gpr.GetInputPort("primitive"))
     builder.Connect(gpr.GetOutputPort("dmp_params"), dmp.GetInputPort("dmp_params"))
+    watchdog = None
+    if config.status_hold is not None:
+        h = config.status_hold
+        watchdog = builder.AddNamedSystem("status_watchdog", StatusWatchdog(
+            num_joints=n, period=h.period, timeout_periods=h.timeout_periods, recovery_periods=h.recovery_periods,
+            channel=f"{arm} status"))
+        builder.ExportInput(watchdog.GetInputPort("time_measured"), f"{arm}.time_measured")
+        builder.ExportInput(watchdog.GetInputPort("received"), f"{arm}.status_received")
+        builder.ConnectInput(f"{arm}.position_measured", watchdog.GetInputPort("position_measured"))
     if kind.restart_on_release:
-        builder.Connect(mode, dmp.GetInputPort("restart"))
+        restart = mode
+        if watchdog is not None:  # restart (from the measured q) after a hold as after a push
+            adder = builder.AddNamedSystem("restart", Adder(2, 1))
+            builder.Connect(mode, adder.get_input_port(0))
+            builder.Connect(watchdog.GetOutputPort("hold"), adder.get_input_port(1))
+            restart = adder.get_output_port()
+        builder.Connect(restart, dmp.GetInputPort("restart"))
         builder.ConnectInput(f"{arm}.position_measured", dmp.GetInputPort("y_start"))
 
     law = builder.AddNamedSystem("controller", CppImpedanceController(control_plant, gravity_by_driver=True))
     builder.Connect(state.get_output_port(0), law.GetInputPort("state"))
-    builder.Connect(switcher.GetOutputPort("stiffness"), law.GetInputPort("stiffness"))
-    builder.Connect(switcher.GetOutputPort("damping"), law.GetInputPort("damping"))
     references = {"q_desired": dmp.GetOutputPort("y_desired"), "v_desired": dmp.GetOutputPort("yd_desired")}
     if config.grasp is not None:
         references = _add_grasp_sequence(builder, config=config, control_plant=control_plant, q_start=q_start,
                                          dmp=dmp, point=point, mode=mode, references=references)
+    references.update(stiffness=switcher.GetOutputPort("stiffness"), damping=switcher.GetOutputPort("damping"))
+    if watchdog is not None:
+        hold = builder.AddNamedSystem("hold_reference", HoldReference(
+            stiffness_hold=config.switcher.stiffness_high, damping_hold=config.switcher.damping_high))
+        for name, port in references.items():
+            builder.Connect(port, hold.GetInputPort(name))
+        for name in ("hold", "stale", "q_hold"):
+            builder.Connect(watchdog.GetOutputPort(name), hold.GetInputPort(name))
+        references = {name: hold.GetOutputPort(name) for name in references}
+        builder.ExportOutput(watchdog.GetOutputPort("hold"), "hold")
+        builder.ExportOutput(watchdog.GetOutputPort("stale"), "stale")
     for name, port in references.items():
         builder.Connect(port, law.GetInputPort(name))
     builder.ExportOutput(references["q_desired"], f"{arm}.position")
     builder.ExportOutput(law.GetOutputPort("actuation"), f"{arm}.feedforward_torque")
-    for name, port in (("mode", mode), ("stiffness", switcher.GetOutputPort("stiffness")),
-                       ("damping", switcher.GetOutputPort("damping")),
+    for name, port in (("mode", mode), ("stiffness", references["stiffness"]), ("damping", references["damping"]),
                        ("primitive", selector.GetOutputPort("primitive")), ("active", gpr.GetOutputPort("active")),
                        ("query_used", gpr.GetOutputPort("query_used")), ("dmp_params", gpr.GetOutputPort("dmp_params")),
                        ("variance", gpr.GetOutputPort("variance")), ("q_desired", dmp.GetOutputPort("y_desired")),

@@ -57,7 +57,8 @@ from drake_dmp.systems.grasping import GraspOutcomeMonitor
 
 __all__ = ["SCENARIO_NAMES", "ArmSimulation", "GripperSimulation", "GraspTarget", "Scenario", "load_scenario",
            "make_station", "make_arm_control_plant", "GraspObject", "grasp_object", "gripper_open_width",
-           "grasp_station_config", "set_arm_positions",
+           "grasp_station_config", "make_hardware_interface", "make_hardware_sim",
+           "prime_hardware_sim", "set_arm_positions",
            "seed_station_noise"]
 
 #: The scenarios shipped in the package (``drake_dmp/scenes/<name>.yaml``).
@@ -152,13 +153,15 @@ def _check(scenario: Scenario) -> None:
         raise ValueError(f"make_station: arm.torque_noise.std must be >= 0, got {noise!r}")
 
 
-def make_arm_control_plant(scenario: Scenario):
+def make_arm_control_plant(scenario: Scenario, *, time_step: float | None = None):
     """The arm's inexact model of ``scenario`` (``arm.control_model``): the 7-joint iiwa with its
     gripper lumped, finalized, in no diagram. The station's driver and observer use one; a controller
-    gets its own (the same model, another instance)."""
+    gets its own (the same model, another instance), whose ``time_step`` (default the plant's) is its
+    loop's period (the status period over LCM)."""
     error = scenario.arm.control_model
     return robots.make_iiwa_control_plant(
-        time_step=scenario.plant_config.time_step, link_mass_factors=error.link_mass_factors(),
+        time_step=scenario.plant_config.time_step if time_step is None else float(time_step),
+        link_mass_factors=error.link_mass_factors(),
         gripper_mass_factor=1.0 if error.gripper_mass_known else 0.0)
 
 
@@ -183,10 +186,16 @@ def _add_plant(builder, scenario: Scenario):
     return plant, scene_graph
 
 
-def make_station(scenario: Scenario, *, meshcat=None) -> Diagram:
-    """The simulated station of ``scenario``: its plant and SceneGraph (the subsystems ``plant`` and
-    ``scene_graph``), the drivers and sensors, as a Diagram with the ports of the module docstring.
-    ``meshcat``: visualize with the scenario's ``visualization`` config."""
+def make_station(scenario: Scenario, *, hardware: bool = False, lcm=None, lcm_config=None,
+                 lcm_interface: bool = True, meshcat=None) -> Diagram:
+    """The station of ``scenario`` as a Diagram with the ports of the module docstring.
+
+    ``hardware`` False: the simulated station, its plant and SceneGraph (the subsystems ``plant`` and
+    ``scene_graph``), the drivers and sensors; ``meshcat``: visualize with the scenario's
+    ``visualization`` config. ``hardware`` True: the same robot ports over LCM (:func:`make_hardware_interface`
+    with ``lcm``, ``lcm_config`` and ``lcm_interface``), for a robot or :func:`make_hardware_sim`."""
+    if hardware:
+        return make_hardware_interface(scenario, lcm=lcm, lcm_config=lcm_config, lcm_interface=lcm_interface)
     _check(scenario)
     builder = DiagramBuilder()
     plant, scene_graph = _add_plant(builder, scenario)
@@ -354,10 +363,173 @@ def grasp_station_config(scenario: Scenario):
     return config
 
 
+def _lcm_parts(scenario: Scenario, lcm, lcm_config, where: str):
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+
+    _check(scenario)
+    if lcm is None:
+        raise ValueError(f"{where}: give lcm (a DrakeLcm, e.g. DrakeLcm('memq://') or the robot's URL)")
+    config = (lcm_config or IiwaLcmConfig()).check(where)
+    arms = [name for name, d in scenario.model_drivers.items() if isinstance(d, IiwaDriver)]
+    if len(arms) != 1:
+        raise ValueError(f"{where}: the scenario needs exactly one IiwaDriver, has {arms}")
+    return config, arms[0]
+
+
+def make_hardware_interface(scenario: Scenario, *, lcm, lcm_config=None, lcm_interface: bool = True) -> Diagram:
+    """The station of ``scenario`` as the robot's LCM interface: the ports of the simulated station's
+    robot, received from ``lcmt_iiwa_status`` / ``lcmt_schunk_wsg_status`` and sent as ``lcmt_iiwa_command``
+    (position and torque, every status period, ``command_offset`` after the status tick) /
+    ``lcmt_schunk_wsg_command`` (:class:`~drake_dmp.systems.builders.lcm.IiwaLcmConfig`: channels, periods).
+
+    Outputs: ``iiwa.position_commanded``, ``iiwa.position_measured``, ``iiwa.velocity_estimated``,
+    ``iiwa.state_estimated``, ``iiwa.torque_commanded``, ``iiwa.torque_measured``, ``iiwa.torque_external`` (the
+    robot's own estimate), ``iiwa.time_measured`` (s, the message's), ``iiwa.status_received`` (1 once a valid
+    status came), ``wsg.state_measured``, ``wsg.force_measured``. Inputs: ``iiwa.position``,
+    ``iiwa.feedforward_torque``, ``wsg.position``, ``wsg.force_limit`` (optional). A malformed status is an
+    :class:`~drake_dmp.systems.lcm.LcmMessageError` naming the field (Drake's receiver would abort the process).
+    ``lcm_interface``: include the ``LcmInterfaceSystem`` that handles the subscriptions (False when another
+    diagram on the same LCM in this process has it: one per LCM)."""
+    from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
+    from pydrake.manipulation import (IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver, SchunkWsgCommandSender,
+                                      SchunkWsgStatusReceiver)
+    from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+    from pydrake.systems.primitives import Multiplexer
+
+    from drake_dmp.systems.lcm import IiwaStatusCheck
+
+    config, arm = _lcm_parts(scenario, lcm, lcm_config, "make_hardware_interface")
+    n = robots.IIWA_NUM_JOINTS
+    builder = DiagramBuilder()
+    if lcm_interface:
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    subscriber = builder.AddNamedSystem(f"{arm}.status_subscriber", LcmSubscriberSystem.Make(
+        config.status_channel, lcmt_iiwa_status, lcm, use_cpp_serializer=True,
+        wait_for_message_on_initialization_timeout=config.wait_for_status))
+    check = builder.AddNamedSystem(f"{arm}.status_check", IiwaStatusCheck(num_joints=n, channel=config.status_channel))
+    receiver = builder.AddNamedSystem(f"{arm}.status_receiver", IiwaStatusReceiver(n))
+    builder.Connect(subscriber.get_output_port(), check.get_input_port(0))
+    builder.Connect(check.GetOutputPort("lcmt_iiwa_status"), receiver.get_input_port(0))
+    for port in ("position_commanded", "position_measured", "velocity_estimated", "torque_commanded",
+                 "torque_measured", "torque_external", "time_measured"):
+        builder.ExportOutput(receiver.GetOutputPort(port), f"{arm}.{port}")
+    state = builder.AddNamedSystem(f"{arm}.state_estimated", Multiplexer([n, n]))
+    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
+    builder.Connect(receiver.GetOutputPort("velocity_estimated"), state.get_input_port(1))
+    builder.ExportOutput(state.get_output_port(0), f"{arm}.state_estimated")
+    builder.ExportOutput(check.GetOutputPort("received"), f"{arm}.status_received")
+    sender = builder.AddNamedSystem(f"{arm}.command_sender", IiwaCommandSender(n, IiwaControlMode.kPositionAndTorque))
+    builder.ExportInput(sender.GetInputPort("position"), f"{arm}.position")
+    builder.ExportInput(sender.GetInputPort("torque"), f"{arm}.feedforward_torque")
+    publisher = builder.AddNamedSystem(f"{arm}.command_publisher", LcmPublisherSystem.Make(
+        config.command_channel, lcmt_iiwa_command, lcm, publish_period=config.status_period,
+        publish_offset=config.command_offset, use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    if scenario.gripper is not None:
+        g = scenario.gripper.model_instance
+        wsg_sender = builder.AddNamedSystem(f"{g}.command_sender", SchunkWsgCommandSender(
+            default_force_limit=2.0 * scenario.gripper.squeeze_force))
+        builder.ExportInput(wsg_sender.GetInputPort("position"), f"{g}.position")
+        builder.ExportInput(wsg_sender.GetInputPort("force_limit"), f"{g}.force_limit")
+        wsg_publisher = builder.AddNamedSystem(f"{g}.command_publisher", LcmPublisherSystem.Make(
+            config.wsg_command_channel, lcmt_schunk_wsg_command, lcm, publish_period=config.status_period,
+            publish_offset=config.command_offset, use_cpp_serializer=True))
+        builder.Connect(wsg_sender.get_output_port(), wsg_publisher.get_input_port())
+        wsg_subscriber = builder.AddNamedSystem(f"{g}.status_subscriber", LcmSubscriberSystem.Make(
+            config.wsg_status_channel, lcmt_schunk_wsg_status, lcm, use_cpp_serializer=True))
+        wsg_receiver = builder.AddNamedSystem(f"{g}.status_receiver", SchunkWsgStatusReceiver())
+        builder.Connect(wsg_subscriber.get_output_port(), wsg_receiver.get_input_port(0))
+        builder.ExportOutput(wsg_receiver.GetOutputPort("state"), f"{g}.state_measured")
+        builder.ExportOutput(wsg_receiver.GetOutputPort("force"), f"{g}.force_measured")
+    diagram = builder.Build()
+    diagram.set_name("station_interface")
+    return diagram
+
+
+def make_hardware_sim(scenario: Scenario, *, lcm, lcm_config=None, lcm_interface: bool = True) -> Diagram:
+    """The simulated station of ``scenario`` behind the robot's LCM messages (as Drake's ``hardware_sim``):
+    ``lcmt_iiwa_command`` is checked (:class:`~drake_dmp.systems.lcm.IiwaCommandCheck`) and its torque goes to
+    ``iiwa.feedforward_torque`` (before the first command: zero, the arm floats gravity-compensated);
+    ``lcmt_iiwa_status`` goes out every status period from t = 0 with the station's measurements (the commanded
+    position and torque echoed, ``joint_torque_external`` its observer's estimate); the gripper on Drake's WSG
+    messages (open and at its force limit before the first command). The station's simulation-only ports
+    (``applied_spatial_force``, ``outcome``, ``contact_forces``, ``<instance>.state``, ``body_poses``, ...) are
+    exported, and so are the robot's outputs. Call :func:`prime_hardware_sim` before initializing a diagram
+    that holds a controller on the same LCM."""
+    from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
+    from pydrake.manipulation import (IiwaCommandReceiver, IiwaControlMode, IiwaStatusSender, SchunkWsgCommandReceiver,
+                                      SchunkWsgStatusSender)
+    from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+
+    from drake_dmp.systems.lcm import IiwaCommandCheck
+
+    config, arm = _lcm_parts(scenario, lcm, lcm_config, "make_hardware_sim")
+    n = robots.IIWA_NUM_JOINTS
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_station(scenario))
+    if lcm_interface:
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    subscriber = builder.AddNamedSystem(f"{arm}.command_subscriber", LcmSubscriberSystem.Make(
+        config.command_channel, lcmt_iiwa_command, lcm, use_cpp_serializer=True))
+    check = builder.AddNamedSystem(f"{arm}.command_check", IiwaCommandCheck(num_joints=n,
+                                                                           channel=config.command_channel))
+    receiver = builder.AddNamedSystem(f"{arm}.command_receiver", IiwaCommandReceiver(
+        n, IiwaControlMode.kPositionAndTorque))
+    builder.Connect(subscriber.get_output_port(), check.get_input_port(0))
+    builder.Connect(check.GetOutputPort("lcmt_iiwa_command"), receiver.GetInputPort("lcmt_iiwa_command"))
+    builder.Connect(station.GetOutputPort(f"{arm}.position_measured"), receiver.GetInputPort("position_measured"))
+    builder.Connect(receiver.GetOutputPort("torque"), station.GetInputPort(f"{arm}.feedforward_torque"))
+    sender = builder.AddNamedSystem(f"{arm}.status_sender", IiwaStatusSender(n))
+    for port, source in (("position_commanded", receiver.GetOutputPort("position")),
+                         ("torque_commanded", receiver.GetOutputPort("torque"))):
+        builder.Connect(source, sender.GetInputPort(port))
+    for port in ("position_measured", "velocity_estimated", "torque_measured", "torque_external"):
+        builder.Connect(station.GetOutputPort(f"{arm}.{port}"), sender.GetInputPort(port))
+    publisher = builder.AddNamedSystem(f"{arm}.status_publisher", LcmPublisherSystem.Make(
+        config.status_channel, lcmt_iiwa_status, lcm, publish_period=config.status_period, use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    used = {f"{arm}.feedforward_torque"}
+    if scenario.gripper is not None:
+        g = scenario.gripper.model_instance
+        wsg_subscriber = builder.AddNamedSystem(f"{g}.command_subscriber", LcmSubscriberSystem.Make(
+            config.wsg_command_channel, lcmt_schunk_wsg_command, lcm, use_cpp_serializer=True))
+        wsg_receiver = builder.AddNamedSystem(f"{g}.command_receiver", SchunkWsgCommandReceiver(
+            initial_position=gripper_open_width(scenario), initial_force=2.0 * scenario.gripper.squeeze_force))
+        builder.Connect(wsg_subscriber.get_output_port(), wsg_receiver.get_input_port(0))
+        builder.Connect(wsg_receiver.GetOutputPort("position"), station.GetInputPort(f"{g}.position"))
+        builder.Connect(wsg_receiver.GetOutputPort("force_limit"), station.GetInputPort(f"{g}.force_limit"))
+        wsg_sender = builder.AddNamedSystem(f"{g}.status_sender", SchunkWsgStatusSender())
+        builder.Connect(station.GetOutputPort(f"{g}.state_measured"), wsg_sender.get_input_port(0))
+        builder.Connect(station.GetOutputPort(f"{g}.force_measured"), wsg_sender.get_input_port(1))
+        wsg_publisher = builder.AddNamedSystem(f"{g}.status_publisher", LcmPublisherSystem.Make(
+            config.wsg_status_channel, lcmt_schunk_wsg_status, lcm, publish_period=config.wsg_status_period,
+            use_cpp_serializer=True))
+        builder.Connect(wsg_sender.get_output_port(0), wsg_publisher.get_input_port())
+        used |= {f"{g}.position", f"{g}.force_limit"}
+    for i in range(station.num_input_ports()):
+        if station.get_input_port(i).get_name() not in used:
+            builder.ExportInput(station.get_input_port(i), station.get_input_port(i).get_name())
+    for i in range(station.num_output_ports()):
+        builder.ExportOutput(station.get_output_port(i), station.get_output_port(i).get_name())
+    diagram = builder.Build()
+    diagram.set_name("hardware_sim")
+    return diagram
+
+
+def prime_hardware_sim(hardware_sim: Diagram, root_context, *, lcm, model_instance: str = "iiwa") -> None:
+    """Publishes the hardware sim's status at the initial state and handles ``lcm``'s subscriptions, before
+    ``Simulator.Initialize()`` of a diagram that also holds the controller's interface on ``lcm``: the
+    controller then starts from the arm's measured state at t = 0, as it does on a robot whose driver runs
+    first (there ``IiwaLcmConfig.wait_for_status`` waits for it)."""
+    publisher = hardware_sim.GetSubsystemByName(f"{model_instance}.status_publisher")
+    publisher.ForcedPublish(publisher.GetMyContextFromRoot(root_context))
+    lcm.HandleSubscriptions(0)
+
+
 def set_arm_positions(station: Diagram, root_context, *, q, model_instance: str = "iiwa") -> None:
     """Puts the station's arm at ``q``, at rest, in ``root_context`` (the station's or a diagram's
     that holds it)."""
-    plant = station.GetSubsystemByName("plant")
+    plant = _plant_of(station)
     context = plant.GetMyMutableContextFromRoot(root_context)
     instance = plant.GetModelInstanceByName(model_instance)
     plant.SetPositions(context, instance, np.asarray(q, dtype=float))
@@ -368,7 +540,15 @@ def seed_station_noise(station: Diagram, root_context, *, seed: int, model_insta
     """Seeds the arm's torque noise in ``root_context`` before ``Simulator.Initialize`` (a default
     Context's RandomSource seed depends on how many sources the process made). No-op without noise."""
     name = f"{model_instance}.torque_noise_source"
-    if not station.HasSubsystemNamed(name):
+    inner = station.GetSubsystemByName("station") if station.HasSubsystemNamed("station") else station
+    if not inner.HasSubsystemNamed(name):
         return
-    source = station.GetSubsystemByName(name)
+    source = inner.GetSubsystemByName(name)
     source.SetRandomContext(source.GetMyMutableContextFromRoot(root_context), RandomGenerator(int(seed)))
+
+
+def _plant_of(station: Diagram):
+    """The plant of a simulated station or of a hardware sim (whose station is its subsystem ``station``)."""
+    if station.HasSubsystemNamed("station"):
+        station = station.GetSubsystemByName("station")
+    return station.GetSubsystemByName("plant")

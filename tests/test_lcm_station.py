@@ -1,8 +1,9 @@
-"""Issue 17 on the grasp station: the Sec. 3.3 grasp run directly (experiments.iiwa_switching.loop.simulate) and
-through the two LCM halves in lockstep on DrakeLcm("memq://") (over_lcm.simulate_over_lcm: the station half on
-add_grasp_station(arm_controller=False) driven by SimIiwaDriver, the controller half talking only lcmt_iiwa_status /
-lcmt_iiwa_command and the WSG messages), side by side (over_lcm.compare_over_lcm: run 0 of the campaign's family,
-the paper's scheme (generalized), the campaign's noise seed in both).
+"""The Sec. 3.3 controller over LCM on the grasp station: the grasp run directly (experiments.iiwa_switching.loop.
+simulate: make_station + make_dmp_controller) and with the station behind LCM in lockstep on DrakeLcm("memq://")
+(over_lcm.simulate_over_lcm: make_hardware_sim, the simulated station speaking lcmt_iiwa_status / lcmt_iiwa_command
+and the WSG messages, and the same controller on make_station(scenario, hardware=True), connected by port names),
+side by side (over_lcm.compare_over_lcm: run 0 of the campaign's family, the paper's scheme (generalized), the
+campaign's noise seed in both).
 
 The trained small 3.3 config of tests/test_iiwa_switching.py (SMALL: 2 x 24 demonstrations, N = 10), trained once
 here (11 s CPU). Measured with Drake 1.51.1, numpy 2.4 (the controller half at the 5 ms status period, the direct
@@ -36,9 +37,11 @@ from test_iiwa_switching import SMALL  # the small 3.3 config, as that test buil
 
 from drake_dmp.experiments import iiwa_switching as isw
 from drake_dmp.experiments.iiwa_switching.over_lcm import compare_over_lcm
+from drake_dmp.station import load_scenario
 from drake_dmp.systems.builders.lcm import IiwaLcmConfig
 
 PERIOD = IiwaLcmConfig().status_period  # 5 ms
+HOLD_TIME = load_scenario(SMALL.scenario).grasp.outcome.hold_time  # 1 s
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +68,7 @@ def _same_grasp(row):
     for r in (direct, lcm):
         assert r["cause"] == "success"
         o = r["outcome"]
-        assert o["max_height"] > 0.09 and o["max_held_time"] >= SMALL.hold_time - 0.005  # lifted 10 cm, held 1 s
+        assert o["max_height"] > 0.09 and o["max_held_time"] >= HOLD_TIME - 0.005  # lifted 10 cm, held 1 s
         assert o["forbidden_contact"] == 0.0 and o["displacement_before_close"] < 1e-3
         assert 0.0 < r["grasp_error_m"] < 4e-3  # 2.7 / 2.0 mm
     assert lcm["holds"] == 0  # a status every period: the watchdog never held

@@ -74,7 +74,8 @@ def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     meta = {"p_WO": [float(v) for v in training.scene.p_WO],
             "query_bounds": [[[float(v) for v in bound] for bound in side] for side in training.model.query_bounds],
             "query_period": float(c.query_period), "hysteresis": float(c.selector_hysteresis),
-            "grasp_sequence": dataclasses.asdict(c.grasp), "config": str(config_path or "built-in")}
+            "grasp_sequence": dataclasses.asdict(c.grasp), "switcher": dataclasses.asdict(c.switcher),
+            "scenario": str(c.scenario), "config": str(config_path or "built-in")}
     (directory / MODEL_FILES[2]).write_text(json.dumps(meta, indent=1))
     return directory
 
@@ -121,31 +122,52 @@ def _send_final_command(lcm, config, q) -> None:
 
 
 def run_controller(args, *, lcm, mpgs, meta) -> dict:
-    """The controller half alone on ``lcm``; returns the summary."""
+    """The controller alone on ``lcm``: the station's LCM interface (``make_station(scenario, hardware=True)``) and
+    :func:`drake_dmp.controller.make_dmp_controller` on the nominal iiwa model, connected by port names; returns
+    the summary."""
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
 
     from drake_dmp import robots
     from drake_dmp.analysis import switch_times
+    from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
     from drake_dmp.kinematics import SerialChainKinematics
+    from drake_dmp.station import load_scenario, make_station
     from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_controller_lcm
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+    from drake_dmp.systems.control import StiffnessSwitcherConfig
+    from drake_dmp.systems.gains import default_iiwa_switcher_config
     from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
-    config = IiwaLcmConfig(status_period=args.status_period,
-                           command_offset=min(0.001, 0.5 * args.status_period), wait_for_status=args.wait)
+    period = args.status_period
+    config = IiwaLcmConfig(status_period=period, command_offset=min(0.001, 0.5 * period), wait_for_status=args.wait)
     status = wait_for_status(lcm, channel=config.status_channel, timeout=args.wait)
     if status is None:
         raise SystemExit(f"iiwa_controller: no lcmt_iiwa_status on {config.status_channel} at {args.lcm_url} within "
                          f"{args.wait} s: is the driver (kuka_driver --lcm_url ...) or the station running?")
     q_start = np.asarray(status.joint_position_measured, dtype=float)
+    control_plant = robots.make_iiwa_control_plant(time_step=period)  # the nominal model: the real arm's
+    p_start = SerialChainKinematics(control_plant, frame_name=robots.IIWA_GRASP_FRAME).fk(q_start)
+    switcher = StiffnessSwitcherConfig(**meta["switcher"]) if "switcher" in meta else default_iiwa_switcher_config()
+    controller_config = DmpControllerConfig(
+        frame_name=robots.IIWA_GRASP_FRAME, variant=args.variant, p_WO=list(meta["p_WO"]),
+        hysteresis=meta["hysteresis"], query_period=meta["query_period"], initial_query=p_start.tolist(),
+        q_start=q_start.tolist(), switcher=dataclasses.replace(switcher, period=period),
+        grasp=GraspSequenceConfig(**meta["grasp_sequence"]),
+        status_hold=StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
+                                     recovery_periods=config.recovery_periods))
     builder = DiagramBuilder()
-    kin_plant = _iiwa_plant()
-    p_start = SerialChainKinematics(kin_plant, frame_name=robots.IIWA_GRASP_FRAME).fk(q_start)
-    handles = add_iiwa_controller_lcm(
-        builder, lcm=lcm, mpgs=mpgs, query_bounds=[np.asarray(b, dtype=float) for b in meta["query_bounds"]],
-        p_WO=meta["p_WO"], frame_name=robots.IIWA_GRASP_FRAME, initial_query=p_start, q_start=q_start,
-        query_period=meta["query_period"], hysteresis=meta["hysteresis"], variant=args.variant,
-        grasp_sequence=GraspSequenceConfig(**meta["grasp_sequence"]), config=config)
+    interface = builder.AddNamedSystem("station_interface", make_station(
+        load_scenario(meta.get("scenario", "grasp_station")), hardware=True, lcm=lcm, lcm_config=config))
+    controller = builder.AddNamedSystem("controller", make_dmp_controller(
+        controller_config, mpgs=mpgs, control_plant=control_plant,
+        query_bounds=[np.asarray(b, dtype=float) for b in meta["query_bounds"]]))
+    connect_by_name(builder, controller, interface)
+    logged = {name: LogVectorOutput(controller.GetOutputPort(name), builder, period)
+              for name in ("mode", "hold", "stale", "q_desired", "stiffness", "primitive", "phase", "stage",
+                           "iiwa.feedforward_torque", "wsg.position")}
+    logged["state"] = LogVectorOutput(interface.GetOutputPort("iiwa.state_estimated"), builder, period)
+    logged["tau_external"] = LogVectorOutput(interface.GetOutputPort("iiwa.torque_external"), builder, period)
     simulator = make_simulator(builder.Build())
     simulator.set_target_realtime_rate(args.realtime_rate)
     context = simulator.get_mutable_context()
@@ -161,18 +183,16 @@ def run_controller(args, *, lcm, mpgs, meta) -> dict:
         if "Timed out" not in str(error):
             raise
         raise stopped from error
-    check = handles.status_check
-    if check.GetOutputPort("received").Eval(check.GetMyContextFromRoot(context))[0] < 0.5:
+    if interface.GetOutputPort("iiwa.status_received").Eval(interface.GetMyContextFromRoot(context))[0] < 0.5:
         raise stopped
     try:
         simulator.AdvanceTo(args.duration)
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        receiver = handles.status_receiver
-        _send_final_command(lcm, config, receiver.GetOutputPort("position_measured").Eval(
-            receiver.GetMyContextFromRoot(context)))
-    logs = handles.logs(context)
+        _send_final_command(lcm, config, interface.GetOutputPort("iiwa.position_measured").Eval(
+            interface.GetMyContextFromRoot(context)))
+    logs = {name: sink.FindLog(context) for name, sink in logged.items()}
     mode, hold = logs["mode"], logs["hold"]
     summary = {"lcm_url": args.lcm_url, "variant": args.variant, "t_end": float(context.get_time()),
                "wall_s": time.perf_counter() - start, "interrupted": interrupted, "q_start": q_start.tolist(),
@@ -188,47 +208,42 @@ def run_controller(args, *, lcm, mpgs, meta) -> dict:
     return summary
 
 
-def _iiwa_plant():
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from drake_dmp import robots
-
-    plant = MultibodyPlant(0.0)
-    robots.add_iiwa(plant)
-    plant.Finalize()
-    return plant
-
-
 def run_station(args, *, lcm, mpgs, meta) -> dict:
-    """The simulated grasp station alone on ``lcm`` (the start and push of campaign run --family / --index)."""
+    """The simulated grasp station alone on ``lcm`` (:func:`drake_dmp.station.make_hardware_sim`), starting at the
+    start of campaign run --family / --index with its push."""
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_dmp.experiments import iiwa_switching
     from drake_dmp.experiments.iiwa_switching.campaign import sample_run
     from drake_dmp.experiments.iiwa_switching.training import Model
-    from drake_dmp.station import grasp_station_config
+    from drake_dmp.grasp_outcome import classify_grasp
+    from drake_dmp.station import make_hardware_sim, seed_station_noise, set_arm_positions
     from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_station_lcm
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+    from drake_dmp.systems.sources import PerturbationSource
 
     config = iiwa_switching.load_config(args.config)
     scene = iiwa_switching.Scene(config)
     model = Model(mpgs=mpgs, query_bounds=[np.asarray(b, dtype=float) for b in meta["query_bounds"]], demo_paths=[])
     run = sample_run(scene, model, args.family, args.index, switcher=config.switcher)
     builder = DiagramBuilder()
-    station = add_iiwa_station_lcm(builder, lcm=lcm, q_start=run.q_start, pushes=run.pushes,
-                                   config=IiwaLcmConfig(status_period=args.status_period),
-                                   station_config=grasp_station_config(scene.scenario))
+    sim = builder.AddNamedSystem("hardware_sim", make_hardware_sim(
+        scene.scenario, lcm=lcm, lcm_config=IiwaLcmConfig(status_period=args.status_period)))
+    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(
+        plant=sim.GetSubsystemByName("station").GetSubsystemByName("plant"), pushes=list(run.pushes)))
+    builder.Connect(source.GetOutputPort("spatial_forces"), sim.GetInputPort("applied_spatial_force"))
+    if source.HasInputPort("body_poses"):
+        builder.Connect(sim.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
     simulator = make_simulator(builder.Build())
     simulator.set_target_realtime_rate(args.realtime_rate)
-    station.grasp_station.seed_noise(simulator.get_mutable_context())
+    context = simulator.get_mutable_context()
+    set_arm_positions(sim, context, q=run.q_start)
+    seed_station_noise(sim, context, seed=scene.scenario.arm.torque_noise.seed)
     print(f"iiwa_controller --half station: {args.family} {args.index}, {len(run.pushes)} push(es); "
           f"{args.duration} s", flush=True)
     simulator.AdvanceTo(args.duration)
-    from drake_dmp.grasp_outcome import classify_grasp
-
-    grasp = station.grasp_station
-    outcome = grasp.outcome_port.Eval(grasp.monitor.GetMyContextFromRoot(simulator.get_context()))
-    cause = classify_grasp(outcome, config=grasp.config.outcome)
+    outcome = sim.GetOutputPort("outcome").Eval(sim.GetMyContextFromRoot(context))
+    cause = classify_grasp(outcome, config=scene.scenario.grasp.outcome)
     print(f"iiwa_controller --half station: outcome {cause}", flush=True)
     return {"cause": cause}
 

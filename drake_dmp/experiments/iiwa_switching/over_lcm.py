@@ -1,9 +1,10 @@
 """Sec. 3.3 on the grasp station through Drake's iiwa LCM interface: the same runs as :func:`.loop.simulate`
-with the controller and the station in two halves that talk only LCM (``builders.lcm.add_iiwa_lcm_loop``), and the
-two side by side. ``drake-dmp iiwa-switching --lcm memq://`` calls :func:`compare_over_lcm`.
+with the simulated station behind the robot's LCM messages (:func:`drake_dmp.station.make_hardware_sim`) and the same
+controller on the station's LCM interface (``make_station(scenario, hardware=True)``), and the two side by side.
+``drake-dmp iiwa-switching --lcm memq://`` calls :func:`compare_over_lcm`.
 
-The two halves run in one diagram under one Simulator on one ``DrakeLcm("memq://")`` (lockstep, deterministic); the
-controller half is the diagram ``drake-dmp iiwa-controller`` runs alone against a robot or another process.
+Both run in one diagram under one Simulator on one ``DrakeLcm("memq://")`` (lockstep, deterministic); against a robot
+the controller and the interface run alone in their own process.
 """
 
 from __future__ import annotations
@@ -16,35 +17,75 @@ from drake_dmp.experiments.iiwa_switching.loop import end_of_run, simulate
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 
-__all__ = ["controller_arguments", "build_over_lcm", "simulate_over_lcm", "grasp_error", "compare_over_lcm"]
-
-
-def controller_arguments(scene: Scene, model: Model, *, p_start, q_start, variant: str = "generalized") -> dict:
-    """The keyword arguments of ``builders.lcm.add_iiwa_controller_lcm`` for the experiment's loop (the same as
-    :func:`.loop.build_closed_loop` gives ``add_switching_primitives``)."""
-    from drake_dmp import robots
-
-    c = scene.config
-    return dict(mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO, frame_name=robots.IIWA_GRASP_FRAME,
-                initial_query=np.asarray(p_start, dtype=float), q_start=np.asarray(q_start, dtype=float),
-                query_period=c.query_period, hysteresis=c.selector_hysteresis, variant=variant,
-                grasp_sequence=c.grasp, switcher_config=c.switcher)
+__all__ = ["build_over_lcm", "simulate_over_lcm", "grasp_error", "compare_over_lcm"]
 
 
 def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=(), variant: str = "generalized",
-                   lcm_config=None, status_drop=()):
-    """(diagram, ``IiwaLcmLoopHandles``): the station half on the experiment's grasp station and the controller half,
-    in one diagram on ``lcm``."""
+                   lcm_config=None, status_drop=()) -> dict:
+    """The run of :func:`.loop.build_closed_loop` with the station behind LCM, in one diagram on ``lcm``:
+    the hardware sim (:func:`drake_dmp.station.make_hardware_sim`: the simulated station speaking the iiwa's and the
+    gripper's messages), the station's LCM interface (``make_station(scenario, hardware=True)``) and the same
+    controller (:func:`drake_dmp.controller.make_dmp_controller`, its loop and switcher at the status period, holding
+    the arm when the status stops) connected to the interface by port names; one ``LcmInterfaceSystem``.
+    ``status_drop``: (t_start, duration) windows whose status messages are lost (the hardware sim publishes on
+    ``<status_channel>_STATION`` and an :class:`~drake_dmp.systems.lcm.LcmChannelRelay` copies the others).
+    Returns the parts: ``diagram``, ``hardware_sim``, ``interface``, ``controller``, ``perturbation``, ``relay``,
+    ``loggers`` (name -> sink) and ``lcm``."""
+    import dataclasses
+
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+    from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_dmp.station import grasp_station_config
-    from drake_dmp.systems.builders.lcm import add_iiwa_lcm_loop
+    from drake_dmp.controller import StatusHoldConfig, connect_by_name, make_dmp_controller
+    from drake_dmp.experiments.iiwa_switching.loop import controller_config
+    from drake_dmp.station import make_arm_control_plant, make_hardware_sim, make_station
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+    from drake_dmp.systems.lcm import LcmChannelRelay
+    from drake_dmp.systems.sources import PerturbationSource
 
-    c, builder = scene.config, DiagramBuilder()
-    handles = add_iiwa_lcm_loop(builder, lcm=lcm, pushes=pushes, config=lcm_config, station_config=grasp_station_config(scene.scenario),
-                                status_drop=status_drop, station_log_period=c.log_period, log_period=c.log_period,
-                                **controller_arguments(scene, model, p_start=p_start, q_start=q_start, variant=variant))
-    return builder.Build(), handles
+    c, config = scene.config, (lcm_config or IiwaLcmConfig()).check("build_over_lcm")
+    period = config.status_period
+    sim_config, relay = config, None
+    if status_drop:
+        sim_config = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
+        relay = LcmChannelRelay(lcm, source=sim_config.status_channel, target=config.status_channel, drop=status_drop)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    sim = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scene.scenario, lcm=lcm, lcm_config=sim_config,
+                                                                   lcm_interface=False))
+    interface = builder.AddNamedSystem("station_interface", make_station(
+        scene.scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
+    controller_cfg = controller_config(scene, p_start=p_start, q_start=q_start, variant=variant)
+    controller_cfg.switcher = dataclasses.replace(controller_cfg.switcher, period=period)
+    controller_cfg.status_hold = StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
+                                                  recovery_periods=config.recovery_periods)
+    controller = builder.AddNamedSystem("controller", make_dmp_controller(
+        controller_cfg, mpgs=model.mpgs, query_bounds=model.query_bounds,
+        control_plant=make_arm_control_plant(scene.scenario, time_step=period)))
+    connect_by_name(builder, controller, interface)
+    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(
+        plant=sim.GetSubsystemByName("station").GetSubsystemByName("plant"), pushes=list(pushes)))
+    builder.Connect(source.GetOutputPort("spatial_forces"), sim.GetInputPort("applied_spatial_force"))
+    if source.HasInputPort("body_poses"):
+        builder.Connect(sim.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    sinks = {}
+    for name, (system, port, sample) in {
+            "controller_state": (interface, "iiwa.state_estimated", c.log_period), "q_desired": (controller, "q_desired", c.log_period),
+            "v_desired": (controller, "v_desired", c.log_period), "mode": (controller, "mode", c.log_period),
+            "stiffness": (controller, "stiffness", c.log_period), "tau_external": (interface, "iiwa.torque_external", c.log_period),
+            "torque_command": (controller, "iiwa.feedforward_torque", c.log_period), "hold": (controller, "hold", c.log_period),
+            "stale": (controller, "stale", c.log_period), "primitive": (controller, "primitive", c.log_period),
+            "active": (controller, "active", c.log_period), "query_used": (controller, "query_used", c.log_period),
+            "phase": (controller, "phase", c.log_period), "gripper_command": (controller, "wsg.position", c.log_period),
+            "stage": (controller, "stage", c.log_period), "wsg_state": (interface, "wsg.state_measured", c.log_period),
+            "wsg_force": (interface, "wsg.force_measured", c.log_period), "state": (sim, "iiwa.state", c.log_period),
+            "object_state": (sim, "object.state", c.log_period), "force_W": (source, "force_W", c.log_period),
+            "station_tau_external": (sim, "iiwa.torque_external", c.log_period),
+            "outcome": (sim, "outcome", scene.scenario.grasp.outcome.period)}.items():
+        sinks[name] = LogVectorOutput(system.GetOutputPort(port), builder, sample)
+    return {"diagram": builder.Build(), "hardware_sim": sim, "interface": interface, "controller": controller,
+            "perturbation": source, "relay": relay, "loggers": sinks, "lcm": lcm}
 
 
 def grasp_error(scene: Scene, logs: dict) -> float:
@@ -74,44 +115,40 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
 
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
+    from drake_dmp.station import prime_hardware_sim, seed_station_noise, set_arm_positions
     from drake_dmp.systems.builders import advance_until, make_simulator, switching_variant
 
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "
                          f"{lcm_url!r} (run drake-dmp iiwa-controller --lcm-url URL for another process)")
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
-    diagram, handles = build_over_lcm(scene, model, lcm=DrakeLcm(lcm_url), p_start=p_start, q_start=q_start,
-                                      pushes=pushes, variant=variant, lcm_config=lcm_config, status_drop=status_drop)
-    simulator = make_simulator(diagram)
+    loop = build_over_lcm(scene, model, lcm=DrakeLcm(lcm_url), p_start=p_start, q_start=q_start, pushes=pushes,
+                          variant=variant, lcm_config=lcm_config, status_drop=status_drop)
+    simulator = make_simulator(loop["diagram"])
     context = simulator.get_mutable_context()
-    handles.prime(context)  # seeds the noise with the config's seed and publishes the status at t = 0
-    grasp = handles.station.grasp_station
-    if noise_seed is not None:  # another seed: the first status again, with this seed's noise
-        grasp.seed_noise(context, seed=noise_seed)
-        publisher = handles.station.status_publisher
-        publisher.ForcedPublish(publisher.GetMyContextFromRoot(context))
-        handles.station.lcm_interface.HandleSubscriptions(0)
-    monitor_context = grasp.monitor.GetMyContextFromRoot(context)
-    sequencer = handles.controller.sequencer
-    sequencer_context = sequencer.GetMyContextFromRoot(context)
-    outcome_config = grasp.config.outcome
-    done = end_of_run(c, outcome_config=outcome_config, outcome=lambda root: grasp.outcome_port.Eval(monitor_context),
-                      sequencer=sequencer, sequencer_context=sequencer_context, pushes=pushes)  # loop.simulate's rule
+    sim, controller = loop["hardware_sim"], loop["controller"]
+    set_arm_positions(sim, context, q=q_start)
+    seed_station_noise(sim, context, seed=scene.scenario.arm.torque_noise.seed if noise_seed is None else noise_seed)
+    prime_hardware_sim(sim, context, lcm=loop["lcm"])  # the status at t = 0, as a robot's driver sends it first
+    outcome_config = scene.scenario.grasp.outcome
+    sequencer = controller.GetSubsystemByName("grasp_sequencer")
+
+    def outcome(root_context):
+        return sim.GetOutputPort("outcome").Eval(sim.GetMyContextFromRoot(root_context))
+
+    done = end_of_run(c, outcome_config=outcome_config, outcome=outcome, sequencer=sequencer,
+                      sequencer_context=sequencer.GetMyContextFromRoot(context), pushes=pushes)  # loop.simulate's rule
     advanced = advance_until(simulator, t_final=c.max_time if max_time is None else float(max_time), done=done,
                              check_period=0.05)
-    logs = {key: (log.sample_times().copy(), log.data().copy())
-            for key, log in handles.controller.logs(context).items()}
-    station = {key: (log.sample_times().copy(), log.data().copy()) for key, log in handles.station.logs(context).items()}
-    logs["controller_state"] = logs.pop("state")
-    logs.update(state=station["state"], object_state=station["object_state"], force_W=station["force_W"],
-                station_tau_external=station["tau_external"], outcome=station["outcome"])
+    logs = {key: (sink.FindLog(context).sample_times().copy(), sink.FindLog(context).data().copy())
+            for key, sink in loop["loggers"].items()}
     t_state, x_state = logs["state"]
     logs["query"] = (t_state.copy(), scene.kin.fk(x_state[:scene.kin.dof].T).T)
-    outcome = grasp.outcome_port.Eval(monitor_context)
-    cause = classify_grasp(outcome, config=outcome_config)
-    numbers = run_metrics(scene, logs, outcome=outcome_dict(outcome), cause=cause, start_side=int(scene.side_of(p_start)),
+    final = outcome(context)
+    cause = classify_grasp(final, config=outcome_config)
+    numbers = run_metrics(scene, logs, outcome=outcome_dict(final), cause=cause, start_side=int(scene.side_of(p_start)),
                           pushes=list(pushes), plan_held_while_pushed=switching_variant(variant).restart_on_release)
-    source = handles.station.perturbation  # where the pushes really were (a push that ends at its plane ends early)
+    source = loop["perturbation"]  # where the pushes really were (a push that ends at its plane ends early)
     source_context = source.GetMyContextFromRoot(context)
     numbers.update(push_windows=[list(w) for w in source.windows(source_context)],
                    push_reached_plane=any(source.reached_plane(source_context)) if source.ends_at_plane else None)
