@@ -1,17 +1,24 @@
-"""The Sec. 3.3 controller over Drake's iiwa LCM interface (drake_dmp.systems.builders.lcm,
-drake_dmp.systems.lcm), against the simulated station, on DrakeLcm("memq://") only (no network).
+"""The Sec. 3.3 controller over Drake's iiwa LCM interface, against the simulated station, on
+DrakeLcm("memq://") only (no network): the station behind the LCM messages
+(drake_dmp.station.make_hardware_sim), the robot's ports over LCM (make_station(scenario,
+hardware=True)) and the controller (drake_dmp.controller.make_dmp_controller) on them, connected
+by port names -- the pattern of experiments.iiwa_switching.over_lcm.build_over_lcm.
 
-Lockstep: both halves in ONE diagram under one Simulator, sharing one LcmInterfaceSystem on one
-memq LCM (add_iiwa_lcm_loop). They share nothing else: the controller half has its own control
-plant and sees only lcmt_iiwa_status; the station sees only lcmt_iiwa_command. One simulator
-makes the run deterministic (memq is synchronous: a message published at the end of a step is
-handled by the subscribers at that time, after its other updates) at no extra AdvanceTo calls.
+Lockstep: the hardware sim, the interface and the controller in ONE diagram under one Simulator,
+sharing one LcmInterfaceSystem on one memq LCM. They share nothing else: the controller has its
+own control plant and sees only lcmt_iiwa_status (through the interface); the hardware sim sees
+only lcmt_iiwa_command. One simulator makes the run deterministic (memq is synchronous: a message
+published at the end of a step is handled by the subscribers at that time, after its other
+updates) at no extra AdvanceTo calls.
 
-The scene is the small one of test_switching_builder (robots.iiwa_two_side_mpgs): per side 12 minimum-jerk
-joint reaches of the iiwa (1.5 s) to that side's goal (joint 1 at -+0.4 rad from the nominal
-posture), the query the grasp point at the start; the plane y = 0; the start on the right (joint 1
-at -0.1 rad); the cross-side push 30 N towards +y at the palm for 0.5 s from 0.3 s. Values
-measured with Drake 1.51.1, numpy 2.4 over 3 s, the controller at the 5 ms status period:
+The scenario is the shipped "iiwa" (load_scenario("iiwa"): the iiwa 14 with its rigid gripper,
+torque mode, an exact model, no torque noise), the scene the small one of test_switching_builder
+(robots.iiwa_two_side_mpgs): per side 12 minimum-jerk joint reaches of the iiwa (1.5 s) to that
+side's goal (joint 1 at -+0.4 rad from the nominal posture), the query the grasp point at the
+start; the plane y = 0; the start on the right (joint 1 at -0.1 rad); the cross-side push 30 N
+towards +y at the palm for 0.5 s from 0.3 s. Directly the controller runs at the plant's 1 ms
+(make_station + make_dmp_controller); over LCM at the 5 ms status period (its switcher and
+control plant too) with a status hold. Values measured with Drake 1.51.1, numpy 2.4 over 3 s:
 
     run          switch to LOW / release   primitive 0 -> 1   final error to the side's goal
     direct free  none                      none               0.401 mrad (right)
@@ -24,6 +31,7 @@ the message's 1 ms delay (7 ms measured); the primitive can then be decided one 
 (30 ms) later. The bounds below are those plus a margin of about 1.2x on the errors.
 """
 
+import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -34,18 +42,20 @@ from drake import lcmt_iiwa_command, lcmt_iiwa_status
 from pydrake.lcm import DrakeLcm
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem
+from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
+from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.systems import (
-    add_arm_with_impedance_control,
-    add_switching_primitives,
-    make_simulator,
-    set_arm_state,
-)
-from drake_dmp.systems.builders.lcm import IiwaLcmConfig, add_iiwa_lcm_loop
-from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmMessageError
+from drake_dmp.station import load_scenario as load_station_scenario  # (load_scenario: conftest's CLI fixture)
+from drake_dmp.station import (make_arm_control_plant, make_hardware_sim, make_station,
+                               prime_hardware_sim, seed_station_noise, set_arm_positions)
+from drake_dmp.systems import make_simulator
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay, LcmMessageError
+from drake_dmp.systems.sources import PerturbationSource
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 # The arm-only scene of test_switching_builder.py (two goals, one start, the cross-side push).
@@ -54,6 +64,7 @@ from test_switching_builder import GOALS, NOMINAL, P_WO, PUSH, Q_START  # noqa: 
 T_FINAL = 3.0
 PERIOD = IiwaLcmConfig().status_period  # 5 ms
 DROP = (0.6, 0.05)  # the status messages stamped in [0.600, 0.650) s are lost
+SCENARIO = load_station_scenario("iiwa")  # the arm alone with its rigid gripper, exact model, no noise
 
 
 @pytest.fixture(scope="module")
@@ -63,40 +74,103 @@ def loop_args():
     plant.Finalize()
     kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
     mpgs = robots.iiwa_two_side_mpgs(kin, goals=GOALS)
-    return dict(mpgs=mpgs, p_WO=P_WO, frame_name=robots.IIWA_GRASP_FRAME, initial_query=kin.fk(Q_START),
-                q_start=Q_START)
+    return dict(mpgs=mpgs, initial_query=kin.fk(Q_START), q_start=Q_START)
+
+
+def _controller_config(loop_args, **fields) -> DmpControllerConfig:
+    """The Sec. 3.3 controller of the small scene (no grasp; ``fields``: the switcher, the status hold, ...)."""
+    return DmpControllerConfig(frame_name=robots.IIWA_GRASP_FRAME, p_WO=P_WO.tolist(),
+                               initial_query=[float(v) for v in loop_args["initial_query"]],
+                               q_start=[float(v) for v in loop_args["q_start"]], **fields)
+
+
+def _add_pushes(builder, station, plant, pushes):
+    """A PerturbationSource on ``plant`` driving ``station``'s applied_spatial_force."""
+    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(plant=plant, pushes=list(pushes)))
+    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
+    if source.HasInputPort("body_poses"):
+        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    return source
+
+
+def _logs(sinks, context) -> dict:
+    return {name: sink.FindLog(context) for name, sink in sinks.items()}
 
 
 def _direct(loop_args, pushes):
     builder = DiagramBuilder()
-    arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.001, constant_gains=False)
-    loop = add_switching_primitives(builder, arm=arm, pushes=pushes, log_period=0.001, **loop_args)
+    station = builder.AddNamedSystem("station", make_station(SCENARIO))
+    controller = builder.AddNamedSystem("controller", make_dmp_controller(
+        _controller_config(loop_args), mpgs=loop_args["mpgs"], control_plant=make_arm_control_plant(SCENARIO)))
+    connect_by_name(builder, controller, station)
+    _add_pushes(builder, station, station.GetSubsystemByName("plant"), pushes)
+    sinks = {"state": LogVectorOutput(station.GetOutputPort("iiwa.state"), builder, 0.001)}
+    for name in ("mode", "primitive"):
+        sinks[name] = LogVectorOutput(controller.GetOutputPort(name), builder, 0.001)
     simulator = make_simulator(builder.Build())
     context = simulator.get_mutable_context()
-    set_arm_state(loop.arm, context, q=Q_START)
+    set_arm_positions(station, context, q=Q_START)
     simulator.AdvanceTo(T_FINAL)
-    logs = loop.logs(context)
+    logs = _logs(sinks, context)
     return {"x": logs["state"].data(), "t": logs["state"].sample_times(),
             "mode": switch_times(logs["mode"].sample_times(), logs["mode"].data()[0]),
             "primitive": switch_times(logs["primitive"].sample_times(), logs["primitive"].data()[0])}
 
 
+def _build_over_lcm(lcm, *, scenario, controller_config, mpgs, pushes=(), config=None, drop=(), log_period=0.001,
+                    station_log_period=0.001):
+    """over_lcm.build_over_lcm's diagram on ``scenario``: one LcmInterfaceSystem, the hardware sim and the
+    interface without their own, the controller's switcher and control plant at the status period, with a status
+    hold; ``drop``: the hardware sim publishes on <status_channel>_STATION and a relay drops those windows.
+    Returns (diagram, parts: hardware_sim, interface, controller, relay, sinks)."""
+    config = (config or IiwaLcmConfig()).check("test_lcm")
+    period, sim_config, relay = config.status_period, config, None
+    if drop:
+        sim_config = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
+        relay = LcmChannelRelay(lcm, source=sim_config.status_channel, target=config.status_channel, drop=drop)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    sim = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scenario, lcm=lcm, lcm_config=sim_config,
+                                                                   lcm_interface=False))
+    interface = builder.AddNamedSystem("station_interface", make_station(
+        scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
+    controller_config = dataclasses.replace(
+        controller_config, switcher=dataclasses.replace(controller_config.switcher, period=period),
+        status_hold=StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
+                                     recovery_periods=config.recovery_periods))
+    controller = builder.AddNamedSystem("controller", make_dmp_controller(
+        controller_config, mpgs=mpgs, control_plant=make_arm_control_plant(scenario, time_step=period)))
+    connect_by_name(builder, controller, interface)
+    _add_pushes(builder, sim, sim.GetSubsystemByName("station").GetSubsystemByName("plant"), pushes)
+    sinks = {"state": LogVectorOutput(sim.GetOutputPort("iiwa.state"), builder, station_log_period)}
+    for name, (system, port) in {
+            "mode": (controller, "mode"), "primitive": (controller, "primitive"), "hold": (controller, "hold"),
+            "stale": (controller, "stale"), "q_command": (controller, "iiwa.position"),
+            "torque_command": (controller, "iiwa.feedforward_torque")}.items():
+        sinks[name] = LogVectorOutput(system.GetOutputPort(port), builder, log_period)
+    if controller.HasOutputPort("wsg.position"):
+        sinks["gripper_command"] = LogVectorOutput(controller.GetOutputPort("wsg.position"), builder, log_period)
+        sinks["wsg_state"] = LogVectorOutput(interface.GetOutputPort("wsg.state_measured"), builder, log_period)
+    return builder.Build(), {"hardware_sim": sim, "interface": interface, "controller": controller, "relay": relay,
+                             "sinks": sinks}
+
+
 def _lcm(loop_args, pushes, *, config=None, drop=(), t_final=T_FINAL, until=None):
     lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    handles = add_iiwa_lcm_loop(builder, lcm=lcm, pushes=pushes, config=config, status_drop=drop, log_period=0.001,
-                                **loop_args)
-    simulator = make_simulator(builder.Build())
+    diagram, parts = _build_over_lcm(lcm, scenario=SCENARIO, controller_config=_controller_config(loop_args),
+                                     mpgs=loop_args["mpgs"], pushes=pushes, config=config, drop=drop)
+    simulator = make_simulator(diagram)
     context = simulator.get_mutable_context()
-    handles.prime(context)
+    set_arm_positions(parts["hardware_sim"], context, q=Q_START)
+    prime_hardware_sim(parts["hardware_sim"], context, lcm=lcm)
     if until is not None:
         until(simulator, lcm)
     simulator.AdvanceTo(t_final)
-    station, controller = handles.station.logs(context), handles.controller.logs(context)
-    return {"x": station["state"].data(), "t": station["state"].sample_times(), "controller": controller,
-            "mode": switch_times(controller["mode"].sample_times(), controller["mode"].data()[0]),
-            "primitive": switch_times(controller["primitive"].sample_times(), controller["primitive"].data()[0]),
-            "handles": handles, "context": context}
+    c = _logs(parts["sinks"], context)
+    return {"x": c["state"].data(), "t": c["state"].sample_times(), "controller": c,
+            "mode": switch_times(c["mode"].sample_times(), c["mode"].data()[0]),
+            "primitive": switch_times(c["primitive"].sample_times(), c["primitive"].data()[0]),
+            "parts": parts, "context": context}
 
 
 def _error(run, side):
@@ -127,20 +201,20 @@ def test_push_free_and_cross_side_push_give_the_outcome_of_the_direct_diagram(lo
 def test_a_lost_status_holds_the_arm_and_says_so(loop_args, caplog):
     with caplog.at_level(logging.WARNING, logger="drake_dmp.lcm"):
         run = _lcm(loop_args, [], drop=[DROP])
-    handles, c = run["handles"], run["controller"]
-    assert handles.relay.dropped == 10 and handles.relay.dropped_utimes[0] == 600000  # 0.600 ... 0.645 s
+    parts, c = run["parts"], run["controller"]
+    assert parts["relay"].dropped == 10 and parts["relay"].dropped_utimes[0] == 600000  # 0.600 ... 0.645 s
     hold, stale, t = c["hold"].data()[0], c["stale"].data()[0], c["hold"].sample_times()
     (t_hold, _, _), (t_resume, _, _) = switch_times(t, hold)  # once on, once off
     # The last status (0.595 s) is seen at 0.600 s; more than 3 periods later (0.620 s) the
     # watchdog holds (logged one step later).
     assert DROP[0] + 3 * PERIOD < t_hold <= DROP[0] + 5 * PERIOD  # 0.621 s
-    assert any("no IIWA_STATUS message" in r.getMessage() and "holding" in r.getMessage() for r in caplog.records)
-    watchdog = handles.controller.watchdog
+    assert any("no iiwa status message" in r.getMessage() and "holding" in r.getMessage() for r in caplog.records)
+    watchdog = parts["controller"].GetSubsystemByName("status_watchdog")
     assert watchdog.GetOutputPort("loss_count").Eval(watchdog.GetMyContextFromRoot(run["context"]))[0] == 1.0
     # The held position is the last measured one: the station's q at 0.595 s.
     k_hold = np.flatnonzero(hold > 0.5)
     k_last = int(np.searchsorted(run["t"], DROP[0] - PERIOD - 1e-9))
-    q_hold = c["q_desired"].data()[:, k_hold]
+    q_hold = c["q_command"].data()[:, k_hold]  # the position the command carries
     assert np.abs(q_hold - run["x"][:7, [k_last]]).max() < 1e-12
     # While no status comes, the command is the held position and zero torque (the robot's
     # gravity compensation only): the controller does not push an arm it cannot see.
@@ -153,7 +227,7 @@ def test_a_lost_status_holds_the_arm_and_says_so(loop_args, caplog):
     # Safely: every joint stays below 75% of its velocity limit (largest 0.69, joint 3) --
     # without the watchdog (a timeout never reached) the controller pushes on from the stale
     # status and joints 3 and 5 exceed their limits (1.07x, 1.35x).
-    limits = handles.station.plant.GetVelocityUpperLimits()
+    limits = parts["hardware_sim"].GetSubsystemByName("station").GetSubsystemByName("plant").GetVelocityUpperLimits()
     window = (run["t"] >= DROP[0]) & (run["t"] < DROP[0] + 0.2)
     ratio = np.abs(run["x"][7:, window]).max(axis=1) / limits
     assert ratio.max() < 0.75
@@ -264,35 +338,43 @@ def test_the_controller_command_line_waits_for_the_robot_and_says_what_is_missin
 
 
 def test_on_the_grasp_station_the_arm_and_the_gripper_talk_lcm(loop_args):
-    """The station half on the grasp station (its arm controller left out: SimIiwaDriver drives the arm)
-    and the gripper on Drake's WSG messages: after 0.2 s the controller has the gripper's status (open: the
-    station's open width), the sequencer commands it open (REACH) and the arm follows the controller's reference.
+    """The hardware sim of the grasp_station scenario (no arm controller in the station: its SimIiwaDriver applies
+    the commanded torque) and the gripper on Drake's WSG messages, the controller with a grasp sequence on the
+    interface: after 0.2 s the controller has the gripper's status (open: the station's open width), the sequencer
+    commands it open (REACH) and the arm follows the controller's reference.
     (The grasp itself, direct against LCM with the trained small 3.3 config: tests/test_lcm_station.py.)"""
-    from drake_dmp.systems.builders.station import GraspStationConfig
+    from drake_dmp.station import gripper_open_width
     from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
 
-    station_config = GraspStationConfig()
+    scenario = load_station_scenario("grasp_station")
+    open_width = gripper_open_width(scenario)
     lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    loop = add_iiwa_lcm_loop(builder, lcm=lcm, station_config=station_config, log_period=0.005,
-                             grasp_sequence=GraspSequenceConfig(open_command=station_config.gripper.open_width,
-                                                                closed_command=0.0), **loop_args)
-    diagram = builder.Build()
-    for name in ("iiwa_driver", "wsg_command_subscriber", "wsg_status_publisher", "wsg_command_publisher",
-                 "wsg_status_subscriber", "grasp_sequencer", "outcome_monitor"):
-        assert diagram.HasSubsystemNamed(name), name
-    assert not diagram.HasSubsystemNamed("controller") or loop.station.grasp_station.arm.controller is None
+    diagram, parts = _build_over_lcm(
+        lcm, scenario=scenario, mpgs=loop_args["mpgs"], log_period=0.005,
+        controller_config=_controller_config(loop_args, grasp=GraspSequenceConfig(open_command=open_width,
+                                                                                  closed_command=0.0)))
+    sim, interface, controller = parts["hardware_sim"], parts["interface"], parts["controller"]
+    station = sim.GetSubsystemByName("station")
+    for system, names in ((sim, ("iiwa.command_subscriber", "wsg.command_subscriber", "wsg.status_publisher")),
+                          (interface, ("iiwa.status_subscriber", "wsg.command_publisher", "wsg.status_subscriber")),
+                          (controller, ("grasp_sequencer",)), (station, ("iiwa.driver", "outcome_monitor"))):
+        for name in names:
+            assert system.HasSubsystemNamed(name), name
+    assert not station.HasSubsystemNamed("controller")  # the only impedance law is the controller's, over LCM
     simulator = make_simulator(diagram)
-    loop.prime(simulator.get_mutable_context())
+    context = simulator.get_mutable_context()
+    set_arm_positions(sim, context, q=Q_START)
+    seed_station_noise(sim, context, seed=scenario.arm.torque_noise.seed)
+    prime_hardware_sim(sim, context, lcm=lcm)
     simulator.AdvanceTo(0.2)
-    c, s = loop.controller.logs(simulator.get_context()), loop.station.logs(simulator.get_context())
-    width = c["wsg_state"].data()[0]
-    assert width[0] == 0.0 and abs(width[-1] - station_config.gripper.open_width) < 1e-3  # the WSG status came
-    assert c["gripper_command"].data()[0, -1] == station_config.gripper.open_width  # REACH: open
+    logs = _logs(parts["sinks"], simulator.get_context())
+    width = logs["wsg_state"].data()[0]
+    assert width[0] == 0.0 and abs(width[-1] - open_width) < 1e-3  # the WSG status came
+    assert logs["gripper_command"].data()[0, -1] == open_width  # REACH: open
     # The arm follows the reference the controller sends (the station logs every 1 ms, the controller every 5 ms):
-    # 2.0 mrad at most while it has moved 4.7 mrad.
-    x, q_desired = s["state"].data(), c["q_desired"].data()
-    assert np.abs(x[:7, ::5] - q_desired).max() < 2.5e-3 and np.abs(x[:7, -1] - Q_START).max() > 4e-3
+    # 2.0 mrad at most while it has moved 5.3 mrad.
+    x, q_command = logs["state"].data(), logs["q_command"].data()
+    assert np.abs(x[:7, ::5] - q_command).max() < 2.5e-3 and np.abs(x[:7, -1] - Q_START).max() > 4e-3
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
