@@ -1,5 +1,6 @@
-"""The cost of the LCM boundary: the Sec. 3.3 loop as one direct diagram against the two halves talking
-Drake's iiwa LCM messages over DrakeLcm("memq://") in one diagram, and the status period the switching needs.
+"""The cost of the LCM boundary: the Sec. 3.3 loop as one direct diagram (station + controller) against the same
+controller on the station's LCM interface and the simulated station behind Drake's iiwa LCM messages, over
+DrakeLcm("memq://") in one diagram, and the status period the switching needs.
 
     python bench/bench_lcm.py [--seconds 2] [--repeats 3] [--no-grasp] [--no-periods]
                               [--out bench/results/lcm.json]
@@ -7,19 +8,21 @@ Drake's iiwa LCM messages over DrakeLcm("memq://") in one diagram, and the statu
 Scene: the small two-MPG iiwa scene of tests/test_lcm.py (12 minimum-jerk reaches per side, 6 basis functions),
 push-free, loggers every 10 ms in both (so that logging is not what is measured). Rows:
 
-* ``direct``: ``add_arm_with_impedance_control`` + ``add_switching_primitives`` (the impedance law every 1 ms step).
-* ``lcm``: ``add_iiwa_lcm_loop``: station half (plant, SimIiwaDriver, observer, status sender + publisher,
-  command subscriber + check + receiver) and controller half (status subscriber + check + receiver, watchdog,
-  switcher, selector, GPR, DMP, hold reference, impedance law + gravity term, command sender + publisher), the
-  impedance law once per 5 ms status period.
-* ``direct grasp`` / ``lcm grasp``: the same on the grasp station (SAP contact, gripper, object; the
-  LCM one with the WSG messages and the grasp sequence; the direct one with the grasp sequence too).
+* ``direct``: ``make_station(load_scenario("iiwa"))`` + ``make_dmp_controller`` connected by port names (the
+  impedance law every 1 ms step).
+* ``lcm``: the pattern of ``experiments/iiwa_switching/over_lcm.build_over_lcm`` on the "iiwa" scenario: the hardware
+  sim (``make_hardware_sim``: the station, command subscriber + check + receiver, status sender + publisher), the
+  robot's LCM interface (``make_station(scenario, hardware=True)``: status subscriber + check + receiver, command
+  sender + publisher) and the same controller with a status hold (watchdog + hold reference), one
+  ``LcmInterfaceSystem``; the impedance law, the switcher and the DMP's restart check once per 5 ms status period.
+* ``direct grasp`` / ``lcm grasp``: the same on the ``grasp_station`` scenario (SAP contact, gripper, object; the
+  controller with the grasp sequence, over LCM with the WSG messages).
 
 For each: process CPU microseconds per simulated millisecond (per 1 ms control step; the best of ``--repeats``
 runs of ``--seconds``), the simulator steps taken per simulated second (LCM adds a zero-length step whenever a
 message arrives) and the difference to the direct row: the LCM boundary per control step.
 
-Then the status period sweep: the cross-side push (30 N across for 0.5 s) through the LCM halves at 1, 2, 5, 10 ms
+Then the status period sweep: the cross-side push (30 N across for 0.5 s) over LCM at 1, 2, 5, 10 ms
 status periods: the stiffness switches, the primitive switches and the final error to the left goal.
 """
 
@@ -47,8 +50,7 @@ def _scene():
     plant.Finalize()
     kin = SerialChainKinematics(plant, frame_name=robots.IIWA_GRASP_FRAME)
     mpgs = robots.iiwa_two_side_mpgs(kin, goals=goals)
-    args = dict(mpgs=mpgs, p_WO=np.array([0.74, 0.0, 0.42]), frame_name=robots.IIWA_GRASP_FRAME,
-                initial_query=kin.fk(q_start), q_start=q_start)
+    args = dict(mpgs=mpgs, p_WO=np.array([0.74, 0.0, 0.42]), initial_query=kin.fk(q_start), q_start=q_start)
     return args, goals
 
 
@@ -59,48 +61,66 @@ def _push():
                       p_BoBq_B=[0.0, 0.0, 0.08], ramp=0.05)
 
 
-def _grasp_configs():
-    from drake_dmp.systems.builders.station import GraspStationConfig
-    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
-
-    station = GraspStationConfig()
-    return station, GraspSequenceConfig(open_command=station.gripper.open_width, closed_command=0.0)
-
-
 def build(kind: str, args: dict, *, pushes=(), config=None, log_period=0.01):
-    """(simulator, loop handles) of ``kind``: direct / lcm / direct grasp / lcm grasp."""
+    """(simulator, loggers: name -> LogVectorOutput sink of ``state``, ``mode``, ``primitive``) of ``kind``:
+    direct / lcm / direct grasp / lcm grasp."""
+    import dataclasses
+
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+    from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_dmp.systems import add_arm_with_impedance_control, add_switching_primitives, make_simulator, \
-        set_arm_state
-    from drake_dmp.systems.builders.lcm import add_iiwa_lcm_loop
+    from drake_dmp import robots
+    from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
+    from drake_dmp.station import (gripper_open_width, load_scenario, make_arm_control_plant, make_hardware_sim,
+                                   make_station, prime_hardware_sim, seed_station_noise, set_arm_positions)
+    from drake_dmp.systems import make_simulator
+    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
+    from drake_dmp.systems.sources import PerturbationSource
 
-    builder = DiagramBuilder()
     grasp = kind.endswith("grasp")
-    station_config, sequence = _grasp_configs() if grasp else (None, None)
+    scenario = load_scenario("grasp_station" if grasp else "iiwa")
+    controller_config = DmpControllerConfig(
+        frame_name=robots.IIWA_GRASP_FRAME, p_WO=[float(v) for v in args["p_WO"]],
+        initial_query=[float(v) for v in args["initial_query"]], q_start=[float(v) for v in args["q_start"]],
+        grasp=GraspSequenceConfig(open_command=gripper_open_width(scenario), closed_command=0.0) if grasp else None)
+    builder, lcm = DiagramBuilder(), None
     if kind.startswith("direct"):
-        if grasp:
-            from drake_dmp.systems.builders.station import add_grasp_station
-
-            station = add_grasp_station(builder, config=station_config, q_start=args["q_start"],
-                                        constant_gains=False)
-            arm = station.arm
-        else:
-            arm = add_arm_with_impedance_control(builder, robot="iiwa", time_step=0.001, constant_gains=False)
-        loop = add_switching_primitives(builder, arm=arm, pushes=pushes, log_period=log_period,
-                                        grasp_sequence=sequence, **args)
-        if grasp:
-            builder.Connect(loop.gripper_command_port, station.gripper_command_input)
-        simulator = make_simulator(builder.Build())
-        set_arm_state(loop.arm, simulator.get_mutable_context(), q=args["q_start"])
-        return simulator, loop
-    loop = add_iiwa_lcm_loop(builder, lcm=DrakeLcm("memq://"), pushes=pushes, config=config,
-                             station_config=station_config, grasp_sequence=sequence, log_period=log_period,
-                             station_log_period=log_period, **args)
+        station = builder.AddNamedSystem("station", make_station(scenario))
+        plant, control_plant = station.GetSubsystemByName("plant"), make_arm_control_plant(scenario)
+        robot = station
+    else:
+        config = (config or IiwaLcmConfig()).check("bench_lcm")
+        period, lcm = config.status_period, DrakeLcm("memq://")
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+        station = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scenario, lcm=lcm, lcm_config=config,
+                                                                           lcm_interface=False))
+        robot = builder.AddNamedSystem("station_interface", make_station(
+            scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
+        plant = station.GetSubsystemByName("station").GetSubsystemByName("plant")
+        control_plant = make_arm_control_plant(scenario, time_step=period)
+        controller_config.switcher = dataclasses.replace(controller_config.switcher, period=period)
+        controller_config.status_hold = StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
+                                                         recovery_periods=config.recovery_periods)
+    controller = builder.AddNamedSystem("controller", make_dmp_controller(
+        controller_config, mpgs=args["mpgs"], control_plant=control_plant))
+    connect_by_name(builder, controller, robot)
+    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(plant=plant, pushes=list(pushes)))
+    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
+    if source.HasInputPort("body_poses"):
+        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    sinks = {"state": LogVectorOutput(station.GetOutputPort("iiwa.state"), builder, log_period)}
+    for name in ("mode", "primitive"):
+        sinks[name] = LogVectorOutput(controller.GetOutputPort(name), builder, log_period)
     simulator = make_simulator(builder.Build())
-    loop.prime(simulator.get_mutable_context())
-    return simulator, loop
+    context = simulator.get_mutable_context()
+    set_arm_positions(station, context, q=args["q_start"])
+    seed_station_noise(station, context, seed=scenario.arm.torque_noise.seed)
+    if lcm is not None:
+        prime_hardware_sim(station, context, lcm=lcm)
+    return simulator, sinks
 
 
 def cost(kind: str, args: dict, *, seconds: float, repeats: int) -> dict:
@@ -124,13 +144,12 @@ def period_sweep(args: dict, goals, periods=(0.001, 0.002, 0.005, 0.01), t_final
     for period in periods:
         config = IiwaLcmConfig(status_period=period, command_offset=min(0.001, 0.5 * period) if period > 0.001
                                else 0.0)
-        simulator, loop = build("lcm", args, pushes=[_push()], config=config, log_period=0.001)
+        simulator, sinks = build("lcm", args, pushes=[_push()], config=config, log_period=0.001)
         simulator.AdvanceTo(t_final)
-        context = simulator.get_context()
-        c, s = loop.controller.logs(context), loop.station.logs(context)
-        mode = switch_times(c["mode"].sample_times(), c["mode"].data()[0])
-        primitive = switch_times(c["primitive"].sample_times(), c["primitive"].data()[0])
-        x = s["state"].data()[:7, -1]
+        logs = {name: sink.FindLog(simulator.get_context()) for name, sink in sinks.items()}
+        mode = switch_times(logs["mode"].sample_times(), logs["mode"].data()[0])
+        primitive = switch_times(logs["primitive"].sample_times(), logs["primitive"].data()[0])
+        x = logs["state"].data()[:7, -1]
         rows.append({"status_period_ms": 1e3 * period, "stiffness_switches": len(mode),
                      "t_low_s": mode[0][0] if mode else float("nan"),
                      "primitive_switches": len(primitive), "final_error_left_mrad": 1e3 * np.abs(x - goals[1]).max()})
