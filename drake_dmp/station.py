@@ -335,9 +335,9 @@ def gripper_open_width(scenario: Scenario) -> float:
 
 def grasp_station_config(scenario: Scenario):
     """The :class:`~drake_dmp.systems.builders.station.GraspStationConfig` of the same station, for the
-    builders that take one (:func:`~drake_dmp.systems.builders.station.add_grasp_station` and the LCM station
-    half): the object and the pedestal where the scenario puts them, its gripper, model error, noise and
-    outcome rules; the other values are the model files' (the builder's defaults)."""
+    builders that take one (:func:`~drake_dmp.systems.builders.station.add_grasp_station`): the object and the
+    pedestal where the scenario puts them, its gripper, model error, noise and outcome rules; the other values
+    are the model files' (the builder's defaults)."""
     from drake_dmp.systems.builders.station import GraspStationConfig, GripperConfig
 
     if scenario.grasp is None:

@@ -38,8 +38,7 @@ from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
                                        MeshcatReplay, SwitchingHandles, set_arm_state)
 from drake_dmp.systems.points import EndEffectorPoint, add_end_effector_point
-from drake_dmp.systems.builders.lcm import (IiwaLcmConfig, add_iiwa_controller_lcm, add_iiwa_lcm_loop,
-                                            add_iiwa_station_lcm)
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig
 from drake_dmp.systems.lcm import (HoldReference, IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay,
                                    LcmMessageError, StatusWatchdog)
 from drake_dmp.systems.simulation import AdvanceResult, advance_until, make_simulator, save_diagram_graph
@@ -75,7 +74,7 @@ __all__ = [
     "GraspSequenceConfig", "GraspSequencer", "GraspStage", "add_grasp_sequencer",
     # The iiwa LCM interface.
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",
-    "StatusWatchdog", "add_iiwa_controller_lcm", "add_iiwa_lcm_loop", "add_iiwa_station_lcm",
+    "StatusWatchdog",
     # Wiring, handles, gains, simulation.
     "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
     "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot", "add_switching_primitives",
