@@ -22,9 +22,9 @@ every 1 ms):
   (``drake_dmp.experiments.iiwa_switching.simulate``, the quick config of
   ``drake_dmp/configs/iiwa_switching.yaml``, trained here): the grasp station (one SAP plant
   with the arm, the gripper, the table and the free object, point contact; controller and
-  observer on the control plant; gripper controller; outcome monitor) under
-  ``add_switching_primitives`` (switcher, two MPGs with the primitive selector, DMP, grasp
-  sequencer, push source), loggers every 2 ms. The campaign's push-free run 0 and cross-side
+  observer on the arm's model; gripper controller; outcome monitor: ``make_station``) and
+  ``make_dmp_controller`` (switcher, two MPGs with the primitive selector, DMP, grasp
+  sequencer, impedance law) connected by port names, the push source, loggers every 2 ms. The campaign's push-free run 0 and cross-side
   run 0 (the paper's scheme: reach, grasp, lift, hold) are timed, ``--repeats`` runs each;
   ``--seconds`` does not apply. The target (4x per CPU second) is for this loop;
   the station alone (its plant and controllers holding the start, no loop) is its floor.

@@ -32,8 +32,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer,
 from drake_dmp import robots
 from drake_dmp._validate import check_vector
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.mpg import MPG
-from drake_dmp.systems.builders.switching import fixed_joints_of, switching_variant, variant_mpgs
+from drake_dmp.mpg import MPG, GoalOnlyMPG
 from drake_dmp.systems.control import StiffnessSwitcher, StiffnessSwitcherConfig
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gains import default_iiwa_switcher_config
@@ -44,7 +43,50 @@ from drake_dmp.systems.lcm import HoldReference, StatusWatchdog
 from drake_dmp.systems.points import EndEffectorPoint
 from drake_dmp.systems.supervision import PrimitiveSelector
 
-__all__ = ["StatusHoldConfig", "DmpControllerConfig", "make_dmp_controller", "connect_by_name"]
+__all__ = ["SWITCHING_VARIANTS", "SwitchingVariant", "switching_variant", "StatusHoldConfig", "DmpControllerConfig",
+           "make_dmp_controller", "connect_by_name"]
+
+#: The variants of the Sec. 3.3 loop, all with the same observer, switcher and pushes:
+#:
+#: * ``generalized`` -- the paper's scheme: while the arm is pushed (LOW) a new movement is generalized every query
+#:   period from the MPG of the side the hand is on; on release the newest one starts from the measured
+#:   configuration.
+#: * ``single_restart`` -- one DMP generalized at the start (its side's MPG), never recomputed; held while pushed,
+#:   restarted from the measured configuration on release.
+#: * ``single_continue`` -- the same plan, never held: it runs on while the arm is pushed.
+#: * ``goal_only`` -- the start's side's MPG with every forcing weight zero (:class:`~drake_dmp.mpg.GoalOnlyMPG`:
+#:   the DMP's goal attractor only), generalized at the start, held and restarted on release.
+SWITCHING_VARIANTS = ("generalized", "single_restart", "single_continue", "goal_only")
+
+
+@dataclasses.dataclass(frozen=True)
+class SwitchingVariant:
+    """What a variant of :data:`SWITCHING_VARIANTS` changes in the loop."""
+
+    name: str
+    regenerate: bool  # the query is enabled while LOW (the selector picks the side)
+    restart_on_release: bool  # the DMP is held while LOW and restarted from the measured q
+    goal_only: bool  # zero forcing weights
+
+
+def switching_variant(name: str) -> SwitchingVariant:
+    """The :class:`SwitchingVariant` named ``name`` (one of :data:`SWITCHING_VARIANTS`)."""
+    if name not in SWITCHING_VARIANTS:
+        raise ValueError(f"make_dmp_controller: variant must be one of {SWITCHING_VARIANTS}, got {name!r}")
+    return SwitchingVariant(name=name, regenerate=name == "generalized",
+                            restart_on_release=name != "single_continue", goal_only=name == "goal_only")
+
+
+def variant_mpgs(variant: SwitchingVariant, mpgs) -> list:
+    """The MPGs the variant's query system uses (:class:`GoalOnlyMPG` of each for ``goal_only``)."""
+    return [GoalOnlyMPG(m) for m in mpgs] if variant.goal_only else list(mpgs)
+
+
+def fixed_joints_of(kin, q) -> np.ndarray:
+    """The joints that do not move the grasp point at ``q`` (e.g. the iiwa's last joint): their Jacobian columns
+    are zero."""
+    return np.flatnonzero(np.abs(kin.jacobian(np.asarray(q, dtype=float))).max(axis=0) < 1e-12)
+
 
 
 @dataclasses.dataclass
@@ -67,7 +109,7 @@ class DmpControllerConfig:
             used only with a ``grasp``.
         frame_name: the control plant's frame whose position is the query (the grasp point).
         variant: ``generalized`` (the paper's scheme), ``single_restart``, ``single_continue`` or
-            ``goal_only`` (:data:`~drake_dmp.systems.builders.switching.SWITCHING_VARIANTS`).
+            ``goal_only`` (:data:`SWITCHING_VARIANTS`).
         p_WO, normal_W: the plane between the two primitives (primitive 0 where
             (p_WE - p_WO) . normal_W < 0) and ``hysteresis`` beyond it to switch.
         query_period: s between GPR queries while the arm is pushed (the paper's 0.03 s).

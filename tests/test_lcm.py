@@ -12,7 +12,7 @@ published at the end of a step is handled by the subscribers at that time, after
 updates) at no extra AdvanceTo calls.
 
 The scenario is the shipped "iiwa" (load_scenario("iiwa"): the iiwa 14 with its rigid gripper,
-torque mode, an exact model, no torque noise), the scene the small one of test_switching_builder
+torque mode, an exact model, no torque noise), the scene the small one of test_controller
 (robots.iiwa_two_side_mpgs): per side 12 minimum-jerk joint reaches of the iiwa (1.5 s) to that
 side's goal (joint 1 at -+0.4 rad from the nominal posture), the query the grasp point at the
 start; the plane y = 0; the start on the right (joint 1 at -0.1 rad); the cross-side push 30 N
@@ -58,8 +58,8 @@ from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmChannelR
 from drake_dmp.systems.sources import PerturbationSource
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-# The arm-only scene of test_switching_builder.py (two goals, one start, the cross-side push).
-from test_switching_builder import GOALS, NOMINAL, P_WO, PUSH, Q_START  # noqa: F401
+# The arm-only scene of test_controller.py (two goals, one start, the cross-side push).
+from test_controller import GOALS, NOMINAL, P_WO, PUSH, Q_START  # noqa: F401
 
 T_FINAL = 3.0
 PERIOD = IiwaLcmConfig().status_period  # 5 ms

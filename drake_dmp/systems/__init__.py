@@ -17,7 +17,7 @@ each system's docstring shows its ports and state. The modules:
 
 from drake_dmp.systems.builders import (
     ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
-    add_interaction_control, add_loggers, add_meshcat_replay, add_robot, add_switching_primitives, build_closed_loop,
+    add_interaction_control, add_loggers, add_meshcat_replay, add_robot, build_closed_loop,
     start_plant_at)
 from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, GraspStationHandles,
                                                 GripperConfig, ObjectConfig, TableConfig, TorqueNoiseConfig,
@@ -36,7 +36,7 @@ from drake_dmp.systems.impedance import CppImpedanceController
 from drake_dmp.systems.gains import ROBOTS, JointGains, default_joint_gains, user_arm_gains
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles, InteractionHandles,
-                                       MeshcatReplay, SwitchingHandles, set_arm_state)
+                                       MeshcatReplay, set_arm_state)
 from drake_dmp.systems.points import EndEffectorPoint, add_end_effector_point
 from drake_dmp.systems.builders.lcm import IiwaLcmConfig
 from drake_dmp.systems.lcm import (HoldReference, IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay,
@@ -77,8 +77,8 @@ __all__ = [
     "StatusWatchdog",
     # Wiring, handles, gains, simulation.
     "ClosedLoopConfig", "add_arm_with_impedance_control", "add_dmp_chain", "add_hoap3_with_base_control",
-    "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot", "add_switching_primitives",
-    "build_closed_loop", "SwitchingHandles",
+    "add_interaction_control", "add_loggers", "add_meshcat_replay", "add_robot",
+    "build_closed_loop",
     "start_plant_at", "set_arm_state", "ArmHandles", "ClosedLoopHandles", "DmpChain", "Hoap3BodyHandles",
     "InteractionHandles", "MeshcatReplay", "ROBOTS", "JointGains", "default_joint_gains", "user_arm_gains",
     "AdvanceResult", "advance_until", "make_simulator", "save_diagram_graph",

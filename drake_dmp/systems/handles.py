@@ -17,7 +17,7 @@ from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 
 __all__ = ["ArmHandles", "LoggedHandles", "ClosedLoopHandles", "DmpChain", "HOAP3_BODY_PARTS", "Hoap3BodyHandles",
-           "InteractionHandles", "LimbHandles", "MeshcatReplay", "SwitchingHandles", "set_arm_state"]
+           "InteractionHandles", "LimbHandles", "MeshcatReplay", "set_arm_state"]
 
 #: The parts of the full-body HOAP-3 (:func:`~drake_dmp.systems.builders.add_hoap3_with_base_control`),
 #: in the order of the parts' vectors: base (x, y, yaw), right arm, left arm (4 joints each).
@@ -235,19 +235,6 @@ class ClosedLoopHandles(LoggedHandles):
 
         names = self.signal_names()
         return {name: named_signals(sink, root_context, names[name]) for name, sink in self.loggers.items()}
-
-
-@dataclasses.dataclass
-class SwitchingHandles(ClosedLoopHandles):
-    """What :func:`~drake_dmp.systems.builders.add_switching_primitives` added: the closed loop
-    (``arm``, ``chain`` with the switching ``gpr_query``, ``interaction``, ``loggers``) and its
-    EndEffectorPoint ``point``, PrimitiveSelector ``selector``, GraspMonitor ``monitor`` (None
-    without a grasp point) and PerturbationSource ``perturbation``."""
-
-    point: object = None
-    selector: object = None
-    monitor: object = None
-    perturbation: object = None
 
 
 def set_arm_state(arm: ArmHandles, root_context, *, q, v=None) -> None:

@@ -172,7 +172,7 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
     from drake_dmp.systems.builders import advance_until, make_simulator
-    from drake_dmp.systems.builders.switching import switching_variant
+    from drake_dmp.controller import switching_variant
 
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
     loop = build_closed_loop(scene, model, p_start=p_start, q_start=q_start, pushes=pushes, variant=variant,

@@ -116,7 +116,8 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
     from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
     from drake_dmp.station import prime_hardware_sim, seed_station_noise, set_arm_positions
-    from drake_dmp.systems.builders import advance_until, make_simulator, switching_variant
+    from drake_dmp.controller import switching_variant
+    from drake_dmp.systems.builders import advance_until, make_simulator
 
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "

@@ -8,15 +8,13 @@ Modules:
 - :mod:`.camera_loop`: the rendered stereo head in the Sec. 3.2 loops (head + scene objects, the
   camera -> GPR -> DMP chain, a render-only scene for maps over many object positions).
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
-  interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
-  vision chain, the HOAP-3 base, loggers and the Meshcat replay.
+  interaction control (observer + stiffness switcher), the vision chain, the HOAP-3 base, loggers
+  and the Meshcat replay. (The Sec. 3.3 controller is :mod:`drake_dmp.controller`.)
 - :mod:`.station`: the grasp station (iiwa + actuated gripper + table + free object in the
   simulation plant; controller and observer on a control plant; gripper controller; outcome monitor).
 - :mod:`.lcm`: ``IiwaLcmConfig``, the channels and periods of Drake's iiwa LCM messages (and the
   Schunk WSG messages for the gripper); the pieces that talk them are ``drake_dmp.station``'s
   ``make_station(scenario, hardware=True)`` and ``make_hardware_sim``.
-- :mod:`.switching`: the variants of the Sec. 3.3 loop and its grasp sequence (used by
-  ``add_switching_primitives``).
 
 Everything is importable from ``drake_dmp.systems.builders`` directly.
 """
@@ -28,9 +26,6 @@ from drake_dmp.systems.builders.closed_loop import (  # noqa: F401  (re-exported
     USER_ARM_SATURATION_ERROR, AdvanceResult, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
     InteractionHandles, JointGains, LimbHandles, MeshcatReplay, advance_until, default_joint_gains,
     make_simulator, user_arm_gains)
-
-from drake_dmp.systems.builders.switching import (  # noqa: F401  (the Sec. 3.3 loop's variants and grasp)
-    SWITCHING_VARIANTS, GraspingSwitchingHandles, switching_variant)
 
 from drake_dmp.systems.builders.stereo import *  # noqa: F401,F403  (the HOAP-3 stereo head)
 from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
@@ -44,4 +39,4 @@ from drake_dmp.systems.builders.station import __all__ as _station_all
 from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM config)
 from drake_dmp.systems.builders.lcm import __all__ as _lcm_all
 
-__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all) + list(_camera_loop_all)
+__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + list(_stereo_all) + list(_camera_loop_all)

@@ -61,7 +61,7 @@ from drake_dmp.systems.gains import (ROBOTS, USER_ARM_NATURAL_FREQUENCY, USER_AR
                                      default_iiwa_switcher_config, default_joint_gains, user_arm_gains)
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
-                                       InteractionHandles, LimbHandles, MeshcatReplay, SwitchingHandles, set_arm_state)
+                                       InteractionHandles, LimbHandles, MeshcatReplay, set_arm_state)
 from drake_dmp.systems.simulation import AdvanceResult, advance_until, default_simulator_config, make_simulator
 
 # The builders' own names; the gains, handles and simulator helpers they return or use are
@@ -78,7 +78,7 @@ __all__ = [
     "add_walk_then_reach",
     "add_interaction_control",
     "add_loggers",
-    "add_switching_primitives",
+   
     "build_closed_loop",
     "add_meshcat_replay",
 ]
@@ -669,113 +669,6 @@ def add_loggers(builder: DiagramBuilder, handles: ClosedLoopHandles | None = Non
         if not builder.HasSubsystemNamed(f"log_{name}"):  # a second call keeps Drake's names
             sinks[name].set_name(f"log_{name}")
     return sinks
-
-
-# ---------------------------------------------------------------------------------------------
-# Switching between two movement primitives under physical interaction (the paper's Sec. 3.3).
-
-
-def add_switching_primitives(builder: DiagramBuilder, *, arm: ArmHandles, mpgs, p_WO, frame_name: str,
-                             initial_query, q_start, query_bounds=None, normal_W=(0.0, 1.0, 0.0),
-                             query_period: float = 0.03, hysteresis: float = 0.03, pushes=(),
-                             variant: str = "generalized", grasp_sequence=None,
-                             switcher_config: StiffnessSwitcherConfig | None = None, log_period: float | None = None,
-                             log_query: bool = False) -> SwitchingHandles:
-    """Adds the loop of the paper's Sec. 3.3 to an arm added with ``constant_gains=False``:
-    interaction control, two MPGs (one per side of a plane through ``p_WO``), a movement
-    generalized anew while the arm is pushed and restarted from where the arm is on release;
-    returns a :class:`SwitchingHandles` (``handles.logs(context)`` reads the logs).
-
-    Wiring (the systems' names in quotes)::
-
-        "perturbation_source" (pushes) ------------------------------------------> plant
-        plant -> "observer" -> "switcher" -> controller gains   (add_interaction_control)
-        plant.state -> "end_effector" (EndEffectorPoint of frame_name).p_WE
-            -> "primitive_selector".p_WE  (enable = mode, one plant step before each query)
-            -> "gpr_query".query  (SampledGprQuerySystem(mpgs=mpgs), enable = mode, every query_period)
-        "primitive_selector".primitive -> "gpr_query".primitive
-        "gpr_query".dmp_params -> "dmp" (restart = mode, y_start = measured q) -> controller
-        [dmp refs -> "grasp_sequencer" -> controller; dmp.phase, end_effector.v_WE, mode -> grasp_sequencer]
-
-    While the switcher's mode is LOW the selector decides the side (primitive 0 where
-    (p_WE - p_WO) . normal_W < 0, 1 beyond ``hysteresis`` on the other side), a new movement is
-    generalized from p_WE every ``query_period`` (clamped to the selected MPG's ``query_bounds``
-    box) and the DMP is held at the measured q; on release the newest movement starts from
-    there. The DMP starts with ``mpgs[i].query(initial_query)`` (clamped), y0 = ``q_start`` (also
-    the plant's default positions), i the side of ``initial_query``.
-
-    Args:
-        mpgs: two MPGs of the arm's joints with 3-D (Cartesian) queries, indexed by side.
-        variant: one of :data:`~.switching.SWITCHING_VARIANTS`: ``generalized`` (the paper's scheme),
-            ``single_restart`` (one DMP generalized at the start; selector and query never enabled),
-            ``single_continue`` (that DMP never held or restarted: it runs on while pushed), ``goal_only``
-            (as single_restart with zero forcing weights, :class:`~drake_dmp.mpg.GoalOnlyMPG`).
-        grasp_sequence: a :class:`~drake_dmp.systems.grasp_sequence.GraspSequenceConfig`: a GraspSequencer
-            closes the gripper at the end of the reach, lifts and holds (its ``gripper_command``:
-            ``handles.gripper_command_port``); None: the DMP drives the controller directly.
-        log_period: of :func:`add_loggers` (None: the plant step). Logged: its signals (``query``,
-            p_WE computed in Python, only with ``log_query``) and ``primitive``, ``active``,
-            ``query_used``, ``force_W``, ``phase`` and (with a grasp sequence) ``gripper_command``, ``stage``,
-            ``q_command`` (the sequencer's reference to the controller; ``q_desired`` is the DMP's).
-
-    Example::
-
-        arm = add_arm_with_impedance_control(builder, robot="iiwa", constant_gains=False)
-        loop = add_switching_primitives(builder, arm=arm, mpgs=[right, left], p_WO=p_object,
-                                        frame_name=robots.IIWA_GRASP_FRAME, initial_query=p_start,
-                                        q_start=q0, pushes=[push], grasp_sequence=GraspSequenceConfig())
-        diagram = builder.Build()  # then set_arm_state(arm, context, q=q0) and simulate
-    """
-    from drake_dmp._validate import check_vector
-    from drake_dmp.systems.points import EndEffectorPoint
-    from drake_dmp.systems.sources import add_perturbation_source
-    from drake_dmp.kinematics import SerialChainKinematics
-    from drake_dmp.systems.builders import switching as sw
-    from drake_dmp.systems.supervision import add_primitive_selector
-
-    where, kind = "add_switching_primitives", sw.switching_variant(variant)
-    mpgs = list(mpgs)
-    if len(mpgs) != 2 or not all(isinstance(m, MPG) and m.query_dim == 3 for m in mpgs):
-        raise ValueError(f"{where}: mpgs must be two MPGs with 3-D queries (one per side), got {mpgs!r}")
-    p_WO = check_vector(p_WO, 3, f"{where}: p_WO")
-    initial_query = check_vector(initial_query, 3, f"{where}: initial_query")
-    q_start = check_vector(q_start, arm.num_joints, f"{where}: q_start")
-    interaction = add_interaction_control(builder, arm=arm, switcher_config=switcher_config)
-    mode, point = interaction.mode_port, builder.AddNamedSystem("end_effector", EndEffectorPoint(
-        plant=arm.plant, frame_name=frame_name))  # the model's kinematics at the simulated arm's state
-    builder.Connect(arm.state_port, point.GetInputPort("state"))
-    p_WE = point.GetOutputPort("p_WE")
-    enable = mode if kind.regenerate else builder.AddNamedSystem("never", ConstantVectorSource([0.0])).get_output_port()
-    side = int(np.dot(initial_query - p_WO, check_vector(normal_W, 3, f"{where}: normal_W")) >= 0.0)
-    selector = add_primitive_selector(
-        builder, p_WE_port=p_WE, enable_port=enable, p_WO=p_WO, normal_W=normal_W, hysteresis=hysteresis,
-        period=query_period, offset=max(0.0, query_period - arm.time_step), initial_primitive=side)
-    mpgs = sw.variant_mpgs(kind, mpgs)
-    gpr = SampledGprQuerySystem(mpgs=mpgs, period=query_period, query_bounds=query_bounds)
-    if query_bounds is not None:
-        initial_query = np.clip(initial_query, *gpr.query_bounds[side])
-    initial = mpgs[side].query(initial_query).replace(y0=q_start)
-    driven, sequencer = arm, None
-    if grasp_sequence is not None:
-        kin = SerialChainKinematics(arm.plant, frame_name=frame_name)
-        driven, sequencer = sw.sequencer_arm(builder, arm=arm, kin=kin, config=grasp_sequence,
-                                             fixed_joints=sw.fixed_joints_of(kin, q_start))
-    chain = add_dmp_chain(builder, arm=driven, query_system=gpr, query_port=p_WE,
-                          primitive_port=selector.GetOutputPort("primitive"), initial_params=initial,
-                          enable_port=enable, restart_port=mode if kind.restart_on_release else None)
-    source = add_perturbation_source(builder, plant=arm.physical_plant, pushes=list(pushes))
-    handles = sw.GraspingSwitchingHandles(arm=arm, chain=chain, interaction=interaction, point=point,
-                                          selector=selector, perturbation=source, sequencer=sequencer,
-                                          variant=variant)
-    extra = {"primitive": selector.GetOutputPort("primitive"), "active": gpr.GetOutputPort("active"),
-             "query_used": gpr.GetOutputPort("query_used"), "phase": chain.dmp.GetOutputPort("phase")}
-    if sequencer is not None:
-        extra.update(sw.add_grasp_sequence_between(builder, sequencer=sequencer, dmp=chain.dmp, point=point,
-                                                   mode_port=mode))
-    extra["force_W"] = source.GetOutputPort("force_W")
-    handles.loggers.update(add_loggers(builder, handles, publish_period=log_period,
-                                       exclude=() if log_query else ("query",), extra=extra))
-    return handles
 
 
 # ---------------------------------------------------------------------------------------------
