@@ -22,39 +22,39 @@ STRADDLE_GAP = 0.03
 
 
 class GeometryProbe:
-    """The station's SceneGraph, the arm set from outside: :meth:`distances` of one arm configuration."""
+    """The SceneGraph of the scenario's station (:func:`~drake_dmp.station.make_station`), the arm set from outside:
+    :meth:`distances` of one arm configuration."""
 
     def __init__(self, scenario):
-        from pydrake.systems.framework import DiagramBuilder
-
         from drake_dmp import robots
-        from drake_dmp.station import grasp_station_config
-        from drake_dmp.systems.builders.station import add_grasp_station
+        from drake_dmp.station import make_station
 
-        builder = DiagramBuilder()
-        self.station = st = add_grasp_station(builder, config=grasp_station_config(scenario))
-        self._diagram = builder.Build()
+        self._diagram = make_station(scenario)
+        self.plant = plant = self._diagram.GetSubsystemByName("plant")
+        self.scene_graph = self._diagram.GetSubsystemByName("scene_graph")
+        self.arm_instance = plant.GetModelInstanceByName(scenario.arm.model_instance)
+        gripper = plant.GetModelInstanceByName(scenario.gripper.model_instance)
         self._context = self._diagram.CreateDefaultContext()
-        self._plant_context = st.plant.GetMyMutableContextFromRoot(self._context)
-        self._sg_context = st.scene_graph.GetMyContextFromRoot(self._context)
-        plant = st.plant
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
+        self._sg_context = self.scene_graph.GetMyContextFromRoot(self._context)
 
         def ids(bodies):
             return {g for b in bodies for g in plant.GetCollisionGeometriesForBody(b)}
 
-        self._object = ids([st.object_body])
-        self._table = ids([plant.get_body(i) for i in plant.GetBodyIndices(st.table_instance)])
-        fingers = [plant.GetBodyByName(n, st.gripper_instance) for n in robots.IIWA_FINGER_LINKS]
-        self._fingers = [ids([f]) for f in fingers]
-        self._gripper = ids([plant.get_body(i) for i in plant.GetBodyIndices(st.gripper_instance)])
-        self._arm = ids([plant.get_body(i) for i in plant.GetBodyIndices(st.arm_instance)])
+        def bodies(instance):
+            return [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+
+        self._object = ids(bodies(plant.GetModelInstanceByName(scenario.grasp.object)))
+        self._table = ids(bodies(plant.GetModelInstanceByName(scenario.grasp.table)))
+        self._fingers = [ids([plant.GetBodyByName(n, gripper)]) for n in robots.IIWA_FINGER_LINKS]
+        self._gripper = ids(bodies(gripper))
+        self._arm = ids(bodies(self.arm_instance))
 
     def distances(self, q_arm, *, max_distance: float = 0.2) -> dict:
         """Smallest signed distances (m; ``max_distance`` where none is nearer) at arm configuration ``q_arm``:
         object-arm links, object-gripper, each finger-object, robot-table."""
-        st = self.station
-        st.plant.SetPositions(self._plant_context, st.arm_instance, np.asarray(q_arm, dtype=float))
-        query = st.scene_graph.get_query_output_port().Eval(self._sg_context)
+        self.plant.SetPositions(self._plant_context, self.arm_instance, np.asarray(q_arm, dtype=float))
+        query = self.scene_graph.get_query_output_port().Eval(self._sg_context)
         out = dict.fromkeys(("object_arm", "object_gripper", "left_finger", "right_finger", "table_robot"),
                             float(max_distance))
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=max_distance):
@@ -104,42 +104,55 @@ def check_demonstrations(scene: Scene, demos, *, step: int = 10) -> dict:
 
 def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> dict:
     """Demonstration ``index`` of ``side`` (made again from its seed unless ``demo`` is given) replayed on the
-    station: the joint impedance controller (constant HIGH gains) tracks its q(t), qd(t) (a cubic spline), the
-    gripper stays open, 0.3 s past its end. Returns the smallest distances along the simulated path (as
-    :func:`check_demonstrations`), the tracking error and the outcome monitor's latched contacts and displacement."""
+    station (:func:`~drake_dmp.station.make_station`): the joint impedance law
+    (:class:`~drake_dmp.systems.impedance.CppImpedanceController` on the arm's control model, constant HIGH gains,
+    its torque to ``iiwa.feedforward_torque``, whose driver adds the gravity compensation) tracks its q(t), qd(t)
+    (a cubic spline), the gripper stays open, 0.3 s past its end. Returns the smallest distances along the
+    simulated path (as :func:`check_demonstrations`), the tracking error and the outcome monitor's latched contacts
+    and displacement."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, SharedPointerSystem, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
+    from drake_dmp import robots
     from drake_dmp.grasp_outcome import outcome_dict
-    from drake_dmp.station import grasp_station_config
-    from drake_dmp.systems.builders import make_simulator, set_arm_state
-    from drake_dmp.systems.builders.station import add_grasp_station
+    from drake_dmp.station import gripper_open_width, make_arm_control_plant, make_station, set_arm_positions
+    from drake_dmp.systems.builders import make_simulator
+    from drake_dmp.systems.impedance import CppImpedanceController
 
-    c = scene.config
+    c, scenario = scene.config, scene.scenario
+    arm, gripper = scenario.arm.model_instance, scenario.gripper.model_instance
     if demo is None:
         start = scene.start_points(side)[index]
         demo = scene.demonstration(side, start, rng=np.random.default_rng([c.seed, side, index]))
     builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=grasp_station_config(scene.scenario), q_start=demo.q[0])
+    station = builder.AddNamedSystem("station", make_station(scenario))
+    control_plant = make_arm_control_plant(scenario)
+    SharedPointerSystem.AddToBuilder(builder, control_plant)  # the law's InverseDynamics only points to it
+    law = builder.AddNamedSystem("controller", CppImpedanceController(control_plant, gravity_by_driver=True))
+    builder.Connect(station.GetOutputPort(f"{arm}.state_estimated"), law.GetInputPort("state"))
+    builder.Connect(law.GetOutputPort("actuation"), station.GetInputPort(f"{arm}.feedforward_torque"))
+    for name, value in (("stiffness", robots.IIWA_STIFFNESS_HIGH), ("damping", robots.IIWA_DAMPING_HIGH)):
+        gains = builder.AddNamedSystem(name, ConstantVectorSource(np.array(value, dtype=float)))
+        builder.Connect(gains.get_output_port(), law.GetInputPort(name))
     spline = PiecewisePolynomial.CubicHermite(demo.t, demo.q.T, demo.qd.T)
     source = builder.AddSystem(TrajectorySource(spline, output_derivative_order=1, zero_derivatives_beyond_limits=True))
     demux_q = builder.AddSystem(_split(demo.q.shape[1]))
     builder.Connect(source.get_output_port(), demux_q.get_input_port(0))
-    builder.Connect(demux_q.get_output_port(0), station.arm.controller.GetInputPort("q_desired"))
-    builder.Connect(demux_q.get_output_port(1), station.arm.controller.GetInputPort("v_desired"))
-    width = builder.AddSystem(ConstantVectorSource([station.config.gripper.open_width]))
-    builder.Connect(width.get_output_port(), station.gripper_command_input)
-    log = LogVectorOutput(station.arm.state_port, builder, 0.01)
+    builder.Connect(demux_q.get_output_port(0), law.GetInputPort("q_desired"))
+    builder.Connect(demux_q.get_output_port(1), law.GetInputPort("v_desired"))
+    width = builder.AddSystem(ConstantVectorSource([gripper_open_width(scenario)]))
+    builder.Connect(width.get_output_port(), station.GetInputPort(f"{gripper}.position"))
+    log = LogVectorOutput(station.GetOutputPort(f"{arm}.state"), builder, 0.01)
     simulator = make_simulator(builder.Build())
     context = simulator.get_mutable_context()
-    set_arm_state(station.arm, context, q=demo.q[0])
+    set_arm_positions(station, context, q=demo.q[0], model_instance=arm)
     simulator.AdvanceTo(demo.duration + 0.3)
     x = log.FindLog(context).data()
     q_sim = x[:demo.q.shape[1]].T
-    probe = GeometryProbe(scene.scenario)
+    probe = GeometryProbe(scenario)
     path = _path_distances(probe, q_sim, step=1)
-    outcome = outcome_dict(station.outcome_port.Eval(station.monitor.GetMyContextFromRoot(context)))
+    outcome = outcome_dict(station.GetOutputPort("outcome").Eval(station.GetMyContextFromRoot(context)))
     k = np.minimum(np.searchsorted(demo.t, log.FindLog(context).sample_times()), len(demo.t) - 1)
     return {"side": side, "index": index, **path,
             "tracking_error_rad": float(np.abs(q_sim - demo.q[k]).max()),
