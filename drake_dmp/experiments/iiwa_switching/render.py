@@ -10,9 +10,9 @@ __all__ = ["StationRenderer", "key_moments"]
 
 
 class StationRenderer:
-    """The station's plant and SceneGraph with a VTK camera (``width`` x ``height``, looking at the object from
-    ``camera_W``) and optionally a Meshcat visualizer; :meth:`image` renders one state, :meth:`replay_html` records
-    a whole run."""
+    """The scenario's station (:func:`~drake_dmp.station.make_station`) with a VTK camera on its SceneGraph
+    (``width`` x ``height``, looking at the object from ``camera_W``) and optionally a Meshcat visualizer;
+    :meth:`image` renders one state, :meth:`replay_html` records a whole run."""
 
     def __init__(self, scenario, *, width: int = 480, height: int = 360, camera_W=(1.55, -1.05, 1.05),
                  meshcat=None):
@@ -22,12 +22,17 @@ class StationRenderer:
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-        from drake_dmp.station import grasp_object, grasp_station_config
-        from drake_dmp.systems.builders.station import add_grasp_station
+        from drake_dmp.station import grasp_object, make_station
 
         builder = DiagramBuilder()
-        self.station = st = add_grasp_station(builder, config=grasp_station_config(scenario))
-        st.scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+        self.station = builder.AddNamedSystem("station", make_station(scenario))
+        self.plant = plant = self.station.GetSubsystemByName("plant")
+        scene_graph = self.station.GetSubsystemByName("scene_graph")
+        # A renderer is part of the SceneGraph's model: added before any context of the station exists.
+        scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+        self._instances = {key: plant.GetModelInstanceByName(name) for key, name in (
+            ("arm", scenario.arm.model_instance), ("gripper", scenario.gripper.model_instance),
+            ("object", scenario.grasp.object))}
         target = grasp_object(scenario).p_WO + [-0.15, 0.0, 0.15]  # the object and the arm over it
         eye = np.asarray(camera_W, dtype=float)
         z = (target - eye) / np.linalg.norm(target - eye)  # camera +z forward, +x right, +y down
@@ -36,28 +41,26 @@ class StationRenderer:
         X_WC = RigidTransform(RotationMatrix(np.column_stack([x, np.cross(z, x), z])), eye)
         core = RenderCameraCore("vtk", CameraInfo(width, height, np.radians(50.0)), ClippingRange(0.05, 10.0),
                                 RigidTransform())
-        self._camera = builder.AddSystem(RgbdSensor(st.scene_graph.world_frame_id(), X_WC,
+        self._camera = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), X_WC,
                                                     ColorRenderCamera(core, False),
                                                     DepthRenderCamera(core, DepthRange(0.1, 9.0))))
-        builder.Connect(st.scene_graph.get_query_output_port(), self._camera.query_object_input_port())
+        builder.Connect(self.station.GetOutputPort("query_object"), self._camera.query_object_input_port())
         self._visualizer = None
         if meshcat is not None:
             from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-            self._visualizer = MeshcatVisualizer.AddToBuilder(builder, st.scene_graph, meshcat,
-                                                              MeshcatVisualizerParams(publish_period=1 / 32))
+            self._visualizer = MeshcatVisualizer.AddToBuilder(builder, self.station.GetOutputPort("query_object"),
+                                                              meshcat, MeshcatVisualizerParams(publish_period=1 / 32))
             self._meshcat = meshcat
         self._diagram = builder.Build()
         self._context = self._diagram.CreateDefaultContext()
-        self._plant_context = st.plant.GetMyMutableContextFromRoot(self._context)
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
 
     def set_state(self, *, q_arm, q_gripper, object_state, t: float = 0.0) -> None:
         """The arm's 7 positions, the fingers' 2, the object's [quaternion, p_WO] (the first 7 of its state)."""
-        st = self.station
         self._context.SetTime(float(t))
-        st.plant.SetPositions(self._plant_context, st.arm_instance, np.asarray(q_arm, dtype=float))
-        st.plant.SetPositions(self._plant_context, st.gripper_instance, np.asarray(q_gripper, dtype=float))
-        st.plant.SetPositions(self._plant_context, st.object_instance, np.asarray(object_state[:7], dtype=float))
+        for key, q in (("arm", q_arm), ("gripper", q_gripper), ("object", object_state[:7])):
+            self.plant.SetPositions(self._plant_context, self._instances[key], np.asarray(q, dtype=float))
 
     def image(self) -> np.ndarray:
         """The camera's RGB image (height, width, 3) uint8 of the current state."""
