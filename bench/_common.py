@@ -427,3 +427,41 @@ def interior_queries(db, k: int, *, seed: int = 0, margin: float = 0.05) -> np.n
     lo, hi = lo + margin * r, hi - margin * r
     rng = np.random.default_rng(seed)
     return np.ascontiguousarray(lo + rng.uniform(size=(k, Q.shape[1])) * (hi - lo))
+
+
+# ----------------------------------------------------------------------------------------------
+# the grasp station holding the arm still (bench_station.py, bench_closed_loop.py)
+
+
+def station_holding(scenario, q0, *, log_period: float | None = None):
+    """The diagram of ``drake_dmp.station.make_station(scenario)`` (subsystem ``station``) with the joint impedance
+    law (``CppImpedanceController(gravity_by_driver=True)`` on the arm's control model, the iiwa's constant HIGH
+    gains) holding ``q0`` on ``iiwa.feedforward_torque`` and the gripper open (``wsg.position``); with
+    ``log_period``, loggers of the sim-only outputs (outcome, contact forces, object and finger states, grip
+    force). Returns (diagram, station)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, SharedPointerSystem
+
+    from drake_dmp import robots
+    from drake_dmp.station import gripper_open_width, make_arm_control_plant, make_station
+    from drake_dmp.systems.impedance import CppImpedanceController
+
+    arm, gripper = scenario.arm.model_instance, scenario.gripper.model_instance
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_station(scenario))
+    control_plant = make_arm_control_plant(scenario)
+    SharedPointerSystem.AddToBuilder(builder, control_plant)
+    law = builder.AddNamedSystem("controller", CppImpedanceController(control_plant, gravity_by_driver=True))
+    builder.Connect(station.GetOutputPort(f"{arm}.state_estimated"), law.GetInputPort("state"))
+    builder.Connect(law.GetOutputPort("actuation"), station.GetInputPort(f"{arm}.feedforward_torque"))
+    for port, value in (("q_desired", q0), ("v_desired", np.zeros(len(q0))), ("stiffness", robots.IIWA_STIFFNESS_HIGH),
+                        ("damping", robots.IIWA_DAMPING_HIGH)):
+        source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
+        builder.Connect(source.get_output_port(), law.GetInputPort(port))
+    width = builder.AddSystem(ConstantVectorSource([gripper_open_width(scenario)]))
+    builder.Connect(width.get_output_port(), station.GetInputPort(f"{gripper}.position"))
+    if log_period is not None:
+        for port in ("outcome", "contact_forces", f"{scenario.grasp.object}.state", f"{gripper}.state",
+                     f"{gripper}.force_measured"):
+            LogVectorOutput(station.GetOutputPort(port), builder, log_period)
+    return builder.Build(), station

@@ -87,7 +87,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import (REPO_ROOT, arm7_like_database, environment_info, fmt, markdown_table,
-                     loadavg, print_header, time_once, write_json)
+                     loadavg, print_header, station_holding, time_once, write_json)
 
 import drake_dmp as dd  # noqa: E402  (after _common put the repository on sys.path)
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph  # noqa: E402
@@ -563,21 +563,17 @@ def _campaign_run(isw, training, family):
 
 
 def _station_floor(config, q0, seconds, repeats):
-    """CPU us per step of the grasp station alone: its plant (contact), controllers and monitor holding q0."""
-    from drake_dmp.station import grasp_station_config, load_scenario
-    from drake_dmp.systems.builders.station import add_grasp_station
+    """CPU us per step of the grasp station alone (``make_station`` of the config's scenario): its plant (contact),
+    driver, observer, gripper controller and monitor, the impedance law holding q0 with constant gains."""
+    from drake_dmp.station import load_scenario, seed_station_noise, set_arm_positions
 
+    scenario = load_scenario(config.scenario)
     best = float("inf")
     for _ in range(repeats):
-        builder = DiagramBuilder()
-        station = add_grasp_station(builder, config=grasp_station_config(load_scenario(config.scenario)), q_start=q0)
-        for port, value in (("q_desired", q0), ("v_desired", np.zeros(len(q0)))):
-            source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
-            builder.Connect(source.get_output_port(), station.arm.controller.GetInputPort(port))
-        width = builder.AddSystem(ConstantVectorSource([station.config.gripper.open_width]))
-        builder.Connect(width.get_output_port(), station.gripper_command_input)
-        simulator = make_simulator(builder.Build())
-        builders.set_arm_state(station.arm, simulator.get_mutable_context(), q=q0)
+        diagram, station = station_holding(scenario, q0)
+        simulator = make_simulator(diagram)
+        set_arm_positions(station, simulator.get_mutable_context(), q=q0)
+        seed_station_noise(station, simulator.get_mutable_context(), seed=scenario.arm.torque_noise.seed)
         simulator.Initialize()
         c0 = time.process_time()
         simulator.AdvanceTo(seconds)
