@@ -1,13 +1,17 @@
-"""The grasp station (drake_dmp.systems.builders.station) in simulation: the object rests on the table,
-the fingers close on it and hold it while the arm lifts it, driving the gripper through it is a
-failure, a forbidden contact is latched, and the switcher on the inexact observer (link-mass error,
-a gripper of unknown mass, joint-torque noise) switches on a push and never in a push-free reach.
+"""The grasp station (drake_dmp.station.make_station of the ``grasp_station`` scenario) in simulation: the object
+rests on the table, the fingers close on it and hold it while the arm lifts it, driving the gripper through it is
+a failure, a forbidden contact is latched, and the switcher on the station's inexact observer (link-mass error, a
+gripper of unknown mass, joint-torque noise: ``iiwa.torque_external``) switches on a push and never in a push-free
+reach.
 
-The arm follows scripted joint paths (Drake's InverseKinematics of the grasp frame on the control
-plant, cubic Hermite segments that stop at each waypoint) through the controller's ``q_desired``;
-the gripper command is a zero-order hold. Bounds are measured values with a margin (see each test).
+The arm follows scripted joint paths (Drake's InverseKinematics of the grasp frame on the control plant, cubic
+Hermite segments that stop at each waypoint) through the joint impedance law's ``q_desired``
+(``CppImpedanceController(gravity_by_driver=True)`` on ``iiwa.feedforward_torque``: the driver adds the gravity
+compensation of the arm's control model); the gripper command (``wsg.position``) is a zero-order hold. Bounds are
+measured values with a margin (see each test).
 """
 
+import copy
 import math
 
 import numpy as np
@@ -17,19 +21,27 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import (ConstantVectorSource, Demultiplexer, LogVectorOutput, SharedPointerSystem,
+                                        TrajectorySource)
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dmp import robots
 from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
-from drake_dmp.systems import StiffnessMode, add_interaction_control
-from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, TorqueNoiseConfig,
-                                                add_grasp_station)
+from drake_dmp.station import (ControlModelError, TorqueNoiseConfig, grasp_object, gripper_open_width, load_scenario,
+                               make_arm_control_plant, make_station, seed_station_noise, set_arm_positions)
+from drake_dmp.systems import StiffnessMode, StiffnessSwitcher
 from drake_dmp.systems.gains import default_iiwa_switcher_config
-from drake_dmp.systems.sources import PushConfig, add_perturbation_source
+from drake_dmp.systems.impedance import CppImpedanceController
+from drake_dmp.systems.sources import PerturbationSource, PushConfig
 
-CONFIG = GraspStationConfig()
-P_WO = CONFIG.object_rest_position  # (0.55, 0, 0.25): the object's centre standing on the table
+SHIPPED = load_scenario("grasp_station")
+#: The station with an exact control model and no torque noise.
+SCENARIO = copy.deepcopy(SHIPPED)
+SCENARIO.arm.control_model.link_mass_error, SCENARIO.arm.control_model.gripper_mass_known = 0.0, True
+SCENARIO.arm.torque_noise.std = 0.0
+OBJECT = grasp_object(SCENARIO)
+P_WO = OBJECT.p_WO  # (0.55, 0, 0.25): the object's centre standing on the table
+OPEN = gripper_open_width(SCENARIO)  # 0.10 m
 #: The grasp frame's orientation: approach (x) along world +y, the fingers' axis (y) along world -x
 #: (horizontal: they close across the vertical cylinder), z up.
 R_WG = RotationMatrix.MakeZRotation(np.pi / 2)
@@ -60,31 +72,63 @@ def joint_path(points, times):
     return PiecewisePolynomial.CubicHermite(times, Q, np.zeros_like(Q)), Q[:, 0]
 
 
-def simulate(path, q_start, *, grip_times, grip_widths, t_end, config=CONFIG, object_pose=None, interaction=False):
-    """The station following ``path`` with constant HIGH gains (or, with ``interaction``, the observer
-    and the iiwa's stiffness switcher, whose mode and estimate are logged too); logs at 10 ms. Returns
-    the logs (name -> (t, data)), the station and the final root context."""
-    builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=config, q_start=q_start, constant_gains=not interaction)
+def add_station_and_law(builder, scenario, path, *, interaction):
+    """The station of ``scenario`` and the impedance law on the arm's control model tracking ``path``: constant
+    HIGH gains, or (``interaction``) the iiwa's StiffnessSwitcher on the station's ``iiwa.torque_external``
+    driving them. Returns (station, switcher or None)."""
+    station = builder.AddNamedSystem("station", make_station(scenario))
+    control_plant = make_arm_control_plant(scenario)
+    SharedPointerSystem.AddToBuilder(builder, control_plant)
+    law = builder.AddNamedSystem("controller", CppImpedanceController(control_plant, gravity_by_driver=True))
+    builder.Connect(station.GetOutputPort("iiwa.state_estimated"), law.GetInputPort("state"))
+    builder.Connect(law.GetOutputPort("actuation"), station.GetInputPort("iiwa.feedforward_torque"))
     source = builder.AddSystem(TrajectorySource(path, output_derivative_order=1, zero_derivatives_beyond_limits=True))
     demux = builder.AddSystem(Demultiplexer([7, 7]))
     builder.Connect(source.get_output_port(), demux.get_input_port())
-    builder.Connect(demux.get_output_port(0), station.arm.controller.GetInputPort("q_desired"))
-    builder.Connect(demux.get_output_port(1), station.arm.controller.GetInputPort("v_desired"))
+    builder.Connect(demux.get_output_port(0), law.GetInputPort("q_desired"))
+    builder.Connect(demux.get_output_port(1), law.GetInputPort("v_desired"))
+    switcher = None
+    if interaction:
+        switcher = builder.AddNamedSystem("switcher", StiffnessSwitcher(config=default_iiwa_switcher_config(),
+                                                                        num_joints=7))
+        builder.Connect(station.GetOutputPort("iiwa.torque_external"), switcher.GetInputPort("tau_external"))
+        gains = {name: switcher.GetOutputPort(name) for name in ("stiffness", "damping")}
+    else:
+        gains = {name: builder.AddSystem(ConstantVectorSource(np.array(value))).get_output_port()
+                 for name, value in (("stiffness", robots.IIWA_STIFFNESS_HIGH), ("damping", robots.IIWA_DAMPING_HIGH))}
+    for name, port in gains.items():
+        builder.Connect(port, law.GetInputPort(name))
+    return station, switcher
+
+
+def set_object_pose(station, root_context, X_WO):
+    plant = station.GetSubsystemByName("plant")
+    plant.SetFreeBodyPose(plant.GetMyMutableContextFromRoot(root_context), plant.GetBodyByName("object"), X_WO)
+
+
+def simulate(path, q_start, *, grip_times, grip_widths, t_end, scenario=SCENARIO, object_pose=None,
+             interaction=False):
+    """The station following ``path`` with constant HIGH gains (or, with ``interaction``, the station's observer
+    and the iiwa's stiffness switcher, whose mode and estimate are logged too); logs at 10 ms. Returns
+    the logs (name -> (t, data)), the station and the final root context."""
+    builder = DiagramBuilder()
+    station, switcher = add_station_and_law(builder, scenario, path, interaction=interaction)
     grip = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(
         list(grip_times) + [t_end + 1.0], np.array([list(grip_widths) + [grip_widths[-1]]]))))
-    builder.Connect(grip.get_output_port(), station.gripper_command_input)
-    ports = {**station.extra_log_ports(), "arm_state": station.arm.state_port}
+    builder.Connect(grip.get_output_port(), station.GetInputPort("wsg.position"))
+    ports = {name: station.GetOutputPort(port) for name, port in (
+        ("outcome", "outcome"), ("object_state", "object.state"), ("gripper_state", "wsg.state"),
+        ("grip_force", "wsg.force_measured"), ("contact_forces", "contact_forces"), ("arm_state", "iiwa.state"))}
     if interaction:
-        loop = add_interaction_control(builder, arm=station.arm)
-        ports.update(mode=loop.mode_port, tau_external=loop.observer.GetOutputPort("tau_external"))
+        ports.update(mode=switcher.GetOutputPort("mode"), tau_external=station.GetOutputPort("iiwa.torque_external"))
     sinks = {name: LogVectorOutput(port, builder, 0.01) for name, port in ports.items()}
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    station.seed_noise(context)
+    set_arm_positions(station, context, q=q_start)
+    seed_station_noise(station, context, seed=scenario.arm.torque_noise.seed)
     if object_pose is not None:
-        station.set_object_pose(context, object_pose)
+        set_object_pose(station, context, object_pose)
     simulator.AdvanceTo(t_end)
     logs = {name: (sink.FindLog(context).sample_times(), sink.FindLog(context).data()) for name, sink in sinks.items()}
     return logs, station, context
@@ -105,10 +149,10 @@ def test_the_object_falls_on_the_table_and_rests():
     1.3e-4 m/s (still settling at 0.5 s), no tilt; the fingers stay open."""
     q = np.array(robots.IIWA_NOMINAL_POSITIONS)
     path = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q, q]))
-    logs, station, context = simulate(path, q, grip_times=[0.0], grip_widths=[0.10], t_end=0.5,
+    logs, station, context = simulate(path, q, grip_times=[0.0], grip_widths=[OPEN], t_end=0.5,
                                       object_pose=RigidTransform(P_WO + [0.0, 0.0, 0.03]))
-    x = station.plant.GetPositionsAndVelocities(station.plant.GetMyContextFromRoot(context), station.object_instance)
-    rest_height = CONFIG.table.top_z + 0.5 * CONFIG.object.height
+    x = station.GetOutputPort("object.state").Eval(station.GetMyContextFromRoot(context))
+    rest_height = P_WO[2]  # table top 0.19 + half the height
     assert abs(x[6] - rest_height) < 1e-3, x[6] - rest_height
     np.testing.assert_allclose(x[4:6], P_WO[:2], atol=1e-4)
     assert np.linalg.norm(x[10:13]) < 1e-3 and np.linalg.norm(x[7:10]) < 1e-2
@@ -126,8 +170,9 @@ def test_the_object_falls_on_the_table_and_rests():
 
 #: The inexact control model: link masses x U(0.95, 1.05) (seed 3), the gripper's 0.14 kg unknown, 0.5 N m
 #: of white noise on each measured joint torque.
-INEXACT = GraspStationConfig(model_error=ControlModelError(link_mass_error=0.05, gripper_mass_known=False, seed=3),
-                             torque_noise=TorqueNoiseConfig(std=0.5, seed=4))
+INEXACT = copy.deepcopy(SCENARIO)
+INEXACT.arm.control_model = ControlModelError(link_mass_error=0.05, gripper_mass_known=False, seed=3)
+INEXACT.arm.torque_noise = TorqueNoiseConfig(std=0.5, seed=4)
 
 
 @pytest.fixture(scope="module")
@@ -137,23 +182,27 @@ def grasp_run():
     observer and the stiffness switcher driving the gains (HIGH throughout: nothing pushes)."""
     points = [[0, -0.12, 0.05], [0, -0.10, 0], [0, -0.05, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0.05], [0, 0, 0.10]]
     path, q0 = joint_path(points, [0.0, 1.0, 1.5, 2.0, 2.6, 3.1, 3.6])
-    return simulate(path, q0, grip_times=[0.0, 2.1], grip_widths=[0.10, 0.0], t_end=5.0, config=INEXACT,
+    return simulate(path, q0, grip_times=[0.0, 2.1], grip_widths=[OPEN, 0.0], t_end=5.0, scenario=INEXACT,
                     interaction=True)
 
 
-def grasp_positions(station, logs):
+def grasp_positions(logs):
     """p_WG (n, 3) of the grasp frame at the logged arm states (the control plant's kinematics: the
     same frame as the gripper model's)."""
-    q = logs["arm_state"][1][:7].T
-    return station.arm.frame_positions(robots.IIWA_GRASP_FRAME, q)
+    context, frame = CONTROL.CreateDefaultContext(), CONTROL.GetFrameByName(robots.IIWA_GRASP_FRAME)
+    rows = []
+    for q in logs["arm_state"][1][:7].T:
+        CONTROL.SetPositions(context, q)
+        rows.append(frame.CalcPoseInWorld(context).translation())
+    return np.array(rows)
 
 
 def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     logs, station, context = grasp_run
     times, outcome = logs["outcome"]
     o = outcome_dict(outcome)
-    assert classify_grasp(outcome, config=CONFIG.outcome) == "success"
-    # Untouched before closing (measured 1.4e-5 m), closed at the command (2.1 s).
+    assert classify_grasp(outcome, config=SCENARIO.grasp.outcome) == "success"
+    # Untouched before closing (measured 2.9e-5 m), closed at the command (2.1 s).
     assert o["displacement_before_close"] < 1e-3 and o["tilt_before_close"] < 1e-2
     assert o["closing_time"] == pytest.approx(2.1, abs=0.011)
     assert o["forbidden_contact"] == 0 and o["palm_contact"] == 0
@@ -174,15 +223,15 @@ def test_the_fingers_close_on_the_object_and_hold_it_when_lifted(grasp_run):
     assert widths[np.searchsorted(times, 2.15)] > 0.075
     # Slip: the object's height relative to the grasp frame changes by less than 1 mm from the start
     # of the lift to the end (measured 0.03 mm).
-    p_WG = grasp_positions(station, logs)
+    p_WG = grasp_positions(logs)
     relative = logs["object_state"][1][6] - p_WG[:, 2]
     assert np.ptp(relative[lifting]) < 1e-3, np.ptp(relative[lifting])
     # The pads squeeze with the configured 20 N each: |f| measured 21.0 and 22.1 N (the normal force plus
     # the friction that holds the object up).
     forces = logs["contact_forces"][1]
     held = times > 3.7
-    assert np.all(np.abs(forces[0, held] - CONFIG.gripper.squeeze_force) < 3.0), forces[:2, held].min()
-    assert np.all(np.abs(forces[1, held] - CONFIG.gripper.squeeze_force) < 3.0)
+    assert np.all(np.abs(forces[0, held] - SCENARIO.gripper.squeeze_force) < 3.0), forces[:2, held].min()
+    assert np.all(np.abs(forces[1, held] - SCENARIO.gripper.squeeze_force) < 3.0)
     assert np.all(forces[2:, :] == 0.0) and np.all(forces[:2, times < 2.1] == 0.0)
     # Before closing the object rests: every sample until 2.1 s within 0.1 mm of its start.
     z = logs["object_state"][1][6]
@@ -203,11 +252,11 @@ def test_holding_the_object_does_not_switch_the_inexact_observer(grasp_run):
 
 def test_driving_the_gripper_through_the_object_is_a_failure():
     """The same approach, but the grasp frame goes on 9 cm past the object's centre and the gripper
-    never closes: the palm pushes the object off its place (measured displacement 0.07 m) -> knocked."""
+    never closes: the palm pushes the object off its place (measured displacement 0.051 m) -> knocked."""
     path, q0 = joint_path([[0, -0.12, 0.05], [0, -0.10, 0], [0, 0.0, 0], [0, 0.09, 0]], [0.0, 1.0, 2.0, 3.0])
-    logs, station, context = simulate(path, q0, grip_times=[0.0], grip_widths=[0.10], t_end=3.2)
+    logs, station, context = simulate(path, q0, grip_times=[0.0], grip_widths=[OPEN], t_end=3.2)
     o = outcome_dict(logs["outcome"][1])
-    assert classify_grasp(logs["outcome"][1], config=CONFIG.outcome) in ("knocked", "collided")
+    assert classify_grasp(logs["outcome"][1], config=SCENARIO.grasp.outcome) in ("knocked", "collided")
     assert o["displacement_before_close"] > 0.02 and o["closing_time"] == -1.0
 
 
@@ -221,12 +270,12 @@ def test_a_robot_link_touching_the_object_is_latched_as_forbidden():
     plant.SetPositions(context, q)
     p_elbow = plant.GetBodyByName("iiwa_link_4").EvalPoseInWorld(context).translation()
     # Beside the elbow sphere (radius 0.065 at link 4's origin), overlapping it by 2 mm.
-    pose = RigidTransform(p_elbow + [0.0, 0.065 + CONFIG.object.radius - 0.002, 0.0])
+    pose = RigidTransform(p_elbow + [0.0, 0.065 + OBJECT.radius - 0.002, 0.0])
     logs, station, _ = simulate(path, q, grip_times=[0.0], grip_widths=[0.0], t_end=0.1, object_pose=pose)
     o = outcome_dict(logs["outcome"][1])
     assert o["forbidden_contact"] == 1 and o["forbidden_contact_time"] == 0.0
     assert o["closing_time"] == 0.0
-    assert classify_grasp(logs["outcome"][1], config=CONFIG.outcome) == "collided"
+    assert classify_grasp(logs["outcome"][1], config=SCENARIO.grasp.outcome) == "collided"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -234,20 +283,18 @@ def test_a_robot_link_touching_the_object_is_latched_as_forbidden():
 
 def switching_run(path, q0, *, pushes, t_end):
     builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=INEXACT, q_start=q0, constant_gains=False)
-    interaction = add_interaction_control(builder, arm=station.arm)
-    source = builder.AddSystem(TrajectorySource(path, output_derivative_order=1, zero_derivatives_beyond_limits=True))
-    demux = builder.AddSystem(Demultiplexer([7, 7]))
-    builder.Connect(source.get_output_port(), demux.get_input_port())
-    builder.Connect(demux.get_output_port(0), station.arm.controller.GetInputPort("q_desired"))
-    builder.Connect(demux.get_output_port(1), station.arm.controller.GetInputPort("v_desired"))
-    grip = builder.AddSystem(ConstantVectorSource([INEXACT.gripper.open_width]))
-    builder.Connect(grip.get_output_port(), station.gripper_command_input)
-    add_perturbation_source(builder, plant=station.arm.physical_plant, pushes=pushes)
-    mode = LogVectorOutput(interaction.mode_port, builder, 0.001)
-    tau = LogVectorOutput(interaction.observer.GetOutputPort("tau_external"), builder, 0.001)
+    station, switcher = add_station_and_law(builder, INEXACT, path, interaction=True)
+    grip = builder.AddSystem(ConstantVectorSource([OPEN]))
+    builder.Connect(grip.get_output_port(), station.GetInputPort("wsg.position"))
+    source = builder.AddSystem(PerturbationSource(plant=station.GetSubsystemByName("plant"), pushes=pushes))
+    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
+    if source.HasInputPort("body_poses"):
+        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    mode = LogVectorOutput(switcher.GetOutputPort("mode"), builder, 0.001)
+    tau = LogVectorOutput(station.GetOutputPort("iiwa.torque_external"), builder, 0.001)
     simulator = Simulator(builder.Build())
-    station.seed_noise(simulator.get_mutable_context())
+    set_arm_positions(station, simulator.get_mutable_context(), q=q0)
+    seed_station_noise(station, simulator.get_mutable_context(), seed=INEXACT.arm.torque_noise.seed)
     simulator.AdvanceTo(t_end)
     context = simulator.get_context()
     return mode.FindLog(context), tau.FindLog(context), station
