@@ -1,7 +1,10 @@
-"""The station's models and wiring without long simulations: the gripper and scene files load offline
-through package:// URLs, the actuated gripper agrees with the rigid gripper of iiwa14.urdf (masses, grasp
-frame), the finger convention (width = q1 - q0 between the pads), collision geometry and filtering, the
-control plant's mass factors, the config (YAML, validation) and the station's ports."""
+"""The station's models and wiring without long simulations: the model files of the grasp station's scenario
+load offline through package:// URLs, the actuated gripper agrees with the rigid gripper of iiwa14.urdf (masses,
+grasp frame), the finger convention (width = q1 - q0 between the pads), collision geometry and filtering, the
+control plant's mass factors, the scenario (YAML, the checks of load_scenario and make_station) and the station's
+ports (drake_dmp.station.make_station)."""
+
+import copy
 
 import numpy as np
 import pytest
@@ -10,21 +13,33 @@ from pydrake.geometry import Box
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import SharedPointerSystem
 
 from drake_dmp import robots
 from drake_dmp.grasp_outcome import OUTCOME_FIELDS
-from drake_dmp.systems import GraspOutcomeMonitor, add_interaction_control
+from drake_dmp.station import (ControlModelError, Scenario, TorqueNoiseConfig, grasp_object, load_scenario,
+                               make_arm_control_plant, make_station, set_arm_positions)
+from drake_dmp.systems import GraspOutcomeMonitor
 from drake_dmp.systems._ports import NonFiniteInputError
-from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, ObjectConfig, TableConfig,
-                                                TorqueNoiseConfig, add_grasp_station)
 
-CONFIG_RIM = GraspStationConfig().object.rim_spheres
-URLS = [robots.IIWA_URL, robots.IIWA_GRIPPER_URL, "package://drake_dmp/scene/table.sdf",
-        "package://drake_dmp/scene/grasp_object.sdf"]
+SCENARIO = load_scenario("grasp_station")
+#: The object's cylinder stands on this many 1 mm spheres on its bottom rim (models/scene/grasp_cylinder.sdf).
+RIM_SPHERES = 4
+URLS = list(dict.fromkeys([robots.IIWA_URL, robots.IIWA_GRIPPER_URL] + [
+    d.add_model.file for d in SCENARIO.directives if d.add_model is not None]))
+
+
+def _exact(scenario):
+    """``scenario`` with an exact control model and no torque noise."""
+    s = copy.deepcopy(scenario)
+    s.arm.control_model.link_mass_error, s.arm.control_model.gripper_mass_known = 0.0, True
+    s.arm.torque_noise.std = 0.0
+    return s
 
 
 @pytest.mark.parametrize("url", URLS)
 def test_model_files_load_offline_by_package_url(url):
+    assert len(URLS) == 5  # the arm (full and without its rigid gripper), the gripper, the pedestal, the object
     plant = MultibodyPlant(0.001)
     parser = Parser(plant)
     robots.add_package_paths(parser)  # only our package.xml: nothing is downloaded
@@ -89,28 +104,27 @@ def test_width_is_the_gap_between_the_pads_and_the_grasp_frame_is_midway(width):
 
 
 def test_collision_geometry_and_self_filtering_in_the_station():
-    builder = DiagramBuilder()
-    station = add_grasp_station(builder)
-    plant, scene_graph = station.plant, station.scene_graph
+    station = make_station(SCENARIO)
+    plant, scene_graph = station.GetSubsystemByName("plant"), station.GetSubsystemByName("scene_graph")
+    arm, gripper = (plant.GetModelInstanceByName(name) for name in ("iiwa", "wsg"))
     for i in range(8):
-        assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"iiwa_link_{i}", station.arm_instance))
+        assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"iiwa_link_{i}", arm))
     for name in (robots.IIWA_PALM_LINK, *robots.IIWA_FINGER_LINKS):
-        assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, station.gripper_instance))
+        assert plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, gripper))
     # Object: the cylinder and the rim spheres it stands on.
-    assert len(plant.GetCollisionGeometriesForBody(station.object_body)) == 1 + CONFIG_RIM
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
+    object_body = plant.GetBodyByName("object", plant.GetModelInstanceByName(SCENARIO.grasp.object))
+    assert len(plant.GetCollisionGeometriesForBody(object_body)) == 1 + RIM_SPHERES
+    context = station.CreateDefaultContext()
     inspector = scene_graph.model_inspector()
-    robot = [plant.get_body(b) for b in plant.GetBodyIndices(station.arm_instance)
-             + plant.GetBodyIndices(station.gripper_instance)]
+    robot = [plant.get_body(b) for b in plant.GetBodyIndices(arm) + plant.GetBodyIndices(gripper)]
     geometries = [g for body in robot for g in plant.GetCollisionGeometriesForBody(body)]
     assert all(inspector.CollisionFiltered(a, b) for a in geometries for b in geometries if a != b)
     # The object is not filtered against the robot or the table; at the default poses (arm straight up,
     # the object standing with its rim spheres touching the table top) nothing penetrates.
-    obj = plant.GetCollisionGeometriesForBody(station.object_body)
-    table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table", station.table_instance))
+    obj = plant.GetCollisionGeometriesForBody(object_body)
+    table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table", plant.GetModelInstanceByName("table")))
     assert not any(inspector.CollisionFiltered(a, b) for a in obj for b in geometries + table)
-    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    query = station.GetOutputPort("query_object").Eval(context)
     assert query.ComputePointPairPenetration() == []
 
 
@@ -134,55 +148,60 @@ def test_control_plant_mass_factors():
         ControlModelError(link_mass_error=1.5).link_mass_factors()
 
 
-def test_config_yaml_and_validation():
-    config = GraspStationConfig(object=ObjectConfig(radius=0.035, height=0.14), torque_noise=TorqueNoiseConfig(std=0.3))
-    back = yaml_load_typed(schema=GraspStationConfig, data=yaml_dump_typed(config))
-    assert back == config
-    np.testing.assert_allclose(GraspStationConfig().object_rest_position, [0.55, 0.0, 0.25])
-    bad = [(dict(contact_model="hydro"), "contact_model"),
-           (dict(object=ObjectConfig(radius=0.06)), "does not fit|does not stand"),
-           (dict(object=ObjectConfig(position_xy=[0.9, 0.0])), "does not stand"),
-           (dict(table=TableConfig(top_z=-1.0)), "top_z"),
-           (dict(object=ObjectConfig(mass=0.0)), "object.mass"),
-           (dict(torque_noise=TorqueNoiseConfig(std=-1.0)), "torque_noise.std")]
-    for fields, match in bad:
-        with pytest.raises(ValueError, match=match):
-            GraspStationConfig(**fields).validate()
+def test_scenario_yaml_and_checks(tmp_path):
+    """The scenario round-trips through YAML; load_scenario names an unknown key and its file; make_station checks
+    the scenario before building (the object's and the table's sizes are the model files' now)."""
+    scenario = copy.deepcopy(SCENARIO)
+    scenario.arm.torque_noise = TorqueNoiseConfig(std=0.3, seed=5)
+    text = yaml_dump_typed(scenario)
+    back = yaml_load_typed(schema=Scenario, data=text)
+    assert yaml_dump_typed(back) == text and back.arm.torque_noise == TorqueNoiseConfig(std=0.3, seed=5)
+    np.testing.assert_allclose(grasp_object(SCENARIO).p_WO, [0.55, 0.0, 0.25])
+    bad_file = tmp_path / "typo.yaml"
+    bad_file.write_text("plant_config: {time_step: 0.001, contact_modle: point}\n")
+    with pytest.raises(ValueError, match=r"typo.yaml.*contact_modle"):
+        load_scenario(bad_file)
+
+    def edited(edit):
+        s = copy.deepcopy(SCENARIO)
+        edit(s)
+        return s
+
+    bad = [(lambda s: setattr(s.plant_config, "contact_model", "hydro"), RuntimeError, "contact_model: 'hydro'"),
+           (lambda s: setattr(s.arm.torque_noise, "std", -1.0), ValueError, "torque_noise.std"),
+           (lambda s: setattr(s.arm.control_model, "link_mass_error", 1.5), ValueError, "link_mass_error"),
+           (lambda s: setattr(s.grasp.outcome, "hold_time", 0.0), ValueError, "hold_time"),
+           (lambda s: setattr(s, "gripper", None), ValueError, "a grasp needs a gripper"),
+           (lambda s: s.model_drivers.pop("wsg"), ValueError, "needs a SchunkWsgDriver"),
+           (lambda s: setattr(s.arm, "model_instance", "arm"), ValueError, "arm.model_instance")]
+    for edit, kind, match in bad:
+        with pytest.raises(kind, match=match):
+            make_station(edited(edit))
 
 
-def test_station_ports_and_handles():
-    builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=GraspStationConfig(torque_noise=TorqueNoiseConfig(std=0.2)),
-                                constant_gains=False)
-    arm = station.arm
-    assert arm.plant is station.control_plant and arm.sim_plant is station.plant and arm.num_joints == 7
-    assert arm.physical_plant is station.plant and arm.time_step == 0.001
-    assert arm.state_port.size() == 14 and arm.generalized_acceleration_port.size() == 7
-    assert arm.net_actuation_port.get_system().get_name() == "measured_torque"
-    assert station.outcome_port.size() == len(OUTCOME_FIELDS) and station.object_state_port.size() == 13
-    assert station.gripper_state_port.size() == 4 and station.gripper_command_input.size() == 1
-    assert set(station.extra_log_ports()) == {"outcome", "object_state", "gripper_state", "grip_force",
-                                              "contact_forces"}
-    assert station.contact_forces_port.size() == 4
-    interaction = add_interaction_control(builder, arm=arm)
-    assert interaction.observer.get_name() == "observer"
-    with pytest.raises(ValueError, match="gains are only used"):
-        add_grasp_station(DiagramBuilder(), constant_gains=False, gains=object())
-    # Without the arm controller (an LCM driver drives the arm): nothing drives the arm's actuation.
-    builder = DiagramBuilder()
-    bare = add_grasp_station(builder, arm_controller=False)
-    assert bare.arm.controller is None and bare.arm.stiffness_source is None
-    assert not builder.HasSubsystemNamed("controller") and bare.arm.actuation_input_port.size() == 7
-    assert not builder.IsConnectedOrExported(bare.arm.actuation_input_port)
+def test_station_ports():
+    station = make_station(SCENARIO)
+    sizes = {"iiwa.feedforward_torque": 7, "wsg.position": 1, "wsg.force_limit": 1}
+    for name, size in sizes.items():
+        assert station.GetInputPort(name).size() == size, name
+    sizes = {"iiwa.state_estimated": 14, "iiwa.state": 14, "iiwa.position_measured": 7, "iiwa.torque_external": 7,
+             "iiwa.torque_commanded": 7, "outcome": len(OUTCOME_FIELDS), "object.state": 13, "wsg.state": 4,
+             "wsg.state_measured": 2, "wsg.force_measured": 1, "contact_forces": 4}
+    for name, size in sizes.items():
+        assert station.GetOutputPort(name).size() == size, name
+    # The observer reads the noisy measured torque; no impedance controller is inside: the arm's torque is the
+    # caller's (iiwa.feedforward_torque), the driver adds gravity compensation.
+    assert station.HasSubsystemNamed("iiwa.observer") and station.HasSubsystemNamed("iiwa.measured_torque")
+    assert not station.HasSubsystemNamed("controller")
+    assert not make_station(_exact(SCENARIO)).HasSubsystemNamed("iiwa.measured_torque")  # no noise, no adder
 
 
 def test_monitor_rejects_a_non_finite_object_state():
-    builder = DiagramBuilder()
-    station = add_grasp_station(builder)
-    monitor = station.monitor
+    station = make_station(SCENARIO)
+    monitor, plant = station.GetSubsystemByName("outcome_monitor"), station.GetSubsystemByName("plant")
     assert isinstance(monitor, GraspOutcomeMonitor) and monitor.get_gripper_command_input_port().size() == 1
     context = monitor.CreateDefaultContext()
-    monitor.get_contact_results_input_port().FixValue(context, station.plant.get_contact_results_output_port()
+    monitor.get_contact_results_input_port().FixValue(context, plant.get_contact_results_output_port()
                                                       .Allocate().get_value())
     monitor.get_gripper_command_input_port().FixValue(context, [0.1])
     state = np.zeros(13)
@@ -194,13 +213,16 @@ def test_monitor_rejects_a_non_finite_object_state():
 
 def test_cpp_impedance_controller_is_the_python_law():
     """CppImpedanceController (Drake C++ systems) against VariableImpedanceController on random states,
-    references and gains, including saturated torques: equal to round-off."""
+    references and gains, including saturated torques: equal to round-off; with ``gravity_by_driver`` its
+    actuation plus the driver's gravity compensation is the same torque."""
     from drake_dmp.systems.control import VariableImpedanceController
     from drake_dmp.systems.impedance import CppImpedanceController
 
     plant = robots.make_iiwa_control_plant()
     cpp, python = CppImpedanceController(plant), VariableImpedanceController(plant)
+    by_driver = CppImpedanceController(plant, gravity_by_driver=True)
     contexts = cpp.CreateDefaultContext(), python.CreateDefaultContext()
+    driver_context, plant_context = by_driver.CreateDefaultContext(), plant.CreateDefaultContext()
     rng = np.random.default_rng(1)
     saturated = 0
     for _ in range(20):
@@ -212,44 +234,56 @@ def test_cpp_impedance_controller_is_the_python_law():
         for port in ("actuation", "actuation_unclamped"):
             a, b = (s.GetOutputPort(port).Eval(c) for s, c in zip((cpp, python), contexts))
             np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-10)
+        for name, value in values.items():
+            by_driver.GetInputPort(name).FixValue(driver_context, value)
+        plant.SetPositionsAndVelocities(plant_context, values["state"])
+        compensation = -plant.CalcGravityGeneralizedForces(plant_context)  # what the driver adds
+        np.testing.assert_allclose(by_driver.GetOutputPort("actuation").Eval(driver_context) + compensation,
+                                   python.GetOutputPort("actuation").Eval(contexts[1]), rtol=1e-12, atol=1e-9)
         saturated += int(np.any(np.abs(cpp.GetOutputPort("actuation_unclamped").Eval(contexts[0]))
                                 > cpp.effort_limits))
     assert saturated > 5  # the clamp was exercised
     np.testing.assert_array_equal(cpp.effort_limits, python.effort_limits)
 
 
-def test_station_diagram_outlives_its_handles_and_rejects_a_nan_reference():
-    """The control plant lives in the diagram (the observer's InverseDynamics only points to it): the
-    station's handles can be dropped. A NaN reference through the C++ controller is stopped by the plant."""
+def test_station_diagram_outlives_its_parts_and_rejects_a_nan_reference():
+    """The control plants live in the diagram (the observer's and the law's InverseDynamics only point to them):
+    the Python objects can be dropped. A NaN reference through the C++ law and the driver is stopped by the plant."""
     import gc
 
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
+    from drake_dmp.systems.impedance import CppImpedanceController
+
+    scenario = _exact(SCENARIO)
 
     def build(q_desired):
         builder = DiagramBuilder()
-        station = add_grasp_station(builder, q_start=np.array(robots.IIWA_NOMINAL_POSITIONS))
-        arm = station.arm
-        add_inverse_dynamics_torque_estimator(builder, plant=station.control_plant, gain=50.0, state_port=arm.state_port,
-                                              acceleration_port=arm.generalized_acceleration_port,
-                                              net_actuation_port=arm.net_actuation_port)
-        for name, value in (("q_desired", q_desired), ("v_desired", np.zeros(7))):
-            source = builder.AddSystem(ConstantVectorSource(value))
-            builder.Connect(source.get_output_port(), arm.controller.GetInputPort(name))
+        station = builder.AddNamedSystem("station", make_station(scenario))
+        control_plant = make_arm_control_plant(scenario)
+        SharedPointerSystem.AddToBuilder(builder, control_plant)
+        law = builder.AddSystem(CppImpedanceController(control_plant, gravity_by_driver=True))
+        builder.Connect(station.GetOutputPort("iiwa.state_estimated"), law.GetInputPort("state"))
+        builder.Connect(law.GetOutputPort("actuation"), station.GetInputPort("iiwa.feedforward_torque"))
+        for name, value in (("q_desired", q_desired), ("v_desired", np.zeros(7)),
+                            ("stiffness", robots.IIWA_STIFFNESS_HIGH), ("damping", robots.IIWA_DAMPING_HIGH)):
+            source = builder.AddSystem(ConstantVectorSource(np.array(value, dtype=float)))
+            builder.Connect(source.get_output_port(), law.GetInputPort(name))
         grip = builder.AddSystem(ConstantVectorSource([0.1]))
-        builder.Connect(grip.get_output_port(), station.gripper_command_input)
+        builder.Connect(grip.get_output_port(), station.GetInputPort("wsg.position"))
         return builder.Build()
 
-    diagram = build(np.array(robots.IIWA_NOMINAL_POSITIONS))
-    gc.collect()  # the station's handles and its control plant's Python object are gone
+    q0 = np.array(robots.IIWA_NOMINAL_POSITIONS)
+    diagram = build(q0)
+    gc.collect()  # the control plants' Python objects are gone
     simulator = Simulator(diagram)
+    set_arm_positions(diagram.GetSubsystemByName("station"), simulator.get_mutable_context(), q=q0)
     simulator.AdvanceTo(0.02)
-    observer = diagram.GetSubsystemByName("observer")
-    tau = observer.GetOutputPort("tau_external").Eval(observer.GetMyContextFromRoot(simulator.get_context()))
+    station = diagram.GetSubsystemByName("station")
+    tau = station.GetOutputPort("iiwa.torque_external").Eval(station.GetMyContextFromRoot(simulator.get_context()))
     assert np.all(np.isfinite(tau)) and np.linalg.norm(tau) < 1.0
-    bad = np.array(robots.IIWA_NOMINAL_POSITIONS)
+    bad = q0.copy()
     bad[2] = np.nan
     with pytest.raises(RuntimeError, match="(?i)nan"):
         Simulator(build(bad)).AdvanceTo(0.002)
