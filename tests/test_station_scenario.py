@@ -9,11 +9,10 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirective
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp import robots, station
-from drake_dmp.systems.builders.station import GraspStationConfig, add_grasp_station
 
 
 @dataclasses.dataclass
@@ -27,48 +26,63 @@ def scenario():
 
 
 def _exact(scenario):
-    """The scenario with an exact control model and no torque noise (the station builder's defaults)."""
+    """The scenario with an exact control model and no torque noise."""
     s = copy.deepcopy(scenario)
     s.arm.control_model.link_mass_error, s.arm.control_model.gripper_mass_known = 0.0, True
     s.arm.torque_noise.std = 0.0
     return s
 
 
-def test_the_scenario_builds_the_same_plant_as_the_station_builder(scenario):
-    """The model files of the scenario (arm without its rigid gripper, the pedestal, the cylinder with
-    its rim spheres) are those the station builder assembles from its config: the same bodies in the
-    same order, inertias, poses at a random configuration, geometries, collision pairs, constraints."""
-    builder = DiagramBuilder()
-    old = add_grasp_station(builder, config=GraspStationConfig())
-    builder.Build()
+#: The bodies of the grasp station's plant in order (those the removed station builder assembled).
+BODIES = ["world", *(f"iiwa_link_{i}" for i in range(8)), "iiwa_link_ee", "gripper_palm", "gripper_left_finger",
+          "gripper_right_finger", "grasp_frame", "table", "object"]
+
+
+def test_the_scenario_builds_the_grasp_stations_plant(scenario):
+    """The model files of the scenario (arm without its rigid gripper, the pedestal, the cylinder with its rim
+    spheres) make the plant the station builder used to assemble from its config: the same bodies in the same
+    order, the arm and gripper of :func:`drake_dmp.robots.add_iiwa` / ``add_iiwa_gripper`` (inertias, poses at a
+    random configuration), the 0.3 kg solid cylinder, the geometries, collision pairs and the finger coupler."""
     new = station.make_station(_exact(scenario))
-    p0, p1 = old.plant, new.GetSubsystemByName("plant")
-    assert (p0.num_bodies(), p0.num_positions(), p0.num_velocities()) == (16, 16, 15)
-    assert (p1.num_bodies(), p1.num_positions(), p1.num_velocities()) == (16, 16, 15)
-    c0, c1 = p0.CreateDefaultContext(), p1.CreateDefaultContext()
-    np.testing.assert_array_equal(p0.GetPositions(c0), p1.GetPositions(c1))  # fingers open, object on the table
-    q = p0.GetPositions(c0)
+    plant = new.GetSubsystemByName("plant")
+    assert (plant.num_bodies(), plant.num_positions(), plant.num_velocities()) == (16, 16, 15)
+    assert [plant.get_body(i).name() for i in map(BodyIndex, range(plant.num_bodies()))] == BODIES
+    context = plant.CreateDefaultContext()
+    # Arm straight up, fingers open 0.10 m, the object upright on the table.
+    np.testing.assert_array_equal(plant.GetPositions(context), [0.0] * 7 + [-0.05, 0.05, 1, 0, 0, 0, 0.55, 0.0, 0.25])
+    reference = MultibodyPlant(0.001)
+    robots.add_iiwa_gripper(reference, arm_instance=robots.add_iiwa(reference, with_gripper=False))
+    reference.Finalize()
+    ref_context = reference.CreateDefaultContext()
+    q = plant.GetPositions(context)
     q[:7] = np.random.default_rng(0).uniform(-1.0, 1.0, 7)
-    p0.SetPositions(c0, q)
-    p1.SetPositions(c1, q)
-    for index in map(BodyIndex, range(p0.num_bodies())):
-        b0, b1 = p0.get_body(index), p1.get_body(index)
+    plant.SetPositions(context, q)
+    reference.SetPositions(ref_context, q[:9])
+    for index in map(BodyIndex, range(reference.num_bodies())):
+        b0, b1 = reference.get_body(index), plant.get_body(index)
         assert b0.name() == b1.name()
-        np.testing.assert_allclose(p1.EvalBodyPoseInWorld(c1, b1).GetAsMatrix4(),
-                                   p0.EvalBodyPoseInWorld(c0, b0).GetAsMatrix4(), rtol=0, atol=1e-14)
-        np.testing.assert_allclose(b1.CalcSpatialInertiaInBodyFrame(c1).CopyToFullMatrix6(),
-                                   b0.CalcSpatialInertiaInBodyFrame(c0).CopyToFullMatrix6(), rtol=0, atol=1e-14)
-    i0 = old.scene_graph.model_inspector()
-    i1 = new.GetSubsystemByName("scene_graph").model_inspector()
-    assert i0.num_geometries() == i1.num_geometries() == 48
-    assert len(i0.GetCollisionCandidates()) == len(i1.GetCollisionCandidates()) == 123
-    assert p0.num_constraints() == p1.num_constraints() == 1  # the finger coupler
+        np.testing.assert_allclose(plant.EvalBodyPoseInWorld(context, b1).GetAsMatrix4(),
+                                   reference.EvalBodyPoseInWorld(ref_context, b0).GetAsMatrix4(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(b1.CalcSpatialInertiaInBodyFrame(context).CopyToFullMatrix6(),
+                                   b0.CalcSpatialInertiaInBodyFrame(ref_context).CopyToFullMatrix6(), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(plant.EvalBodyPoseInWorld(context, plant.GetBodyByName("object")).translation(),
+                                  [0.55, 0.0, 0.25])
+    m, r, h = 0.3, 0.03, 0.12  # a solid cylinder about its centre
+    inertia = plant.GetBodyByName("object").CalcSpatialInertiaInBodyFrame(context)
+    assert inertia.get_mass() == m and np.array_equal(inertia.get_com(), np.zeros(3))
+    np.testing.assert_allclose(inertia.CalcRotationalInertia().CopyToFullMatrix3(),
+                               np.diag([m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, 0.5 * m * r * r]),
+                               rtol=1e-15, atol=0)
+    table = plant.GetBodyByName("table").CalcSpatialInertiaInBodyFrame(context)
+    assert table.get_mass() == 20.0 and np.array_equal(table.CalcRotationalInertia().CopyToFullMatrix3(), np.eye(3))
+    inspector = new.GetSubsystemByName("scene_graph").model_inspector()
+    assert inspector.num_geometries() == 48
+    assert len(inspector.GetCollisionCandidates()) == 123
+    assert plant.num_constraints() == 1  # the finger coupler
 
 
 def test_the_arm_file_is_the_arm_of_the_full_model():
     """models/iiwa14/iiwa14_arm.urdf: the links and joints of iiwa14.urdf without its rigid gripper."""
-    from pydrake.multibody.plant import MultibodyPlant
-
     full, arm = MultibodyPlant(0.0), MultibodyPlant(0.0)
     robots.add_iiwa(full, with_gripper=False)
     from pydrake.multibody.parsing import Parser
