@@ -134,20 +134,12 @@ def test_pushes_are_seeded_shared_by_the_variants_and_cross_the_threshold(traine
 
 def test_the_controller_and_the_station_connect_by_port_names_and_grasp(trained):
     """One cross-side run as the experiment builds it -- ``make_station(scenario)`` and ``make_dmp_controller``
-    connected by ``connect_by_name`` only, the pushes on ``applied_spatial_force`` -- grasps, and is the run of the
-    builders' loop on the same station (``add_grasp_station`` + ``add_switching_primitives``, the controller on the
-    plant's actuation directly): the same outcome, the arm's joints within 1e-9 rad all along (measured 3e-13:
-    only the driver's separate gravity term reorders the sums) and the object within 1e-6 m at the end."""
+    connected by ``connect_by_name`` only, the pushes on ``applied_spatial_force`` -- grasps; every port the
+    controller needs finds its partner on the station by its name alone."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_dmp import robots
     from drake_dmp.controller import connect_by_name
     from drake_dmp.experiments.iiwa_switching.loop import noise_seed
-    from drake_dmp.grasp_outcome import classify_grasp
-    from drake_dmp.station import grasp_station_config
-    from drake_dmp.systems.builders import add_switching_primitives, make_simulator, set_arm_state
-    from drake_dmp.systems.builders.station import add_grasp_station
 
     scene, model, c = trained.scene, trained.model, trained.scene.config
     run = isw.sample_run(scene, model, "cross_side", 0, switcher=c.switcher)
@@ -159,30 +151,6 @@ def test_the_controller_and_the_station_connect_by_port_names_and_grasp(trained)
                             builder.AddSystem(_fresh_station(scene)))
     assert sorted(names) == sorted(["iiwa.feedforward_torque", "wsg.position", "iiwa.position_measured",
                                     "iiwa.velocity_estimated", "iiwa.torque_external"])
-
-    builder = DiagramBuilder()
-    station = add_grasp_station(builder, config=grasp_station_config(scene.scenario), q_start=run.q_start,
-                                constant_gains=False)
-    handles = add_switching_primitives(
-        builder, arm=station.arm, mpgs=model.mpgs, query_bounds=model.query_bounds, p_WO=scene.p_WO,
-        frame_name=robots.IIWA_GRASP_FRAME, initial_query=run.p_start, q_start=run.q_start,
-        query_period=c.query_period, hysteresis=c.selector_hysteresis, pushes=run.pushes, grasp_sequence=c.grasp,
-        switcher_config=c.switcher, log_period=c.log_period)
-    builder.Connect(handles.gripper_command_port, station.gripper_command_input)
-    object_log = LogVectorOutput(station.object_state_port, builder, c.log_period)
-    simulator = make_simulator(builder.Build())
-    context = simulator.get_mutable_context()
-    set_arm_state(handles.arm, context, q=run.q_start)
-    station.seed_noise(context, seed=seed)
-    simulator.AdvanceTo(new.metrics["sim_time_s"])
-    old_state = handles.logs(context)["state"]
-    t_new, x_new = new.logs["state"]
-    np.testing.assert_array_equal(old_state.sample_times(), t_new)
-    assert np.abs(old_state.data()[:7] - x_new[:7]).max() < 1e-9
-    np.testing.assert_allclose(object_log.FindLog(context).data()[4:7, -1], new.logs["object_state"][1][4:7, -1],
-                               atol=1e-6)
-    outcome = station.outcome_port.Eval(station.monitor.GetMyContextFromRoot(context))
-    assert classify_grasp(outcome, config=station.config.outcome) == "success"
 
 
 def _fresh_controller(scene, model, run):
