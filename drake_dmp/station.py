@@ -32,6 +32,7 @@ coupler from the scenario, because our gripper squeezes with a set force.
 """
 
 import dataclasses
+import math
 import typing
 from pathlib import Path
 
@@ -51,18 +52,51 @@ from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from drake_dmp import resources, robots
 from drake_dmp.grasp_outcome import GraspOutcomeConfig
-from drake_dmp.systems.builders.station import ControlModelError, TorqueNoiseConfig
 from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
 
 __all__ = ["SCENARIO_NAMES", "ArmSimulation", "GripperSimulation", "GraspTarget", "Scenario", "load_scenario",
-           "make_station", "make_arm_control_plant", "GraspObject", "grasp_object", "gripper_open_width",
-           "grasp_station_config", "make_hardware_interface", "make_hardware_sim",
-           "prime_hardware_sim", "set_arm_positions",
-           "seed_station_noise"]
+           "ControlModelError", "TorqueNoiseConfig", "make_station", "make_arm_control_plant", "GraspObject",
+           "grasp_object", "gripper_open_width", "make_hardware_interface", "make_hardware_sim", "prime_hardware_sim",
+           "set_arm_positions", "seed_station_noise"]
 
 #: The scenarios shipped in the package (``drake_dmp/scenes/<name>.yaml``).
 SCENARIO_NAMES = ("grasp_station", "iiwa")
+
+
+@dataclasses.dataclass
+class ControlModelError:
+    """How the arm's control model (the driver's gravity compensation, the observer, a controller's law) differs
+    from the simulated arm.
+
+    Attributes:
+        link_mass_error: each link's mass and inertia (``iiwa_link_1`` .. ``_7``) times a factor
+            drawn uniformly from [1 - e, 1 + e] (numpy ``default_rng(seed)``, in link order).
+        gripper_mass_known: False: the gripper's 0.14 kg are not in the model (massless links).
+        seed: of the factors.
+    """
+
+    link_mass_error: float = 0.0
+    gripper_mass_known: bool = True
+    seed: int = 0
+
+    def link_mass_factors(self) -> np.ndarray:
+        """The 7 factors (all 1 when ``link_mass_error`` is 0)."""
+        e = float(self.link_mass_error)
+        if not (math.isfinite(e) and 0.0 <= e < 1.0):
+            raise ValueError(f"ControlModelError.link_mass_error must be in [0, 1), got {self.link_mass_error!r}")
+        if e == 0.0:
+            return np.ones(robots.IIWA_NUM_JOINTS)
+        return np.random.default_rng(int(self.seed)).uniform(1.0 - e, 1.0 + e, robots.IIWA_NUM_JOINTS)
+
+
+@dataclasses.dataclass
+class TorqueNoiseConfig:
+    """White Gaussian noise on the joint torques the observer measures: ``std`` N m on every
+    joint, a new sample every plant step (0 = none); ``seed`` of the RandomSource."""
+
+    std: float = 0.0
+    seed: int = 0
 
 
 @dataclasses.dataclass
@@ -331,36 +365,6 @@ def gripper_open_width(scenario: Scenario) -> float:
     plant, _ = _add_plant(DiagramBuilder(), scenario)
     q = plant.GetDefaultPositions(plant.GetModelInstanceByName(scenario.gripper.model_instance))
     return float(q[1] - q[0])
-
-
-def grasp_station_config(scenario: Scenario):
-    """The :class:`~drake_dmp.systems.builders.station.GraspStationConfig` of the same station, for the
-    builders that take one (:func:`~drake_dmp.systems.builders.station.add_grasp_station` and the LCM station
-    half): the object and the pedestal where the scenario puts them, its gripper, model error, noise and
-    outcome rules; the other values are the model files' (the builder's defaults)."""
-    from drake_dmp.systems.builders.station import GraspStationConfig, GripperConfig
-
-    if scenario.grasp is None:
-        raise ValueError("grasp_station_config: the scenario has no grasp")
-    obj = grasp_object(scenario)
-    builder = DiagramBuilder()
-    plant, _ = _add_plant(builder, scenario)
-    table = plant.GetBodyByName("table", plant.GetModelInstanceByName(scenario.grasp.table))
-    X_WT = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), table)
-    config = GraspStationConfig(time_step=scenario.plant_config.time_step,
-                                contact_model=scenario.plant_config.contact_model)
-    config.object.position_xy = obj.p_WO[:2].tolist()
-    config.object.radius, config.object.height, config.object.mass = obj.radius, obj.height, obj.mass
-    config.table.center_xy, config.table.top_z = X_WT.translation()[:2].tolist(), float(X_WT.translation()[2])
-    g, pid = scenario.gripper, scenario.model_drivers[scenario.gripper.model_instance].pid_gains
-    config.gripper = GripperConfig(open_width=gripper_open_width(scenario), squeeze_force=g.squeeze_force,
-                                   kp_command=float(pid[0]), kd_command=float(pid[2]), kp_constraint=g.kp_constraint,
-                                   kd_constraint=g.kd_constraint, command_period=g.command_period, coupler=g.coupler)
-    config.model_error = dataclasses.replace(scenario.arm.control_model)
-    config.torque_noise = dataclasses.replace(scenario.arm.torque_noise)
-    config.outcome = dataclasses.replace(scenario.grasp.outcome)
-    config.validate()
-    return config
 
 
 def _lcm_parts(scenario: Scenario, lcm, lcm_config, where: str):

@@ -19,9 +19,6 @@ from drake_dmp.systems.builders import (
     ClosedLoopConfig, add_arm_with_impedance_control, add_dmp_chain, add_hoap3_with_base_control,
     add_interaction_control, add_loggers, add_meshcat_replay, add_robot, add_switching_primitives, build_closed_loop,
     start_plant_at)
-from drake_dmp.systems.builders.station import (ControlModelError, GraspStationConfig, GraspStationHandles,
-                                                GripperConfig, ObjectConfig, TableConfig, TorqueNoiseConfig,
-                                                add_grasp_station)
 from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoTriangulator,
                                       StereoTriangulatorConfig, detect_blob)
 from drake_dmp.systems.builders.stereo import (SceneObjectConfig, StereoHeadConfig, StereoHeadHandles,
@@ -70,8 +67,7 @@ __all__ = [
     "detect_blob", "SceneObjectConfig", "StereoHeadConfig", "StereoHeadHandles", "add_positioned_geometry",
     "add_scene_objects", "add_stereo_head",
     # The grasp station.
-    "ControlModelError", "CppImpedanceController", "GraspOutcomeMonitor", "GraspStationConfig", "GraspStationHandles", "GripperConfig",
-    "ObjectConfig", "TableConfig", "TorqueNoiseConfig", "add_grasp_station",
+    "CppImpedanceController", "GraspOutcomeMonitor",
     "GraspSequenceConfig", "GraspSequencer", "GraspStage", "add_grasp_sequencer",
     # The iiwa LCM interface.
     "HoldReference", "IiwaCommandCheck", "IiwaLcmConfig", "IiwaStatusCheck", "LcmChannelRelay", "LcmMessageError",

@@ -41,9 +41,8 @@ class ArmHandles:
     sources (None when the gains are left to :func:`add_interaction_control`).
 
     ``plant`` is the arm's model for kinematics, the controller and the observer: the plant
-    that is simulated, or, in a station (``sim_plant`` set, e.g.
-    :func:`~drake_dmp.systems.builders.add_grasp_station`), a separate control plant of the arm
-    alone (not in the diagram), while ``sim_plant`` / ``sim_model_instance`` are the simulated
+    that is simulated, or, in a station (``sim_plant`` set by the caller), a separate control plant of
+    the arm alone (not in the diagram), while ``sim_plant`` / ``sim_model_instance`` are the simulated
     plant holding the arm among other models. The ports below are the simulated arm's either
     way; ``measured_torque`` replaces the plant's net actuation as the observer's joint-torque
     measurement when set (e.g. with sensor noise added).

@@ -10,8 +10,6 @@ Modules:
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
   interaction control (observer + stiffness switcher), the Sec. 3.3 switching primitives, the
   vision chain, the HOAP-3 base, loggers and the Meshcat replay.
-- :mod:`.station`: the grasp station (iiwa + actuated gripper + table + free object in the
-  simulation plant; controller and observer on a control plant; gripper controller; outcome monitor).
 - :mod:`.lcm`: the Sec. 3.3 controller and the simulated station as two halves that talk only
   Drake's iiwa LCM messages (and the Schunk WSG messages for the gripper).
 - :mod:`.switching`: the variants of the Sec. 3.3 loop and its grasp sequence (used by
@@ -37,10 +35,7 @@ from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
 from drake_dmp.systems.builders.camera_loop import *  # noqa: F401,F403  (the camera in the 3.2 loops)
 from drake_dmp.systems.builders.camera_loop import __all__ as _camera_loop_all
 
-from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station)
-from drake_dmp.systems.builders.station import __all__ as _station_all
-
 from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM halves)
 from drake_dmp.systems.builders.lcm import __all__ as _lcm_all
 
-__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all) + list(_camera_loop_all)
+__all__ = list(_lcm_all) + list(_closed_loop_all) + ["SWITCHING_VARIANTS", "GraspingSwitchingHandles", "switching_variant"] + list(_stereo_all) + list(_camera_loop_all)
