@@ -1079,7 +1079,7 @@ def test_non_finite_query_in_the_loop_names_the_system(sampled):
 def _config_modules() -> list[str]:
     import drake_dmp.experiments
     import drake_dmp.systems
-    names = ["drake_dmp.dmp"]
+    names = ["drake_dmp.dmp", "drake_dmp.station"]  # the station: the scenario's TorqueNoiseConfig
     for package in (drake_dmp.systems, drake_dmp.experiments):
         # walk_packages: the experiment packages' modules too (iiwa_switching.config, ...).
         names += [m.name for m in pkgutil.walk_packages(package.__path__, prefix=f"{package.__name__}.")]
