@@ -9,9 +9,8 @@ Modules:
   camera -> GPR -> DMP chain, a render-only scene for maps over many object positions).
 - :mod:`.closed_loop`: a robot arm with its impedance controller, the GPR -> DMP chain,
   interaction control (observer + stiffness switcher), the vision chain, the HOAP-3 base, loggers
-  and the Meshcat replay. (The Sec. 3.3 controller is :mod:`drake_dmp.controller`.)
-- :mod:`.station`: the grasp station (iiwa + actuated gripper + table + free object in the
-  simulation plant; controller and observer on a control plant; gripper controller; outcome monitor).
+  and the Meshcat replay. (The Sec. 3.3 controller is :mod:`drake_dmp.controller`, the grasp station
+  :func:`drake_dmp.station.make_station` of a scenario.)
 - :mod:`.lcm`: ``IiwaLcmConfig``, the channels and periods of Drake's iiwa LCM messages (and the
   Schunk WSG messages for the gripper); the pieces that talk them are ``drake_dmp.station``'s
   ``make_station(scenario, hardware=True)`` and ``make_hardware_sim``.
@@ -33,10 +32,7 @@ from drake_dmp.systems.builders.stereo import __all__ as _stereo_all
 from drake_dmp.systems.builders.camera_loop import *  # noqa: F401,F403  (the camera in the 3.2 loops)
 from drake_dmp.systems.builders.camera_loop import __all__ as _camera_loop_all
 
-from drake_dmp.systems.builders.station import *  # noqa: F401,F403  (the Sec. 3.3 grasp station)
-from drake_dmp.systems.builders.station import __all__ as _station_all
-
 from drake_dmp.systems.builders.lcm import *  # noqa: F401,F403  (the iiwa LCM config)
 from drake_dmp.systems.builders.lcm import __all__ as _lcm_all
 
-__all__ = list(_lcm_all) + list(_station_all) + list(_closed_loop_all) + list(_stereo_all) + list(_camera_loop_all)
+__all__ = list(_lcm_all) + list(_closed_loop_all) + list(_stereo_all) + list(_camera_loop_all)
