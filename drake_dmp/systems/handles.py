@@ -34,18 +34,13 @@ class LoggedHandles:
 
 @dataclasses.dataclass
 class ArmHandles:
-    """What :func:`add_arm_with_impedance_control` (or a station) added.
+    """What :func:`add_arm_with_impedance_control` added.
 
-    ``measured_positions`` / ``measured_velocities`` are the arm state split into q and v
-    (a Demultiplexer); ``stiffness_source`` / ``damping_source`` are the constant gain
-    sources (None when the gains are left to :func:`add_interaction_control`).
-
-    ``plant`` is the arm's model for kinematics, the controller and the observer: the plant
-    that is simulated, or, in a station (``sim_plant`` set by the caller), a separate control plant of
-    the arm alone (not in the diagram), while ``sim_plant`` / ``sim_model_instance`` are the simulated
-    plant holding the arm among other models. The ports below are the simulated arm's either
-    way; ``measured_torque`` replaces the plant's net actuation as the observer's joint-torque
-    measurement when set (e.g. with sensor noise added).
+    ``plant`` is the simulated arm: its kinematics, the controller's and the observer's model.
+    ``measured_positions`` / ``measured_velocities`` are its state split into q and v (a
+    Demultiplexer); ``stiffness_source`` / ``damping_source`` are the constant gain sources (None
+    when the gains are left to :func:`add_interaction_control`). (A station with a separate,
+    inexact model of the arm is :func:`drake_dmp.station.make_station`.)
     """
 
     robot: str
@@ -56,9 +51,6 @@ class ArmHandles:
     state_demux: Demultiplexer
     stiffness_source: ConstantVectorSource | None = None
     damping_source: ConstantVectorSource | None = None
-    sim_plant: object = None
-    sim_model_instance: object = None
-    measured_torque: OutputPort | None = None
 
     @property
     def num_joints(self) -> int:
@@ -66,38 +58,26 @@ class ArmHandles:
 
     @property
     def time_step(self) -> float:
-        return self.physical_plant.time_step()
-
-    @property
-    def physical_plant(self):
-        """The simulated plant: ``sim_plant`` in a station, else ``plant``."""
-        return self.plant if self.sim_plant is None else self.sim_plant
-
-    def _sim_port(self, name: str):
-        if self.sim_plant is None:
-            return getattr(self.plant, name)()
-        return getattr(self.sim_plant, name)(self.sim_model_instance)
+        return self.plant.time_step()
 
     @property
     def state_port(self) -> OutputPort:
-        """[q; v] of the simulated arm."""
-        return self._sim_port("get_state_output_port")
+        """[q; v] of the arm."""
+        return self.plant.get_state_output_port()
 
     @property
     def actuation_input_port(self):
-        """The simulated arm's actuation input (the controller drives it)."""
-        return self._sim_port("get_actuation_input_port")
+        """The arm's actuation input (the controller drives it)."""
+        return self.plant.get_actuation_input_port()
 
     @property
     def generalized_acceleration_port(self) -> OutputPort:
-        return self._sim_port("get_generalized_acceleration_output_port")
+        return self.plant.get_generalized_acceleration_output_port()
 
     @property
     def net_actuation_port(self) -> OutputPort:
-        """The joint torques the observer reads: ``measured_torque`` if set, else the simulated
-        arm's net actuation."""
-        return self.measured_torque if self.measured_torque is not None else self._sim_port(
-            "get_net_actuation_output_port")
+        """The joint torques the observer reads: the arm's net actuation."""
+        return self.plant.get_net_actuation_output_port()
 
     @property
     def measured_positions(self) -> OutputPort:
@@ -237,17 +217,11 @@ class ClosedLoopHandles(LoggedHandles):
 
 
 def set_arm_state(arm: ArmHandles, root_context, *, q, v=None) -> None:
-    """Sets the arm's positions (and velocities, default 0) in the root context (in a station:
-    the simulated arm's)."""
+    """Sets the arm's positions (and velocities, default 0) in the root context."""
     v = np.zeros(arm.num_joints) if v is None else np.asarray(v, dtype=float)
-    if arm.sim_plant is None:
-        plant_context = arm.plant.GetMyMutableContextFromRoot(root_context)
-        arm.plant.SetPositions(plant_context, np.asarray(q, dtype=float))
-        arm.plant.SetVelocities(plant_context, v)
-        return
-    plant_context = arm.sim_plant.GetMyMutableContextFromRoot(root_context)
-    arm.sim_plant.SetPositions(plant_context, arm.sim_model_instance, np.asarray(q, dtype=float))
-    arm.sim_plant.SetVelocities(plant_context, arm.sim_model_instance, v)
+    plant_context = arm.plant.GetMyMutableContextFromRoot(root_context)
+    arm.plant.SetPositions(plant_context, np.asarray(q, dtype=float))
+    arm.plant.SetVelocities(plant_context, v)
 
 
 @dataclasses.dataclass
@@ -266,8 +240,6 @@ class LimbHandles:
     measured_positions: OutputPort
     measured_velocities: OutputPort
     num_joints: int
-    sim_plant: object = None  # in a station: the simulated plant and the arm's instance in it (see ArmHandles)
-    sim_model_instance: object = None
 
     @property
     def time_step(self) -> float:

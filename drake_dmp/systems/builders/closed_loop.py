@@ -350,8 +350,6 @@ def start_plant_at(arm: ArmHandles, *, q) -> None:
         raise ValueError(f"start_plant_at: the start {q[i]:.4f} of joint {joint} is outside its limits "
                          f"[{lower[i]:.4f}, {upper[i]:.4f}]")
     plant.SetDefaultPositions(q)
-    if getattr(arm, "sim_plant", None) is not None:  # a station: the simulated arm starts there
-        arm.sim_plant.SetDefaultPositions(arm.sim_model_instance, q)
 
 
 # ---------------------------------------------------------------------------------------------
