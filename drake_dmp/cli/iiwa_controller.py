@@ -1,4 +1,4 @@
-"""The Sec. 3.3 controller half alone, over Drake's iiwa LCM interface: against a real iiwa (the iiwa driver of
+"""The Sec. 3.3 controller alone, over Drake's iiwa LCM interface: against a real iiwa (the iiwa driver of
 drake-iiwa-driver) or a simulated station in another process (docs/LCM.md).
 
     drake-dmp iiwa-controller --lcm-url URL --model DIR [--duration 10] [--variant generalized]

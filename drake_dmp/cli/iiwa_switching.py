@@ -66,9 +66,9 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                         help="write the 3.3 section of DIR's report again from the result saved there")
     parser.add_argument("--lcm", default=None, metavar="URL",
                         help="run the chosen scenarios (default: --no-push and --cross-side) directly and "
-                             "through the two halves talking Drake's iiwa LCM messages, in this process (URL must be "
-                             "memq://), and print them side by side; writes <out>/logs/3.3_lcm/comparison.json. "
-                             "docs/LCM.md: the controller half alone against a robot")
+                             "with the station behind Drake's iiwa LCM messages and the controller on its LCM interface, in "
+                             "this process (URL must be memq://), and print them side by side; writes "
+                             "<out>/logs/3.3_lcm/comparison.json. docs/LCM.md: the controller alone against a robot")
     return parser
 
 
