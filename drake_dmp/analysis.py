@@ -52,6 +52,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from drake_dmp._io import FormatError, atomic_save_npz, checked_array, load_npz
 from drake_dmp._validate import check_array, check_non_negative, check_positive, check_real
@@ -469,8 +470,6 @@ def mean_nearest_distance(points, reference) -> float:
     """The mean over ``points`` (n, d) of the distance to the nearest of the ``reference`` points
     (m, d) (a k-d tree), in their units; NaN if there are no points (e.g. how far a run's path
     stays from the demonstrated paths)."""
-    from scipy.spatial import cKDTree
-
     points = np.asarray(points, dtype=float)
     return float(cKDTree(reference).query(points)[0].mean()) if len(points) else float("nan")
 

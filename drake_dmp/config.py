@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+
 __all__ = ["load_sized_config"]
 
 
@@ -14,8 +16,6 @@ def load_sized_config(schema, path, *, full: bool, required: bool = True):
     missing file is a ``FileNotFoundError`` if ``required``, else the built-in defaults
     (``schema.full()`` when ``full`` and the schema has it, else ``schema()``).
     """
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
-
     if path is None or not Path(path).is_file():
         if required:
             raise FileNotFoundError(f"no such config file: {path}")
@@ -44,8 +44,6 @@ def load_sized_config(schema, path, *, full: bool, required: bool = True):
 def _failing_key(schema, entry: dict):
     """The first top-level key of ``entry`` that does not load alone into ``schema`` (the key a
     type error is about; the loader's own message does not always name it), or None."""
-    from pydrake.common.yaml import yaml_dump, yaml_load_typed
-
     for key, value in entry.items():
         try:
             yaml_load_typed(schema=schema, data=yaml_dump({key: value}))

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp._io import atomic_save_npz, load_npz
-from drake_dmp.report import to_jsonable
+from drake_dmp.report import atomic_write_text, to_jsonable
 
 __all__ = ["ExperimentResult", "load_result", "log_dir", "save_result"]
 
@@ -81,7 +81,6 @@ def save_result(result: ExperimentResult, out_dir) -> Path:
                             f"{type(arrays).__name__}")
         atomic_save_npz(directory / f"{group}.npz", {str(k): np.asarray(v) for k, v in arrays.items()},
                         format_name=_LOG_FORMAT, version=_LOG_VERSION)
-    from drake_dmp.report import atomic_write_text
 
     text = json.dumps({"section": result.section, "numbers": to_jsonable(result.numbers),
                        "config": to_jsonable(result.config), "logs": sorted(result.logs)},

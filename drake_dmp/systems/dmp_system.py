@@ -14,6 +14,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, Valu
 
 from drake_dmp._validate import is_integer as _is_integer, is_zero as _is_zero, positive_finite as _positive_finite
 from drake_dmp.dmp import DmpConfig, DmpParams, basis_centers_widths, dmp_time_derivatives, param_vector_size
+from drake_dmp.mpg import MPG
 from drake_dmp.systems._ports import NonFiniteInputError, eval_finite, first_non_finite, non_finite_message
 
 __all__ = ["DmpSystem"]
@@ -263,8 +264,6 @@ class DmpSystem(LeafSystem):
         """A DmpSystem sized for ``mpg`` (its n_basis, dof and DMP config); ``options`` are the
         other keyword arguments of the constructor (``goal_filter_time_constant``,
         ``initial_params``, ``start_from_params_y0``, ``restart_period``)."""
-        from drake_dmp.mpg import MPG
-
         if not isinstance(mpg, MPG):
             raise TypeError(f"DmpSystem.from_mpg: mpg must be an MPG, got {type(mpg).__name__}")
         sized = sorted({"n_basis", "dof", "config"} & options.keys())

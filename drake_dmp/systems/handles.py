@@ -12,6 +12,9 @@ import numpy as np
 from pydrake.systems.framework import OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 
+from drake_dmp.analysis import named_signals
+from drake_dmp.dmp import param_vector_entry_name
+from drake_dmp.report import atomic_write_text
 from drake_dmp.systems.control import InverseDynamicsTorqueEstimator, StiffnessSwitcher, VariableImpedanceController
 from drake_dmp.systems.dmp_system import DmpSystem
 from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
@@ -193,9 +196,7 @@ class ClosedLoopHandles(LoggedHandles):
                 names[name] = joints + [f"{j}_dot" for j in joints]
             elif name in per_joint and size == len(joints):
                 names[name] = list(joints)
-            elif name == "dmp_params" and joints and (size - 1) % len(joints) == 0:
-                from drake_dmp.dmp import param_vector_entry_name  # the DMP drives every joint
-
+            elif name == "dmp_params" and joints and (size - 1) % len(joints) == 0:  # the DMP drives every joint
                 names[name] = [param_vector_entry_name(i, dof=len(joints)) for i in range(size)]
             elif size == 1 and name in ("variance", "mode"):
                 names[name] = [name]
@@ -210,8 +211,6 @@ class ClosedLoopHandles(LoggedHandles):
             signals = handles.named_signals(simulator.get_context())
             signals["state"]["iiwa_joint_1"], signals["mode"].t
         """
-        from drake_dmp.analysis import named_signals
-
         names = self.signal_names()
         return {name: named_signals(sink, root_context, names[name]) for name, sink in self.loggers.items()}
 
@@ -317,8 +316,6 @@ class MeshcatReplay:
         """After the simulation(s): stops the recording, publishes it to the Meshcat and writes
         ``Meshcat.StaticHtml()`` -- a self-contained page that plays the recording without a
         server -- to ``path`` (atomically); returns the page's size in bytes."""
-        from drake_dmp.report import atomic_write_text
-
         self.meshcat.StopRecording()
         self.meshcat.PublishRecording()
         html = self.meshcat.StaticHtml()

@@ -33,6 +33,7 @@ import numpy as np
 from drake import lcmt_iiwa_command, lcmt_iiwa_status
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.lcm import _Serializer_
 
 from drake_dmp.systems._ports import PortAccessors, eval_finite
 
@@ -48,8 +49,6 @@ class LcmMessageError(ValueError):
 
 
 def _cpp_serializer(lcm_type):
-    from pydrake.systems.lcm import _Serializer_
-
     return _Serializer_[lcm_type]()
 
 

@@ -5,11 +5,16 @@ diagram (:func:`save_diagram_graph`)."""
 from __future__ import annotations
 
 import math
+import pathlib
+import shutil
+import subprocess
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+
+from drake_dmp.report import atomic_write_text
 
 __all__ = ["AdvanceResult", "advance_until", "default_simulator_config", "make_simulator", "save_diagram_graph"]
 
@@ -103,12 +108,6 @@ def save_diagram_graph(diagram, path, *, max_depth: int = 1) -> tuple:
     (``dot`` not found: install Graphviz, e.g. ``apt-get install graphviz``; or what ``dot``
     printed on failure). Both files are written atomically.
     """
-    import pathlib
-    import shutil
-    import subprocess
-
-    from drake_dmp.report import atomic_write_text
-
     path = pathlib.Path(path)
     dot_path = atomic_write_text(path.with_suffix(".dot"), diagram.GetGraphvizString(max_depth=max_depth))
     program = shutil.which("dot")

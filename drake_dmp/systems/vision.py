@@ -29,6 +29,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, O
 from pydrake.systems.primitives import RandomSource
 
 from drake_dmp.systems._ports import PortAccessors, eval_finite
+from drake_dmp.systems.supervision import VisionFaultSchedule
 
 __all__ = [
     "VisionConfig",
@@ -464,8 +465,6 @@ def add_noisy_vision(builder: DiagramBuilder, *, config: VisionConfig, seed: int
     builder.Connect(p_WO_true_port, vision.GetInputPort("p_WO_true"))
     uniform_port = uniform.get_output_port(0)
     if faults is not None:
-        from drake_dmp.systems.supervision import VisionFaultSchedule
-
         schedule = builder.AddNamedSystem(f"{name}_faults", VisionFaultSchedule(
             period=config.period, dropped_frames=faults.dropped_frames, outlier_frames=faults.outlier_frames))
         builder.Connect(uniform_port, schedule.GetInputPort("uniform_in"))
