@@ -25,10 +25,16 @@ camera_id, key))``. A pure function of the context (the same frame always gets t
 (more than detection itself).
 """
 
+import atexit
 import collections
 import copy
 import dataclasses
+import hashlib
 import math
+import os
+import pickle
+import subprocess
+import sys
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -37,6 +43,7 @@ from pydrake.geometry import (FramePoseVector, GeometryFrame, GeometryInstance, 
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 from pydrake.systems.sensors import ImageRgba8U
+from scipy import ndimage
 
 from drake_dmp import stereo
 from drake_dmp.systems._ports import PortAccessors, eval_finite
@@ -134,8 +141,6 @@ def detect_blob(rgb: np.ndarray, config: BlobDetectorConfig) -> BlobDetection:
     (pure numpy/scipy; :class:`BlobDetector` calls it). The centroid is the mean of the pixel
     indices (column, row) of the largest connected component plus 0.5: the pixel with indices
     (i, j) is centred at (u, v) = (i + 0.5, j + 0.5), the convention of :mod:`drake_dmp.stereo`."""
-    from scipy import ndimage
-
     if rgb.ndim != 3 or rgb.shape[2] < 3:
         raise ValueError(f"detect_blob: the image must be (height, width, >= 3 channels), got {rgb.shape}")
     c = config.channel
@@ -510,9 +515,6 @@ NO_DETECTION = np.array([-1.0, -1.0, 0.0, 0.0, 0.0])
 
 
 def _spec_key(spec) -> str:
-    import hashlib
-    import pickle
-
     return hashlib.sha1(pickle.dumps(spec, protocol=4)).hexdigest()
 
 
@@ -544,10 +546,6 @@ class RenderWorker:
         self.requests = 0  # detect requests sent (for tests: the renders are 2 per request)
 
     def _start(self) -> None:
-        import os
-        import subprocess
-        import sys
-
         env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
         self._proc = subprocess.Popen(
             [sys.executable, "-c", "import os; replies = os.dup(1); os.dup2(2, 1); "  # prints go to stderr, not replies
@@ -564,8 +562,6 @@ class RenderWorker:
 
     def cpu_seconds(self) -> float:
         """The render process's CPU time so far (s; user + system, from /proc; nan if unknown)."""
-        import os
-
         if not self.alive():
             return float("nan")
         try:
@@ -579,16 +575,12 @@ class RenderWorker:
         return self._proc is not None and self._proc.poll() is None
 
     def _send(self, message) -> None:
-        import pickle
-
         if not self.alive():
             raise RuntimeError("RenderWorker: the render process is not running")
         pickle.dump(message, self._proc.stdin, protocol=4)
         self._proc.stdin.flush()
 
     def _read_one(self) -> None:
-        import pickle
-
         kind, key = self._pending.popleft()
         try:
             reply = pickle.load(self._proc.stdout)
@@ -666,8 +658,6 @@ def shared_render_worker() -> RenderWorker:
     """The process's one :class:`RenderWorker` (started on first use, closed at exit)."""
     global _SHARED_WORKER
     if _SHARED_WORKER is None:
-        import atexit
-
         _SHARED_WORKER = RenderWorker()
         atexit.register(_SHARED_WORKER.close)
     return _SHARED_WORKER

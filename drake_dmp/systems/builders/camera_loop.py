@@ -18,7 +18,13 @@ the origin).
 import dataclasses
 
 import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import FirstOrderLowPassFilter
+
+from drake_dmp import robots
+from drake_dmp.systems.builders.closed_loop import add_dmp_chain
+from drake_dmp.systems.builders.stereo import add_scene_objects, add_stereo_head
 
 __all__ = ["CameraHandles", "CameraSceneHandles", "add_camera", "add_camera_dmp_chain", "add_query_filter",
            "add_camera_scene"]
@@ -68,8 +74,6 @@ def add_camera(builder: DiagramBuilder, *, plant, scene_graph, head_config, obje
     (unplaced objects are out of view, under the floor). With ``head_config.render_latency`` > 0
     the images are rendered in a render worker process (the head's ``capture``) that draws the
     objects; the diagram's SceneGraph then has neither them nor a renderer."""
-    from drake_dmp.systems.builders.stereo import add_scene_objects, add_stereo_head
-
     if distractor_port is not None and not distractor:
         raise ValueError("add_camera: distractor_port given without distractor=True")
     in_worker = head_config.render_latency > 0  # the render worker draws the objects: none in our SceneGraph
@@ -92,8 +96,6 @@ def add_camera_dmp_chain(builder: DiagramBuilder, *, arm, mpg, camera: CameraHan
     ``goal_filter_time_constant``). Returns (query_filter or None, chain); set the filter's
     start with ``set_initial_output_value`` and the held estimate with
     ``camera.set_estimate``."""
-    from drake_dmp.systems.builders.closed_loop import add_dmp_chain
-
     query_port, query_filter = add_query_filter(builder, camera.p_CO_estimated, query_filter_time_constant)
     return query_filter, add_dmp_chain(builder, arm=arm, mpg=mpg, query_port=query_port, **chain_options)
 
@@ -101,8 +103,6 @@ def add_camera_dmp_chain(builder: DiagramBuilder, *, arm, mpg, camera: CameraHan
 def add_query_filter(builder: DiagramBuilder, port: OutputPort, time_constant: float):
     """(the port to read, the filter or None): ``port`` (3) through a FirstOrderLowPassFilter
     named "query_filter" if ``time_constant`` > 0 (s), else ``port`` itself."""
-    from pydrake.systems.primitives import FirstOrderLowPassFilter
-
     if not time_constant > 0:
         return port, None
     query_filter = builder.AddNamedSystem("query_filter", FirstOrderLowPassFilter(time_constant, 3))
@@ -129,10 +129,6 @@ def add_camera_scene(builder: DiagramBuilder, *, side: str = "right", head_confi
     """A scene to render without simulating (e.g. the object on a grid of positions): the chest
     (welded at the origin) with one HOAP-3 arm (``side``) in a continuous plant that is never
     stepped, and :func:`add_camera` on it."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-
-    from drake_dmp import robots
-
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robots.add_hoap3_arm(plant, side=side)
     plant.Finalize()

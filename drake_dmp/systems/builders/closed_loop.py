@@ -44,10 +44,12 @@ q̇ = v). The HOAP-3 arm is the chest (welded: its frame is the world frame, as 
 import dataclasses
 
 import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, StartMeshcat
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, OutputPort
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
+from pydrake.systems.primitives import (ConstantVectorSource, Demultiplexer, FirstOrderLowPassFilter, LogVectorOutput,
+                                        MatrixGain, Multiplexer, PassThrough)
 
 from drake_dmp import robots
 from drake_dmp.mpg import MPG
@@ -63,6 +65,8 @@ from drake_dmp.systems.gpr_query import GprQuerySystem, SampledGprQuerySystem
 from drake_dmp.systems.handles import (HOAP3_BODY_PARTS, ArmHandles, ClosedLoopHandles, DmpChain, Hoap3BodyHandles,
                                        InteractionHandles, LimbHandles, MeshcatReplay, set_arm_state)
 from drake_dmp.systems.simulation import AdvanceResult, advance_until, default_simulator_config, make_simulator
+from drake_dmp.systems.supervision import ReachSupervisor, SteppingPattern
+from drake_dmp.systems.vision import add_noisy_vision
 
 # The builders' own names; the gains, handles and simulator helpers they return or use are
 # defined in drake_dmp.systems.gains / .handles / .simulation (and importable from here too).
@@ -233,8 +237,6 @@ def add_arm_with_impedance_control(builder: DiagramBuilder, *, robot: str = "iiw
 
 def _reference_interface(builder: DiagramBuilder, *, name: str, size: int):
     """A diagram ``name`` passing ``q_desired`` / ``v_desired`` (``size`` each) through."""
-    from pydrake.systems.primitives import PassThrough
-
     inner = DiagramBuilder()
     for port in ("q_desired", "v_desired"):
         through = inner.AddNamedSystem(port, PassThrough(size))
@@ -268,8 +270,6 @@ def add_hoap3_with_base_control(builder: DiagramBuilder, *, time_step: float = 0
     Every part's references must be connected (e.g. a DMP through :func:`add_dmp_chain` with
     ``arm=handles.part("right_arm")``, a stepping pattern to the base, a constant posture).
     """
-    from pydrake.systems.primitives import MatrixGain, Multiplexer
-
     base_stiffness = np.asarray(base_stiffness, dtype=float).reshape(-1)
     arm_stiffness = np.asarray(arm_stiffness, dtype=float).reshape(-1)
     if base_stiffness.shape != (3,) or not np.all(np.isfinite(base_stiffness)) or np.any(base_stiffness <= 0):
@@ -496,10 +496,6 @@ def add_vision_dmp_chain(builder: DiagramBuilder, *, arm, mpg: MPG, p_WO_true_po
     ``reflection`` (3 numbers, e.g. (1, -1, 1)): a vision symmetric about a plane (the object's
     mirror image is seen and its estimate mirrored back). Returns (vision, query_filter or
     None, chain); set the filter's start with ``set_initial_output_value``."""
-    from pydrake.systems.primitives import FirstOrderLowPassFilter, MatrixGain
-
-    from drake_dmp.systems.vision import add_noisy_vision
-
     def reflect(port, name):
         if reflection is None:
             return port
@@ -525,8 +521,6 @@ def add_walk_then_reach(builder: DiagramBuilder, *, robot: Hoap3BodyHandles, mpg
     object in the CHEST frame) feeds the GPR, supervisor and stepper; the GPR variance, the
     DMP phase and ``stepping`` feed the supervisor, its ``walk`` the stepper. Returns
     (supervisor, stepper, chain)."""
-    from drake_dmp.systems.supervision import ReachSupervisor, SteppingPattern
-
     arm_start = np.asarray(arm_start, dtype=float)
     supervisor = builder.AddNamedSystem("supervisor", ReachSupervisor(supervisor_config))
     start = builder.AddNamedSystem("arm_start", ConstantVectorSource(arm_start))
@@ -731,8 +725,6 @@ def add_meshcat_replay(builder: DiagramBuilder, *, scene_graph, meshcat=None,
     (``delete_on_initialization_event=False``), so objects drawn with the Meshcat before the
     simulation (targets, paths) stay in the recording.
     """
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, StartMeshcat
-
     if previous is not None:
         if meshcat is not None:
             raise ValueError("add_meshcat_replay: give meshcat or previous, not both")

@@ -25,12 +25,13 @@ import sys
 
 import numpy as np
 from pydrake.geometry import (Box, ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, LightParameter,
-                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams, Sphere)
+                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams, Role, Sphere)
 from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from drake_dmp import stereo
+from drake_dmp import robots, stereo
 from drake_dmp.systems.camera import (BlobDetector, BlobDetectorConfig, PositionedGeometry, StereoCapture,
                                       StereoTriangulator, StereoTriangulatorConfig)
 
@@ -294,8 +295,6 @@ def _robot_of(plant) -> str:
 
 
 def _perception_names(scene_graph, exclude=()) -> list:
-    from pydrake.geometry import Role
-
     inspector = scene_graph.model_inspector()
     return sorted(inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kPerception) if g not in exclude)
 
@@ -326,10 +325,6 @@ class RenderWorkerScene:
     worker): :meth:`detect` poses it and returns the two detection vectors."""
 
     def __init__(self, spec: RenderWorkerSpec):
-        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-
-        from drake_dmp import robots
-
         if spec.robot not in _ROBOTS:
             raise ValueError(f"RenderWorkerSpec.robot must be one of {_ROBOTS}, got {spec.robot!r}")
         builder = DiagramBuilder()
