@@ -42,6 +42,9 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.tree import JacobianWrtVariable, PrismaticJoint, RevoluteJoint, WeldJoint
+from pydrake.solvers import Solve
 
 from drake_dmp.robots import hoap3_arm_fk, hoap3_arm_jacobian, hoap3_arm_limits
 
@@ -361,8 +364,6 @@ class SerialChainKinematics:
     """
 
     def __init__(self, plant, *, frame_name: str, p_FQ=(0.0, 0.0, 0.0), model_instance=None):
-        from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
-
         who = "SerialChainKinematics"
         if not plant.is_finalized():
             raise ValueError(f"{who}: the plant must be finalized")
@@ -501,8 +502,6 @@ def point_jacobians(plant, q, *, frame_name: str, p_FQ=(0.0, 0.0, 0.0)) -> np.nd
     ``frame_name``) of a finalized ``plant`` at its configurations ``q`` (n, nq), from the plant's
     ``CalcJacobianTranslationalVelocity`` (expressed in world; m/rad for revolute joints). E.g.
     the map J^T from a force at Q to joint torques (:func:`drake_dmp.analysis.point_force_from_torques`)."""
-    from pydrake.multibody.tree import JacobianWrtVariable
-
     q = np.atleast_2d(np.asarray(q, dtype=float))
     if q.ndim != 2 or q.shape[1] != plant.num_positions():
         raise ValueError(f"point_jacobians: q must be (n, {plant.num_positions()}) (the plant's positions), "
@@ -529,9 +528,6 @@ def grasp_posture_ik(plant, *, frame_name: str, p_WQ, axis_F, direction_W, max_a
     posture is a fixed point of that IK's redundancy rule). ValueError naming the frame, the point
     and the solver's result if no such posture is found.
     """
-    from pydrake.multibody.inverse_kinematics import InverseKinematics
-    from pydrake.solvers import Solve
-
     p = np.asarray(p_WQ, dtype=float)
     nominal = np.asarray(q_nominal, dtype=float)
     ik, world = InverseKinematics(plant), plant.world_frame()

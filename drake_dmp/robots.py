@@ -60,17 +60,18 @@ from __future__ import annotations
 
 import pathlib
 import xml.etree.ElementTree as ET
-from typing import TYPE_CHECKING
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_dmp import resources
-
-if TYPE_CHECKING:  # pragma: no cover
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import ModelInstanceIndex
+from drake_dmp.database import Example, TrajectoryDatabase
+from drake_dmp.gpr import GprHyperparams
+from drake_dmp.minjerk import minimum_jerk
+from drake_dmp.mpg import MPG
 
 __all__ = [
     "PACKAGE_NAME",
@@ -202,8 +203,6 @@ def _remove_links(root: ET.Element, links: set[str]) -> None:
 
 
 def _parse_urdf(plant: MultibodyPlant, root: ET.Element, *, name: str) -> ModelInstanceIndex:
-    from pydrake.multibody.parsing import Parser
-
     if plant.is_finalized():
         raise ValueError("plant is already finalized; add the robot before plant.Finalize()")
     if not isinstance(name, str) or not name or "::" in name:
@@ -260,11 +259,6 @@ def iiwa_two_side_mpgs(kin, *, goals) -> list:
     4 at +-0.1 rad) to ``goals[side]`` (7 joint positions each), the query the grasp point ``kin.fk`` (a
     ``SerialChainKinematics``) of the start; each MPG 6 basis functions, GPR length scales 0.15, sigma_f 1,
     sigma_n 0.01. Returns [MPG right, MPG left]."""
-    from drake_dmp.database import Example, TrajectoryDatabase
-    from drake_dmp.gpr import GprHyperparams
-    from drake_dmp.minjerk import minimum_jerk
-    from drake_dmp.mpg import MPG
-
     if len(goals) != 2:
         raise ValueError(f"iiwa_two_side_mpgs: goals must be two joint goals (right, left), got {len(goals)}")
     nominal = np.array(IIWA_NOMINAL_POSITIONS)
@@ -309,8 +303,6 @@ def add_iiwa(
     Raises:
         ValueError: finalized plant, bad ``X_WBase`` or ``name``.
     """
-    from pydrake.math import RigidTransform
-
     if X_WBase is not None:
         if not weld_to_world:
             raise ValueError("X_WBase is only used with weld_to_world=True")
@@ -357,8 +349,6 @@ def add_iiwa_gripper(plant: MultibodyPlant, *, arm_instance: ModelInstanceIndex,
         ValueError: finalized plant, bad ``name``, or ``arm_instance`` without ``iiwa_link_7`` or
             with a gripper already (``grasp_frame``).
     """
-    from pydrake.math import RigidTransform
-
     if plant.is_finalized():
         raise ValueError("add_iiwa_gripper: the plant is already finalized")
     if not plant.HasBodyNamed("iiwa_link_7", arm_instance):
@@ -388,8 +378,6 @@ def make_iiwa_control_plant(*, time_step: float = 0.001, link_mass_factors=None,
     Raises:
         ValueError: factors of the wrong length, not finite or not > 0 (>= 0 for the gripper).
     """
-    from pydrake.multibody.plant import MultibodyPlant
-
     factors = np.ones(IIWA_NUM_JOINTS) if link_mass_factors is None else np.asarray(link_mass_factors, float)
     if factors.shape != (IIWA_NUM_JOINTS,) or not np.all(np.isfinite(factors)) or np.any(factors <= 0):
         raise ValueError(f"make_iiwa_control_plant: link_mass_factors must be {IIWA_NUM_JOINTS} finite numbers > 0 "
@@ -509,8 +497,6 @@ def add_hoap3_arm(plant: MultibodyPlant, *, side: str = "right", name: str = "ho
     The world frame of ``plant`` becomes the CHEST frame. The model instance has 4 positions,
     4 velocities and 4 actuators in the order of :func:`hoap3_arm_joints`.
     """
-    from pydrake.math import RigidTransform
-
     _check_side(side)
     other = "l" if side == "right" else "r"
     root = _read_urdf(_HOAP3_FILE)
@@ -537,8 +523,6 @@ def make_hoap3_arm_plant(*, side: str = "right", time_step: float = 0.0) -> Mult
     Raises:
         ValueError: bad ``side`` or negative ``time_step``.
     """
-    from pydrake.multibody.plant import MultibodyPlant
-
     _check_side(side)
     if not np.isfinite(time_step) or time_step < 0:
         raise ValueError(f"time_step must be finite and >= 0, got {time_step!r}")
@@ -728,8 +712,6 @@ def mirror_database(db, *, query_reflection=HOAP3_MIRROR, joint_signs=-1.0):
     Raises:
         ValueError: factors of the wrong length or not finite.
     """
-    from drake_dmp.database import Example, TrajectoryDatabase
-
     if not isinstance(db, TrajectoryDatabase):
         raise TypeError(f"mirror_database: db must be a TrajectoryDatabase, got {type(db).__name__}")
     reflection = np.asarray(query_reflection, dtype=float).reshape(-1)
@@ -772,9 +754,6 @@ def add_arm_from_file(plant: MultibodyPlant, path, *, X_WRoot: RigidTransform | 
             with more than one model or more than one root body, or a parser error (the
             parser's message, naming the file).
     """
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.parsing import Parser
-
     path = pathlib.Path(path)
     if path.suffix.lower() not in ARM_FILE_SUFFIXES:
         raise ValueError(f"add_arm_from_file: {path} must be a {' or '.join(ARM_FILE_SUFFIXES)} file")

@@ -37,23 +37,30 @@ import typing
 from pathlib import Path
 
 import numpy as np
+from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
 from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import CollisionFilterDeclaration, Cylinder, Role
-from pydrake.manipulation import (IiwaDriver, MakeMultibodyStateToWsgStateSystem, ParseIiwaControlMode,
-                                  SchunkWsgDriver, SchunkWsgPositionController, SimIiwaDriver, ZeroForceDriver,
-                                  position_enabled, torque_enabled)
+from pydrake.manipulation import (IiwaCommandReceiver, IiwaCommandSender, IiwaControlMode, IiwaDriver,
+                                  IiwaStatusReceiver, IiwaStatusSender, MakeMultibodyStateToWsgStateSystem,
+                                  ParseIiwaControlMode, SchunkWsgCommandReceiver, SchunkWsgCommandSender,
+                                  SchunkWsgDriver, SchunkWsgPositionController, SchunkWsgStatusReceiver,
+                                  SchunkWsgStatusSender, SimIiwaDriver, ZeroForceDriver, position_enabled,
+                                  torque_enabled)
 from pydrake.multibody.parsing import ModelDirective, ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, MatrixGain, RandomSource, SharedPointerSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, RandomSource, SharedPointerSystem
 from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from drake_dmp import resources, robots
 from drake_dmp.grasp_outcome import GraspOutcomeConfig
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig
 from drake_dmp.systems.control import add_inverse_dynamics_torque_estimator
 from drake_dmp.systems.grasping import GraspOutcomeMonitor
+from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck
 
 __all__ = ["SCENARIO_NAMES", "ArmSimulation", "GripperSimulation", "GraspTarget", "Scenario", "load_scenario",
            "ControlModelError", "TorqueNoiseConfig", "make_station", "make_arm_control_plant", "GraspObject",
@@ -368,8 +375,6 @@ def gripper_open_width(scenario: Scenario) -> float:
 
 
 def _lcm_parts(scenario: Scenario, lcm, lcm_config, where: str):
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-
     _check(scenario)
     if lcm is None:
         raise ValueError(f"{where}: give lcm (a DrakeLcm, e.g. DrakeLcm('memq://') or the robot's URL)")
@@ -394,14 +399,6 @@ def make_hardware_interface(scenario: Scenario, *, lcm, lcm_config=None, lcm_int
     :class:`~drake_dmp.systems.lcm.LcmMessageError` naming the field (Drake's receiver would abort the process).
     ``lcm_interface``: include the ``LcmInterfaceSystem`` that handles the subscriptions (False when another
     diagram on the same LCM in this process has it: one per LCM)."""
-    from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
-    from pydrake.manipulation import (IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver, SchunkWsgCommandSender,
-                                      SchunkWsgStatusReceiver)
-    from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
-    from pydrake.systems.primitives import Multiplexer
-
-    from drake_dmp.systems.lcm import IiwaStatusCheck
-
     config, arm = _lcm_parts(scenario, lcm, lcm_config, "make_hardware_interface")
     n = robots.IIWA_NUM_JOINTS
     builder = DiagramBuilder()
@@ -460,13 +457,6 @@ def make_hardware_sim(scenario: Scenario, *, lcm, lcm_config=None, lcm_interface
     (``applied_spatial_force``, ``outcome``, ``contact_forces``, ``<instance>.state``, ``body_poses``, ...) are
     exported, and so are the robot's outputs. Call :func:`prime_hardware_sim` before initializing a diagram
     that holds a controller on the same LCM."""
-    from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_schunk_wsg_command, lcmt_schunk_wsg_status
-    from pydrake.manipulation import (IiwaCommandReceiver, IiwaControlMode, IiwaStatusSender, SchunkWsgCommandReceiver,
-                                      SchunkWsgStatusSender)
-    from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
-
-    from drake_dmp.systems.lcm import IiwaCommandCheck
-
     config, arm = _lcm_parts(scenario, lcm, lcm_config, "make_hardware_sim")
     n = robots.IIWA_NUM_JOINTS
     builder = DiagramBuilder()
