@@ -78,6 +78,7 @@ Design:
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures
 import contextlib
 import dataclasses
@@ -93,6 +94,8 @@ import uuid
 from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
+
+from threadpoolctl import threadpool_limits
 
 __all__ = [
     "DASK_SCHEDULER_CONFIG",
@@ -239,7 +242,6 @@ class BatchResult:
 def _initialize_worker(setup, setup_args, blas_threads):
     global _WORKER_STATE, _BLAS_LIMITS
     if blas_threads is not None:
-        from threadpoolctl import threadpool_limits
         _BLAS_LIMITS = threadpool_limits(limits=int(blas_threads))
     _WORKER_STATE = None if setup is None else setup(*setup_args)
 
@@ -265,7 +267,7 @@ def _run_job(fn, index, spec, seed) -> JobResult:
 
 def _import_distributed():
     try:
-        import distributed
+        import distributed  # optional: the cluster extra
     except ImportError as err:
         raise ImportError(f"drake_dmp.batch: running on Dask needs dask.distributed, which is "
                           f"not installed ({err}); {_DASK_HINT}") from err
@@ -273,7 +275,7 @@ def _import_distributed():
 
 
 def _make_dask_plugin_class():
-    from distributed.diagnostics.plugin import WorkerPlugin
+    from distributed.diagnostics.plugin import WorkerPlugin  # optional: the cluster extra
 
     class _DaskSetupPlugin(WorkerPlugin):
         """Builds ``setup(*setup_args)`` on a Dask worker for the jobs of one batch.
@@ -289,11 +291,9 @@ def _make_dask_plugin_class():
             self.setup_fn, self.setup_args, self.blas_threads = setup, tuple(setup_args), blas_threads
 
         async def setup(self, worker):
-            import asyncio
             self._lock = threading.Lock()
             self._free, self._setup_error, self._blas_limits = [], None, None
             if self.blas_threads is not None:
-                from threadpoolctl import threadpool_limits
                 self._blas_limits = threadpool_limits(limits=int(self.blas_threads))
             try:
                 state = await asyncio.get_running_loop().run_in_executor(None, self._build)
@@ -365,7 +365,7 @@ class _DaskJob:
 def _dask_job(job: _DaskJob) -> JobResult:
     """Runs on a Dask worker: ``fn(spec, seed)`` with :func:`worker_state` returning the
     state of the batch's plugin on this worker."""
-    from distributed import get_worker
+    from distributed import get_worker  # optional: the cluster extra
     worker = get_worker()
     plugin = worker.plugins.get(job.plugin)
     try:
@@ -584,7 +584,7 @@ def _run_on_dask(client, fn, specs, *, seed, setup, setup_args, blas_threads, ba
                          f"{type(client).__name__}")
     if client.status != "running":
         raise ValueError(f"run_batch: the Dask client is {client.status!r}, not running")
-    from distributed.scheduler import KilledWorker
+    from distributed.scheduler import KilledWorker  # optional: the cluster extra
 
     n = len(specs)
     seeds = [job_seed(seed, i) for i in range(n)]
@@ -703,7 +703,7 @@ def dask_client(*, scheduler: str | None = None, workers: int | None = None):
     elif isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"dask_client: workers must be an integer >= 1, got {workers!r}")
     distributed = _import_distributed()
-    import dask
+    import dask  # optional: the cluster extra
 
     if scheduler is not None:
         try:
