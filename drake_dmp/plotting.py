@@ -27,7 +27,7 @@ XYZ_COLORS = ("tab:blue", "tab:orange", "tab:purple")
 
 def figure(**kwargs):
     """A matplotlib Figure not registered with pyplot (``kwargs`` go to ``Figure``)."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # optional: the plots extra
     return Figure(**kwargs)
 
 

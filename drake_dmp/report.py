@@ -224,7 +224,7 @@ class Report:
         path = self.out_dir / self.figures_dir / f"{name}.png"
         _atomic_replace(path, lambda f: fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight"))
         if close:
-            import matplotlib.pyplot as plt
+            import matplotlib.pyplot as plt  # optional: the plots extra
             plt.close(fig)
         rel = f"{self.figures_dir}/{name}.png"
         block = f"![{_cell(caption) or name}]({rel})"

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from pydrake.geometry import Rgba, Sphere
+from pydrake.geometry import Rgba, Sphere, StartMeshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
@@ -88,7 +88,6 @@ def simulate_query(setup, query, *, config: SimDrakeRunConfig | None = None, mes
 def _start_meshcat():
     """(meshcat, None) or (None, reason)."""
     try:
-        from pydrake.geometry import StartMeshcat
         return StartMeshcat(), None
     except Exception as err:  # noqa: BLE001 -- any failure to open a local port skips the replay
         return None, f"{type(err).__name__}: {err}"

@@ -65,8 +65,8 @@ def training_figure(log: dict):
 
 def goal_error_slices_figure(log: dict, training_log: dict, config: dict):
     """Fig. 2: the goal error on the z-planes of the extended test grid (grey: out of reach)."""
-    from matplotlib.colors import BoundaryNorm, ListedColormap
-    from matplotlib.patches import Patch
+    from matplotlib.colors import BoundaryNorm, ListedColormap  # optional: the plots extra
+    from matplotlib.patches import Patch  # optional: the plots extra
     lo, hi, m, step = np.asarray(config["box_lo"]), np.asarray(config["box_hi"]), config["extension_margin"], \
         config["test_spacing"]
     Q, tq = log["Q_ext"], training_log["train_queries"]
