@@ -30,6 +30,7 @@ from drake_dmp.experiments.hoap3_vision.config import (BEHAVIOURS, DEFAULT_CONFI
 from drake_dmp.experiments.hoap3_vision.demos import Demo, Setup, fk_left, fk_right, make_demonstrations, prepare
 from drake_dmp.experiments.hoap3_vision.loop import ArmRun, WalkRun, simulate_arm, simulate_walking
 from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics
+from drake_dmp.experiments.hoap3_vision.report import write_sections
 from drake_dmp.robots import HOAP3_MIRROR as MIRROR
 
 __all__ = ["SECTION", "BEHAVIOURS", "HYPERPARAMS_FROM", "DEFAULT_CONFIG", "Hoap3VisionConfig", "WalkingConfig",
@@ -84,8 +85,6 @@ def run(config: Hoap3VisionConfig | None = None, *, progress: Callable[[str], No
 
 def write_report(report, result: ExperimentResult) -> None:
     """Adds sections 3.2a .. 3.2h and the notes from ``result`` only (:func:`run` or ``load_result``)."""
-    from drake_dmp.experiments.hoap3_vision.report import write_sections
-
     if result.section != SECTION:
         raise ValueError(f"hoap3_vision.write_report: result of section {result.section!r}, expected {SECTION!r}")
     write_sections(report, result)

@@ -28,15 +28,18 @@ import time
 
 import numpy as np
 
+from drake_dmp import stereo
 from drake_dmp.analysis import frame_indices
 from drake_dmp.experiments.hoap3_vision.behaviours import log_path, smoothness_by_design
-from drake_dmp.experiments.hoap3_vision.camera_loop import (CameraModel, simulate_arm_camera,
+from drake_dmp.experiments.hoap3_vision.camera_loop import (CameraModel, head_config, simulate_arm_camera,
                                                             simulate_walking_camera)
 from drake_dmp.experiments.hoap3_vision.demos import Setup, fk_left, fk_right
 from drake_dmp.experiments.hoap3_vision.metrics import reach_metrics, round_floats, walking_metrics
 from drake_dmp.grids import grid_points
 from drake_dmp.mpg import MPG
 from drake_dmp.robots import HOAP3_MIRROR, mirror_database
+from drake_dmp.systems.builders.stereo import hoap3_head_rigs
+from drake_dmp.systems.camera import shared_render_worker
 from drake_dmp.systems.sources import ObjectMotionConfig
 
 __all__ = ["CameraSetup", "camera_setup", "camera_behaviour", "invalid_bursts"]
@@ -54,7 +57,6 @@ class CameraSetup:
         c, self.setup = setup.config, setup
         self.config = c.camera
         if c.camera.head.render_latency > 0:  # the loops' render process imports pydrake while the maps render
-            from drake_dmp.systems.camera import shared_render_worker
 
             shared_render_worker().start()
         self.right = CameraModel(c.camera, side="right", arm_q=setup.theta_start)
@@ -152,10 +154,6 @@ def _accuracy(cs: CameraSetup) -> tuple[dict, dict]:
 def _draws(cs: CameraSetup, grid, n: int = 10) -> dict:
     """The systematic error over the grid (exact geometry, no rendering) for calibration draws
     0 .. n - 1: how much it depends on the draw."""
-    from drake_dmp import stereo
-    from drake_dmp.experiments.hoap3_vision.camera_loop import head_config
-    from drake_dmp.systems.builders.stereo import hoap3_head_rigs
-
     means, maxima = [], []
     for seed in range(n):
         true_rig, believed = hoap3_head_rigs(head_config(cs.config, calibration_seed=seed))
@@ -276,8 +274,6 @@ def _faults(cs: CameraSetup, ref, arm, period) -> tuple[dict, dict]:
 def _images(cs: CameraSetup) -> tuple[dict, dict]:
     """One rendered stereo pair of the object at the static object's position (the figure), with
     its detections, the projections of the centre and the centres of the sphere's images."""
-    from drake_dmp import stereo
-
     p = np.asarray(cs.setup.config.static_object, dtype=float)
     (left, right), (det_l, det_r) = cs.right.images(p)
     rig, r = cs.right.true_rig, cs.config.object_radius
@@ -315,7 +311,6 @@ def camera_behaviour(setup: Setup, *, progress=None) -> tuple[dict, dict]:
     try:
         loops, more = _loops(cs, [p for p in parts if p != "accuracy"])
     finally:  # the render process is not needed after the loops (it is started again if it is)
-        from drake_dmp.systems.camera import shared_render_worker
 
         shared_render_worker().close()
     numbers.update(loops)

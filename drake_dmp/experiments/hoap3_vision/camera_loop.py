@@ -9,6 +9,9 @@ import dataclasses
 import time
 
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dmp import stereo
 from drake_dmp.experiments.hoap3_vision.config import CameraConfig
@@ -16,7 +19,12 @@ from drake_dmp.experiments.hoap3_vision.demos import Setup
 from drake_dmp.experiments.hoap3_vision.loop import (ArmRun, WalkRun, add_hoap3_and_object, add_logged_walk_then_reach,
                                                      initial_p_CO, log_arrays, run_walk)
 from drake_dmp.robots import hoap3_arm_fk
-from drake_dmp.systems.sources import ObjectMotionConfig
+from drake_dmp.systems.builders import (ClosedLoopHandles, add_arm_with_impedance_control, add_loggers, advance_until,
+                                        make_simulator, set_arm_state)
+from drake_dmp.systems.builders.camera_loop import add_camera, add_camera_dmp_chain, add_camera_scene, add_query_filter
+from drake_dmp.systems.builders.stereo import hoap3_head_rigs
+from drake_dmp.systems.camera import StereoTriangulator, detect_blob
+from drake_dmp.systems.sources import ObjectMotionConfig, ObjectMotionSource
 
 __all__ = ["CameraModel", "head_config", "simulate_arm_camera", "simulate_walking_camera", "HIDDEN_W"]
 
@@ -46,12 +54,6 @@ class CameraModel:
     and one render-only scene (one diagram, one context) to estimate many object positions."""
 
     def __init__(self, cam: CameraConfig, *, side: str = "right", arm_q=None):
-        from pydrake.systems.framework import DiagramBuilder
-
-        from drake_dmp.systems.builders.camera_loop import add_camera_scene
-        from drake_dmp.systems.builders.stereo import hoap3_head_rigs
-        from drake_dmp.systems.camera import StereoTriangulator
-
         self.config, self.side = cam, side
         self.head = head_config(cam, side=side)
         self.true_rig, self.believed_rig = hoap3_head_rigs(self.head)
@@ -80,8 +82,6 @@ class CameraModel:
         blobs, :meth:`fill`), ``seconds`` (all of it,
         wall) and ``frame_seconds`` (what a loop's frame does: render both images, detect with
         noise, triangulate; wall)."""
-        from drake_dmp.systems.camera import detect_blob
-
         camera = self.scene.camera
         out = {"p": [], "p_clean": [], "p_recalibrated": [], "status": [], "n_pixels": [], "fill": []}
         detectors, triangulator = camera.head.detectors, camera.head.triangulator
@@ -124,8 +124,6 @@ class CameraModel:
     def images(self, p_CO) -> tuple:
         """The (left, right) RGB images (height, width, 3) of the object at ``p_CO``, with the
         image noise of frame 0, and their detection vectors [u, v, valid, n_pixels, n_blobs]."""
-        from drake_dmp.systems.camera import detect_blob
-
         camera = self.scene.camera
         camera.place(self.context, "object", p_CO)
         rgb = [image.data[..., :3].copy() for image in camera.head.color_images(self.context)]
@@ -149,13 +147,6 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
     default to the config's goal filter and the camera's query low-pass. Simulated to
     ``t_final`` (default: as :func:`~.loop.simulate_arm`). The log ``valid`` is the
     triangulator's, ``status`` its reason code."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_dmp.systems.builders import (ClosedLoopHandles, add_arm_with_impedance_control, add_loggers,
-                                            advance_until, make_simulator, set_arm_state)
-    from drake_dmp.systems.builders.camera_loop import add_camera, add_camera_dmp_chain
-    from drake_dmp.systems.sources import ObjectMotionSource
-
     c, cam = setup.config, model.config
     t_g = c.goal_filter_time_constant if goal_filter_time_constant is None else goal_filter_time_constant
     t_q = cam.query_filter_time_constant if query_filter_time_constant is None else query_filter_time_constant
@@ -167,9 +158,6 @@ def simulate_arm_camera(setup: Setup, model: CameraModel, *, mpg, motion: Object
     source = builder.AddNamedSystem("object_motion", ObjectMotionSource(motion))
     distractor_port = None
     if distractor is not None:
-        from pydrake.trajectories import PiecewisePolynomial
-        from pydrake.systems.primitives import TrajectorySource
-
         (t_on, t_off), p_d = distractor
         hidden = np.asarray(HIDDEN_W, dtype=float)
         steps = PiecewisePolynomial.ZeroOrderHold([0.0, t_on, t_off, t_off + 1.0],
@@ -226,11 +214,6 @@ def simulate_walking_camera(setup: Setup, model: CameraModel, *, mpg) -> WalkRun
     ``walking.object_W`` in the world, the head's cameras move with the base, the estimate (in
     the CHEST frame) drives the supervisor, the stepping pattern and the GPR -> DMP chain of the
     right arm (with the camera's query low-pass)."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.builders.camera_loop import add_camera, add_query_filter
-
     cam, w = model.config, setup.config.walking
     builder = DiagramBuilder()
     robot, obj, in_chest = add_hoap3_and_object(builder, setup=setup, walking=w, source_name="object_position")

@@ -6,9 +6,11 @@ from dataclasses import dataclass, field
 from operator import attrgetter
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
 from drake_dmp import resources
 from drake_dmp._validate import check_fields
+from drake_dmp.experiments import load_sized_config
 from drake_dmp.systems.builders.stereo import StereoHeadConfig
 from drake_dmp.systems.sources import ObjectMotionConfig
 from drake_dmp.systems.vision import VisionConfig
@@ -261,8 +263,6 @@ class Hoap3VisionConfig:
 def load_config(path=None, *, full: bool = False) -> Hoap3VisionConfig:
     """The config from the YAML file ``path`` (its ``quick`` / ``full`` entry if it has them;
     unknown keys are errors); ``path`` None: the shipped :data:`DEFAULT_CONFIG`."""
-    from drake_dmp.experiments import load_sized_config
-
     if path is None:
         return load_sized_config(Hoap3VisionConfig, DEFAULT_CONFIG, full=full, required=True)
     return load_sized_config(Hoap3VisionConfig, path, full=full)
@@ -271,6 +271,4 @@ def load_config(path=None, *, full: bool = False) -> Hoap3VisionConfig:
 def config_from_dict(data: dict) -> Hoap3VisionConfig:
     """The config from ``dataclasses.asdict(config)`` (e.g. ``ExperimentResult.config``),
     through the same typed YAML loader as the config files."""
-    from pydrake.common.yaml import yaml_load_typed, yaml_dump
-
     return yaml_load_typed(schema=Hoap3VisionConfig, data=yaml_dump(dict(data)))

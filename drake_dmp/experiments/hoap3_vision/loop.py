@@ -8,13 +8,20 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
+from drake_dmp import robots
 from drake_dmp.experiments.hoap3_vision.config import FaultConfig, WalkingConfig
 from drake_dmp.experiments.hoap3_vision.demos import Setup
 from drake_dmp.robots import (HOAP3_MIRROR, HOAP3_P_WAIST_CHEST, HOAP3_WAIST_HEIGHT, hoap3_arm_fk,
                              hoap3_chest_and_point_in_world)
-from drake_dmp.systems.sources import ObjectMotionConfig
-from drake_dmp.systems.vision import VisionConfig, VisionFaults
+from drake_dmp.systems.builders import (ClosedLoopHandles, add_arm_with_impedance_control, add_hoap3_with_base_control,
+                                        add_loggers, add_vision_dmp_chain, add_walk_then_reach, advance_until,
+                                        make_simulator, set_arm_state)
+from drake_dmp.systems.sources import ObjectMotionConfig, ObjectMotionSource
+from drake_dmp.systems.supervision import PointInBodyFrame, ReachSupervisorConfig, SteppingPatternConfig
+from drake_dmp.systems.vision import VisionConfig, VisionFaults, add_noisy_vision, seed_vision_noise
 
 __all__ = ["ArmRun", "WalkRun", "simulate_arm", "simulate_walking"]
 
@@ -52,13 +59,6 @@ def simulate_arm(setup: Setup, *, side: str = "right", motion: ObjectMotionConfi
     probabilities). Simulated to ``t_final`` (default: the longest of the initial and final
     generalized durations and the motion, plus ``settle_time``).
     """
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_dmp.systems.builders import (ClosedLoopHandles, add_arm_with_impedance_control, add_loggers,
-                                            add_vision_dmp_chain, advance_until, make_simulator, set_arm_state)
-    from drake_dmp.systems.sources import ObjectMotionSource
-    from drake_dmp.systems.vision import seed_vision_noise
-
     c = setup.config
     if side not in ("right", "left"):
         raise ValueError(f"simulate_arm: side must be 'right' or 'left', got {side!r}")
@@ -144,11 +144,6 @@ def simulate_walking(setup: Setup, *, walking: WalkingConfig | None = None, seed
     -> NoisyVision -> ``add_walk_then_reach`` (ReachSupervisor WALK -> REACH -> DONE, the
     SteppingPattern on the base, the GPR -> DMP chain on the right arm). Simulated until DONE
     + ``settle_time`` (at most ``max_time``)."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.vision import add_noisy_vision, seed_vision_noise
-
     c = setup.config
     w = c.walking if walking is None else walking
     builder = DiagramBuilder()
@@ -190,12 +185,6 @@ def add_hoap3_and_object(builder, *, setup: Setup, walking: WalkingConfig, sourc
     """The full HOAP-3 (``add_hoap3_with_base_control``, the base at ``walking.base_stiffness``), the object at
     ``walking.object_W`` (a ConstantVectorSource named ``source_name``) and the object in the CHEST frame
     (PointInBodyFrame "object_in_chest" on the plant's body poses); returns (robot, source, in_chest)."""
-    from pydrake.systems.primitives import ConstantVectorSource
-
-    from drake_dmp import robots
-    from drake_dmp.systems.builders import add_hoap3_with_base_control
-    from drake_dmp.systems.supervision import PointInBodyFrame
-
     c, w = setup.config, walking
     robot = add_hoap3_with_base_control(builder, time_step=c.time_step, base_stiffness=w.base_stiffness)
     plant = robot.plant
@@ -212,9 +201,6 @@ def add_logged_walk_then_reach(builder, *, setup: Setup, walking: WalkingConfig,
     of the right arm on ``mpg`` from ``estimate_port``, every ``period``) and the loggers of a :class:`WalkRun`
     (the object in CHEST at ``p_CO_true_port``, the estimate's ``valid_port``); returns (supervisor, dmp,
     handles)."""
-    from drake_dmp.systems.builders import ClosedLoopHandles, add_loggers, add_walk_then_reach
-    from drake_dmp.systems.supervision import ReachSupervisorConfig, SteppingPatternConfig
-
     c, w = setup.config, walking
     supervisor, stepper, chain = add_walk_then_reach(
         builder, robot=robot, mpg=mpg, estimate_port=estimate_port,
@@ -239,8 +225,6 @@ def add_logged_walk_then_reach(builder, *, setup: Setup, walking: WalkingConfig,
 def run_walk(simulator, *, walking: WalkingConfig, robot, supervisor, handles) -> WalkRun:
     """Simulates the walk (the context of ``simulator`` set to its start) until the ``supervisor`` is DONE +
     ``walking.settle_time`` (at most ``walking.max_time``); the :class:`WalkRun` of ``handles``' logs."""
-    from drake_dmp.systems.builders import advance_until
-
     w = walking
     context = simulator.get_mutable_context()
 

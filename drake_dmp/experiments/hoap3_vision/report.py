@@ -7,6 +7,7 @@ import numpy as np
 from drake_dmp.experiments.hoap3_vision import figures
 from drake_dmp.experiments.hoap3_vision.config import config_from_dict
 from drake_dmp.experiments.hoap3_vision.demos import SHOULDER_RIGHT
+from drake_dmp.experiments.hoap3_vision.report_camera import write_camera_section
 from drake_dmp.grids import lattice
 
 __all__ = ["write_sections"]
@@ -409,7 +410,5 @@ def write_sections(report, result) -> None:
         if name in numbers:
             section(numbers[name])
     if "camera" in numbers:
-        from drake_dmp.experiments.hoap3_vision.report_camera import write_camera_section
-
         write_camera_section(report, c, numbers["camera"], logs, box)
     _notes_section(report, numbers)
