@@ -19,7 +19,11 @@ from drake_dmp.results import ExperimentResult
 from drake_dmp.experiments.iiwa_switching.config import (FAMILIES, LEFT, RIGHT, VARIANTS, CampaignConfig,
                                                          IiwaSwitchingConfig, PushRanges, load_config, side_sign)
 from drake_dmp.experiments.iiwa_switching.campaign import CampaignRun, campaign_specs, sample_run
+from drake_dmp.experiments.iiwa_switching.demo_check import check_demonstrations, replay_numbers
 from drake_dmp.experiments.iiwa_switching.loop import SampleTimer, build_closed_loop, run_jobs, simulate
+from drake_dmp.experiments.iiwa_switching.metrics import figure_logs, run_log_group, summarize
+from drake_dmp.experiments.iiwa_switching.render import StationRenderer, key_moments
+from drake_dmp.experiments.iiwa_switching.report import write_report as _write_report
 from drake_dmp.experiments.iiwa_switching.scene import Scene, make_push, start_configuration
 from drake_dmp.experiments.iiwa_switching.training import Training, hot_query_us, train
 
@@ -33,9 +37,7 @@ __all__ = ["SECTION", "RIGHT", "LEFT", "VARIANTS", "FAMILIES", "CampaignConfig",
 
 def write_report(report, result) -> None:
     """Adds section "3.3" from ``result`` alone (:func:`.report.write_report`)."""
-    from drake_dmp.experiments.iiwa_switching.report import write_report as write
-
-    write(report, result)
+    _write_report(report, result)
 
 
 def _demo_replay_specs(config: IiwaSwitchingConfig) -> list:
@@ -62,8 +64,6 @@ def run(config: IiwaSwitchingConfig | None = None, *, progress: Callable[[str], 
     (:func:`campaign_specs`) as one batch (on ``client``, a dask Client, or ``config.processes`` processes), renders
     the figure runs' key moments and returns the numbers (``summary.json["results"]["3.3"]``), the figures' logs and
     the config; writes no report. ``progress`` gets one line per step."""
-    from drake_dmp.experiments.iiwa_switching.demo_check import check_demonstrations, replay_numbers
-    from drake_dmp.experiments.iiwa_switching.metrics import figure_logs, summarize
     config = config or IiwaSwitchingConfig()
     config.validate()
     progress = progress or (lambda line: None)
@@ -120,9 +120,6 @@ class _Subset:
 def _render_key_moments(scenario, logs: dict, figure_runs: dict) -> None:
     """Adds to each figure run's log group the camera images (``frames`` (k, h, w, 3)) at its key moments
     (:func:`.render.key_moments`: ``frame_labels``, ``frame_index``) and the states a replay needs."""
-    from drake_dmp.experiments.iiwa_switching.metrics import run_log_group
-    from drake_dmp.experiments.iiwa_switching.render import StationRenderer, key_moments
-
     if not figure_runs:
         return
     renderer = StationRenderer(scenario)

@@ -8,8 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.dmp import rollout
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig, side_sign
-from drake_dmp.experiments.iiwa_switching.scene import PUSH_BODY, Scene, start_configuration
+from drake_dmp.experiments.iiwa_switching.scene import PUSH_BODY, Scene, make_push, start_configuration
+from drake_dmp.kinematics import point_jacobians
 
 __all__ = ["CampaignRun", "FAMILY_CODES", "sample_run", "planned_configuration", "push_torque_nm", "campaign_specs"]
 
@@ -36,8 +38,6 @@ class CampaignRun:
 def planned_configuration(model, scene: Scene, *, p_start, q_start, t) -> np.ndarray:
     """The arm's configuration at time ``t`` of the plan generalized at the start (the side's MPG, query clamped to
     its box, y0 = ``q_start``; :func:`drake_dmp.dmp.rollout`): where a push at ``t`` finds the arm (before it)."""
-    from drake_dmp.dmp import rollout
-
     side = int(scene.side_of(p_start))
     params = model.mpgs[side].query(np.clip(p_start, *model.query_bounds[side])).replace(y0=np.asarray(q_start))
     ts, y, _, _ = rollout(params, dt=0.005, duration=max(float(t) + 0.01, 0.02))
@@ -47,8 +47,6 @@ def planned_configuration(model, scene: Scene, *, p_start, q_start, t) -> np.nda
 def push_torque_nm(scene: Scene, q, push, *, weights=None) -> float:
     """||w o J(q)^T F||: the external joint torque (weighted as the switcher does) of ``push`` at its full force at
     configuration ``q`` (the push point's translational Jacobian of the arm-only plant)."""
-    from drake_dmp.kinematics import point_jacobians
-
     J = point_jacobians(scene.plant, np.asarray(q)[None], frame_name=push.body_name, p_FQ=push.p_BoBq_B)[0]
     tau = J.T @ np.asarray(push.force_W, dtype=float)
     w = np.ones_like(tau) if weights is None or not len(weights) else np.asarray(weights, dtype=float)
@@ -65,8 +63,6 @@ def sample_run(scene: Scene, model, family: str, index: int, *, switcher) -> Cam
     drawn from ``force_n`` and then scaled up, if needed, so that the (first leg of the) push makes ``threshold_margin`` x the
     switcher's ``threshold_high`` of external torque at the configuration the plan has at the push's start
     (:func:`push_torque_nm`): every pushed run crosses the threshold unless the arm is far from its plan."""
-    from drake_dmp.experiments.iiwa_switching.scene import make_push
-
     c = scene.config.campaign
     if family not in FAMILY_CODES:
         raise ValueError(f"sample_run: family must be one of {FAMILIES}, got {family!r}")

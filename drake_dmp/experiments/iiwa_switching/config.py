@@ -1,11 +1,14 @@
 """The configuration of the Sec. 3.3 experiment and the names it uses (sides, variants, kinds of run)."""
 
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.yaml import yaml_load_typed
 
 from drake_dmp import resources
 from drake_dmp._validate import check_fields, is_integer
+from drake_dmp.experiments import load_sized_config
 from drake_dmp.systems.control import StiffnessSwitcherConfig
 from drake_dmp.systems.gains import default_iiwa_switcher_config
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
@@ -176,18 +179,12 @@ class IiwaSwitchingConfig:
 def config_from_dict(data: dict) -> IiwaSwitchingConfig:
     """The config back from ``dataclasses.asdict`` (an :class:`ExperimentResult`'s ``config``), through pydrake's
     typed YAML loader (nested configs included)."""
-    import json
-
-    from pydrake.common.yaml import yaml_load_typed
-
     return yaml_load_typed(schema=IiwaSwitchingConfig, data=json.dumps(data))
 
 
 def load_config(path=None, *, full: bool = False) -> IiwaSwitchingConfig:
     """The config from ``path`` (its ``quick`` / ``full`` entry if it has them), by default this
     shipped ``drake_dmp/configs/iiwa_switching.yaml`` (:func:`drake_dmp.resources.config_path`)."""
-    from drake_dmp.experiments import load_sized_config
-
     default = resources.config_path("iiwa_switching")
     config = load_sized_config(IiwaSwitchingConfig, default if path is None else path, full=full,
                                required=True)

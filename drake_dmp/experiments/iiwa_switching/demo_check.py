@@ -12,8 +12,17 @@ geometry (the simulation plant's collision shapes, fingers open, the object stan
 from __future__ import annotations
 
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (ConstantVectorSource, Demultiplexer, LogVectorOutput, SharedPointerSystem,
+                                        TrajectorySource)
+from pydrake.trajectories import PiecewisePolynomial
 
+from drake_dmp import robots
 from drake_dmp.experiments.iiwa_switching.scene import Scene
+from drake_dmp.grasp_outcome import outcome_dict
+from drake_dmp.station import gripper_open_width, make_arm_control_plant, make_station, set_arm_positions
+from drake_dmp.systems.builders import make_simulator
+from drake_dmp.systems.impedance import CppImpedanceController
 
 __all__ = ["GeometryProbe", "check_demonstrations", "replay_demonstration", "replay_numbers"]
 
@@ -26,9 +35,6 @@ class GeometryProbe:
     :meth:`distances` of one arm configuration."""
 
     def __init__(self, scenario):
-        from drake_dmp import robots
-        from drake_dmp.station import make_station
-
         self._diagram = make_station(scenario)
         self.plant = plant = self._diagram.GetSubsystemByName("plant")
         self.scene_graph = self._diagram.GetSubsystemByName("scene_graph")
@@ -110,16 +116,6 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
     (a cubic spline), the gripper stays open, 0.3 s past its end. Returns the smallest distances along the
     simulated path (as :func:`check_demonstrations`), the tracking error and the outcome monitor's latched contacts
     and displacement."""
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, SharedPointerSystem, TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from drake_dmp import robots
-    from drake_dmp.grasp_outcome import outcome_dict
-    from drake_dmp.station import gripper_open_width, make_arm_control_plant, make_station, set_arm_positions
-    from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.impedance import CppImpedanceController
-
     c, scenario = scene.config, scene.scenario
     arm, gripper = scenario.arm.model_instance, scenario.gripper.model_instance
     if demo is None:
@@ -162,8 +158,6 @@ def replay_demonstration(scene: Scene, side: int, index: int, *, demo=None) -> d
 
 
 def _split(n: int):
-    from pydrake.systems.primitives import Demultiplexer
-
     return Demultiplexer([n, n])
 
 

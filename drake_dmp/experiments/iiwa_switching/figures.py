@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, FAMILY_TITLES, LEFT, RIGHT, SIDES
-from drake_dmp.experiments.iiwa_switching.metrics import pieces, run_log_group
+from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES, pieces, run_log_group
 from drake_dmp.plotting import figure, set_equal_3d, shade_intervals
 
 __all__ = ["VARIANT_STYLE", "CAUSE_COLORS", "figure_training", "figure_campaign", "figure_paths", "figure_frames",
@@ -61,8 +61,6 @@ def figure_training(obj: dict, logs: dict):
 def figure_campaign(numbers: dict, variants):
     """Per family (cross-side, same-side, no push) and variant: the runs by cause, stacked (the population of the
     success rate: triggered runs for pushes, all runs without), with the success rate on top."""
-    from drake_dmp.experiments.iiwa_switching.metrics import CAMPAIGN_CAUSES
-
     fig = figure(figsize=(12, 4.6))
     for j, family in enumerate(FAMILIES):
         ax = fig.add_subplot(1, 3, j + 1)

@@ -8,14 +8,24 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.analysis import MethodTimer, summary_statistics
-from drake_dmp.controller import DmpControllerConfig, connect_by_name, make_dmp_controller
+from drake_dmp.batch import run_batch, worker_state
+from drake_dmp.controller import DmpControllerConfig, connect_by_name, make_dmp_controller, switching_variant
+from drake_dmp.experiments.iiwa_switching.campaign import FAMILY_CODES, sample_run
 from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingConfig
+from drake_dmp.experiments.iiwa_switching.demo_check import replay_demonstration
+from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
-from drake_dmp.station import make_arm_control_plant, make_station, seed_station_noise, set_arm_positions
+from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
+from drake_dmp.station import Scenario, make_arm_control_plant, make_station, seed_station_noise, set_arm_positions
+from drake_dmp.systems.builders import advance_until, make_simulator
+from drake_dmp.systems.grasp_sequence import GraspStage
 from drake_dmp.systems.sources import PerturbationSource
 
 __all__ = ["RunResult", "SampleTimer", "LOGGED", "ClosedLoop", "controller_config", "build_closed_loop",
@@ -93,9 +103,6 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     by port names, the pushes on the station's ``applied_spatial_force``; the signals of :data:`LOGGED` logged every
     ``log_period`` (default ``config.log_period``; the outcome and the contact forces at the outcome monitor's
     period). Pictures and replays are made from these logs (:mod:`.render`)."""
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     c, builder = scene.config, DiagramBuilder()
@@ -140,9 +147,6 @@ def end_of_run(config: IiwaSwitchingConfig, *, outcome_config, outcome, sequence
     ``hold_time`` (``outcome(root_context)``: the monitor's outcome vector); or once the grasp ``sequencer`` (its
     context ``sequencer_context``) is HOLDING for the outcome's ``hold_time`` + 0.2 s without success and the last
     of ``pushes`` is over."""
-    from drake_dmp.grasp_outcome import OUTCOME_INDEX
-    from drake_dmp.systems.grasp_sequence import GraspStage
-
     last_push = max([p.t_start + p.duration for p in pushes], default=0.0)
     knocked, forbidden, held = (OUTCOME_INDEX[k] for k in ("displacement_before_close", "forbidden_contact",
                                                            "max_held_time"))
@@ -169,11 +173,6 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
     of the station's torque noise (default its config's). The metrics:
     :func:`~.metrics.run_metrics`, the cause by ``grasp_outcome.classify_grasp`` of the monitor's outcome, the run's
     clocks and the query timing."""
-    from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
-    from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
-    from drake_dmp.systems.builders import advance_until, make_simulator
-    from drake_dmp.controller import switching_variant
-
     c, p_start = scene.config, np.asarray(p_start, dtype=float)
     loop = build_closed_loop(scene, model, p_start=p_start, q_start=q_start, pushes=pushes, variant=variant,
                              log_period=c.log_period if keep_logs else _BRIEF_LOG_PERIOD)
@@ -216,10 +215,6 @@ def simulate(scene: Scene, model: Model, *, p_start, q_start, pushes=(), variant
 
 def _worker_setup(config: IiwaSwitchingConfig, model: Model, scenario_yaml: str | None = None):
     """The worker's (Scene, model); the scenario from its YAML text when given (a scenario edited in Python)."""
-    from pydrake.common.yaml import yaml_load_typed
-
-    from drake_dmp.station import Scenario
-
     scenario = None if scenario_yaml is None else yaml_load_typed(schema=Scenario, data=scenario_yaml)
     return Scene(config, scenario=scenario), model
 
@@ -227,12 +222,8 @@ def _worker_setup(config: IiwaSwitchingConfig, model: Model, scenario_yaml: str 
 def _batch_job(spec: dict, seed: int):
     """One campaign run (the start and push of (family, index), the variant), its logs only when ``keep_logs``;
     or one demonstration replay."""
-    from drake_dmp.batch import worker_state
-    from drake_dmp.experiments.iiwa_switching.campaign import sample_run
     scene, model = worker_state()
     if spec["kind"] == "demo_replay":
-        from drake_dmp.experiments.iiwa_switching.demo_check import replay_demonstration
-
         return replay_demonstration(scene, spec["side"], spec["index"])
     run = sample_run(scene, model, spec["family"], spec["index"], switcher=scene.config.switcher)
     return simulate(scene, model, p_start=run.p_start, q_start=run.q_start, pushes=run.pushes,
@@ -242,8 +233,6 @@ def _batch_job(spec: dict, seed: int):
 
 def noise_seed(scene: Scene, family: str, index: int) -> int:
     """The torque noise's seed of run (family, index): the same for every variant, different per run."""
-    from drake_dmp.experiments.iiwa_switching.campaign import FAMILY_CODES
-
     return int(np.random.SeedSequence([scene.scenario.arm.torque_noise.seed, scene.config.campaign.seed,
                                        FAMILY_CODES[family], index]).generate_state(1)[0] % (2 ** 31))
 
@@ -253,10 +242,6 @@ def run_jobs(config: IiwaSwitchingConfig, model: Model, specs: list, *, processe
     """Runs the jobs with ``drake_dmp.batch.run_batch`` (a Scene and the model once per worker) on ``client`` (a dask
     Client) or ``processes`` local processes (default ``config.processes``); ``scenario``: the scene's scenario
     (default ``config.scenario`` loaded by each worker)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
-    from drake_dmp.batch import run_batch
-
     extra = {} if client is None else {"client": client}
     return run_batch(_batch_job, specs, seed=config.campaign.seed,
                      processes=config.processes if processes is None else processes,

@@ -9,7 +9,7 @@ import numpy as np
 from drake_dmp.analysis import pack_ragged, switch_times, unpack_ragged
 from drake_dmp.analysis import summary_statistics as stats
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, IiwaSwitchingConfig
-from drake_dmp.grasp_outcome import GRASP_CAUSES
+from drake_dmp.grasp_outcome import GRASP_CAUSES, OUTCOME_INDEX, failure_time
 
 __all__ = ["PUSHED_INTO", "CAMPAIGN_CAUSES", "PUSHED_INTO_AFTER_S", "run_metrics", "campaign_numbers", "summarize", "figure_logs", "run_log_group", "pieces"]
 
@@ -43,8 +43,6 @@ def run_metrics(scene, logs: dict, *, outcome, cause: str, start_side: int,
     plan is held while LOW -- not for a
     variant whose plan runs on while pushed (``plan_held_while_pushed`` False: single_continue, whose failures
     while pushed are its plan's); ``campaign_cause`` is then "pushed_into", else ``cause``."""
-    from drake_dmp.grasp_outcome import failure_time
-
     c = scene.config
     t, mode = logs["mode"][0], logs["mode"][1][0]
     changes = switch_times(t, mode)
@@ -105,8 +103,7 @@ def run_metrics(scene, logs: dict, *, outcome, cause: str, start_side: int,
 def _untouched(t, outcome_log, t_switch: float) -> bool:
     """The object at rest and untouched at ``t_switch`` by the monitor's logged outcome (the last sample at or before
     it): moved under 1 mm, no arm-link, palm or finger contact latched or current."""
-    from drake_dmp.grasp_outcome import OUTCOME_INDEX as I
-
+    I = OUTCOME_INDEX
     x = np.asarray(outcome_log)[:, max(int(np.searchsorted(t, t_switch, side="right")) - 1, 0)]
     return bool(x[I["displacement_before_close"]] < 1e-3 and x[I["forbidden_contact"]] < 0.5
                 and x[I["palm_contact"]] < 0.5 and x[I["left_finger_contact"]] < 0.5
@@ -254,8 +251,6 @@ def pieces(group: dict, prefix: str) -> list:
 def figure_logs(training, figure_runs: dict, records: list, *, switcher) -> dict:
     """The figures' log groups: the demonstrations' starts and paths (every 10th sample), each variant's figure run
     (signals, object pose, contact force, rendered frames), the campaign's per-run outcome codes, the switcher."""
-    from drake_dmp.grasp_outcome import GRASP_CAUSES
-
     scene = training.scene
     demos = [d for side in training.demos for d in side]
     logs = {"demos": {"start": np.array([d.start for d in demos]), "side": np.array([d.side for d in demos]),

@@ -9,13 +9,29 @@ the controller and the interface run alone in their own process.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem
+from pydrake.systems.primitives import LogVectorOutput
 
-from drake_dmp.experiments.iiwa_switching.loop import end_of_run, simulate
+from drake_dmp.analysis import switch_times
+from drake_dmp.controller import StatusHoldConfig, connect_by_name, make_dmp_controller, switching_variant
+from drake_dmp.experiments.iiwa_switching.campaign import sample_run
+from drake_dmp.experiments.iiwa_switching.loop import controller_config, end_of_run, noise_seed, simulate
+from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
+from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
+from drake_dmp.station import (make_arm_control_plant, make_hardware_sim, make_station, prime_hardware_sim,
+                               seed_station_noise, set_arm_positions)
+from drake_dmp.systems.builders import advance_until, make_simulator
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+from drake_dmp.systems.lcm import LcmChannelRelay
+from drake_dmp.systems.sources import PerturbationSource
 
 __all__ = ["build_over_lcm", "simulate_over_lcm", "grasp_error", "compare_over_lcm"]
 
@@ -31,19 +47,6 @@ def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=
     ``<status_channel>_STATION`` and an :class:`~drake_dmp.systems.lcm.LcmChannelRelay` copies the others).
     Returns the parts: ``diagram``, ``hardware_sim``, ``interface``, ``controller``, ``perturbation``, ``relay``,
     ``loggers`` (name -> sink) and ``lcm``."""
-    import dataclasses
-
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmInterfaceSystem
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from drake_dmp.controller import StatusHoldConfig, connect_by_name, make_dmp_controller
-    from drake_dmp.experiments.iiwa_switching.loop import controller_config
-    from drake_dmp.station import make_arm_control_plant, make_hardware_sim, make_station
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-    from drake_dmp.systems.lcm import LcmChannelRelay
-    from drake_dmp.systems.sources import PerturbationSource
-
     c, config = scene.config, (lcm_config or IiwaLcmConfig()).check("build_over_lcm")
     period = config.status_period
     sim_config, relay = config, None
@@ -91,8 +94,6 @@ def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=
 def grasp_error(scene: Scene, logs: dict) -> float:
     """m: the grasp point's distance from the object's centre when the gripper starts closing (NaN if it never
     does). ``logs``: ``state`` (the arm's [q; v]), ``object_state`` (13: quaternion, p_WO, ...), ``stage``."""
-    from drake_dmp.analysis import switch_times
-
     t, stage = logs["stage"][0], logs["stage"][1][0]
     t_close = next((tt for tt, _, v in switch_times(t, stage) if v == 1.0), None)
     if t_close is None:
@@ -111,14 +112,6 @@ def simulate_over_lcm(scene: Scene, model: Model, *, p_start, q_start, pushes=()
     run's pushes deciding "triggered", plus ``grasp_error_m``, ``cpu_s``, ``wall_s``, ``sim_time_s``, ``holds``) and,
     under ``"logs"``, the logs (name -> (t, data)). ``noise_seed``: of the station's torque noise (default its
     config's), as :func:`.loop.simulate`'s: the same seed gives the same noise samples in both."""
-    from pydrake.lcm import DrakeLcm
-
-    from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
-    from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
-    from drake_dmp.station import prime_hardware_sim, seed_station_noise, set_arm_positions
-    from drake_dmp.controller import switching_variant
-    from drake_dmp.systems.builders import advance_until, make_simulator
-
     if not lcm_url.startswith("memq://"):
         raise ValueError(f"simulate_over_lcm: both halves run in this process, so the LCM must be memq://, got "
                          f"{lcm_url!r} (run drake-dmp iiwa-controller --lcm-url URL for another process)")
@@ -174,9 +167,6 @@ def compare_over_lcm(scene: Scene, model: Model, *, families=("no_push", "cross_
     noise seed of that run (``loop.noise_seed``); returns one row per family: ``{"family", "index", "variant",
     "direct": {...}, "lcm": {...}}`` with the :data:`COMPARED` numbers (``lcm`` also ``holds``: the watchdog's holds),
     and prints them."""
-    from drake_dmp.experiments.iiwa_switching.campaign import sample_run
-    from drake_dmp.experiments.iiwa_switching.loop import noise_seed
-
     rows = []
     for family in families:
         run = sample_run(scene, model, family, index, switcher=scene.config.switcher)

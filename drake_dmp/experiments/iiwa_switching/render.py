@@ -4,7 +4,17 @@ neither needs a camera or a visualizer in the simulated loop."""
 
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, MakeRenderEngineVtk,
+                              MeshcatVisualizer, MeshcatVisualizerParams, RenderCameraCore, RenderEngineVtkParams)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from drake_dmp.report import atomic_write_text
+from drake_dmp.station import grasp_object, make_station
 
 __all__ = ["StationRenderer", "key_moments"]
 
@@ -16,14 +26,6 @@ class StationRenderer:
 
     def __init__(self, scenario, *, width: int = 480, height: int = 360, camera_W=(1.55, -1.05, 1.05),
                  meshcat=None):
-        from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                                      MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
-        from pydrake.math import RigidTransform, RotationMatrix
-        from pydrake.systems.framework import DiagramBuilder
-        from pydrake.systems.sensors import CameraInfo, RgbdSensor
-
-        from drake_dmp.station import grasp_object, make_station
-
         builder = DiagramBuilder()
         self.station = builder.AddNamedSystem("station", make_station(scenario))
         self.plant = plant = self.station.GetSubsystemByName("plant")
@@ -47,8 +49,6 @@ class StationRenderer:
         builder.Connect(self.station.GetOutputPort("query_object"), self._camera.query_object_input_port())
         self._visualizer = None
         if meshcat is not None:
-            from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-
             self._visualizer = MeshcatVisualizer.AddToBuilder(builder, self.station.GetOutputPort("query_object"),
                                                               meshcat, MeshcatVisualizerParams(publish_period=1 / 32))
             self._meshcat = meshcat
@@ -70,8 +70,6 @@ class StationRenderer:
     def replay_html(self, path, samples) -> int:
         """Records ``samples`` (dicts of :meth:`set_state`'s arguments with ``t``) into the Meshcat and writes its
         static page to ``path``; returns the page's size in bytes."""
-        from drake_dmp.report import atomic_write_text
-
         if self._visualizer is None:
             raise RuntimeError("StationRenderer: made without a meshcat")
         meshcat, visualizer = self._meshcat, self._visualizer
@@ -82,7 +80,6 @@ class StationRenderer:
         meshcat.StopRecording()
         meshcat.PublishRecording()
         html = meshcat.StaticHtml()
-        import pathlib
 
         atomic_write_text(pathlib.Path(path), html)
         return len(html.encode("utf-8"))

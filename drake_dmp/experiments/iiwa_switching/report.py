@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.geometry import StartMeshcat
 
 from drake_dmp.experiments.iiwa_switching.config import FAMILIES, FAMILY_TITLES, config_from_dict
 from drake_dmp.experiments.iiwa_switching.figures import (VARIANT_STYLE, figure_campaign, figure_frames, figure_paths,
                                                           figure_signals, figure_training)
 from drake_dmp.experiments.iiwa_switching.metrics import run_log_group
+from drake_dmp.experiments.iiwa_switching.render import StationRenderer
+from drake_dmp.station import load_scenario
 
 __all__ = ["write_report", "CLAIM_SUCCESS_RATE"]
 
@@ -284,12 +287,7 @@ def _runs(report, c, numbers, logs, variants, sw) -> None:
 
 def _replay(report, c, logs, shown) -> None:
     """The Meshcat replay page of the figure runs (one after the other), from their logged states."""
-    from drake_dmp.experiments.iiwa_switching.render import StationRenderer
-    from drake_dmp.station import load_scenario
-
     try:
-        from pydrake.geometry import StartMeshcat
-
         renderer = StationRenderer(load_scenario(c.scenario), meshcat=StartMeshcat())
     except RuntimeError as err:  # no local port for a Meshcat server
         report.add_text(f"(No Meshcat replay: {err}.)")

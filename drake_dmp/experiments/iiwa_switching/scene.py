@@ -8,17 +8,21 @@ deviation around the object, the straight final approach, minimum-jerk timing, t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from scipy.interpolate import CubicSpline
 
-from drake_dmp import station
+from drake_dmp import robots, station
 from drake_dmp.database import Example, TrajectoryDatabase
 from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, SIDES, IiwaSwitchingConfig, side_sign
 from drake_dmp.grids import lattice
 from drake_dmp.kinematics import SerialChainKinematics, grasp_posture_ik, solve_position_ik, track_path_ik
 from drake_dmp.minjerk import minimum_jerk_profile
+from drake_dmp.systems.sources import PushConfig
 
 __all__ = ["PUSH_BODY", "PUSH_POINT", "SCENARIO_START_O", "Demonstration", "Scene", "database", "make_push",
            "scenario_start", "start_configuration"]
@@ -36,7 +40,6 @@ def make_push(*, t_start: float, duration: float, force_W, ramp: float = 0.05, p
     world (N); with a unit ``end_normal_W`` it ends once that point is beyond the plane n . p_W >= ``end_offset``
     (``duration``: the timeout); ``follows_previous``: it moves with the end of the previous push
     (:class:`~drake_dmp.systems.sources.PushConfig`)."""
-    from drake_dmp.systems.sources import PushConfig
     return PushConfig(body_name=str(body), t_start=float(t_start), duration=float(duration),
                       force_W=[float(f) for f in force_W], p_BoBq_B=[float(v) for v in point], ramp=float(ramp),
                       end_normal_W=[float(v) for v in end_normal_W], end_offset=float(end_offset),
@@ -75,10 +78,6 @@ class Scene:
     region, and ``kin``: the grasp point's :class:`~drake_dmp.kinematics.SerialChainKinematics`."""
 
     def __init__(self, config: IiwaSwitchingConfig, *, scenario=None):
-        from pydrake.multibody.plant import MultibodyPlant
-
-        from drake_dmp import robots
-
         self.config, self.plant = config, MultibodyPlant(0.0)
         self.scenario = station.load_scenario(config.scenario) if scenario is None else scenario
         self.object = station.grasp_object(self.scenario)
@@ -124,8 +123,6 @@ class Scene:
         """What a report needs of the scene (saved with the results): the scenario's name, the object, the
         station's time step and contact model, the gripper, the arm's model error and torque noise, the outcome
         rules."""
-        import dataclasses
-
         s, pads = self.scenario, station.gripper_open_width(self.scenario)
         return {"scenario": str(self.config.scenario), "p_WO": self.p_WO.tolist(), "object_radius": self.object.radius,
                 "object_height": self.object.height, "object_mass": self.object.mass,
@@ -162,8 +159,6 @@ class Scene:
     def demonstration(self, side: int, start, *, rng) -> Demonstration:
         """Min-jerk timing of :meth:`path`; IK at ``ik_rate`` (the side's posture rule, warm-started
         along the path); a clamped cubic spline at ``sample_rate``."""
-        from scipy.interpolate import CubicSpline
-
         c = self.config
         points, arc = self.path(side, start, rng=rng)
         length = float(arc[-1])

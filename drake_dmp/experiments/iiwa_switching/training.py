@@ -12,6 +12,8 @@ import numpy as np
 from drake_dmp.analysis import call_times_ns
 from drake_dmp.experiments.iiwa_switching.config import LEFT, RIGHT, IiwaSwitchingConfig
 from drake_dmp.experiments.iiwa_switching.scene import Scene, database
+from drake_dmp.loo import choose_n_basis, leave_one_out
+from drake_dmp.mpg import MPG, hyperparams_from_outputs
 
 __all__ = ["Model", "Training", "train", "hot_query_us"]
 
@@ -43,9 +45,6 @@ class Training:
 def train(config: IiwaSwitchingConfig, *, progress: Callable[[str], None] | None = None, scenario=None) -> Training:
     """Synthesizes the demonstrations, chooses N by leave-one-out and fits one MPG per side; ``scenario``: the
     station (default ``config.scenario``)."""
-    from drake_dmp.loo import choose_n_basis, leave_one_out
-    from drake_dmp.mpg import MPG, hyperparams_from_outputs
-
     config.validate()
     progress = progress or (lambda line: None)
     seconds, t0 = {}, time.perf_counter()
