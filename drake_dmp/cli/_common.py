@@ -10,7 +10,8 @@ import argparse
 import time
 from pathlib import Path
 
-from drake_dmp.results import ExperimentResult, save_result
+from drake_dmp.report import Report
+from drake_dmp.results import ExperimentResult, load_result, save_result
 
 __all__ = ["check_config_dir", "check_config_file", "check_out_dir", "load_config_or_exit", "load_report_or_exit",
            "report_only", "save_and_report"]
@@ -54,8 +55,6 @@ def load_config_or_exit(parser: argparse.ArgumentParser, load, *args, what: str,
 
 def load_report_or_exit(parser: argparse.ArgumentParser, out: Path):
     """``Report.load(out)``; a corrupt or foreign ``summary.json`` there is a usage error."""
-    from drake_dmp.report import Report
-
     try:
         return Report.load(out)
     except (ValueError, KeyError, TypeError, AttributeError) as err:
@@ -81,8 +80,6 @@ def report_only(parser: argparse.ArgumentParser, directory: Path, modules, *, re
     there (:func:`~drake_dmp.results.load_result`), without simulating; returns the
     results. A missing directory, a corrupt saved result or report, or (``require_all``) a
     section without a saved result is a usage error; otherwise sections without one are skipped."""
-    from drake_dmp.results import load_result
-
     directory = Path(directory)
     if not directory.is_dir():
         parser.error(f"--report-only {directory}: no such directory")

@@ -32,6 +32,9 @@ import time
 from pathlib import Path
 
 from drake_dmp import resources
+from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
+                                   report_only, save_and_report)
+from drake_dmp.experiments import hoap3_vision
 
 DEFAULT_CONFIG = resources.config_path("hoap3_vision")
 BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults", "camera")
@@ -39,9 +42,7 @@ BEHAVIOURS = ("static", "accuracy", "moving", "walking", "left_arm", "faults", "
 
 def load_config(path: Path | None = None, *, full: bool = False):
     """The Hoap3VisionConfig from ``path`` (``drake_dmp.experiments.hoap3_vision.load_config``)."""
-    from drake_dmp.experiments.hoap3_vision import load_config as load
-
-    return load(path, full=full)
+    return hoap3_vision.load_config(path, full=full)
 
 
 def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
@@ -65,16 +66,11 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv=None, *, prog: str | None = None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
-                                report_only, save_and_report)
-
     parser = build_parser(prog)
     args = parser.parse_args(argv)
 
-    import matplotlib
+    import matplotlib  # optional: the plots extra
     matplotlib.use("Agg")
-
-    from drake_dmp.experiments import hoap3_vision
 
     if args.report_only is not None:
         results = report_only(parser, args.report_only, [hoap3_vision])

@@ -25,11 +25,33 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from drake import lcmt_iiwa_command, lcmt_iiwa_status
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_dmp import robots
+from drake_dmp.analysis import switch_times
+from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
+from drake_dmp.experiments import iiwa_switching
+from drake_dmp.experiments.iiwa_switching.campaign import sample_run
+from drake_dmp.experiments.iiwa_switching.training import Model
+from drake_dmp.grasp_outcome import classify_grasp
+from drake_dmp.kinematics import SerialChainKinematics
+from drake_dmp.mpg import MPG
+from drake_dmp.station import load_scenario, make_hardware_sim, make_station, seed_station_noise, set_arm_positions
+from drake_dmp.systems.builders import make_simulator
+from drake_dmp.systems.builders.lcm import IiwaLcmConfig
+from drake_dmp.systems.control import StiffnessSwitcherConfig
+from drake_dmp.systems.gains import default_iiwa_switcher_config
+from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
+from drake_dmp.systems.sources import PerturbationSource
 
 VARIANTS = ("generalized", "single_restart", "single_continue", "goal_only")
 MODEL_FILES = ("mpg_right.npz", "mpg_left.npz", "model.json")
@@ -63,8 +85,6 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
 def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     """Trains the Sec. 3.3 model (``iiwa_switching.train``) and saves the two MPGs and ``model.json``."""
-    from drake_dmp.experiments import iiwa_switching
-
     config = iiwa_switching.load_config(config_path)
     training = iiwa_switching.train(config, progress=lambda line: print(line, flush=True))
     directory.mkdir(parents=True, exist_ok=True)
@@ -82,8 +102,6 @@ def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
 
 def load_model(directory: Path):
     """(mpgs, meta) of a model saved by :func:`train_and_save`."""
-    from drake_dmp.mpg import MPG
-
     missing = [name for name in MODEL_FILES if not (directory / name).is_file()]
     if missing:
         raise FileNotFoundError(f"--model {directory}: missing {missing} (make it with --train-model {directory})")
@@ -94,8 +112,6 @@ def load_model(directory: Path):
 def wait_for_status(lcm, *, channel: str, timeout: float, num_joints: int = 7):
     """The first ``lcmt_iiwa_status`` on ``channel`` within ``timeout`` s of wall-clock time (its joint count
     checked), or None."""
-    from drake import lcmt_iiwa_status
-
     received = []
     subscription = lcm.Subscribe(channel=channel, handler=lambda data: received.append(lcmt_iiwa_status.decode(data)))
     deadline = time.monotonic() + timeout
@@ -112,8 +128,6 @@ def wait_for_status(lcm, *, channel: str, timeout: float, num_joints: int = 7):
 
 def _send_final_command(lcm, config, q) -> None:
     """The last command: the measured position, zero torque (the robot's gravity compensation only)."""
-    from drake import lcmt_iiwa_command
-
     command = lcmt_iiwa_command()
     command.utime = int(time.time() * 1e6)
     command.num_joints, command.joint_position = len(q), [float(v) for v in q]
@@ -125,20 +139,6 @@ def run_controller(args, *, lcm, mpgs, meta) -> dict:
     """The controller alone on ``lcm``: the station's LCM interface (``make_station(scenario, hardware=True)``) and
     :func:`drake_dmp.controller.make_dmp_controller` on the nominal iiwa model, connected by port names; returns
     the summary."""
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from drake_dmp import robots
-    from drake_dmp.analysis import switch_times
-    from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
-    from drake_dmp.kinematics import SerialChainKinematics
-    from drake_dmp.station import load_scenario, make_station
-    from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-    from drake_dmp.systems.control import StiffnessSwitcherConfig
-    from drake_dmp.systems.gains import default_iiwa_switcher_config
-    from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
-
     period = args.status_period
     config = IiwaLcmConfig(status_period=period, command_offset=min(0.001, 0.5 * period), wait_for_status=args.wait)
     status = wait_for_status(lcm, channel=config.status_channel, timeout=args.wait)
@@ -211,17 +211,6 @@ def run_controller(args, *, lcm, mpgs, meta) -> dict:
 def run_station(args, *, lcm, mpgs, meta) -> dict:
     """The simulated grasp station alone on ``lcm`` (:func:`drake_dmp.station.make_hardware_sim`), starting at the
     start of campaign run --family / --index with its push."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_dmp.experiments import iiwa_switching
-    from drake_dmp.experiments.iiwa_switching.campaign import sample_run
-    from drake_dmp.experiments.iiwa_switching.training import Model
-    from drake_dmp.grasp_outcome import classify_grasp
-    from drake_dmp.station import make_hardware_sim, seed_station_noise, set_arm_positions
-    from drake_dmp.systems.builders import make_simulator
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-    from drake_dmp.systems.sources import PerturbationSource
-
     config = iiwa_switching.load_config(args.config)
     scene = iiwa_switching.Scene(config)
     model = Model(mpgs=mpgs, query_bounds=[np.asarray(b, dtype=float) for b in meta["query_bounds"]], demo_paths=[])
@@ -272,8 +261,6 @@ def main(argv=None, *, lcm=None, prog: str | None = None) -> dict:
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))
     if lcm is None:
-        from pydrake.lcm import DrakeLcm
-
         lcm = DrakeLcm(args.lcm_url)
     if args.half == "station":
         return run_station(args, lcm=lcm, mpgs=mpgs, meta=meta)
@@ -281,7 +268,5 @@ def main(argv=None, *, lcm=None, prog: str | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    import logging
-
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     main()

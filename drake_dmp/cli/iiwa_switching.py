@@ -22,11 +22,18 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
 
 from drake_dmp import resources
+from drake_dmp.batch import dask_client
+from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
+                                   report_only, save_and_report)
+from drake_dmp.experiments import iiwa_switching
+from drake_dmp.experiments.iiwa_switching import train
+from drake_dmp.experiments.iiwa_switching.over_lcm import compare_over_lcm
 
 DEFAULT_CONFIG = resources.config_path("iiwa_switching")
 
@@ -77,11 +84,10 @@ def parse_args(argv=None):
 
 
 def _client(args):
-    """The Dask client of --scheduler / --workers (drake_dmp.batch.dask_client, imported only
-    then), or a null context (local processes)."""
+    """The Dask client of --scheduler / --workers (drake_dmp.batch.dask_client; Dask is imported
+    only then), or a null context (local processes)."""
     if args.scheduler is None and args.workers is None:
         return contextlib.nullcontext(None)
-    from drake_dmp.batch import dask_client
 
     return dask_client(scheduler=args.scheduler, workers=args.workers)
 
@@ -126,13 +132,9 @@ def _with_options(config, args):
 def _run_over_lcm(parser, args, config, out: Path) -> dict:
     """--lcm URL: the chosen scenario families (no-push and cross-side by default), run 0 of each, directly and through
     the LCM halves (drake_dmp.experiments.iiwa_switching.over_lcm), side by side."""
-    import json
-
     if not args.lcm.startswith("memq://"):
         parser.error(f"--lcm {args.lcm}: both halves run in this process, so the URL must be memq:// (for another "
                      "process run drake-dmp iiwa-controller --lcm-url URL)")
-    from drake_dmp.experiments.iiwa_switching import train
-    from drake_dmp.experiments.iiwa_switching.over_lcm import compare_over_lcm
 
     families = [name for name in ("no_push", "same_side", "cross_side") if getattr(args, name, False)]
     start = time.perf_counter()
@@ -149,16 +151,11 @@ def _run_over_lcm(parser, args, config, out: Path) -> dict:
 
 def main(argv=None, *, prog: str | None = None) -> dict:
     """Command line entry point; returns the numbers (also in summary.json)."""
-    from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
-                                report_only, save_and_report)
-
     parser = build_parser(prog)
     args = parser.parse_args(argv)
 
-    import matplotlib
+    import matplotlib  # optional: the plots extra
     matplotlib.use("Agg")
-
-    from drake_dmp.experiments import iiwa_switching
 
     if args.report_only is not None:
         results = report_only(parser, args.report_only, [iiwa_switching])

@@ -29,8 +29,20 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp import resources
+import drake_dmp as dd
+from drake_dmp import resources, robots
+from drake_dmp.analysis import switch_times, tracking_error
+from drake_dmp.cli._common import check_out_dir
+from drake_dmp.grids import lattice
+from drake_dmp.kinematics import SerialChainKinematics, solve_position_ik
+from drake_dmp.report import atomic_write_text
+from drake_dmp.systems import (ClosedLoopHandles, PushConfig, StiffnessSwitcherConfig, add_arm_with_impedance_control,
+                               add_dmp_chain, add_interaction_control, add_loggers, add_meshcat_replay,
+                               add_perturbation_source, advance_until, make_simulator, save_diagram_graph,
+                               user_arm_gains)
 
 DEFAULT_ARM = resources.models_dir() / "arm3" / "arm3.urdf"
 DEFAULT_DATABASE = resources.data_path("arm3_demos.npz")
@@ -45,13 +57,6 @@ PUSH_START = 0.4
 def make_database(*, arm: Path, frame: str, path: Path) -> Path:
     """The example database: minimum-jerk joint-space reaches from :data:`START` to the IK
     solutions of the 27 tool targets of :data:`TARGETS_SHAPE` (query = the target, m)."""
-    import drake_dmp as dd
-    from drake_dmp.grids import lattice
-    from drake_dmp.kinematics import SerialChainKinematics, solve_position_ik
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from drake_dmp import robots
-
     plant = MultibodyPlant(0.0)
     robots.add_arm_from_file(plant, arm)
     plant.Finalize()
@@ -88,8 +93,6 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv=None, *, prog: str | None = None) -> dict:
-    from drake_dmp.cli._common import check_out_dir
-
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     if not args.arm.is_file():
@@ -109,16 +112,6 @@ def main(argv=None, *, prog: str | None = None) -> dict:
         parser.error(f"--query must be finite numbers, got {args.query}")
     if args.n_basis < 2:
         parser.error(f"--n-basis must be >= 2, got {args.n_basis}")
-
-    import drake_dmp as dd
-    from drake_dmp.analysis import switch_times, tracking_error
-    from drake_dmp.kinematics import SerialChainKinematics
-    from drake_dmp.report import atomic_write_text
-    from drake_dmp.systems import (ClosedLoopHandles, PushConfig, StiffnessSwitcherConfig, add_arm_with_impedance_control,
-                                   add_dmp_chain, add_interaction_control, add_loggers, add_meshcat_replay,
-                                   add_perturbation_source, advance_until, make_simulator, save_diagram_graph,
-                                   user_arm_gains)
-    from pydrake.systems.framework import DiagramBuilder
 
     db = dd.TrajectoryDatabase.load(args.database)
     if len(args.query) != db.query_dim:

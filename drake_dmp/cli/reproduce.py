@@ -35,16 +35,22 @@ the same report are kept; re-running replaces only the sections it runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import importlib
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
+import drake_dmp
 from drake_dmp import resources
+from drake_dmp.batch import dask_client
 from drake_dmp.cli._common import (check_config_dir, check_config_file, check_out_dir, load_config_or_exit,
                                    load_report_or_exit, report_only, save_and_report)
+from drake_dmp.experiments import load_sized_config
+from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
 
 DEFAULT_CONFIG = resources.config_path("sim_generalization")
 SECTIONS = ("3.1", "3.1-drake", "3.2", "3.3")
@@ -57,29 +63,22 @@ EXPERIMENT_NAMES = ("training", "goal_error", "trajectory_error", "query_time", 
 
 
 def _module(section: str):
-    import importlib
-
     return importlib.import_module(f"drake_dmp.experiments.{_EXPERIMENTS[section][0]}")
 
 
 def load_typed_config(schema, path: Path, *, full: bool, required: bool = True):
     """:func:`drake_dmp.experiments.load_sized_config` (the ``quick``/``full`` YAML loader)."""
-    from drake_dmp.experiments import load_sized_config
-
     return load_sized_config(schema, path, full=full, required=required)
 
 
 def load_config(path: Path | None, *, full: bool):
     """The Sec. 3.1 SimGeneralizationConfig (``path``, or the shipped sim_generalization.yaml)."""
-    from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
-
     if path is None:
         return load_typed_config(SimGeneralizationConfig, DEFAULT_CONFIG, full=full)
     return load_typed_config(SimGeneralizationConfig, path, full=full)
 
 
 def _intro(size: str, n_basis, seconds: float) -> str:
-    import drake_dmp
     return (
         "Reproduction of D. Forte, A. Gams, J. Morimoto, A. Ude, \"On-line motion synthesis and "
         "adaptation using a trajectory database\", Robotics and Autonomous Systems 60 (2012) "
@@ -121,14 +120,10 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
 
 def _client(parser, args):
-    """The Dask client of --scheduler / --workers (imported only then), or a null context."""
-    import contextlib
-
+    """The Dask client of --scheduler / --workers (Dask is imported only then), or a null context."""
     if args.scheduler is None and args.workers is None:
         return contextlib.nullcontext(None)
     try:
-        from drake_dmp.batch import dask_client
-
         return dask_client(scheduler=args.scheduler, workers=args.workers)
     except ImportError as err:
         parser.error(str(err))
@@ -144,7 +139,7 @@ def main(argv=None, *, prog: str | None = None) -> dict:
         parser.error(f"--sections: unknown {unknown}; choose from {', '.join(SECTIONS)}")
     sections = [s for s in SECTIONS if s in sections]
 
-    import matplotlib
+    import matplotlib  # optional: the plots extra
     matplotlib.use("Agg")
 
     if args.report_only is not None:
