@@ -2,15 +2,11 @@
 paper-vs-ours row and its ``summary.json`` entry, from an ``ExperimentResult`` only. Every
 sentence stating a finding is filled in from the numbers or printed only when they support it."""
 
-import typing
-
 from drake_dmp.experiments.sim_drake_run import figures as F
 from drake_dmp.experiments.sim_drake_run.figures import vector_text as _v
+from drake_dmp.report import Report
+from drake_dmp.results import ExperimentResult
 from drake_dmp.robots import HOAP3_ARM_EFFORT_LIMIT, HOAP3_RIGHT_HAND_FRAME
-
-if typing.TYPE_CHECKING:  # pragma: no cover
-    from drake_dmp.results import ExperimentResult
-    from drake_dmp.report import Report
 
 __all__ = ["write_report", "SECTION_KEY", "RESULTS_KEY", "ROUND_OFF"]
 
@@ -29,7 +25,7 @@ def _mrad(values) -> str:
     return ", ".join(f"{1e3 * v:.2f}" for v in values)
 
 
-def write_report(report: "Report", result: "ExperimentResult") -> None:
+def write_report(report: Report, result: ExperimentResult) -> None:
     """Adds the section :data:`SECTION_KEY`, its figures and row, and ``results["sim_drake_run"]``."""
     out, config = result.numbers, result.config
     loop, s, g, per, m = config["loop"], out["summary"], out["gains"], out["queries"], out["meshcat"]

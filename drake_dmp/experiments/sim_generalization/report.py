@@ -3,18 +3,14 @@ and ``summary.json`` entries, from an :class:`ExperimentResult` only (numbers, l
 Every sentence stating a finding is filled in from the numbers or printed only when they
 support it (the condition is next to it)."""
 
-import typing
-
 import numpy as np
 
 from drake_dmp.evaluation import distance_outside_box, is_flat, is_increasing, stable_from
 from drake_dmp.experiments.sim_generalization import figures as F
 from drake_dmp.experiments.sim_generalization.figures import LABELS
 from drake_dmp.experiments.sim_generalization.metrics import reach_shell, shoulder_position
-
-if typing.TYPE_CHECKING:  # pragma: no cover
-    from drake_dmp.results import ExperimentResult
-    from drake_dmp.report import Report
+from drake_dmp.report import Report
+from drake_dmp.results import ExperimentResult
 
 __all__ = ["write_report", "RESULTS_KEYS"]
 
@@ -335,7 +331,7 @@ def _notes_section(report, numbers: dict, config: dict) -> None:
                        markdown="\n".join(f"* {item}" for item in items))
 
 
-def write_report(report: "Report", result: "ExperimentResult") -> None:
+def write_report(report: Report, result: ExperimentResult) -> None:
     """Adds the 3.1 sections (those whose numbers ``result`` holds), figures, comparison rows
     and ``summary.json`` entries "3.1a" .. "3.1f" to ``report``, from ``result`` only."""
     numbers, logs, config = result.numbers, result.logs, result.config
