@@ -11,8 +11,7 @@ Two robots live in ``models/`` (installed as ``drake_dmp.models``, ROS package `
 
 :func:`hoap3_arm_fk` and :func:`hoap3_arm_jacobian` are pure numpy and are the source of truth
 for the HOAP-3 arm (inverse kinematics, Cartesian errors); the URDF agrees with them to
-round-off (``tests/test_models.py``). pydrake is imported only inside the functions that build
-plants, so the kinematics can be used without loading Drake.
+round-off (``tests/test_models.py``).
 
 Reading of the HOAP-3 modified DH table
 ----------------------------------------
