@@ -64,21 +64,17 @@ def _push():
 def build(kind: str, args: dict, *, pushes=(), config=None, log_period=0.01):
     """(simulator, loggers: name -> LogVectorOutput sink of ``state``, ``mode``, ``primitive``) of ``kind``:
     direct / lcm / direct grasp / lcm grasp."""
-    import dataclasses
-
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmInterfaceSystem
     from pydrake.systems.primitives import LogVectorOutput
 
     from drake_dmp import robots
-    from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
-    from drake_dmp.station import (gripper_open_width, load_scenario, make_arm_control_plant, make_hardware_sim,
-                                   make_station, prime_hardware_sim, seed_station_noise, set_arm_positions)
+    from drake_dmp.controller import DmpControllerConfig
+    from drake_dmp.station import gripper_open_width, load_scenario, prime_hardware_sim, seed_station_noise, \
+        set_arm_positions
+    from drake_dmp.station_loop import add_station_loop
     from drake_dmp.systems import make_simulator
-    from drake_dmp.systems.builders.lcm import IiwaLcmConfig
     from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
-    from drake_dmp.systems.sources import PerturbationSource
 
     grasp = kind.endswith("grasp")
     scenario = load_scenario("grasp_station" if grasp else "iiwa")
@@ -86,31 +82,10 @@ def build(kind: str, args: dict, *, pushes=(), config=None, log_period=0.01):
         frame_name=robots.IIWA_GRASP_FRAME, p_WO=[float(v) for v in args["p_WO"]],
         initial_query=[float(v) for v in args["initial_query"]], q_start=[float(v) for v in args["q_start"]],
         grasp=GraspSequenceConfig(open_command=gripper_open_width(scenario), closed_command=0.0) if grasp else None)
-    builder, lcm = DiagramBuilder(), None
-    if kind.startswith("direct"):
-        station = builder.AddNamedSystem("station", make_station(scenario))
-        plant, control_plant = station.GetSubsystemByName("plant"), make_arm_control_plant(scenario)
-        robot = station
-    else:
-        config = (config or IiwaLcmConfig()).check("bench_lcm")
-        period, lcm = config.status_period, DrakeLcm("memq://")
-        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-        station = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scenario, lcm=lcm, lcm_config=config,
-                                                                           lcm_interface=False))
-        robot = builder.AddNamedSystem("station_interface", make_station(
-            scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
-        plant = station.GetSubsystemByName("station").GetSubsystemByName("plant")
-        control_plant = make_arm_control_plant(scenario, time_step=period)
-        controller_config.switcher = dataclasses.replace(controller_config.switcher, period=period)
-        controller_config.status_hold = StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
-                                                         recovery_periods=config.recovery_periods)
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        controller_config, mpgs=args["mpgs"], control_plant=control_plant))
-    connect_by_name(builder, controller, robot)
-    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(plant=plant, pushes=list(pushes)))
-    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
-    if source.HasInputPort("body_poses"):
-        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    builder, lcm = DiagramBuilder(), None if kind.startswith("direct") else DrakeLcm("memq://")
+    loop = add_station_loop(builder, scenario=scenario, controller_config=controller_config, mpgs=args["mpgs"],
+                            pushes=pushes, lcm=lcm, lcm_config=None if lcm is None else config)
+    station, controller = loop.station, loop.controller
     sinks = {"state": LogVectorOutput(station.GetOutputPort("iiwa.state"), builder, log_period)}
     for name in ("mode", "primitive"):
         sinks[name] = LogVectorOutput(controller.GetOutputPort(name), builder, log_period)

@@ -23,12 +23,12 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
-from drake_dmp.controller import DmpControllerConfig, connect_by_name, make_dmp_controller
+from drake_dmp.controller import DmpControllerConfig, make_dmp_controller
 from drake_dmp.kinematics import SerialChainKinematics
-from drake_dmp.station import load_scenario, make_arm_control_plant, make_station, set_arm_positions
+from drake_dmp.station import load_scenario, make_arm_control_plant, set_arm_positions
+from drake_dmp.station_loop import add_station_loop
 from drake_dmp.systems import PushConfig, make_simulator
 from drake_dmp.systems.grasp_sequence import GraspSequenceConfig
-from drake_dmp.systems.sources import PerturbationSource
 
 NOMINAL = np.array(robots.IIWA_NOMINAL_POSITIONS)
 GOALS = [NOMINAL + [-0.4, 0, 0, 0, 0, 0, 0], NOMINAL + [0.4, 0, 0, 0, 0, 0, 0]]  # right, left
@@ -68,13 +68,9 @@ def _config(kin, **options) -> DmpControllerConfig:
 def _build(kin, mpgs, **options):
     scenario = load_scenario("iiwa")
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario))
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        _config(kin, **options), mpgs=mpgs, control_plant=make_arm_control_plant(scenario)))
-    connected = connect_by_name(builder, controller, station)
-    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(
-        plant=station.GetSubsystemByName("plant"), pushes=[PUSH]))
-    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
+    loop = add_station_loop(builder, scenario=scenario, controller_config=_config(kin, **options), mpgs=mpgs,
+                            pushes=[PUSH])
+    station, controller, source, connected = loop.station, loop.controller, loop.perturbation, loop.connected
     systems = {"station": station, "controller": controller, "perturbation": source}
     sinks = {name: LogVectorOutput(systems[system].GetOutputPort(port), builder, STEP)
              for name, (system, port) in LOGGED.items()}

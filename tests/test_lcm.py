@@ -31,7 +31,6 @@ the message's 1 ms delay (7 ms measured); the primitive can then be decided one 
 (30 ms) later. The bounds below are those plus a margin of about 1.2x on the errors.
 """
 
-import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -42,20 +41,18 @@ from drake import lcmt_iiwa_command, lcmt_iiwa_status
 from pydrake.lcm import DrakeLcm
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
-from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
+from drake_dmp.controller import DmpControllerConfig
 from drake_dmp.kinematics import SerialChainKinematics
 from drake_dmp.station import load_scenario as load_station_scenario  # (load_scenario: conftest's CLI fixture)
-from drake_dmp.station import (make_arm_control_plant, make_hardware_sim, make_station,
-                               prime_hardware_sim, seed_station_noise, set_arm_positions)
+from drake_dmp.station import prime_hardware_sim, seed_station_noise, set_arm_positions
+from drake_dmp.station_loop import add_station_loop
 from drake_dmp.systems import make_simulator
 from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmChannelRelay, LcmMessageError
-from drake_dmp.systems.sources import PerturbationSource
+from drake_dmp.systems.lcm import IiwaCommandCheck, IiwaStatusCheck, LcmMessageError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 # The arm-only scene of test_controller.py (two goals, one start, the cross-side push).
@@ -84,26 +81,15 @@ def _controller_config(loop_args, **fields) -> DmpControllerConfig:
                                q_start=[float(v) for v in loop_args["q_start"]], **fields)
 
 
-def _add_pushes(builder, station, plant, pushes):
-    """A PerturbationSource on ``plant`` driving ``station``'s applied_spatial_force."""
-    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(plant=plant, pushes=list(pushes)))
-    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
-    if source.HasInputPort("body_poses"):
-        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
-    return source
-
-
 def _logs(sinks, context) -> dict:
     return {name: sink.FindLog(context) for name, sink in sinks.items()}
 
 
 def _direct(loop_args, pushes):
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(SCENARIO))
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        _controller_config(loop_args), mpgs=loop_args["mpgs"], control_plant=make_arm_control_plant(SCENARIO)))
-    connect_by_name(builder, controller, station)
-    _add_pushes(builder, station, station.GetSubsystemByName("plant"), pushes)
+    loop = add_station_loop(builder, scenario=SCENARIO, controller_config=_controller_config(loop_args),
+                            mpgs=loop_args["mpgs"], pushes=pushes)
+    station, controller = loop.station, loop.controller
     sinks = {"state": LogVectorOutput(station.GetOutputPort("iiwa.state"), builder, 0.001)}
     for name in ("mode", "primitive"):
         sinks[name] = LogVectorOutput(controller.GetOutputPort(name), builder, 0.001)
@@ -119,29 +105,13 @@ def _direct(loop_args, pushes):
 
 def _build_over_lcm(lcm, *, scenario, controller_config, mpgs, pushes=(), config=None, drop=(), log_period=0.001,
                     station_log_period=0.001):
-    """over_lcm.build_over_lcm's diagram on ``scenario``: one LcmInterfaceSystem, the hardware sim and the
-    interface without their own, the controller's switcher and control plant at the status period, with a status
-    hold; ``drop``: the hardware sim publishes on <status_channel>_STATION and a relay drops those windows.
-    Returns (diagram, parts: hardware_sim, interface, controller, relay, sinks)."""
-    config = (config or IiwaLcmConfig()).check("test_lcm")
-    period, sim_config, relay = config.status_period, config, None
-    if drop:
-        sim_config = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
-        relay = LcmChannelRelay(lcm, source=sim_config.status_channel, target=config.status_channel, drop=drop)
+    """``station_loop.add_station_loop`` over LCM on ``scenario`` (the hardware sim and the interface, the
+    controller at the status period with a status hold; ``drop``: status windows lost through a relay) and the
+    test's loggers. Returns (diagram, parts: hardware_sim, interface, controller, relay, sinks)."""
     builder = DiagramBuilder()
-    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    sim = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scenario, lcm=lcm, lcm_config=sim_config,
-                                                                   lcm_interface=False))
-    interface = builder.AddNamedSystem("station_interface", make_station(
-        scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
-    controller_config = dataclasses.replace(
-        controller_config, switcher=dataclasses.replace(controller_config.switcher, period=period),
-        status_hold=StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
-                                     recovery_periods=config.recovery_periods))
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        controller_config, mpgs=mpgs, control_plant=make_arm_control_plant(scenario, time_step=period)))
-    connect_by_name(builder, controller, interface)
-    _add_pushes(builder, sim, sim.GetSubsystemByName("station").GetSubsystemByName("plant"), pushes)
+    loop = add_station_loop(builder, scenario=scenario, controller_config=controller_config, mpgs=mpgs, pushes=pushes,
+                            lcm=lcm, lcm_config=config, status_drop=drop)
+    sim, interface, controller, relay = loop.station, loop.interface, loop.controller, loop.relay
     sinks = {"state": LogVectorOutput(sim.GetOutputPort("iiwa.state"), builder, station_log_period)}
     for name, (system, port) in {
             "mode": (controller, "mode"), "primitive": (controller, "primitive"), "hold": (controller, "hold"),

@@ -15,7 +15,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_dmp import robots
 from drake_dmp.analysis import MethodTimer, summary_statistics
 from drake_dmp.batch import run_batch, worker_state
-from drake_dmp.controller import DmpControllerConfig, connect_by_name, make_dmp_controller, switching_variant
+from drake_dmp.controller import DmpControllerConfig, switching_variant
 from drake_dmp.experiments.iiwa_switching.campaign import FAMILY_CODES, sample_run
 from drake_dmp.experiments.iiwa_switching.config import VARIANTS, IiwaSwitchingConfig
 from drake_dmp.experiments.iiwa_switching.demo_check import replay_demonstration
@@ -23,10 +23,10 @@ from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 from drake_dmp.grasp_outcome import OUTCOME_INDEX, classify_grasp, outcome_dict
-from drake_dmp.station import Scenario, make_arm_control_plant, make_station, seed_station_noise, set_arm_positions
+from drake_dmp.station import Scenario, seed_station_noise, set_arm_positions
+from drake_dmp.station_loop import add_station_loop
 from drake_dmp.systems.builders import advance_until, make_simulator
 from drake_dmp.systems.grasp_sequence import GraspStage
-from drake_dmp.systems.sources import PerturbationSource
 
 __all__ = ["RunResult", "SampleTimer", "LOGGED", "ClosedLoop", "controller_config", "build_closed_loop",
            "end_of_run", "simulate", "run_jobs"]
@@ -107,16 +107,10 @@ def build_closed_loop(scene: Scene, model: Model, *, p_start, q_start, pushes=()
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     c, builder = scene.config, DiagramBuilder()
     log_period = c.log_period if log_period is None else float(log_period)
-    station = builder.AddNamedSystem("station", make_station(scene.scenario))
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        controller_config(scene, p_start=p_start, q_start=q_start, variant=variant), mpgs=model.mpgs,
-        control_plant=make_arm_control_plant(scene.scenario), query_bounds=model.query_bounds))
-    connect_by_name(builder, controller, station)
-    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(
-        plant=station.GetSubsystemByName("plant"), pushes=list(pushes)))
-    builder.Connect(source.GetOutputPort("spatial_forces"), station.GetInputPort("applied_spatial_force"))
-    if source.HasInputPort("body_poses"):
-        builder.Connect(station.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    loop = add_station_loop(builder, scenario=scene.scenario, mpgs=model.mpgs, query_bounds=model.query_bounds,
+                            controller_config=controller_config(scene, p_start=p_start, q_start=q_start,
+                                                                variant=variant), pushes=pushes)
+    station, controller, source = loop.station, loop.controller, loop.perturbation
     systems = {"station": station, "controller": controller, "perturbation_source": source}
     loggers = {name: LogVectorOutput(systems[system].GetOutputPort(port), builder, log_period)
                for name, (system, port) in LOGGED.items()}

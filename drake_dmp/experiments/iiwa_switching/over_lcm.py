@@ -9,29 +9,24 @@ the controller and the interface run alone in their own process.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 
 import numpy as np
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp.analysis import switch_times
-from drake_dmp.controller import StatusHoldConfig, connect_by_name, make_dmp_controller, switching_variant
+from drake_dmp.controller import switching_variant
 from drake_dmp.experiments.iiwa_switching.campaign import sample_run
 from drake_dmp.experiments.iiwa_switching.loop import controller_config, end_of_run, noise_seed, simulate
 from drake_dmp.experiments.iiwa_switching.metrics import run_metrics
 from drake_dmp.experiments.iiwa_switching.scene import Scene
 from drake_dmp.experiments.iiwa_switching.training import Model
 from drake_dmp.grasp_outcome import classify_grasp, outcome_dict
-from drake_dmp.station import (make_arm_control_plant, make_hardware_sim, make_station, prime_hardware_sim,
-                               seed_station_noise, set_arm_positions)
+from drake_dmp.station import prime_hardware_sim, seed_station_noise, set_arm_positions
+from drake_dmp.station_loop import add_station_loop
 from drake_dmp.systems.builders import advance_until, make_simulator
-from drake_dmp.systems.builders.lcm import IiwaLcmConfig
-from drake_dmp.systems.lcm import LcmChannelRelay
-from drake_dmp.systems.sources import PerturbationSource
 
 __all__ = ["build_over_lcm", "simulate_over_lcm", "grasp_error", "compare_over_lcm"]
 
@@ -47,31 +42,12 @@ def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=
     ``<status_channel>_STATION`` and an :class:`~drake_dmp.systems.lcm.LcmChannelRelay` copies the others).
     Returns the parts: ``diagram``, ``hardware_sim``, ``interface``, ``controller``, ``perturbation``, ``relay``,
     ``loggers`` (name -> sink) and ``lcm``."""
-    c, config = scene.config, (lcm_config or IiwaLcmConfig()).check("build_over_lcm")
-    period = config.status_period
-    sim_config, relay = config, None
-    if status_drop:
-        sim_config = dataclasses.replace(config, status_channel=f"{config.status_channel}_STATION")
-        relay = LcmChannelRelay(lcm, source=sim_config.status_channel, target=config.status_channel, drop=status_drop)
-    builder = DiagramBuilder()
-    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    sim = builder.AddNamedSystem("hardware_sim", make_hardware_sim(scene.scenario, lcm=lcm, lcm_config=sim_config,
-                                                                   lcm_interface=False))
-    interface = builder.AddNamedSystem("station_interface", make_station(
-        scene.scenario, hardware=True, lcm=lcm, lcm_config=config, lcm_interface=False))
-    controller_cfg = controller_config(scene, p_start=p_start, q_start=q_start, variant=variant)
-    controller_cfg.switcher = dataclasses.replace(controller_cfg.switcher, period=period)
-    controller_cfg.status_hold = StatusHoldConfig(period=period, timeout_periods=config.timeout_periods,
-                                                  recovery_periods=config.recovery_periods)
-    controller = builder.AddNamedSystem("controller", make_dmp_controller(
-        controller_cfg, mpgs=model.mpgs, query_bounds=model.query_bounds,
-        control_plant=make_arm_control_plant(scene.scenario, time_step=period)))
-    connect_by_name(builder, controller, interface)
-    source = builder.AddNamedSystem("perturbation_source", PerturbationSource(
-        plant=sim.GetSubsystemByName("station").GetSubsystemByName("plant"), pushes=list(pushes)))
-    builder.Connect(source.GetOutputPort("spatial_forces"), sim.GetInputPort("applied_spatial_force"))
-    if source.HasInputPort("body_poses"):
-        builder.Connect(sim.GetOutputPort("body_poses"), source.GetInputPort("body_poses"))
+    c, builder = scene.config, DiagramBuilder()
+    loop = add_station_loop(builder, scenario=scene.scenario, mpgs=model.mpgs, query_bounds=model.query_bounds,
+                            controller_config=controller_config(scene, p_start=p_start, q_start=q_start,
+                                                                variant=variant),
+                            pushes=pushes, lcm=lcm, lcm_config=lcm_config, status_drop=status_drop)
+    sim, interface, controller, source = loop.station, loop.interface, loop.controller, loop.perturbation
     sinks = {}
     for name, (system, port, sample) in {
             "controller_state": (interface, "iiwa.state_estimated", c.log_period), "q_desired": (controller, "q_desired", c.log_period),
@@ -88,7 +64,7 @@ def build_over_lcm(scene: Scene, model: Model, *, lcm, p_start, q_start, pushes=
             "outcome": (sim, "outcome", scene.scenario.grasp.outcome.period)}.items():
         sinks[name] = LogVectorOutput(system.GetOutputPort(port), builder, sample)
     return {"diagram": builder.Build(), "hardware_sim": sim, "interface": interface, "controller": controller,
-            "perturbation": source, "relay": relay, "loggers": sinks, "lcm": lcm}
+            "perturbation": source, "relay": loop.relay, "loggers": sinks, "lcm": lcm}
 
 
 def grasp_error(scene: Scene, logs: dict) -> float:
