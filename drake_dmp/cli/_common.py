@@ -13,8 +13,20 @@ from pathlib import Path
 from drake_dmp.report import Report
 from drake_dmp.results import ExperimentResult, load_result, save_result
 
-__all__ = ["check_config_dir", "check_config_file", "check_out_dir", "load_config_or_exit", "load_report_or_exit",
-           "report_only", "save_and_report"]
+__all__ = ["check_config_dir", "check_config_file", "check_out_dir", "headless_figures", "load_config_or_exit",
+           "load_report_or_exit", "progress", "report_only", "save_and_report"]
+
+
+def headless_figures() -> None:
+    """Figures without a display: matplotlib's Agg backend."""
+    import matplotlib  # optional: the plots extra
+
+    matplotlib.use("Agg")
+
+
+def progress(line: str) -> None:
+    """A command's progress line, printed at once."""
+    print(line, flush=True)
 
 
 def check_out_dir(parser: argparse.ArgumentParser, out: Path) -> Path:

@@ -27,13 +27,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 import time
 from pathlib import Path
 
 from drake_dmp import resources
-from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
-                                   report_only, save_and_report)
+from drake_dmp.cli._common import (check_config_file, check_out_dir, headless_figures, load_config_or_exit,
+                                   load_report_or_exit, progress, report_only, save_and_report)
 from drake_dmp.experiments import hoap3_vision
 
 DEFAULT_CONFIG = resources.config_path("hoap3_vision")
@@ -69,8 +68,7 @@ def main(argv=None, *, prog: str | None = None) -> dict:
     parser = build_parser(prog)
     args = parser.parse_args(argv)
 
-    import matplotlib  # optional: the plots extra
-    matplotlib.use("Agg")
+    headless_figures()
 
     if args.report_only is not None:
         results = report_only(parser, args.report_only, [hoap3_vision])
@@ -87,9 +85,6 @@ def main(argv=None, *, prog: str | None = None) -> dict:
                                      what="--behaviours")
     report = load_report_or_exit(parser, out)
     size = "full" if args.full else "quick"
-
-    def progress(line: str) -> None:
-        print(line, flush=True)
 
     start = time.perf_counter()
     progress(f"hoap3_vision: {size} size, behaviours {config.behaviours}, results in {out}")

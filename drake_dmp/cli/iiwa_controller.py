@@ -26,7 +26,6 @@ import argparse
 import dataclasses
 import json
 import logging
-import sys
 import time
 from pathlib import Path
 
@@ -38,6 +37,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp import robots
 from drake_dmp.analysis import switch_times
+from drake_dmp.cli._common import progress
 from drake_dmp.controller import DmpControllerConfig, StatusHoldConfig, connect_by_name, make_dmp_controller
 from drake_dmp.experiments import iiwa_switching
 from drake_dmp.experiments.iiwa_switching.campaign import sample_run
@@ -86,7 +86,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 def train_and_save(directory: Path, *, config_path: Path | None = None) -> Path:
     """Trains the Sec. 3.3 model (``iiwa_switching.train``) and saves the two MPGs and ``model.json``."""
     config = iiwa_switching.load_config(config_path)
-    training = iiwa_switching.train(config, progress=lambda line: print(line, flush=True))
+    training = iiwa_switching.train(config, progress=progress)
     directory.mkdir(parents=True, exist_ok=True)
     for mpg, name in zip(training.model.mpgs, MODEL_FILES[:2]):
         mpg.save(directory / name)

@@ -23,14 +23,13 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import sys
 import time
 from pathlib import Path
 
 from drake_dmp import resources
 from drake_dmp.batch import dask_client
-from drake_dmp.cli._common import (check_config_file, check_out_dir, load_config_or_exit, load_report_or_exit,
-                                   report_only, save_and_report)
+from drake_dmp.cli._common import (check_config_file, check_out_dir, headless_figures, load_config_or_exit,
+                                   load_report_or_exit, progress, report_only, save_and_report)
 from drake_dmp.experiments import iiwa_switching
 from drake_dmp.experiments.iiwa_switching import train
 from drake_dmp.experiments.iiwa_switching.over_lcm import compare_over_lcm
@@ -138,9 +137,9 @@ def _run_over_lcm(parser, args, config, out: Path) -> dict:
 
     families = [name for name in ("no_push", "same_side", "cross_side") if getattr(args, name, False)]
     start = time.perf_counter()
-    training = train(config, progress=lambda line: print(line, flush=True))
+    training = train(config, progress=progress)
     rows = compare_over_lcm(training.scene, training.model, families=families or ["no_push", "cross_side"],
-                            lcm_url=args.lcm, progress=lambda line: print(line, flush=True))
+                            lcm_url=args.lcm, progress=progress)
     path = out / "logs" / "3.3_lcm" / "comparison.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"lcm_url": args.lcm, "rows": rows}, indent=1, default=float))
@@ -154,8 +153,7 @@ def main(argv=None, *, prog: str | None = None) -> dict:
     parser = build_parser(prog)
     args = parser.parse_args(argv)
 
-    import matplotlib  # optional: the plots extra
-    matplotlib.use("Agg")
+    headless_figures()
 
     if args.report_only is not None:
         results = report_only(parser, args.report_only, [iiwa_switching])
@@ -170,9 +168,6 @@ def main(argv=None, *, prog: str | None = None) -> dict:
         return _run_over_lcm(parser, args, config, out)
     config = load_config_or_exit(parser, lambda: _with_options(config, args), what="the command-line options")
     report = load_report_or_exit(parser, out)
-
-    def progress(line: str) -> None:
-        print(line, flush=True)
 
     start = time.perf_counter()
     size = "full" if args.full else "quick"

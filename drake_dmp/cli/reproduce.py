@@ -47,8 +47,8 @@ import numpy as np
 import drake_dmp
 from drake_dmp import resources
 from drake_dmp.batch import dask_client
-from drake_dmp.cli._common import (check_config_dir, check_config_file, check_out_dir, load_config_or_exit,
-                                   load_report_or_exit, report_only, save_and_report)
+from drake_dmp.cli._common import (check_config_dir, check_config_file, check_out_dir, headless_figures,
+                                   load_config_or_exit, load_report_or_exit, progress, report_only, save_and_report)
 from drake_dmp.experiments import load_sized_config
 from drake_dmp.experiments.sim_generalization import SimGeneralizationConfig
 
@@ -139,8 +139,7 @@ def main(argv=None, *, prog: str | None = None) -> dict:
         parser.error(f"--sections: unknown {unknown}; choose from {', '.join(SECTIONS)}")
     sections = [s for s in SECTIONS if s in sections]
 
-    import matplotlib  # optional: the plots extra
-    matplotlib.use("Agg")
+    headless_figures()
 
     if args.report_only is not None:
         results = report_only(parser, args.report_only, [_module(s) for s in sections], require_all=False)
@@ -172,9 +171,6 @@ def main(argv=None, *, prog: str | None = None) -> dict:
         configs[section] = load_config_or_exit(parser, module.load_config, path, full=args.full, what=str(path))
     report = load_report_or_exit(parser, out)
     size = "full" if args.full else "quick"
-
-    def progress(line: str) -> None:
-        print(line, flush=True)
 
     start = time.perf_counter()
     progress(f"reproduce_paper: {size} size, results in {out}")
