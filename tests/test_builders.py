@@ -95,6 +95,19 @@ def _simulate(handles, diagram, q0, t_final):
     return simulator, handles.logs(context)
 
 
+def _switched_once_by(push, t, mode):
+    """(t_low, t_release): the mode went HIGH -> LOW -> HIGH once, LOW within 50 ms of the push's start,
+    HIGH again after the push and the switcher's release dwell (within 0.1 s of it)."""
+    changes = _transitions(t, mode)
+    assert [value for _, value in changes] == [1.0, 0.0]
+    (t_low, _), (t_release, _) = changes
+    config = default_iiwa_switcher_config()
+    assert push.t_start < t_low < push.t_start + 0.05
+    t_end = push.t_start + push.duration
+    assert t_end + config.release_dwell - push.ramp < t_release < t_end + config.release_dwell + 0.1
+    return t_low, t_release
+
+
 def _transitions(t, values):
     changes = np.flatnonzero(np.diff(values) != 0.0) + 1
     return [(t[i], values[i]) for i in changes]
@@ -228,13 +241,7 @@ def test_iiwa_push_switches_and_restarts_the_dmp_from_the_measured_configuration
     handles, logs, params = pushed_iiwa
     t = logs["mode"].sample_times()
     mode = logs["mode"].data()[0]
-    changes = _transitions(t, mode)
-    assert [value for _, value in changes] == [1.0, 0.0]
-    (t_low, _), (t_release, _) = changes
-    config = default_iiwa_switcher_config()
-    assert PUSH.t_start < t_low < PUSH.t_start + 0.05
-    t_end = PUSH.t_start + PUSH.duration
-    assert t_end + config.release_dwell - PUSH.ramp < t_release < t_end + config.release_dwell + 0.1
+    t_low, t_release = _switched_once_by(PUSH, t, mode)
     q = logs["state"].data()[:7]
     q_desired = logs["q_desired"].data()
     v_desired = logs["v_desired"].data()
@@ -349,16 +356,10 @@ def test_interaction_control_on_a_continuous_plant():
     simulator.AdvanceTo(0.8)
     logs = handles.logs(context)
     t = logs["mode"].sample_times()
-    changes = _transitions(t, logs["mode"].data()[0])
-    assert [value for _, value in changes] == [1.0, 0.0]
-    (t_low, _), (t_release, _) = changes
-    config = default_iiwa_switcher_config()
-    assert push.t_start < t_low < push.t_start + 0.05
-    t_end = push.t_start + push.duration
-    assert t_end + config.release_dwell - push.ramp < t_release < t_end + config.release_dwell + 0.1
+    t_low, t_release = _switched_once_by(push, t, logs["mode"].data()[0])
     norm = np.linalg.norm(logs["tau_external"].data(), axis=0)
     assert norm[t < push.t_start].max() < 1e-9
-    assert norm.max() > config.threshold_high
+    assert norm.max() > default_iiwa_switcher_config().threshold_high
     assert norm[t > t_release].max() < 2.1e-4  # measured 1.71e-4 N m
 
 
